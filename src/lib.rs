@@ -1,0 +1,15 @@
+//! filament — planning the robotic spatial extrusion of frame structures.
+//!
+//! The library holds everything that is true of one process: the frame
+//! model and its reader ([`problem`]), the self-weight stiffness check
+//! STIFF(G, P) ([`stiffness`]) and the search core with its heuristics
+//! ([`search`]). Executors drive the search; the search itself does no IO.
+//! The algorithms follow Garrett et al., RSS 2020 (see the paper in
+//! `../shared/paper`).
+
+pub mod problem;
+pub mod search;
+pub mod sequence_file;
+pub mod stiffness;
+
+pub use problem::{Problem, ProblemError};

@@ -1,0 +1,19 @@
+//! Linear 3D frame FEA under self-weight (paper §III-A) and the STIFF(G, P)
+//! check, with faer's sparse Cholesky. Matches the reference checker
+//! conmech's conventions (see DESIGN.md, "Stiffness model").
+
+mod check;
+pub mod element;
+mod model;
+
+pub use check::{NotStiff, StiffnessChecker, StiffnessReport, DEFAULT_TOLERANCE_M};
+pub use model::StiffnessModel;
+
+use std::sync::Arc;
+
+use crate::problem::Problem;
+
+/// A checker for `problem` with the given tolerance (metres).
+pub fn checker_for(problem: &Problem, tolerance_m: f64) -> StiffnessChecker {
+    StiffnessChecker::new(Arc::new(StiffnessModel::new(problem))).with_tolerance(tolerance_m)
+}

@@ -1,0 +1,239 @@
+//! What does not change between STIFF calls on subsets of one structure:
+//! element matrices and loads, the free-DOF numbering, one fill-reducing
+//! ordering and one symbolic Cholesky factorisation of the *whole*
+//! structure's pattern, and for every element the positions its entries
+//! scatter to. A subset is solved on that same pattern: absent elements
+//! contribute zeros and DOFs of untouched nodes are pinned (1 on the
+//! diagonal, zero load), which leaves the active DOFs' solution unchanged.
+
+use faer::dyn_stack::{MemBuffer, MemStack};
+use faer::sparse::linalg::amd;
+use faer::sparse::linalg::cholesky::{
+    factorize_symbolic_cholesky, CholeskySymbolicParams, SymbolicCholesky, SymbolicCholeskyRaw,
+    SymmetricOrdering,
+};
+use faer::sparse::{SparseColMat, SymbolicSparseColMat, SymbolicSparseColMatRef};
+use faer::Side;
+
+use super::element::{global_stiffness, self_weight_load};
+use crate::problem::Problem;
+
+/// Marks a fixed (support) DOF in [`StiffnessModel::node_dofs`].
+pub const FIXED: u32 = u32::MAX;
+
+/// Per-structure precomputation for [`super::StiffnessChecker`].
+pub struct StiffnessModel {
+    pub(crate) n_nodes: usize,
+    pub(crate) element_nodes: Vec<[usize; 2]>,
+    pub(crate) grounded: Vec<bool>,
+    /// Per node, the (permuted) index of each of its 6 DOFs, or [`FIXED`].
+    pub(crate) node_dofs: Vec<[u32; 6]>,
+    pub(crate) n_free: usize,
+    /// Element e's stiffness entries: `entry_pos[entry_ptr[e]..entry_ptr[e+1]]`
+    /// index into the matrix values, `entry_val` holds what to add.
+    pub(crate) entry_ptr: Vec<usize>,
+    pub(crate) entry_pos: Vec<u32>,
+    pub(crate) entry_val: Vec<f64>,
+    /// Element e's load entries (free DOFs only), same layout.
+    pub(crate) load_ptr: Vec<usize>,
+    pub(crate) load_dof: Vec<u32>,
+    pub(crate) load_val: Vec<f64>,
+    /// Position of each free DOF's diagonal entry in the matrix values.
+    pub(crate) diag_pos: Vec<u32>,
+    /// Matrix pattern (permuted, on the side the factorisation reads).
+    pub(crate) matrix: SparseColMat<usize, f64>,
+    pub(crate) side: Side,
+    pub(crate) symbolic: SymbolicCholesky<usize>,
+}
+
+impl std::fmt::Debug for StiffnessModel {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("StiffnessModel")
+            .field("nodes", &self.n_nodes)
+            .field("elements", &self.element_nodes.len())
+            .field("free_dofs", &self.n_free)
+            .field("factor_nnz", &self.symbolic.len_val())
+            .finish()
+    }
+}
+
+impl StiffnessModel {
+    /// Precomputes everything for `problem` (valid problems only: nonzero lengths).
+    pub fn new(problem: &Problem) -> Self {
+        let n_nodes = problem.nodes.len();
+        let n_el = problem.elements.len();
+        // Free DOF numbering in node order first; permuted below.
+        let mut natural = vec![[FIXED; 6]; n_nodes];
+        let mut n_free = 0usize;
+        for (i, node) in problem.nodes.iter().enumerate() {
+            for d in 0..6 {
+                if !(node.is_grounded && node.fixities[d]) {
+                    natural[i][d] = n_free as u32;
+                    n_free += 1;
+                }
+            }
+        }
+        let el_dofs = |nd: &Vec<[u32; 6]>, e: usize| -> [u32; 12] {
+            let [a, b] = problem.elements[e].nodes;
+            let mut out = [FIXED; 12];
+            out[..6].copy_from_slice(&nd[a]);
+            out[6..].copy_from_slice(&nd[b]);
+            out
+        };
+
+        // Upper pattern in natural numbering, for the ordering.
+        let mut cols: Vec<Vec<usize>> = (0..n_free).map(|j| vec![j]).collect();
+        for e in 0..n_el {
+            let dofs = el_dofs(&natural, e);
+            for &a in &dofs {
+                for &b in &dofs {
+                    if a != FIXED && b != FIXED && a < b {
+                        cols[b as usize].push(a as usize);
+                    }
+                }
+            }
+        }
+        let natural_upper = csc_from_columns(n_free, &mut cols);
+        let (perm, _perm_inv) = amd_order(natural_upper.as_ref());
+
+        // Permuted numbering: new index of natural dof k is perm_inv[k].
+        let mut inv = vec![0usize; n_free];
+        for (new, &old) in perm.iter().enumerate() {
+            inv[old] = new;
+        }
+        let node_dofs: Vec<[u32; 6]> = natural
+            .iter()
+            .map(|d| d.map(|k| if k == FIXED { FIXED } else { inv[k as usize] as u32 }))
+            .collect();
+
+        // The symbolic factorisation reads one triangle; find out which on the
+        // upper pattern, then build the pattern on that side.
+        let build = |side: Side| -> SparseColMat<usize, f64> {
+            let mut cols: Vec<Vec<usize>> = (0..n_free).map(|j| vec![j]).collect();
+            for e in 0..n_el {
+                let dofs = el_dofs(&node_dofs, e);
+                for &a in &dofs {
+                    for &b in &dofs {
+                        if a != FIXED && b != FIXED && a < b {
+                            let (r, c) = match side {
+                                Side::Upper => (a as usize, b as usize),
+                                Side::Lower => (b as usize, a as usize),
+                            };
+                            cols[c].push(r);
+                        }
+                    }
+                }
+            }
+            let sym = csc_from_columns(n_free, &mut cols);
+            let nnz = sym.row_idx().len();
+            SparseColMat::new(sym, vec![0.0; nnz])
+        };
+        let upper = build(Side::Upper);
+        let symbolic = factorize_symbolic_cholesky(
+            upper.symbolic(),
+            Side::Upper,
+            SymmetricOrdering::Identity,
+            CholeskySymbolicParams::default(),
+        )
+        .expect("symbolic Cholesky of a valid pattern");
+        let side = match symbolic.raw() {
+            SymbolicCholeskyRaw::Simplicial(_) => Side::Upper,
+            SymbolicCholeskyRaw::Supernodal(_) => Side::Lower,
+        };
+        let matrix = if side == Side::Upper { upper } else { build(Side::Lower) };
+
+        let position = |r: usize, c: usize| -> u32 {
+            let (r, c) = match side {
+                Side::Upper => (r.min(c), r.max(c)),
+                Side::Lower => (r.max(c), r.min(c)),
+            };
+            let cp = matrix.symbolic().col_ptr();
+            let rows = &matrix.symbolic().row_idx()[cp[c]..cp[c + 1]];
+            (cp[c] + rows.binary_search(&r).expect("entry in pattern")) as u32
+        };
+        let diag_pos = (0..n_free).map(|j| position(j, j)).collect();
+
+        let mut entry_ptr = vec![0usize];
+        let (mut entry_pos, mut entry_val) = (Vec::new(), Vec::new());
+        let mut load_ptr = vec![0usize];
+        let (mut load_dof, mut load_val) = (Vec::new(), Vec::new());
+        for e in 0..n_el {
+            let dofs = el_dofs(&node_dofs, e);
+            let k = global_stiffness(problem, e).expect("valid problems have no zero-length element");
+            for i in 0..12 {
+                for j in i..12 {
+                    if dofs[i] != FIXED && dofs[j] != FIXED {
+                        entry_pos.push(position(dofs[i] as usize, dofs[j] as usize));
+                        entry_val.push(k[(i, j)]);
+                    }
+                }
+            }
+            entry_ptr.push(entry_pos.len());
+            let f = self_weight_load(problem, e);
+            for i in 0..12 {
+                if dofs[i] != FIXED {
+                    load_dof.push(dofs[i]);
+                    load_val.push(f[i]);
+                }
+            }
+            load_ptr.push(load_dof.len());
+        }
+
+        StiffnessModel {
+            n_nodes,
+            element_nodes: problem.elements.iter().map(|e| e.nodes).collect(),
+            grounded: problem.nodes.iter().map(|n| n.is_grounded).collect(),
+            node_dofs,
+            n_free,
+            entry_ptr,
+            entry_pos,
+            entry_val,
+            load_ptr,
+            load_dof,
+            load_val,
+            diag_pos,
+            matrix,
+            side,
+            symbolic,
+        }
+    }
+
+    /// Number of unknowns of the full structure's system.
+    pub fn free_dofs(&self) -> usize {
+        self.n_free
+    }
+
+    /// Nonzeros of the Cholesky factor of the full pattern.
+    pub fn factor_nnz(&self) -> usize {
+        self.symbolic.len_val()
+    }
+
+    pub fn element_count(&self) -> usize {
+        self.element_nodes.len()
+    }
+}
+
+/// Sorted, deduplicated CSC pattern from per-column row lists.
+fn csc_from_columns(n: usize, cols: &mut [Vec<usize>]) -> SymbolicSparseColMat<usize> {
+    let mut col_ptr = Vec::with_capacity(n + 1);
+    let mut row_idx = Vec::new();
+    col_ptr.push(0);
+    for c in cols.iter_mut() {
+        c.sort_unstable();
+        c.dedup();
+        row_idx.extend_from_slice(c);
+        col_ptr.push(row_idx.len());
+    }
+    SymbolicSparseColMat::new_checked(n, n, col_ptr, None, row_idx)
+}
+
+/// Approximate minimum degree ordering: (perm, perm_inv), perm[new] = old.
+fn amd_order(a: SymbolicSparseColMatRef<'_, usize>) -> (Vec<usize>, Vec<usize>) {
+    let n = a.nrows();
+    let mut perm = vec![0usize; n];
+    let mut perm_inv = vec![0usize; n];
+    let mut mem = MemBuffer::new(amd::order_scratch::<usize>(n, a.compute_nnz()));
+    amd::order(&mut perm, &mut perm_inv, a, amd::Control::default(), MemStack::new(&mut mem))
+        .expect("AMD ordering");
+    (perm, perm_inv)
+}
