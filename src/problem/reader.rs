@@ -30,8 +30,8 @@ pub fn read_problem_str(text: &str, file: &Path) -> Result<Problem, ProblemError
 
     if let Some(t) = obj.get("model_type") {
         let t = r.string(t, "model_type")?;
-        if t != "3D_frame" {
-            return Err(r.err("model_type", format!("`{t}` is not supported (only `3D_frame`)")));
+        if t != "3D_frame" && t != "spatial_frame" {
+            return Err(r.err("model_type", format!("`{t}` is not supported (only `3D_frame` or `spatial_frame`)")));
         }
     }
     if let Some(d) = obj.get("dimension") {

@@ -94,6 +94,8 @@ impl StiffnessModel {
             }
         }
         let natural_upper = csc_from_columns(n_free, &mut cols);
+        // AMD on the DOF graph. (AMD on the node graph with each node's DOFs
+        // kept together gave 12% more fill on duck.json: 129.7k vs 115.6k.)
         let (perm, _perm_inv) = amd_order(natural_upper.as_ref());
 
         // Permuted numbering: new index of natural dof k is perm_inv[k].
@@ -133,7 +135,12 @@ impl StiffnessModel {
             upper.symbolic(),
             Side::Upper,
             SymmetricOrdering::Identity,
-            CholeskySymbolicParams::default(),
+            // Supernodal always: faer's automatic choice picks the simplicial
+            // kernel for these frames, 2.6× slower on klein_bottle (1.45 vs 0.57 ms).
+            CholeskySymbolicParams {
+                supernodal_flop_ratio_threshold: faer::sparse::linalg::SupernodalThreshold::FORCE_SUPERNODAL,
+                ..Default::default()
+            },
         )
         .expect("symbolic Cholesky of a valid pattern");
         let side = match symbolic.raw() {

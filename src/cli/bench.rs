@@ -1,0 +1,269 @@
+//! Benchmarks (run them on release builds).
+
+use std::io::Write;
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+use clap::Args;
+
+use filament::problem::read_problem_file;
+use filament::search::{plan_stiffness, Direction, HeuristicKind, SequenceError, SequenceRequest, Termination};
+use filament::sequence_file::{check_sequence, SequenceEntry};
+use filament::stiffness::{StiffnessChecker, StiffnessModel, DEFAULT_TOLERANCE_M};
+
+use super::{load_problem, write_file};
+
+#[derive(Args, Debug)]
+pub struct BenchStiffnessArgs {
+    problem: PathBuf,
+    /// Timed repetitions of the full-structure check.
+    #[arg(long, default_value_t = 200)]
+    repeat: usize,
+    /// Number of subsets (prefixes of a stiff sequence) in the sweep.
+    #[arg(long, default_value_t = 100)]
+    sweep: usize,
+}
+
+fn median(v: &mut [f64]) -> f64 {
+    v.sort_by(f64::total_cmp);
+    if v.is_empty() {
+        return f64::NAN;
+    }
+    v[v.len() / 2]
+}
+
+pub fn stiffness(a: BenchStiffnessArgs) -> anyhow::Result<ExitCode> {
+    let loaded = load_problem(Some(&a.problem))?;
+    let p = &loaded.problem;
+    let m = p.elements.len();
+    let t = Instant::now();
+    let model = Arc::new(StiffnessModel::new(p));
+    let setup = t.elapsed().as_secs_f64();
+    let mut checker = StiffnessChecker::new(model.clone());
+    println!(
+        "{}: {} nodes, {} elements, {} free DOF, factor nnz {} (setup {:.2} ms: element matrices, AMD, symbolic)",
+        p.name,
+        p.nodes.len(),
+        m,
+        model.free_dofs(),
+        model.factor_nnz(),
+        setup * 1e3
+    );
+    let all: Vec<usize> = (0..m).collect();
+    for _ in 0..5 {
+        checker.check(&all);
+    }
+    let mut times: Vec<f64> = (0..a.repeat.max(1))
+        .map(|_| {
+            let t = Instant::now();
+            std::hint::black_box(checker.check(&all));
+            t.elapsed().as_secs_f64()
+        })
+        .collect();
+    let full = checker.check(&all);
+    println!(
+        "full structure: median {:.3} ms over {} calls (min {:.3} ms); max translation {:.4} mm, stiff = {}",
+        median(&mut times) * 1e3,
+        times.len(),
+        times[0] * 1e3,
+        full.max_translation_m.unwrap_or(f64::NAN) * 1e3,
+        full.stiff
+    );
+
+    // Sweep: prefixes of a stiff progression plan, the sets a search really asks about.
+    let req = SequenceRequest {
+        direction: Direction::Progression,
+        heuristic: HeuristicKind::EuclideanDist,
+        seed: 0,
+        timeout: Some(Duration::from_secs(120)),
+        tolerance_m: 1.0, // any connected order: the sweep measures cost, not verdicts
+        max_evaluations: None,
+    };
+    let plan = plan_stiffness(p, &req)?;
+    let order: Vec<usize> = plan.sequence.iter().map(|d| d.element).collect();
+    let k = a.sweep.clamp(1, order.len());
+    let mut per_subset = Vec::with_capacity(k);
+    for i in 1..=k {
+        let len = i * order.len() / k;
+        let subset = &order[..len];
+        checker.check(subset);
+        let mut reps: Vec<f64> = (0..5)
+            .map(|_| {
+                let t = Instant::now();
+                std::hint::black_box(checker.check(subset));
+                t.elapsed().as_secs_f64()
+            })
+            .collect();
+        per_subset.push(median(&mut reps));
+    }
+    println!(
+        "sweep of {k} prefixes (sizes {}..{}): median {:.3} ms per call, max {:.3} ms",
+        order.len() / k,
+        order.len(),
+        median(&mut per_subset.clone()) * 1e3,
+        per_subset.iter().cloned().fold(0.0, f64::max) * 1e3
+    );
+    Ok(ExitCode::SUCCESS)
+}
+
+#[derive(Args, Debug)]
+pub struct BenchSequenceArgs {
+    /// Directory of problem files.
+    #[arg(long, default_value = "../shared/problems/extrusion")]
+    problems: PathBuf,
+    /// Per-run timeout, seconds.
+    #[arg(long, default_value_t = 60.0)]
+    timeout: f64,
+    /// Trials per cell (seeds 0..trials).
+    #[arg(long, default_value_t = 1)]
+    trials: u64,
+    /// Skip problems whose file stem contains this (repeatable).
+    #[arg(long)]
+    skip: Vec<String>,
+    /// Only problems whose file stem contains this (repeatable).
+    #[arg(long)]
+    only: Vec<String>,
+    #[arg(long, value_delimiter = ',', default_value = "progression,regression")]
+    algorithms: Vec<Direction>,
+    #[arg(long, value_delimiter = ',', default_value = "random,euclidean,graph,stiffplan")]
+    heuristics: Vec<HeuristicKind>,
+    #[arg(long, default_value_t = DEFAULT_TOLERANCE_M)]
+    tolerance: f64,
+    /// CSV output.
+    #[arg(long, default_value = "bench-out/sequence.csv")]
+    csv: PathBuf,
+}
+
+struct Row {
+    problem: String,
+    elements: usize,
+    algorithm: Direction,
+    heuristic: HeuristicKind,
+    seed: u64,
+    result: &'static str,
+    seconds: f64,
+    evaluated: u64,
+    backtracks: u64,
+    checks: u64,
+    valid: Option<bool>,
+}
+
+pub fn sequence(a: BenchSequenceArgs) -> anyhow::Result<ExitCode> {
+    let mut files: Vec<PathBuf> = std::fs::read_dir(&a.problems)
+        .map_err(|e| anyhow::anyhow!("{}: cannot list problems: {e}", a.problems.display()))?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.extension().is_some_and(|x| x == "json"))
+        .filter(|p| {
+            let stem = p.file_stem().unwrap().to_string_lossy().to_string();
+            !a.skip.iter().any(|s| stem.contains(s.as_str())) && (a.only.is_empty() || a.only.iter().any(|s| stem.contains(s.as_str())))
+        })
+        .collect();
+    files.sort();
+    let mut rows = Vec::new();
+    for f in &files {
+        let stem = f.file_stem().unwrap().to_string_lossy().to_string();
+        let p = match read_problem_file(f) {
+            Ok(p) => p,
+            Err(e) => {
+                eprintln!("skip {stem}: {e}");
+                continue;
+            }
+        };
+        for &alg in &a.algorithms {
+            for &h in &a.heuristics {
+                for seed in 0..a.trials {
+                    let req = SequenceRequest {
+                        direction: alg,
+                        heuristic: h,
+                        seed,
+                        timeout: Some(Duration::from_secs_f64(a.timeout)),
+                        tolerance_m: a.tolerance,
+                        max_evaluations: None,
+                    };
+                    let t = Instant::now();
+                    let row = match plan_stiffness(&p, &req) {
+                        Err(SequenceError::CompleteStructureNotStiff(_)) => Row {
+                            problem: stem.clone(), elements: p.elements.len(), algorithm: alg, heuristic: h, seed,
+                            result: "not_stiff_complete", seconds: t.elapsed().as_secs_f64(), evaluated: 0, backtracks: 0, checks: 1, valid: None,
+                        },
+                        Err(SequenceError::StiffPlanUnavailable(_)) => Row {
+                            problem: stem.clone(), elements: p.elements.len(), algorithm: alg, heuristic: h, seed,
+                            result: "timeout", seconds: t.elapsed().as_secs_f64(), evaluated: 0, backtracks: 0, checks: 0, valid: None,
+                        },
+                        Ok(r) => {
+                            let valid = r.complete.then(|| {
+                                let seq: Vec<SequenceEntry> = r.sequence.iter().map(|&d| d.into()).collect();
+                                let mut checker = filament::stiffness::checker_for(&p, a.tolerance);
+                                check_sequence(&p, &mut checker, &seq).is_empty()
+                            });
+                            Row {
+                                problem: stem.clone(), elements: p.elements.len(), algorithm: alg, heuristic: h, seed,
+                                result: match r.termination {
+                                    Termination::Solved => "solved",
+                                    Termination::Exhausted => "exhausted",
+                                    _ => "timeout",
+                                },
+                                seconds: r.seconds, evaluated: r.stats.evaluated, backtracks: r.stats.backtracks,
+                                checks: r.evaluator.stiffness_checks, valid,
+                            }
+                        }
+                    };
+                    eprintln!(
+                        "{:<45} {:>5} {:<11} {:<9} seed {} {:<18} {:>8.3} s {:>8} evals {:>7} backtracks{}",
+                        row.problem, row.elements, alg.name(), h.name(), seed, row.result, row.seconds, row.evaluated, row.backtracks,
+                        match row.valid { Some(false) => "  INVALID", _ => "" }
+                    );
+                    rows.push(row);
+                }
+            }
+        }
+    }
+    if let Some(dir) = a.csv.parent() {
+        if !dir.as_os_str().is_empty() {
+            std::fs::create_dir_all(dir)?;
+        }
+    }
+    let mut csv = String::from("problem,elements,algorithm,heuristic,seed,result,seconds,evaluated,backtracks,stiffness_checks,valid\n");
+    for r in &rows {
+        csv.push_str(&format!(
+            "{},{},{},{},{},{},{:.6},{},{},{},{}\n",
+            r.problem, r.elements, r.algorithm.name(), r.heuristic.name(), r.seed, r.result, r.seconds, r.evaluated, r.backtracks, r.checks,
+            r.valid.map(|v| v.to_string()).unwrap_or_default()
+        ));
+    }
+    write_file(&a.csv, &csv)?;
+
+    let not_stiff: std::collections::BTreeSet<&str> =
+        rows.iter().filter(|r| r.result == "not_stiff_complete").map(|r| r.problem.as_str()).collect();
+    let mut out = std::io::stdout().lock();
+    writeln!(out, "\nStiffness-only sequencing, timeout {} s, {} trial(s); {} problems", a.timeout, a.trials, files.len())?;
+    writeln!(out, "Not stiff even when complete (no valid sequence, reported up front): {}", not_stiff.iter().cloned().collect::<Vec<_>>().join(", "))?;
+    writeln!(out, "{:<12} {:<10} {:>9} {:>9} {:>11} {:>10}", "algorithm", "heuristic", "solved", "rate", "mean s", "duck s")?;
+    let mut all_valid = true;
+    for &alg in &a.algorithms {
+        for &h in &a.heuristics {
+            let cell: Vec<&Row> = rows
+                .iter()
+                .filter(|r| r.algorithm == alg && r.heuristic == h && r.result != "not_stiff_complete")
+                .collect();
+            let solved = cell.iter().filter(|r| r.result == "solved").count();
+            all_valid &= cell.iter().all(|r| r.valid != Some(false));
+            let mean = cell.iter().map(|r| if r.result == "solved" { r.seconds } else { a.timeout }).sum::<f64>() / cell.len().max(1) as f64;
+            let duck: Vec<String> = cell
+                .iter()
+                .filter(|r| r.problem == "duck")
+                .map(|r| if r.result == "solved" { format!("{:.2}", r.seconds) } else { r.result.to_string() })
+                .collect();
+            writeln!(
+                out,
+                "{:<12} {:<10} {:>5}/{:<3} {:>8.1}% {:>11.3} {:>10}",
+                alg.name(), h.name(), solved, cell.len(), 100.0 * solved as f64 / cell.len().max(1) as f64, mean,
+                if duck.is_empty() { "-".into() } else { duck.join("/") }
+            )?;
+        }
+    }
+    writeln!(out, "every solved sequence passes check-sequence: {all_valid}; CSV: {}", a.csv.display())?;
+    Ok(if all_valid { ExitCode::SUCCESS } else { ExitCode::from(super::EXIT_NO_RESULT) })
+}

@@ -1,0 +1,162 @@
+//! Element heuristics h(e) (paper §V-C): lower values are printed earlier.
+
+use std::cmp::Ordering;
+use std::collections::BinaryHeap;
+use std::str::FromStr;
+
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+use crate::problem::Problem;
+
+/// Which tiebreaker orders the successors of a state.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum HeuristicKind {
+    /// h(e) ~ U(0, 1), from the run seed.
+    Random,
+    /// Height of the element's midpoint above the ground plane.
+    EuclideanDist,
+    /// Shortest path from any ground node to the element's midpoint through the frame.
+    GraphDist,
+    /// Index of the element in a stiffness-only PROGRESSION plan (EuclideanDist tiebreak).
+    StiffPlan,
+}
+
+impl HeuristicKind {
+    pub const ALL: [HeuristicKind; 4] = [Self::Random, Self::EuclideanDist, Self::GraphDist, Self::StiffPlan];
+
+    /// The CLI name.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Random => "random",
+            Self::EuclideanDist => "euclidean",
+            Self::GraphDist => "graph",
+            Self::StiffPlan => "stiffplan",
+        }
+    }
+}
+
+impl FromStr for HeuristicKind {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s.to_ascii_lowercase().as_str() {
+            "random" => Ok(Self::Random),
+            "euclidean" | "euclideandist" => Ok(Self::EuclideanDist),
+            "graph" | "graphdist" => Ok(Self::GraphDist),
+            "stiffplan" | "stiff-plan" => Ok(Self::StiffPlan),
+            _ => Err(format!("unknown heuristic `{s}` (random, euclidean, graph, stiffplan)")),
+        }
+    }
+}
+
+impl std::fmt::Display for HeuristicKind {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// h(e) for every element.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Heuristic {
+    pub kind: HeuristicKind,
+    pub values: Vec<f64>,
+}
+
+impl Heuristic {
+    /// Random values from `seed`.
+    pub fn random(problem: &Problem, seed: u64) -> Self {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x6865_7572_6973_7469);
+        Heuristic {
+            kind: HeuristicKind::Random,
+            values: (0..problem.elements.len()).map(|_| rng.random::<f64>()).collect(),
+        }
+    }
+
+    /// z of each element's midpoint, metres.
+    pub fn euclidean(problem: &Problem) -> Self {
+        let values = (0..problem.elements.len())
+            .map(|e| {
+                let (p, q) = problem.element_points(e);
+                (p[2] + q[2]) / 2.0
+            })
+            .collect();
+        Heuristic {
+            kind: HeuristicKind::EuclideanDist,
+            values,
+        }
+    }
+
+    /// Graph distance from ground to each element's midpoint, metres
+    /// (Dijkstra from all ground nodes over element lengths).
+    pub fn graph(problem: &Problem) -> Self {
+        let d = ground_distances_m(problem);
+        let values = (0..problem.elements.len())
+            .map(|e| {
+                let [a, b] = problem.elements[e].nodes;
+                d[a].min(d[b]) + problem.element_length_m(e) / 2.0
+            })
+            .collect();
+        Heuristic {
+            kind: HeuristicKind::GraphDist,
+            values,
+        }
+    }
+
+    /// Position of each element in a given stiff sequence.
+    pub fn from_sequence(element_count: usize, order: &[usize]) -> Self {
+        let mut values = vec![f64::INFINITY; element_count];
+        for (j, &e) in order.iter().enumerate() {
+            values[e] = j as f64;
+        }
+        Heuristic {
+            kind: HeuristicKind::StiffPlan,
+            values,
+        }
+    }
+
+    pub fn value(&self, e: usize) -> f64 {
+        self.values[e]
+    }
+}
+
+/// Dijkstra distances (metres) from the set of ground nodes; ∞ if unreachable.
+pub fn ground_distances_m(problem: &Problem) -> Vec<f64> {
+    let n = problem.nodes.len();
+    let mut adj: Vec<Vec<(usize, f64)>> = vec![Vec::new(); n];
+    for (e, el) in problem.elements.iter().enumerate() {
+        let l = problem.element_length_m(e);
+        adj[el.nodes[0]].push((el.nodes[1], l));
+        adj[el.nodes[1]].push((el.nodes[0], l));
+    }
+    #[derive(PartialEq)]
+    struct Item(f64, usize);
+    impl Eq for Item {}
+    impl Ord for Item {
+        fn cmp(&self, o: &Self) -> Ordering {
+            o.0.total_cmp(&self.0).then(o.1.cmp(&self.1))
+        }
+    }
+    impl PartialOrd for Item {
+        fn partial_cmp(&self, o: &Self) -> Option<Ordering> {
+            Some(self.cmp(o))
+        }
+    }
+    let mut dist = vec![f64::INFINITY; n];
+    let mut heap = BinaryHeap::new();
+    for g in problem.ground_nodes() {
+        dist[g] = 0.0;
+        heap.push(Item(0.0, g));
+    }
+    while let Some(Item(d, u)) = heap.pop() {
+        if d > dist[u] {
+            continue;
+        }
+        for &(v, w) in &adj[u] {
+            if d + w < dist[v] {
+                dist[v] = d + w;
+                heap.push(Item(d + w, v));
+            }
+        }
+    }
+    dist
+}
