@@ -50,15 +50,33 @@ pub enum Violation {
     /// The element index is not in the problem.
     UnknownElement { index: usize, element: usize },
     /// `from`/`to` are not the element's two end nodes.
-    WrongEnds { index: usize, element: usize, from: usize, to: usize },
+    WrongEnds {
+        index: usize,
+        element: usize,
+        from: usize,
+        to: usize,
+    },
     /// The element was already printed at an earlier index.
-    Repeated { index: usize, element: usize, first: usize },
+    Repeated {
+        index: usize,
+        element: usize,
+        first: usize,
+    },
     /// The start node is neither grounded nor printed before.
-    StartNotPrinted { index: usize, element: usize, from: usize },
+    StartNotPrinted {
+        index: usize,
+        element: usize,
+        from: usize,
+    },
     /// The structure after this step is not connected to ground.
     Disconnected { index: usize, element: usize },
     /// The structure after this step deflects more than the tolerance.
-    NotStiff { index: usize, element: usize, max_translation_m: f64, node: usize },
+    NotStiff {
+        index: usize,
+        element: usize,
+        max_translation_m: f64,
+        node: usize,
+    },
     /// Elements never printed.
     Missing { elements: Vec<usize> },
 }
@@ -91,7 +109,11 @@ impl std::fmt::Display for Violation {
 
 /// Re-verifies every prefix of `sequence`: each element once, start node
 /// printed or grounded, connected, stiff; and that every element is printed.
-pub fn check_sequence(problem: &Problem, checker: &mut StiffnessChecker, sequence: &[SequenceEntry]) -> Vec<Violation> {
+pub fn check_sequence(
+    problem: &Problem,
+    checker: &mut StiffnessChecker,
+    sequence: &[SequenceEntry],
+) -> Vec<Violation> {
     let m = problem.elements.len();
     let mut out = Vec::new();
     let mut first_at = vec![None; m];
@@ -99,21 +121,37 @@ pub fn check_sequence(problem: &Problem, checker: &mut StiffnessChecker, sequenc
     let mut printed: Vec<usize> = Vec::with_capacity(m);
     for (i, s) in sequence.iter().enumerate() {
         if s.element >= m {
-            out.push(Violation::UnknownElement { index: i, element: s.element });
+            out.push(Violation::UnknownElement {
+                index: i,
+                element: s.element,
+            });
             continue;
         }
         let [a, b] = problem.elements[s.element].nodes;
         if !((s.from == a && s.to == b) || (s.from == b && s.to == a)) {
-            out.push(Violation::WrongEnds { index: i, element: s.element, from: s.from, to: s.to });
+            out.push(Violation::WrongEnds {
+                index: i,
+                element: s.element,
+                from: s.from,
+                to: s.to,
+            });
             continue;
         }
         if let Some(first) = first_at[s.element] {
-            out.push(Violation::Repeated { index: i, element: s.element, first });
+            out.push(Violation::Repeated {
+                index: i,
+                element: s.element,
+                first,
+            });
             continue;
         }
         first_at[s.element] = Some(i);
         if !node_printed[s.from] {
-            out.push(Violation::StartNotPrinted { index: i, element: s.element, from: s.from });
+            out.push(Violation::StartNotPrinted {
+                index: i,
+                element: s.element,
+                from: s.from,
+            });
         }
         node_printed[a] = true;
         node_printed[b] = true;
@@ -122,7 +160,10 @@ pub fn check_sequence(problem: &Problem, checker: &mut StiffnessChecker, sequenc
         match r.failure {
             None => {}
             Some(crate::stiffness::NotStiff::Disconnected { .. }) => {
-                out.push(Violation::Disconnected { index: i, element: s.element })
+                out.push(Violation::Disconnected {
+                    index: i,
+                    element: s.element,
+                })
             }
             Some(_) => out.push(Violation::NotStiff {
                 index: i,

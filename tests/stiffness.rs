@@ -15,7 +15,13 @@ fn frame(points_mm: &[[f64; 3]], ground: &[usize], elements: &[[usize; 2]]) -> P
         .enumerate()
         .map(|(i, p)| (*p, ground.contains(&i), [ground.contains(&i); 6]))
         .collect();
-    let els = elements.iter().map(|&nodes| Element { nodes, layer_id: None }).collect();
+    let els = elements
+        .iter()
+        .map(|&nodes| Element {
+            nodes,
+            layer_id: None,
+        })
+        .collect();
     Problem::from_parts("test".into(), pts, els, Material::pla_rod(), [0.0; 3])
 }
 
@@ -33,7 +39,10 @@ fn horizontal_cantilever_matches_wl4_over_8ei() {
         let expected = w * l.powi(4) / (8.0 * ei);
         assert!(r.stiff);
         assert_eq!(r.max_translation_node, Some(segments));
-        assert!(rel(r.max_translation_m.unwrap(), expected) < 1e-9, "{r:?} vs {expected}");
+        assert!(
+            rel(r.max_translation_m.unwrap(), expected) < 1e-9,
+            "{r:?} vs {expected}"
+        );
         // Tip rotation w·L³/(6EI) about y.
         let theta = w * l.powi(3) / (6.0 * ei);
         assert!(rel(r.max_rotation_rad.unwrap(), theta) < 1e-9);
@@ -46,10 +55,13 @@ fn horizontal_cantilever_matches_wl4_over_8ei() {
 #[test]
 fn cantilever_along_any_horizontal_direction_gives_the_same_deflection() {
     let m = Material::pla_rod();
-    let expected = m.density_kn_m3 * m.area_m2 * 0.12f64.powi(4) / (8.0 * m.youngs_modulus_kn_m2 * m.iy_m4);
+    let expected =
+        m.density_kn_m3 * m.area_m2 * 0.12f64.powi(4) / (8.0 * m.youngs_modulus_kn_m2 * m.iy_m4);
     for deg in [0.0f64, 30.0, 90.0, 135.0, 210.0] {
         let a = deg.to_radians();
-        let pts: Vec<[f64; 3]> = (0..=3).map(|i| [40.0 * i as f64 * a.cos(), 40.0 * i as f64 * a.sin(), 0.0]).collect();
+        let pts: Vec<[f64; 3]> = (0..=3)
+            .map(|i| [40.0 * i as f64 * a.cos(), 40.0 * i as f64 * a.sin(), 0.0])
+            .collect();
         let p = frame(&pts, &[0], &[[0, 1], [1, 2], [2, 3]]);
         let r = checker_for(&p, 1.0).check(&[0, 1, 2]);
         assert!(rel(r.max_translation_m.unwrap(), expected) < 1e-9, "{deg}°");
@@ -62,10 +74,15 @@ fn vertical_column_shortens_by_wl2_over_2ea() {
     let l: f64 = 0.2;
     for reversed in [false, true] {
         let pts = [[0.0, 0.0, 0.0], [0.0, 0.0, 100.0], [0.0, 0.0, 200.0]];
-        let els = if reversed { [[1, 0], [2, 1]] } else { [[0, 1], [1, 2]] };
+        let els = if reversed {
+            [[1, 0], [2, 1]]
+        } else {
+            [[0, 1], [1, 2]]
+        };
         let p = frame(&pts, &[0], &els);
         let r = checker_for(&p, 1.0).check(&[0, 1]);
-        let expected = m.density_kn_m3 * m.area_m2 * l * l / (2.0 * m.youngs_modulus_kn_m2 * m.area_m2);
+        let expected =
+            m.density_kn_m3 * m.area_m2 * l * l / (2.0 * m.youngs_modulus_kn_m2 * m.area_m2);
         assert!(rel(r.max_translation_m.unwrap(), expected) < 1e-9);
         assert_eq!(r.max_translation_node, Some(2));
     }
@@ -86,11 +103,19 @@ fn l_frame_combines_bending_and_torsion() {
     let joint = w * a.powi(4) / (8.0 * ei) + p_end * a.powi(3) / (3.0 * ei);
     let twist = torque * a / gj;
     let tip = joint + twist * b + w * b.powi(4) / (8.0 * ei);
-    let p = frame(&[[0.0, 0.0, 0.0], [80.0, 0.0, 0.0], [80.0, 50.0, 0.0]], &[0], &[[0, 1], [1, 2]]);
+    let p = frame(
+        &[[0.0, 0.0, 0.0], [80.0, 0.0, 0.0], [80.0, 50.0, 0.0]],
+        &[0],
+        &[[0, 1], [1, 2]],
+    );
     let mut c = checker_for(&p, 1.0);
     let r = c.check(&[0, 1]);
     assert_eq!(r.max_translation_node, Some(2));
-    assert!(rel(-c.displacements()[2][2], tip) < 1e-9, "{} vs {tip}", -c.displacements()[2][2]);
+    assert!(
+        rel(-c.displacements()[2][2], tip) < 1e-9,
+        "{} vs {tip}",
+        -c.displacements()[2][2]
+    );
     assert!(rel(-c.displacements()[1][2], joint) < 1e-9);
 }
 
@@ -104,7 +129,12 @@ fn subset_on_the_full_pattern_equals_a_fresh_model_of_the_subset() {
     small.elements.truncate(20);
     let mut fresh = checker_for(&small, 1.0);
     let r_fresh = fresh.check(&subset);
-    assert!(rel(r_full.max_translation_m.unwrap(), r_fresh.max_translation_m.unwrap()) < 1e-10);
+    assert!(
+        rel(
+            r_full.max_translation_m.unwrap(),
+            r_fresh.max_translation_m.unwrap()
+        ) < 1e-10
+    );
     let scale = r_fresh.max_translation_m.unwrap();
     for (a, b) in full.displacements().iter().zip(fresh.displacements()) {
         for k in 0..3 {
@@ -120,7 +150,12 @@ fn floating_subset_is_not_stiff_with_a_reason_never_nan() {
     let mut c = checker_for(&p, 1.0);
     let r = c.check(&[8, 9]);
     assert!(!r.stiff);
-    assert_eq!(r.failure, Some(NotStiff::Disconnected { elements: vec![8, 9] }));
+    assert_eq!(
+        r.failure,
+        Some(NotStiff::Disconnected {
+            elements: vec![8, 9]
+        })
+    );
     assert!(r.max_translation_m.is_none());
     // The checker recovers on the next call.
     assert!(c.check(&[0, 1, 2, 3, 8]).stiff);

@@ -9,7 +9,9 @@ use std::time::{Duration, Instant};
 use clap::Args;
 
 use filament::problem::read_problem_file;
-use filament::search::{plan_stiffness, Direction, HeuristicKind, SequenceError, SequenceRequest, Termination};
+use filament::search::{
+    plan_stiffness, Direction, HeuristicKind, SequenceError, SequenceRequest, Termination,
+};
 use filament::sequence_file::{check_sequence, SequenceEntry};
 use filament::stiffness::{StiffnessChecker, StiffnessModel, DEFAULT_TOLERANCE_M};
 
@@ -127,7 +129,11 @@ pub struct BenchSequenceArgs {
     only: Vec<String>,
     #[arg(long, value_delimiter = ',', default_value = "progression,regression")]
     algorithms: Vec<Direction>,
-    #[arg(long, value_delimiter = ',', default_value = "random,euclidean,graph,stiffplan")]
+    #[arg(
+        long,
+        value_delimiter = ',',
+        default_value = "random,euclidean,graph,stiffplan"
+    )]
     heuristics: Vec<HeuristicKind>,
     #[arg(long, default_value_t = DEFAULT_TOLERANCE_M)]
     tolerance: f64,
@@ -157,7 +163,8 @@ pub fn sequence(a: BenchSequenceArgs) -> anyhow::Result<ExitCode> {
         .filter(|p| p.extension().is_some_and(|x| x == "json"))
         .filter(|p| {
             let stem = p.file_stem().unwrap().to_string_lossy().to_string();
-            !a.skip.iter().any(|s| stem.contains(s.as_str())) && (a.only.is_empty() || a.only.iter().any(|s| stem.contains(s.as_str())))
+            !a.skip.iter().any(|s| stem.contains(s.as_str()))
+                && (a.only.is_empty() || a.only.iter().any(|s| stem.contains(s.as_str())))
         })
         .collect();
     files.sort();
@@ -185,28 +192,54 @@ pub fn sequence(a: BenchSequenceArgs) -> anyhow::Result<ExitCode> {
                     let t = Instant::now();
                     let row = match plan_stiffness(&p, &req) {
                         Err(SequenceError::CompleteStructureNotStiff(_)) => Row {
-                            problem: stem.clone(), elements: p.elements.len(), algorithm: alg, heuristic: h, seed,
-                            result: "not_stiff_complete", seconds: t.elapsed().as_secs_f64(), evaluated: 0, backtracks: 0, checks: 1, valid: None,
+                            problem: stem.clone(),
+                            elements: p.elements.len(),
+                            algorithm: alg,
+                            heuristic: h,
+                            seed,
+                            result: "not_stiff_complete",
+                            seconds: t.elapsed().as_secs_f64(),
+                            evaluated: 0,
+                            backtracks: 0,
+                            checks: 1,
+                            valid: None,
                         },
                         Err(SequenceError::StiffPlanUnavailable(_)) => Row {
-                            problem: stem.clone(), elements: p.elements.len(), algorithm: alg, heuristic: h, seed,
-                            result: "timeout", seconds: t.elapsed().as_secs_f64(), evaluated: 0, backtracks: 0, checks: 0, valid: None,
+                            problem: stem.clone(),
+                            elements: p.elements.len(),
+                            algorithm: alg,
+                            heuristic: h,
+                            seed,
+                            result: "timeout",
+                            seconds: t.elapsed().as_secs_f64(),
+                            evaluated: 0,
+                            backtracks: 0,
+                            checks: 0,
+                            valid: None,
                         },
                         Ok(r) => {
                             let valid = r.complete.then(|| {
-                                let seq: Vec<SequenceEntry> = r.sequence.iter().map(|&d| d.into()).collect();
+                                let seq: Vec<SequenceEntry> =
+                                    r.sequence.iter().map(|&d| d.into()).collect();
                                 let mut checker = filament::stiffness::checker_for(&p, a.tolerance);
                                 check_sequence(&p, &mut checker, &seq).is_empty()
                             });
                             Row {
-                                problem: stem.clone(), elements: p.elements.len(), algorithm: alg, heuristic: h, seed,
+                                problem: stem.clone(),
+                                elements: p.elements.len(),
+                                algorithm: alg,
+                                heuristic: h,
+                                seed,
                                 result: match r.termination {
                                     Termination::Solved => "solved",
                                     Termination::Exhausted => "exhausted",
                                     _ => "timeout",
                                 },
-                                seconds: r.seconds, evaluated: r.stats.evaluated, backtracks: r.stats.backtracks,
-                                checks: r.evaluator.stiffness_checks, valid,
+                                seconds: r.seconds,
+                                evaluated: r.stats.evaluated,
+                                backtracks: r.stats.backtracks,
+                                checks: r.evaluator.stiffness_checks,
+                                valid,
                             }
                         }
                     };
@@ -229,41 +262,102 @@ pub fn sequence(a: BenchSequenceArgs) -> anyhow::Result<ExitCode> {
     for r in &rows {
         csv.push_str(&format!(
             "{},{},{},{},{},{},{:.6},{},{},{},{}\n",
-            r.problem, r.elements, r.algorithm.name(), r.heuristic.name(), r.seed, r.result, r.seconds, r.evaluated, r.backtracks, r.checks,
+            r.problem,
+            r.elements,
+            r.algorithm.name(),
+            r.heuristic.name(),
+            r.seed,
+            r.result,
+            r.seconds,
+            r.evaluated,
+            r.backtracks,
+            r.checks,
             r.valid.map(|v| v.to_string()).unwrap_or_default()
         ));
     }
     write_file(&a.csv, &csv)?;
 
-    let not_stiff: std::collections::BTreeSet<&str> =
-        rows.iter().filter(|r| r.result == "not_stiff_complete").map(|r| r.problem.as_str()).collect();
+    let not_stiff: std::collections::BTreeSet<&str> = rows
+        .iter()
+        .filter(|r| r.result == "not_stiff_complete")
+        .map(|r| r.problem.as_str())
+        .collect();
     let mut out = std::io::stdout().lock();
-    writeln!(out, "\nStiffness-only sequencing, timeout {} s, {} trial(s); {} problems", a.timeout, a.trials, files.len())?;
-    writeln!(out, "Not stiff even when complete (no valid sequence, reported up front): {}", not_stiff.iter().cloned().collect::<Vec<_>>().join(", "))?;
-    writeln!(out, "{:<12} {:<10} {:>9} {:>9} {:>11} {:>10}", "algorithm", "heuristic", "solved", "rate", "mean s", "duck s")?;
+    writeln!(
+        out,
+        "\nStiffness-only sequencing, timeout {} s, {} trial(s); {} problems",
+        a.timeout,
+        a.trials,
+        files.len()
+    )?;
+    writeln!(
+        out,
+        "Not stiff even when complete (no valid sequence, reported up front): {}",
+        not_stiff.iter().cloned().collect::<Vec<_>>().join(", ")
+    )?;
+    writeln!(
+        out,
+        "{:<12} {:<10} {:>9} {:>9} {:>11} {:>10}",
+        "algorithm", "heuristic", "solved", "rate", "mean s", "duck s"
+    )?;
     let mut all_valid = true;
     for &alg in &a.algorithms {
         for &h in &a.heuristics {
             let cell: Vec<&Row> = rows
                 .iter()
-                .filter(|r| r.algorithm == alg && r.heuristic == h && r.result != "not_stiff_complete")
+                .filter(|r| {
+                    r.algorithm == alg && r.heuristic == h && r.result != "not_stiff_complete"
+                })
                 .collect();
             let solved = cell.iter().filter(|r| r.result == "solved").count();
             all_valid &= cell.iter().all(|r| r.valid != Some(false));
-            let mean = cell.iter().map(|r| if r.result == "solved" { r.seconds } else { a.timeout }).sum::<f64>() / cell.len().max(1) as f64;
+            let mean = cell
+                .iter()
+                .map(|r| {
+                    if r.result == "solved" {
+                        r.seconds
+                    } else {
+                        a.timeout
+                    }
+                })
+                .sum::<f64>()
+                / cell.len().max(1) as f64;
             let duck: Vec<String> = cell
                 .iter()
                 .filter(|r| r.problem == "duck")
-                .map(|r| if r.result == "solved" { format!("{:.2}", r.seconds) } else { r.result.to_string() })
+                .map(|r| {
+                    if r.result == "solved" {
+                        format!("{:.2}", r.seconds)
+                    } else {
+                        r.result.to_string()
+                    }
+                })
                 .collect();
             writeln!(
                 out,
                 "{:<12} {:<10} {:>5}/{:<3} {:>8.1}% {:>11.3} {:>10}",
-                alg.name(), h.name(), solved, cell.len(), 100.0 * solved as f64 / cell.len().max(1) as f64, mean,
-                if duck.is_empty() { "-".into() } else { duck.join("/") }
+                alg.name(),
+                h.name(),
+                solved,
+                cell.len(),
+                100.0 * solved as f64 / cell.len().max(1) as f64,
+                mean,
+                if duck.is_empty() {
+                    "-".into()
+                } else {
+                    duck.join("/")
+                }
             )?;
         }
     }
-    writeln!(out, "every solved sequence passes check-sequence: {all_valid}; CSV: {}", a.csv.display())?;
-    Ok(if all_valid { ExitCode::SUCCESS } else { ExitCode::from(super::EXIT_NO_RESULT) })
+    writeln!(
+        out,
+        "every solved sequence passes check-sequence: {all_valid}; CSV: {}",
+        a.csv.display()
+    )?;
+    Ok(if all_valid {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::from(super::EXIT_NO_RESULT)
+    })
 }

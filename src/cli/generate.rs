@@ -43,6 +43,12 @@ pub fn run(a: GenerateArgs) -> anyhow::Result<ExitCode> {
         Shape::Cantilever => cantilever(a.levels, a.size_mm),
     };
     write_problem_file(&p, &a.output)?;
-    println!("{}: {} nodes, {} elements → {}", p.name, p.nodes.len(), p.elements.len(), a.output.display());
+    println!(
+        "{}: {} nodes, {} elements → {}",
+        p.name,
+        p.nodes.len(),
+        p.elements.len(),
+        a.output.display()
+    );
     Ok(ExitCode::SUCCESS)
 }

@@ -19,7 +19,11 @@ use filament::sequence_file::{sha256_hex, ProblemRef};
 pub const EXIT_NO_RESULT: u8 = 3;
 
 #[derive(Parser, Debug)]
-#[command(name = "filament", version, about = "Planner for robotic spatial extrusion of frame structures")]
+#[command(
+    name = "filament",
+    version,
+    about = "Planner for robotic spatial extrusion of frame structures"
+)]
 pub struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -62,8 +66,10 @@ pub struct Loaded {
 pub fn load_problem(path: Option<&Path>) -> anyhow::Result<Loaded> {
     match path {
         Some(p) => {
-            let bytes = std::fs::read(p).with_context(|| format!("{}: cannot read", p.display()))?;
-            let text = String::from_utf8(bytes.clone()).map_err(|_| anyhow::anyhow!("{}: not UTF-8 text", p.display()))?;
+            let bytes =
+                std::fs::read(p).with_context(|| format!("{}: cannot read", p.display()))?;
+            let text = String::from_utf8(bytes.clone())
+                .map_err(|_| anyhow::anyhow!("{}: not UTF-8 text", p.display()))?;
             let problem = read_problem_str(&text, p)?;
             let reference = ProblemRef {
                 name: problem.name.clone(),
@@ -92,7 +98,10 @@ pub fn write_file(path: &PathBuf, text: &str) -> anyhow::Result<()> {
 pub fn parse_indices(text: &str, source: &str, element_count: usize) -> anyhow::Result<Vec<usize>> {
     let mut out = Vec::new();
     let mut seen = vec![false; element_count];
-    for tok in text.split(|c: char| c == ',' || c.is_whitespace()).filter(|t| !t.is_empty()) {
+    for tok in text
+        .split(|c: char| c == ',' || c.is_whitespace())
+        .filter(|t| !t.is_empty())
+    {
         let i: usize = tok
             .parse()
             .map_err(|_| anyhow::anyhow!("{source}: `{tok}` is not an element index"))?;

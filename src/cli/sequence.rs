@@ -6,7 +6,10 @@ use anyhow::Context;
 use clap::Args;
 use serde_json::{json, Value};
 
-use filament::search::{plan_stiffness, Direction, HeuristicKind, SequenceError, SequenceReport, SequenceRequest, Termination};
+use filament::search::{
+    plan_stiffness, Direction, HeuristicKind, SequenceError, SequenceReport, SequenceRequest,
+    Termination,
+};
 use filament::sequence_file::{check_sequence, SequenceEntry, SEQUENCE_FORMAT};
 use filament::stiffness::{checker_for, DEFAULT_TOLERANCE_M};
 
@@ -71,12 +74,18 @@ pub fn sequence_json(loaded: &Loaded, a: &SequenceArgs, r: &SequenceReport) -> V
 }
 
 fn source_name(a: &SequenceArgs) -> String {
-    a.problem.as_ref().map(|p| p.display().to_string()).unwrap_or_else(|| "(embedded default)".into())
+    a.problem
+        .as_ref()
+        .map(|p| p.display().to_string())
+        .unwrap_or_else(|| "(embedded default)".into())
 }
 
 pub fn run(a: SequenceArgs) -> anyhow::Result<ExitCode> {
     if !(a.tolerance > 0.0) {
-        anyhow::bail!("--tolerance: must be a positive number of metres, got {}", a.tolerance);
+        anyhow::bail!(
+            "--tolerance: must be a positive number of metres, got {}",
+            a.tolerance
+        );
     }
     if a.timeout.is_some_and(|t| !(t > 0.0) || !t.is_finite()) {
         anyhow::bail!("--timeout: must be a positive number of seconds");
@@ -106,7 +115,11 @@ pub fn run(a: SequenceArgs) -> anyhow::Result<ExitCode> {
         Some(path) => write_file(path, &text)?,
         None => println!("{text}"),
     }
-    let where_ = a.output.as_ref().map(|p| format!(" → {}", p.display())).unwrap_or_default();
+    let where_ = a
+        .output
+        .as_ref()
+        .map(|p| format!(" → {}", p.display()))
+        .unwrap_or_default();
     if report.complete {
         eprintln!(
             "{}: {} {} solved {m} elements in {:.3} s ({} evaluated, {} backtracks, {} stiffness checks){where_}",
@@ -122,7 +135,9 @@ pub fn run(a: SequenceArgs) -> anyhow::Result<ExitCode> {
     } else {
         let why = match report.termination {
             Termination::Timeout => "timed out".to_string(),
-            Termination::Exhausted => "exhausted the search space: no valid sequence exists".to_string(),
+            Termination::Exhausted => {
+                "exhausted the search space: no valid sequence exists".to_string()
+            }
             t => format!("stopped ({t:?})"),
         };
         eprintln!(
@@ -150,29 +165,45 @@ pub struct CheckArgs {
 pub fn check(a: CheckArgs) -> anyhow::Result<ExitCode> {
     let loaded = load_problem(Some(&a.problem))?;
     let file = a.sequence.display().to_string();
-    let text = std::fs::read_to_string(&a.sequence).with_context(|| format!("{file}: cannot read"))?;
-    let v: Value = serde_json::from_str(&text).with_context(|| format!("{file}: malformed JSON"))?;
+    let text =
+        std::fs::read_to_string(&a.sequence).with_context(|| format!("{file}: cannot read"))?;
+    let v: Value =
+        serde_json::from_str(&text).with_context(|| format!("{file}: malformed JSON"))?;
     let seq = v
         .get("sequence")
         .ok_or_else(|| anyhow::anyhow!("{file}: field `sequence`: missing"))?;
-    let seq: Vec<SequenceEntry> =
-        serde_json::from_value(seq.clone()).with_context(|| format!("{file}: field `sequence`: expected [{{\"element\", \"from\", \"to\"}}, …]"))?;
+    let seq: Vec<SequenceEntry> = serde_json::from_value(seq.clone()).with_context(|| {
+        format!("{file}: field `sequence`: expected [{{\"element\", \"from\", \"to\"}}, …]")
+    })?;
     if let Some(h) = v.pointer("/problem/sha256").and_then(Value::as_str) {
         if h != loaded.reference.sha256 {
-            eprintln!("warning: {file} was planned for a problem with a different sha256 than {}", a.problem.display());
+            eprintln!(
+                "warning: {file} was planned for a problem with a different sha256 than {}",
+                a.problem.display()
+            );
         }
     }
     let mut checker = checker_for(&loaded.problem, a.tolerance);
     let violations = check_sequence(&loaded.problem, &mut checker, &seq);
     if a.json {
-        println!("{}", json!({"valid": violations.is_empty(), "steps": seq.len(), "violations": violations}));
+        println!(
+            "{}",
+            json!({"valid": violations.is_empty(), "steps": seq.len(), "violations": violations})
+        );
     } else if violations.is_empty() {
-        println!("valid: {} steps, every prefix connected and stiff", seq.len());
+        println!(
+            "valid: {} steps, every prefix connected and stiff",
+            seq.len()
+        );
     } else {
         for v in &violations {
             println!("{v}");
         }
         println!("INVALID: {} violation(s)", violations.len());
     }
-    Ok(if violations.is_empty() { ExitCode::SUCCESS } else { ExitCode::from(EXIT_NO_RESULT) })
+    Ok(if violations.is_empty() {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::from(EXIT_NO_RESULT)
+    })
 }

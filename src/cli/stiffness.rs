@@ -29,7 +29,10 @@ pub struct StiffnessArgs {
 
 pub fn run(a: StiffnessArgs) -> anyhow::Result<ExitCode> {
     if !(a.tolerance > 0.0) {
-        anyhow::bail!("--tolerance: must be a positive number of metres, got {}", a.tolerance);
+        anyhow::bail!(
+            "--tolerance: must be a positive number of metres, got {}",
+            a.tolerance
+        );
     }
     let loaded = load_problem(Some(&a.problem))?;
     let p = &loaded.problem;
@@ -37,7 +40,8 @@ pub fn run(a: StiffnessArgs) -> anyhow::Result<ExitCode> {
     let elements = match (&a.elements, &a.elements_file) {
         (Some(list), _) => parse_indices(list, "--elements", m)?,
         (None, Some(f)) => {
-            let text = std::fs::read_to_string(f).with_context(|| format!("{}: cannot read", f.display()))?;
+            let text = std::fs::read_to_string(f)
+                .with_context(|| format!("{}: cannot read", f.display()))?;
             parse_indices(&text, &f.display().to_string(), m)?
         }
         (None, None) => (0..m).collect(),
@@ -64,7 +68,11 @@ pub fn run(a: StiffnessArgs) -> anyhow::Result<ExitCode> {
         if let Some(rot) = r.max_rotation_rad {
             println!("max rotation {rot:.6e} rad");
         }
-        println!("{} ({})", if r.stiff { "STIFF" } else { "NOT STIFF" }, r.reason());
+        println!(
+            "{} ({})",
+            if r.stiff { "STIFF" } else { "NOT STIFF" },
+            r.reason()
+        );
     }
     Ok(ExitCode::SUCCESS)
 }

@@ -28,7 +28,11 @@ pub enum ProblemError {
 }
 
 impl ProblemError {
-    pub(crate) fn field(file: &std::path::Path, field: impl Into<String>, reason: impl Into<String>) -> Self {
+    pub(crate) fn field(
+        file: &std::path::Path,
+        field: impl Into<String>,
+        reason: impl Into<String>,
+    ) -> Self {
         ProblemError::Field {
             file: file.to_path_buf(),
             field: field.into(),

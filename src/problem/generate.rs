@@ -26,7 +26,11 @@ pub fn lattice_tower(levels: usize, width_mm: f64, storey_mm: f64) -> Problem {
     for l in 0..=levels {
         for c in corners {
             let ground = l == 0;
-            points.push(([c[0], c[1], l as f64 * storey_mm], ground, if ground { ALL_FIXED } else { FREE }));
+            points.push((
+                [c[0], c[1], l as f64 * storey_mm],
+                ground,
+                if ground { ALL_FIXED } else { FREE },
+            ));
         }
     }
     let id = |l: usize, c: usize| l * 4 + c % 4;
@@ -34,14 +38,27 @@ pub fn lattice_tower(levels: usize, width_mm: f64, storey_mm: f64) -> Problem {
     for l in 1..=levels {
         let layer = Some(l as i64 - 1);
         for c in 0..4 {
-            elements.push(Element { nodes: [id(l - 1, c), id(l, c)], layer_id: layer });
+            elements.push(Element {
+                nodes: [id(l - 1, c), id(l, c)],
+                layer_id: layer,
+            });
         }
         for c in 0..4 {
-            let (a, b) = if l % 2 == 0 { (id(l - 1, c), id(l, c + 1)) } else { (id(l - 1, c + 1), id(l, c)) };
-            elements.push(Element { nodes: [a, b], layer_id: layer });
+            let (a, b) = if l % 2 == 0 {
+                (id(l - 1, c), id(l, c + 1))
+            } else {
+                (id(l - 1, c + 1), id(l, c))
+            };
+            elements.push(Element {
+                nodes: [a, b],
+                layer_id: layer,
+            });
         }
         for c in 0..4 {
-            elements.push(Element { nodes: [id(l, c), id(l, c + 1)], layer_id: layer });
+            elements.push(Element {
+                nodes: [id(l, c), id(l, c + 1)],
+                layer_id: layer,
+            });
         }
     }
     Problem::from_parts(
@@ -69,30 +86,54 @@ pub fn dome(rings: usize, segments: usize, radius_mm: f64) -> Problem {
             let phi = std::f64::consts::TAU * (s as f64 + 0.5 * (j % 2) as f64) / segments as f64;
             let ground = j == 0;
             points.push((
-                [radius_mm * t.sin() * phi.cos(), radius_mm * t.sin() * phi.sin(), radius_mm * (t.cos() - base_polar.cos())],
+                [
+                    radius_mm * t.sin() * phi.cos(),
+                    radius_mm * t.sin() * phi.sin(),
+                    radius_mm * (t.cos() - base_polar.cos()),
+                ],
                 ground,
                 if ground { ALL_FIXED } else { FREE },
             ));
         }
     }
     let apex = points.len();
-    points.push(([0.0, 0.0, radius_mm * (1.0 - base_polar.cos())], false, FREE));
+    points.push((
+        [0.0, 0.0, radius_mm * (1.0 - base_polar.cos())],
+        false,
+        FREE,
+    ));
     let id = |j: usize, s: usize| j * segments + s % segments;
     let mut elements = Vec::new();
     for j in 1..=rings {
         let layer = Some(j as i64 - 1);
         for s in 0..segments {
-            elements.push(Element { nodes: [id(j - 1, s), id(j, s)], layer_id: layer });
+            elements.push(Element {
+                nodes: [id(j - 1, s), id(j, s)],
+                layer_id: layer,
+            });
             // The odd rings are rotated by half a segment: the second bar of the triangle.
-            let other = if j % 2 == 1 { id(j - 1, s + 1) } else { id(j - 1, s + segments - 1) };
-            elements.push(Element { nodes: [other, id(j, s)], layer_id: layer });
+            let other = if j % 2 == 1 {
+                id(j - 1, s + 1)
+            } else {
+                id(j - 1, s + segments - 1)
+            };
+            elements.push(Element {
+                nodes: [other, id(j, s)],
+                layer_id: layer,
+            });
         }
         for s in 0..segments {
-            elements.push(Element { nodes: [id(j, s), id(j, s + 1)], layer_id: layer });
+            elements.push(Element {
+                nodes: [id(j, s), id(j, s + 1)],
+                layer_id: layer,
+            });
         }
     }
     for s in 0..segments {
-        elements.push(Element { nodes: [id(rings, s), apex], layer_id: Some(rings as i64) });
+        elements.push(Element {
+            nodes: [id(rings, s), apex],
+            layer_id: Some(rings as i64),
+        });
     }
     Problem::from_parts(
         format!("dome_{rings}x{segments}x{radius_mm}"),
@@ -110,9 +151,24 @@ pub fn cantilever(segments: usize, length_mm: f64) -> Problem {
     let points = (0..=segments)
         .map(|i| {
             let ground = i == 0;
-            ([length_mm * i as f64 / segments as f64, 0.0, 0.0], ground, if ground { ALL_FIXED } else { FREE })
+            (
+                [length_mm * i as f64 / segments as f64, 0.0, 0.0],
+                ground,
+                if ground { ALL_FIXED } else { FREE },
+            )
         })
         .collect();
-    let elements = (0..segments).map(|i| Element { nodes: [i, i + 1], layer_id: None }).collect();
-    Problem::from_parts(format!("cantilever_{segments}x{length_mm}"), points, elements, Material::pla_rod(), [0.0; 3])
+    let elements = (0..segments)
+        .map(|i| Element {
+            nodes: [i, i + 1],
+            layer_id: None,
+        })
+        .collect();
+    Problem::from_parts(
+        format!("cantilever_{segments}x{length_mm}"),
+        points,
+        elements,
+        Material::pla_rod(),
+        [0.0; 3],
+    )
 }

@@ -31,7 +31,10 @@ pub fn read_problem_str(text: &str, file: &Path) -> Result<Problem, ProblemError
     if let Some(t) = obj.get("model_type") {
         let t = r.string(t, "model_type")?;
         if t != "3D_frame" && t != "spatial_frame" {
-            return Err(r.err("model_type", format!("`{t}` is not supported (only `3D_frame` or `spatial_frame`)")));
+            return Err(r.err(
+                "model_type",
+                format!("`{t}` is not supported (only `3D_frame` or `spatial_frame`)"),
+            ));
         }
     }
     if let Some(d) = obj.get("dimension") {
@@ -46,7 +49,12 @@ pub fn read_problem_str(text: &str, file: &Path) -> Result<Problem, ProblemError
             "millimeter" | "millimeters" | "mm" => 1.0,
             "centimeter" | "centimeters" | "cm" => 10.0,
             "meter" | "meters" | "m" => 1000.0,
-            other => return Err(r.err("unit", format!("unknown length unit `{other}` (millimeter, centimeter or meter)"))),
+            other => {
+                return Err(r.err(
+                    "unit",
+                    format!("unknown length unit `{other}` (millimeter, centimeter or meter)"),
+                ))
+            }
         },
     };
     let base_origin_mm = match obj.get("base_frame_in_rob_base") {
@@ -54,7 +62,8 @@ pub fn read_problem_str(text: &str, file: &Path) -> Result<Problem, ProblemError
         Some(b) => {
             let b = r.object(b, "base_frame_in_rob_base")?;
             let o = r.required(b, "Origin", "base_frame_in_rob_base")?;
-            r.xyz(o, "base_frame_in_rob_base.Origin")?.map(|v| v * unit_scale_mm)
+            r.xyz(o, "base_frame_in_rob_base.Origin")?
+                .map(|v| v * unit_scale_mm)
         }
     };
     if let Some(u) = obj.get("uniform_material_properties") {
@@ -79,7 +88,10 @@ pub fn read_problem_str(text: &str, file: &Path) -> Result<Problem, ProblemError
             v => {
                 let g = r.number(v, &format!("{path}.is_grounded"))?;
                 if g != 0.0 && g != 1.0 {
-                    return Err(r.err(format!("{path}.is_grounded"), format!("must be 0 or 1, found {g}")));
+                    return Err(r.err(
+                        format!("{path}.is_grounded"),
+                        format!("must be 0 or 1, found {g}"),
+                    ));
                 }
                 g == 1.0
             }
@@ -91,12 +103,21 @@ pub fn read_problem_str(text: &str, file: &Path) -> Result<Problem, ProblemError
                 let f = r.array(f, &fpath)?;
                 if !f.is_empty() {
                     if f.len() != 6 {
-                        return Err(r.err(&fpath, format!("expected 6 entries (u_x u_y u_z θ_x θ_y θ_z), found {}", f.len())));
+                        return Err(r.err(
+                            &fpath,
+                            format!(
+                                "expected 6 entries (u_x u_y u_z θ_x θ_y θ_z), found {}",
+                                f.len()
+                            ),
+                        ));
                     }
                     for (k, v) in f.iter().enumerate() {
                         let x = r.number(v, &format!("{fpath}[{k}]"))?;
                         if x != 0.0 && x != 1.0 {
-                            return Err(r.err(format!("{fpath}[{k}]"), format!("must be 0 or 1, found {x}")));
+                            return Err(r.err(
+                                format!("{fpath}[{k}]"),
+                                format!("must be 0 or 1, found {x}"),
+                            ));
                         }
                         fix[k] = grounded && x == 1.0;
                     }
@@ -104,7 +125,10 @@ pub fn read_problem_str(text: &str, file: &Path) -> Result<Problem, ProblemError
             }
         }
         if grounded && !fix.iter().any(|&b| b) {
-            return Err(r.err(format!("{path}.fixities"), "a grounded node must fix at least one degree of freedom"));
+            return Err(r.err(
+                format!("{path}.fixities"),
+                "a grounded node must fix at least one degree of freedom",
+            ));
         }
         let id = match n.get("node_id") {
             None | Some(Value::Null) => i as i64,
@@ -117,7 +141,10 @@ pub fn read_problem_str(text: &str, file: &Path) -> Result<Problem, ProblemError
     let mut id_to_index = std::collections::HashMap::with_capacity(ids.len());
     for (i, id) in ids.iter().enumerate() {
         if id_to_index.insert(*id, i).is_some() {
-            return Err(r.err(format!("node_list[{i}].node_id"), format!("node_id {id} is used twice")));
+            return Err(r.err(
+                format!("node_list[{i}].node_id"),
+                format!("node_id {id} is used twice"),
+            ));
         }
     }
 
@@ -129,7 +156,10 @@ pub fn read_problem_str(text: &str, file: &Path) -> Result<Problem, ProblemError
         let ends_path = format!("{path}.end_node_ids");
         let ends = r.array(r.required(e, "end_node_ids", &path)?, &ends_path)?;
         if ends.len() != 2 {
-            return Err(r.err(&ends_path, format!("expected 2 node ids, found {}", ends.len())));
+            return Err(r.err(
+                &ends_path,
+                format!("expected 2 node ids, found {}", ends.len()),
+            ));
         }
         let mut nodes = [0usize; 2];
         for k in 0..2 {
@@ -137,7 +167,10 @@ pub fn read_problem_str(text: &str, file: &Path) -> Result<Problem, ProblemError
             nodes[k] = *id_to_index.get(&id).ok_or_else(|| {
                 r.err(
                     format!("{ends_path}[{k}]"),
-                    format!("node {id} does not exist ({} nodes in node_list)", node_list.len()),
+                    format!(
+                        "node {id} does not exist ({} nodes in node_list)",
+                        node_list.len()
+                    ),
                 )
             })?;
         }
@@ -174,7 +207,12 @@ fn read_material(r: &Walker, v: &Value) -> Result<Material, ProblemError> {
         let unit_key = format!("{key}_unit");
         if let Some(u) = m.get(&unit_key) {
             let u = r.string(u, &format!("material_properties.{unit_key}"))?;
-            let norm = |s: &str| s.replace(' ', "").to_lowercase().replace("centimeter", "cm").replace("^", "");
+            let norm = |s: &str| {
+                s.replace(' ', "")
+                    .to_lowercase()
+                    .replace("centimeter", "cm")
+                    .replace("^", "")
+            };
             if norm(u) != norm(unit) {
                 return Err(r.err(
                     format!("material_properties.{unit_key}"),
@@ -223,19 +261,25 @@ impl<'a> Walker<'a> {
         ProblemError::field(self.file, field.as_ref(), reason)
     }
     fn object<'v>(&self, v: &'v Value, path: &str) -> Result<&'v Map<String, Value>, ProblemError> {
-        v.as_object().ok_or_else(|| self.err(path, format!("expected an object, found {}", kind(v))))
+        v.as_object()
+            .ok_or_else(|| self.err(path, format!("expected an object, found {}", kind(v))))
     }
     fn array<'v>(&self, v: &'v Value, path: &str) -> Result<&'v Vec<Value>, ProblemError> {
-        v.as_array().ok_or_else(|| self.err(path, format!("expected an array, found {}", kind(v))))
+        v.as_array()
+            .ok_or_else(|| self.err(path, format!("expected an array, found {}", kind(v))))
     }
     fn string<'v>(&self, v: &'v Value, path: &str) -> Result<&'v str, ProblemError> {
-        v.as_str().ok_or_else(|| self.err(path, format!("expected a string, found {}", kind(v))))
+        v.as_str()
+            .ok_or_else(|| self.err(path, format!("expected a string, found {}", kind(v))))
     }
     fn boolean(&self, v: &Value, path: &str) -> Result<bool, ProblemError> {
-        v.as_bool().ok_or_else(|| self.err(path, format!("expected true or false, found {}", kind(v))))
+        v.as_bool()
+            .ok_or_else(|| self.err(path, format!("expected true or false, found {}", kind(v))))
     }
     fn number(&self, v: &Value, path: &str) -> Result<f64, ProblemError> {
-        let x = v.as_f64().ok_or_else(|| self.err(path, format!("expected a number, found {}", kind(v))))?;
+        let x = v
+            .as_f64()
+            .ok_or_else(|| self.err(path, format!("expected a number, found {}", kind(v))))?;
         if !x.is_finite() {
             return Err(self.err(path, "not a finite number"));
         }
@@ -254,8 +298,17 @@ impl<'a> Walker<'a> {
             }
         }
     }
-    fn required<'v>(&self, obj: &'v Map<String, Value>, key: &str, parent: &str) -> Result<&'v Value, ProblemError> {
-        let path = if parent.is_empty() { key.to_owned() } else { format!("{parent}.{key}") };
+    fn required<'v>(
+        &self,
+        obj: &'v Map<String, Value>,
+        key: &str,
+        parent: &str,
+    ) -> Result<&'v Value, ProblemError> {
+        let path = if parent.is_empty() {
+            key.to_owned()
+        } else {
+            format!("{parent}.{key}")
+        };
         obj.get(key).ok_or_else(|| self.err(path, "missing"))
     }
     fn xyz(&self, v: &Value, path: &str) -> Result<[f64; 3], ProblemError> {

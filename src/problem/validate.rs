@@ -48,7 +48,11 @@ pub fn validate_structure(p: &Problem, file: &Path) -> Result<(), ProblemError> 
         }
     }
     if !p.nodes.iter().any(|n| n.is_grounded) {
-        return Err(ProblemError::field(file, "node_list", "no ground node (no node has is_grounded = 1)"));
+        return Err(ProblemError::field(
+            file,
+            "node_list",
+            "no ground node (no node has is_grounded = 1)",
+        ));
     }
     let floating = elements_not_connected_to_ground(p);
     if !floating.is_empty() {

@@ -90,7 +90,11 @@ impl StiffnessEvaluator {
 
     /// The start node for `e` given what is printed before it: an end that
     /// is grounded or printed; the lower one when both are (printing upwards).
-    pub fn choose_direction(&mut self, printed_before: &PrintedSet, e: usize) -> Option<DirectedElement> {
+    pub fn choose_direction(
+        &mut self,
+        printed_before: &PrintedSet,
+        e: usize,
+    ) -> Option<DirectedElement> {
         self.node_printed.fill(false);
         for p in printed_before.iter() {
             for n in self.element_nodes[p] {
@@ -112,7 +116,11 @@ impl StiffnessEvaluator {
             }
         };
         let to = if from == a { b } else { a };
-        Some(DirectedElement { element: e, from, to })
+        Some(DirectedElement {
+            element: e,
+            from,
+            to,
+        })
     }
 }
 

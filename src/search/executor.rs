@@ -18,12 +18,19 @@ pub enum Termination {
 }
 
 /// Drives `search` to the end with `evaluator`, within `limits`.
-pub fn run_inline<E: Evaluator + ?Sized>(search: &mut SequenceSearch, evaluator: &mut E, limits: &Limits) -> Termination {
+pub fn run_inline<E: Evaluator + ?Sized>(
+    search: &mut SequenceSearch,
+    evaluator: &mut E,
+    limits: &Limits,
+) -> Termination {
     loop {
         if limits.deadline.is_some_and(|d| Instant::now() >= d) {
             return Termination::Timeout;
         }
-        if limits.max_evaluations.is_some_and(|m| search.stats().evaluated >= m) {
+        if limits
+            .max_evaluations
+            .is_some_and(|m| search.stats().evaluated >= m)
+        {
             return Termination::EvaluationLimit;
         }
         let Some(job) = search.next_job() else {

@@ -23,7 +23,12 @@ pub enum HeuristicKind {
 }
 
 impl HeuristicKind {
-    pub const ALL: [HeuristicKind; 4] = [Self::Random, Self::EuclideanDist, Self::GraphDist, Self::StiffPlan];
+    pub const ALL: [HeuristicKind; 4] = [
+        Self::Random,
+        Self::EuclideanDist,
+        Self::GraphDist,
+        Self::StiffPlan,
+    ];
 
     /// The CLI name.
     pub fn name(self) -> &'static str {
@@ -44,7 +49,9 @@ impl FromStr for HeuristicKind {
             "euclidean" | "euclideandist" => Ok(Self::EuclideanDist),
             "graph" | "graphdist" => Ok(Self::GraphDist),
             "stiffplan" | "stiff-plan" => Ok(Self::StiffPlan),
-            _ => Err(format!("unknown heuristic `{s}` (random, euclidean, graph, stiffplan)")),
+            _ => Err(format!(
+                "unknown heuristic `{s}` (random, euclidean, graph, stiffplan)"
+            )),
         }
     }
 }
@@ -68,7 +75,9 @@ impl Heuristic {
         let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x6865_7572_6973_7469);
         Heuristic {
             kind: HeuristicKind::Random,
-            values: (0..problem.elements.len()).map(|_| rng.random::<f64>()).collect(),
+            values: (0..problem.elements.len())
+                .map(|_| rng.random::<f64>())
+                .collect(),
         }
     }
 

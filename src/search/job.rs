@@ -69,7 +69,11 @@ impl Job {
     /// and the job only, never of who evaluates it or when.
     pub fn seed(&self, run_seed: u64) -> u64 {
         let mut h = run_seed ^ 0x9e37_79b9_7f4a_7c15;
-        for x in [self.printed_before.digest(), self.element as u64, self.attempt as u64] {
+        for x in [
+            self.printed_before.digest(),
+            self.element as u64,
+            self.attempt as u64,
+        ] {
             h = (h ^ x).wrapping_mul(0xff51_afd7_ed55_8ccd);
             h ^= h >> 33;
         }

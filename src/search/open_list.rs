@@ -82,7 +82,11 @@ impl OpenList {
             seq: self.next_seq,
         };
         self.next_seq += 1;
-        self.heap.push(SearchNode { key, state, element });
+        self.heap.push(SearchNode {
+            key,
+            state,
+            element,
+        });
     }
 
     pub fn pop(&mut self) -> Option<SearchNode> {

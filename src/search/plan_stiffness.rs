@@ -54,7 +54,10 @@ pub enum SequenceError {
 }
 
 /// Plans a stiffness-only sequence for `problem`.
-pub fn plan_stiffness(problem: &Problem, req: &SequenceRequest) -> Result<SequenceReport, SequenceError> {
+pub fn plan_stiffness(
+    problem: &Problem,
+    req: &SequenceRequest,
+) -> Result<SequenceReport, SequenceError> {
     let t0 = Instant::now();
     let limits = Limits {
         deadline: req.timeout.map(|t| t0 + t),
@@ -75,7 +78,8 @@ pub fn plan_stiffness(problem: &Problem, req: &SequenceRequest) -> Result<Sequen
         HeuristicKind::EuclideanDist => Heuristic::euclidean(problem),
         HeuristicKind::GraphDist => Heuristic::graph(problem),
         HeuristicKind::StiffPlan => {
-            let order = stiff_plan(problem, &mut evaluator, &limits).map_err(SequenceError::StiffPlanUnavailable)?;
+            let order = stiff_plan(problem, &mut evaluator, &limits)
+                .map_err(SequenceError::StiffPlanUnavailable)?;
             let order: Vec<usize> = order.iter().map(|d| d.element).collect();
             Heuristic::from_sequence(problem.elements.len(), &order)
         }
@@ -104,7 +108,11 @@ pub fn plan_stiffness(problem: &Problem, req: &SequenceRequest) -> Result<Sequen
 }
 
 /// The StiffPlan heuristic's plan: PROGRESSION with EuclideanDist, stiffness only.
-pub fn stiff_plan(problem: &Problem, evaluator: &mut StiffnessEvaluator, limits: &Limits) -> Result<Vec<DirectedElement>, Termination> {
+pub fn stiff_plan(
+    problem: &Problem,
+    evaluator: &mut StiffnessEvaluator,
+    limits: &Limits,
+) -> Result<Vec<DirectedElement>, Termination> {
     let h = Heuristic::euclidean(problem);
     let config = SearchConfig {
         direction: Direction::Progression,

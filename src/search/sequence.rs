@@ -168,7 +168,13 @@ impl SequenceSearch {
         self.stats.evaluated += 1;
         let requeue = |s: &mut Self| {
             let r = s.remaining(node.state);
-            s.open.push(node.key.attempts + 1, r, node.key.h, node.state, node.element);
+            s.open.push(
+                node.key.attempts + 1,
+                r,
+                node.key.h,
+                node.state,
+                node.element,
+            );
             s.stats.pushed += 1;
         };
         match outcome {
@@ -214,7 +220,9 @@ impl SequenceSearch {
         let mut out = Vec::new();
         while let Some(via) = self.states[s as usize].via {
             out.push(via);
-            s = self.states[s as usize].parent.expect("a state with `via` has a parent");
+            s = self.states[s as usize]
+                .parent
+                .expect("a state with `via` has a parent");
         }
         // Walking up from a PROGRESSION state gives the last printed first;
         // from a REGRESSION state, the last removed (= first printed) first.
@@ -248,10 +256,21 @@ impl SequenceSearch {
         }
     }
 
-    fn add_state(&mut self, printed: PrintedSet, parent: Option<StateId>, via: Option<DirectedElement>, depth: u32) -> StateId {
+    fn add_state(
+        &mut self,
+        printed: PrintedSet,
+        parent: Option<StateId>,
+        via: Option<DirectedElement>,
+        depth: u32,
+    ) -> StateId {
         let id = self.states.len() as StateId;
         self.visited.insert(printed.clone(), id);
-        self.states.push(State { printed, parent, via, depth });
+        self.states.push(State {
+            printed,
+            parent,
+            via,
+            depth,
+        });
         self.stats.states += 1;
         if depth as usize > self.stats.best_depth || self.states.len() == 1 {
             self.stats.best_depth = depth as usize;

@@ -80,7 +80,9 @@ impl StiffnessChecker {
     pub fn new(model: Arc<StiffnessModel>) -> Self {
         let par = Par::Seq;
         let req = StackReq::any_of(&[
-            model.symbolic.factorize_numeric_llt_scratch::<f64>(par, Default::default()),
+            model
+                .symbolic
+                .factorize_numeric_llt_scratch::<f64>(par, Default::default()),
             model.symbolic.solve_in_place_scratch::<f64>(1, par),
         ]);
         let n_nodes = model.n_nodes;

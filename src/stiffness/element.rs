@@ -20,10 +20,18 @@ pub fn local_axes(p0: [f64; 3], p1: [f64; 3]) -> Option<Matrix3<f64>> {
         return None;
     }
     let x = d / len;
-    let reference = if x.z.abs() > 1.0 - 1e-9 { Vector3::x() } else { Vector3::z() };
+    let reference = if x.z.abs() > 1.0 - 1e-9 {
+        Vector3::x()
+    } else {
+        Vector3::z()
+    };
     let y = reference.cross(&x).normalize();
     let z = x.cross(&y);
-    Some(Matrix3::from_rows(&[x.transpose(), y.transpose(), z.transpose()]))
+    Some(Matrix3::from_rows(&[
+        x.transpose(),
+        y.transpose(),
+        z.transpose(),
+    ]))
 }
 
 /// Element stiffness in local coordinates (McGuire, Gallagher & Ziemian).

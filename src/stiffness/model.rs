@@ -105,7 +105,15 @@ impl StiffnessModel {
         }
         let node_dofs: Vec<[u32; 6]> = natural
             .iter()
-            .map(|d| d.map(|k| if k == FIXED { FIXED } else { inv[k as usize] as u32 }))
+            .map(|d| {
+                d.map(|k| {
+                    if k == FIXED {
+                        FIXED
+                    } else {
+                        inv[k as usize] as u32
+                    }
+                })
+            })
             .collect();
 
         // The symbolic factorisation reads one triangle; find out which on the
@@ -138,7 +146,8 @@ impl StiffnessModel {
             // Supernodal always: faer's automatic choice picks the simplicial
             // kernel for these frames, 2.6× slower on klein_bottle (1.45 vs 0.57 ms).
             CholeskySymbolicParams {
-                supernodal_flop_ratio_threshold: faer::sparse::linalg::SupernodalThreshold::FORCE_SUPERNODAL,
+                supernodal_flop_ratio_threshold:
+                    faer::sparse::linalg::SupernodalThreshold::FORCE_SUPERNODAL,
                 ..Default::default()
             },
         )
@@ -147,7 +156,11 @@ impl StiffnessModel {
             SymbolicCholeskyRaw::Simplicial(_) => Side::Upper,
             SymbolicCholeskyRaw::Supernodal(_) => Side::Lower,
         };
-        let matrix = if side == Side::Upper { upper } else { build(Side::Lower) };
+        let matrix = if side == Side::Upper {
+            upper
+        } else {
+            build(Side::Lower)
+        };
 
         let position = |r: usize, c: usize| -> u32 {
             let (r, c) = match side {
@@ -166,7 +179,8 @@ impl StiffnessModel {
         let (mut load_dof, mut load_val) = (Vec::new(), Vec::new());
         for e in 0..n_el {
             let dofs = el_dofs(&node_dofs, e);
-            let k = global_stiffness(problem, e).expect("valid problems have no zero-length element");
+            let k =
+                global_stiffness(problem, e).expect("valid problems have no zero-length element");
             for i in 0..12 {
                 for j in i..12 {
                     if dofs[i] != FIXED && dofs[j] != FIXED {
@@ -240,7 +254,13 @@ fn amd_order(a: SymbolicSparseColMatRef<'_, usize>) -> (Vec<usize>, Vec<usize>) 
     let mut perm = vec![0usize; n];
     let mut perm_inv = vec![0usize; n];
     let mut mem = MemBuffer::new(amd::order_scratch::<usize>(n, a.compute_nnz()));
-    amd::order(&mut perm, &mut perm_inv, a, amd::Control::default(), MemStack::new(&mut mem))
-        .expect("AMD ordering");
+    amd::order(
+        &mut perm,
+        &mut perm_inv,
+        a,
+        amd::Control::default(),
+        MemStack::new(&mut mem),
+    )
+    .expect("AMD ordering");
     (perm, perm_inv)
 }

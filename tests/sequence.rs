@@ -1,0 +1,371 @@
+//! Stiffness-only sequence planning: every algorithm × heuristic solves the
+//! generated structures with valid sequences, runs are reproducible, the
+//! search core's persistence and visited set behave, and the sequence
+//! checker catches each kind of corrupted sequence.
+
+use std::path::Path;
+use std::time::Duration;
+
+use filament::problem::generate::{dome, lattice_tower};
+use filament::problem::{Element, Material, Problem};
+use filament::search::open_list::OpenList;
+use filament::search::{
+    plan_stiffness, run_inline, DirectedElement, Direction, Evaluator, Failure, HeuristicKind, Job,
+    Limits, Outcome, SearchConfig, SequenceError, SequenceRequest, SequenceSearch,
+    StiffnessEvaluator, Termination,
+};
+use filament::sequence_file::{check_sequence, SequenceEntry, Violation};
+use filament::stiffness::checker_for;
+
+fn request(direction: Direction, heuristic: HeuristicKind, seed: u64) -> SequenceRequest {
+    SequenceRequest {
+        direction,
+        heuristic,
+        seed,
+        timeout: Some(Duration::from_secs(60)),
+        tolerance_m: 1.5e-3,
+        max_evaluations: None,
+    }
+}
+
+fn entries(seq: &[DirectedElement]) -> Vec<SequenceEntry> {
+    seq.iter().map(|&d| d.into()).collect()
+}
+
+#[test]
+fn every_algorithm_and_heuristic_solves_generated_structures_validly() {
+    for p in [lattice_tower(5, 60.0, 40.0), dome(3, 8, 80.0)] {
+        for dir in [Direction::Progression, Direction::Regression] {
+            for h in HeuristicKind::ALL {
+                let r = plan_stiffness(&p, &request(dir, h, 1)).unwrap();
+                assert_eq!(r.termination, Termination::Solved, "{} {dir:?} {h}", p.name);
+                assert!(r.complete);
+                assert_eq!(r.sequence.len(), p.elements.len());
+                let v = check_sequence(&p, &mut checker_for(&p, 1.5e-3), &entries(&r.sequence));
+                assert!(v.is_empty(), "{} {dir:?} {h}: {v:?}", p.name);
+                assert!(r.stats.evaluated >= p.elements.len() as u64);
+                assert!(r.evaluator.stiffness_checks >= 1);
+            }
+        }
+    }
+}
+
+#[test]
+fn runs_are_reproducible_and_the_seed_matters_for_random() {
+    let p = dome(3, 10, 80.0);
+    for dir in [Direction::Progression, Direction::Regression] {
+        let a = plan_stiffness(&p, &request(dir, HeuristicKind::Random, 7)).unwrap();
+        let b = plan_stiffness(&p, &request(dir, HeuristicKind::Random, 7)).unwrap();
+        assert_eq!(a.sequence, b.sequence);
+        assert_eq!(a.stats, b.stats);
+        let c = plan_stiffness(&p, &request(dir, HeuristicKind::Random, 8)).unwrap();
+        assert_ne!(
+            a.sequence, c.sequence,
+            "{dir:?}: different seeds, different tie breaking"
+        );
+    }
+}
+
+#[test]
+fn euclidean_progression_prints_bottom_up_and_regression_stiffplan_follows_the_stiff_plan() {
+    let p = lattice_tower(4, 60.0, 40.0);
+    let prog = plan_stiffness(
+        &p,
+        &request(Direction::Progression, HeuristicKind::EuclideanDist, 0),
+    )
+    .unwrap();
+    let z = |e: usize| {
+        let (a, b) = p.element_points(e);
+        (a[2] + b[2]) / 2.0
+    };
+    // No backtracking needed on a tower: midpoints never go down by more than a storey.
+    assert_eq!(prog.stats.backtracks, 0);
+    assert!(prog
+        .sequence
+        .windows(2)
+        .all(|w| z(w[1].element) >= z(w[0].element) - 0.040 - 1e-9));
+    let reg = plan_stiffness(
+        &p,
+        &request(Direction::Regression, HeuristicKind::StiffPlan, 0),
+    )
+    .unwrap();
+    let order = |s: &[DirectedElement]| s.iter().map(|d| d.element).collect::<Vec<_>>();
+    assert_eq!(
+        order(&reg.sequence),
+        order(&prog.sequence),
+        "regression with StiffPlan reproduces the stiff plan"
+    );
+    assert_eq!(reg.stats.backtracks, 0);
+}
+
+/// A beam between two supports: each half alone is a cantilever that
+/// deflects more than the whole, clamped at both ends.
+fn two_span_beam() -> Problem {
+    let pts = vec![
+        ([0.0, 0.0, 0.0], true, [true; 6]),
+        ([150.0, 0.0, 0.0], false, [false; 6]),
+        ([300.0, 0.0, 0.0], true, [true; 6]),
+    ];
+    let els = vec![
+        Element {
+            nodes: [0, 1],
+            layer_id: None,
+        },
+        Element {
+            nodes: [1, 2],
+            layer_id: None,
+        },
+    ];
+    Problem::from_parts("beam".into(), pts, els, Material::pla_rod(), [0.0; 3])
+}
+
+#[test]
+fn exhausting_the_search_proves_no_sequence_exists() {
+    let p = two_span_beam();
+    let whole = checker_for(&p, 1.0)
+        .check(&[0, 1])
+        .max_translation_m
+        .unwrap();
+    let half = checker_for(&p, 1.0).check(&[0]).max_translation_m.unwrap();
+    // Cantilever of L/2: w(L/2)⁴/8EI; clamped–clamped midspan: wL⁴/384EI — 3× less.
+    assert!((half / whole - 3.0).abs() < 1e-6, "{}", half / whole);
+    let tol = (whole * half).sqrt();
+    for dir in [Direction::Progression, Direction::Regression] {
+        let mut req = request(dir, HeuristicKind::EuclideanDist, 0);
+        req.tolerance_m = tol;
+        let r = plan_stiffness(&p, &req).unwrap();
+        assert_eq!(r.termination, Termination::Exhausted, "{dir:?}");
+        assert!(!r.complete && r.sequence.is_empty());
+    }
+    let mut req = request(Direction::Progression, HeuristicKind::EuclideanDist, 0);
+    req.tolerance_m = whole / 2.0;
+    match plan_stiffness(&p, &req) {
+        Err(SequenceError::CompleteStructureNotStiff(r)) => {
+            assert!(r.max_translation_m.unwrap() > whole / 2.0)
+        }
+        other => panic!("expected CompleteStructureNotStiff, got {other:?}"),
+    }
+}
+
+#[test]
+fn a_stopped_search_returns_its_best_partial_sequence() {
+    let p = lattice_tower(6, 60.0, 40.0);
+    for (dir, kind) in [
+        (Direction::Progression, "prefix"),
+        (Direction::Regression, "suffix"),
+    ] {
+        let mut req = request(dir, HeuristicKind::GraphDist, 0);
+        req.max_evaluations = Some(30);
+        let r = plan_stiffness(&p, &req).unwrap();
+        assert_eq!(r.termination, Termination::EvaluationLimit);
+        assert!(!r.complete);
+        assert_eq!(r.sequence.len(), r.stats.best_depth);
+        assert!(
+            r.sequence.len() > 10 && r.sequence.len() < p.elements.len(),
+            "{kind}"
+        );
+        if dir == Direction::Progression {
+            // A valid prefix: only the Missing violation remains.
+            let v = check_sequence(&p, &mut checker_for(&p, 1.5e-3), &entries(&r.sequence));
+            assert!(matches!(v.as_slice(), [Violation::Missing { .. }]), "{v:?}");
+        }
+    }
+}
+
+#[test]
+fn open_list_orders_by_attempts_then_remaining_then_h() {
+    let mut o = OpenList::new();
+    o.push(1, 0, 0.0, 0, 10); // retried: last
+    o.push(0, 5, -1.0, 0, 11);
+    o.push(0, 3, 9.0, 0, 12); // fewest remaining: first
+    o.push(0, 5, -2.0, 0, 13);
+    let order: Vec<usize> = std::iter::from_fn(|| o.pop().map(|n| n.element)).collect();
+    assert_eq!(order, vec![12, 13, 11, 10]);
+}
+
+/// Fails every element's first attempt (as a sampler would), then delegates.
+struct FlakyEvaluator {
+    inner: StiffnessEvaluator,
+    attempts_seen: Vec<u32>,
+}
+
+impl Evaluator for FlakyEvaluator {
+    fn evaluate(&mut self, job: &Job) -> Outcome {
+        self.attempts_seen.push(job.attempt);
+        if job.attempt == 0 {
+            return Outcome::Failed(Failure::NotStiff);
+        }
+        self.inner.evaluate(job)
+    }
+}
+
+#[test]
+fn persistence_requeues_failed_nodes_with_one_more_attempt() {
+    let p = lattice_tower(2, 60.0, 40.0);
+    let h = filament::search::Heuristic::euclidean(&p);
+    let config = SearchConfig {
+        direction: Direction::Progression,
+        persist_successes: false,
+    };
+    let mut search = SequenceSearch::new(&p, &h.values, config);
+    // The same job comes back until it is completed.
+    let j1 = search.next_job().unwrap();
+    assert_eq!(search.next_job().unwrap(), j1);
+    let mut ev = FlakyEvaluator {
+        inner: StiffnessEvaluator::new(&p, checker_for(&p, 1.5e-3)),
+        attempts_seen: vec![],
+    };
+    search.complete(ev.evaluate(&j1));
+    let t = run_inline(&mut search, &mut ev, &Limits::default());
+    assert_eq!(t, Termination::Solved);
+    assert!(search.stats().failed > 0);
+    assert!(ev.attempts_seen.contains(&1));
+    let seq = search.solution().unwrap();
+    assert!(check_sequence(&p, &mut checker_for(&p, 1.5e-3), &entries(&seq)).is_empty());
+}
+
+#[test]
+fn checker_catches_each_kind_of_corrupted_sequence() {
+    let p = lattice_tower(3, 60.0, 40.0);
+    let good = entries(
+        &plan_stiffness(
+            &p,
+            &request(Direction::Progression, HeuristicKind::EuclideanDist, 0),
+        )
+        .unwrap()
+        .sequence,
+    );
+    let check = |s: &[SequenceEntry]| check_sequence(&p, &mut checker_for(&p, 1.5e-3), s);
+    assert!(check(&good).is_empty());
+
+    let mut s = good.clone();
+    s[5] = s[2];
+    assert!(check(&s).iter().any(|v| matches!(
+        v,
+        Violation::Repeated {
+            index: 5,
+            first: 2,
+            ..
+        }
+    )));
+    assert!(check(&s)
+        .iter()
+        .any(|v| matches!(v, Violation::Missing { .. })));
+
+    let mut s = good.clone();
+    s[4].to = (s[4].to + 1) % p.nodes.len();
+    assert!(check(&s)
+        .iter()
+        .any(|v| matches!(v, Violation::WrongEnds { index: 4, .. })));
+
+    let mut s = good.clone();
+    s[3].element = 999;
+    assert!(check(&s).iter().any(|v| matches!(
+        v,
+        Violation::UnknownElement {
+            index: 3,
+            element: 999
+        }
+    )));
+
+    // Print the top ring first: its start node is neither grounded nor printed.
+    let mut s = good.clone();
+    let last = s.len() - 1;
+    s.swap(0, last);
+    let v = check(&s);
+    assert!(
+        v.iter()
+            .any(|v| matches!(v, Violation::StartNotPrinted { index: 0, .. })),
+        "{v:?}"
+    );
+    assert!(
+        v.iter()
+            .any(|v| matches!(v, Violation::Disconnected { index: 0, .. })),
+        "{v:?}"
+    );
+
+    let mut s = good.clone();
+    s.truncate(10);
+    assert!(
+        matches!(check(&s).as_slice(), [Violation::Missing { elements }] if elements.len() == p.elements.len() - 10)
+    );
+
+    // Reversed direction of a first-storey column: starts at an unprinted node.
+    let mut s = good.clone();
+    let e0 = s[0];
+    s[0] = SequenceEntry {
+        element: e0.element,
+        from: e0.to,
+        to: e0.from,
+    };
+    assert!(check(&s)
+        .iter()
+        .any(|v| matches!(v, Violation::StartNotPrinted { index: 0, .. })));
+}
+
+#[test]
+fn checker_catches_a_prefix_that_is_not_stiff() {
+    let p = two_span_beam();
+    let whole = checker_for(&p, 1.0)
+        .check(&[0, 1])
+        .max_translation_m
+        .unwrap();
+    let half = checker_for(&p, 1.0).check(&[0]).max_translation_m.unwrap();
+    let tol = (whole * half).sqrt();
+    let s = [
+        SequenceEntry {
+            element: 0,
+            from: 0,
+            to: 1,
+        },
+        SequenceEntry {
+            element: 1,
+            from: 1,
+            to: 2,
+        },
+    ];
+    let v = check_sequence(&p, &mut checker_for(&p, tol), &s);
+    assert!(
+        matches!(
+            v.as_slice(),
+            [Violation::NotStiff {
+                index: 0,
+                element: 0,
+                node: 1,
+                ..
+            }]
+        ),
+        "{v:?}"
+    );
+}
+
+#[test]
+fn catalogue_four_frame_and_simple_frame_solve_in_every_cell() {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/problems/extrusion");
+    for name in [
+        "four-frame.json",
+        "simple_frame.json",
+        "topopt-101_tiny.json",
+    ] {
+        let path = dir.join(name);
+        if !path.exists() {
+            eprintln!("skipping {name}: ../shared not present");
+            continue;
+        }
+        let p = filament::problem::read_problem_file(&path).unwrap();
+        for d in [Direction::Progression, Direction::Regression] {
+            for h in [
+                HeuristicKind::EuclideanDist,
+                HeuristicKind::GraphDist,
+                HeuristicKind::StiffPlan,
+            ] {
+                let r = plan_stiffness(&p, &request(d, h, 0)).unwrap();
+                assert!(r.complete, "{name} {d:?} {h}");
+                assert!(
+                    check_sequence(&p, &mut checker_for(&p, 1.5e-3), &entries(&r.sequence))
+                        .is_empty()
+                );
+            }
+        }
+    }
+}
