@@ -204,13 +204,18 @@ pub fn sequence(a: BenchSequenceArgs) -> anyhow::Result<ExitCode> {
                             checks: 1,
                             valid: None,
                         },
-                        Err(SequenceError::StiffPlanUnavailable(_)) => Row {
+                        Err(SequenceError::StiffPlanUnavailable(inner)) => Row {
                             problem: stem.clone(),
                             elements: p.elements.len(),
                             algorithm: alg,
                             heuristic: h,
                             seed,
-                            result: "timeout",
+                            // The stiff plan's own PROGRESSION search ended without a plan.
+                            result: if inner == Termination::Exhausted {
+                                "exhausted"
+                            } else {
+                                "timeout"
+                            },
                             seconds: t.elapsed().as_secs_f64(),
                             evaluated: 0,
                             backtracks: 0,
