@@ -119,14 +119,16 @@ fn two_span_beam() -> Problem {
     Problem::from_parts("beam".into(), pts, els, Material::pla_rod(), [0.0; 3])
 }
 
+/// Max deflection (m) of the whole beam and of the first half alone.
+fn beam_deflections(p: &Problem) -> (f64, f64) {
+    let max = |set: &[usize]| checker_for(p, 1.0).check(set).max_translation_m.unwrap();
+    (max(&[0, 1]), max(&[0]))
+}
+
 #[test]
 fn exhausting_the_search_proves_no_sequence_exists() {
     let p = two_span_beam();
-    let whole = checker_for(&p, 1.0)
-        .check(&[0, 1])
-        .max_translation_m
-        .unwrap();
-    let half = checker_for(&p, 1.0).check(&[0]).max_translation_m.unwrap();
+    let (whole, half) = beam_deflections(&p);
     // Cantilever of L/2: w(L/2)⁴/8EI; clamped–clamped midspan: wL⁴/384EI — 3× less.
     assert!((half / whole - 3.0).abs() < 1e-6, "{}", half / whole);
     let tol = (whole * half).sqrt();
@@ -306,11 +308,7 @@ fn checker_catches_each_kind_of_corrupted_sequence() {
 #[test]
 fn checker_catches_a_prefix_that_is_not_stiff() {
     let p = two_span_beam();
-    let whole = checker_for(&p, 1.0)
-        .check(&[0, 1])
-        .max_translation_m
-        .unwrap();
-    let half = checker_for(&p, 1.0).check(&[0]).max_translation_m.unwrap();
+    let (whole, half) = beam_deflections(&p);
     let tol = (whole * half).sqrt();
     let s = [
         SequenceEntry {
