@@ -8,6 +8,7 @@
 //! `../shared/paper`).
 
 pub mod problem;
+pub mod robot;
 pub mod search;
 pub mod sequence_file;
 pub mod stiffness;

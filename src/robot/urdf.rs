@@ -1,0 +1,360 @@
+//! URDF → kinematic tree, with collision shapes (primitives and STL meshes).
+
+use std::collections::{HashMap, VecDeque};
+use std::path::{Path, PathBuf};
+
+use nalgebra::{Isometry3, Translation3, Unit, UnitQuaternion, Vector3};
+
+use super::{
+    CollisionGeometry, Geometry, JointLimit, JointMotion, Link, LinkParent, RobotError, DOF,
+};
+
+/// The parts of a URDF the planner uses.
+pub(crate) struct Tree {
+    pub name: String,
+    pub links: Vec<Link>,
+    pub joint_names: Vec<String>,
+    pub limits: [JointLimit; DOF],
+    pub tcp_link: usize,
+}
+
+/// Pose of a URDF `origin` (xyz in metres, fixed-axis roll–pitch–yaw in radians).
+fn pose_of(o: &urdf_rs::Pose) -> Isometry3<f64> {
+    let [x, y, z] = o.xyz.0;
+    let [r, p, yw] = o.rpy.0;
+    Isometry3::from_parts(
+        Translation3::new(x, y, z),
+        UnitQuaternion::from_euler_angles(r, p, yw),
+    )
+}
+
+pub(crate) fn read_tree(
+    text: &str,
+    file: &Path,
+    mesh_dir: Option<&Path>,
+    tcp_name: &str,
+) -> Result<Tree, RobotError> {
+    let urdf = urdf_rs::read_from_string(text).map_err(|e| RobotError::Urdf {
+        file: file.to_path_buf(),
+        reason: e.to_string(),
+    })?;
+    if urdf.links.is_empty() {
+        return Err(RobotError::Urdf {
+            file: file.to_path_buf(),
+            reason: "it has no <link>".into(),
+        });
+    }
+    let mut by_name: HashMap<&str, usize> = HashMap::new();
+    for (i, l) in urdf.links.iter().enumerate() {
+        if by_name.insert(l.name.as_str(), i).is_some() {
+            return Err(RobotError::field(
+                file,
+                format!("link `{}`", l.name),
+                "defined twice",
+            ));
+        }
+    }
+    // child link → joint
+    let mut parent_joint: HashMap<usize, usize> = HashMap::new();
+    let mut children: Vec<Vec<usize>> = vec![Vec::new(); urdf.links.len()];
+    for (j, joint) in urdf.joints.iter().enumerate() {
+        let item = format!("joint `{}`", joint.name);
+        let parent = *by_name.get(joint.parent.link.as_str()).ok_or_else(|| {
+            RobotError::field(
+                file,
+                &item,
+                format!("parent link `{}` does not exist", joint.parent.link),
+            )
+        })?;
+        let child = *by_name.get(joint.child.link.as_str()).ok_or_else(|| {
+            RobotError::field(
+                file,
+                &item,
+                format!("child link `{}` does not exist", joint.child.link),
+            )
+        })?;
+        if parent_joint.insert(child, j).is_some() {
+            return Err(RobotError::field(
+                file,
+                &item,
+                format!("link `{}` already has a parent joint", joint.child.link),
+            ));
+        }
+        children[parent].push(child);
+    }
+    let roots: Vec<usize> = (0..urdf.links.len())
+        .filter(|i| !parent_joint.contains_key(i))
+        .collect();
+    if roots.len() != 1 {
+        let names: Vec<&str> = roots.iter().map(|&i| urdf.links[i].name.as_str()).collect();
+        return Err(RobotError::Urdf {
+            file: file.to_path_buf(),
+            reason: format!(
+                "the links must form one tree, but {} have no parent: {}",
+                names.len(),
+                names.join(", ")
+            ),
+        });
+    }
+    // Breadth-first order from the root: parents before children.
+    let mut order = Vec::with_capacity(urdf.links.len());
+    let mut queue = VecDeque::from([roots[0]]);
+    while let Some(l) = queue.pop_front() {
+        order.push(l);
+        queue.extend(children[l].iter().copied());
+    }
+    if order.len() != urdf.links.len() {
+        return Err(RobotError::Urdf {
+            file: file.to_path_buf(),
+            reason: "the joints form a cycle".into(),
+        });
+    }
+    let mut new_index = vec![0usize; urdf.links.len()];
+    for (k, &l) in order.iter().enumerate() {
+        new_index[l] = k;
+    }
+    let tcp_old = *by_name.get(tcp_name).ok_or_else(|| RobotError::Urdf {
+        file: file.to_path_buf(),
+        reason: format!("it has no TCP link `{tcp_name}`"),
+    })?;
+    // Movable joints on the path root → TCP, in chain order.
+    let mut path = Vec::new();
+    let mut l = tcp_old;
+    while let Some(&j) = parent_joint.get(&l) {
+        path.push(j);
+        l = by_name[urdf.joints[j].parent.link.as_str()];
+    }
+    path.reverse();
+    let mut chain_index: HashMap<usize, usize> = HashMap::new();
+    let mut joint_names = Vec::new();
+    let mut limits = Vec::new();
+    for &j in &path {
+        let joint = &urdf.joints[j];
+        let item = format!("joint `{}`", joint.name);
+        match joint.joint_type {
+            urdf_rs::JointType::Fixed => {}
+            urdf_rs::JointType::Revolute | urdf_rs::JointType::Continuous => {
+                let (lo, hi) = if joint.joint_type == urdf_rs::JointType::Continuous {
+                    (-2.0 * std::f64::consts::PI, 2.0 * std::f64::consts::PI)
+                } else {
+                    (joint.limit.lower, joint.limit.upper)
+                };
+                if !(lo.is_finite() && hi.is_finite() && lo < hi) {
+                    return Err(RobotError::field(
+                        file,
+                        &item,
+                        format!("limit lower={lo} upper={hi} is not a finite interval with lower < upper"),
+                    ));
+                }
+                chain_index.insert(j, joint_names.len());
+                joint_names.push(joint.name.clone());
+                limits.push(JointLimit {
+                    lower_rad: lo,
+                    upper_rad: hi,
+                });
+            }
+            ref other => {
+                return Err(RobotError::field(
+                    file,
+                    &item,
+                    format!(
+                        "{other:?} joints are not supported (revolute, continuous and fixed are)"
+                    ),
+                ))
+            }
+        }
+    }
+    if joint_names.len() != DOF {
+        return Err(RobotError::Urdf {
+            file: file.to_path_buf(),
+            reason: format!(
+                "the chain from `{}` to `{tcp_name}` has {} movable joints; the planner needs {DOF}",
+                urdf.links[roots[0]].name,
+                joint_names.len()
+            ),
+        });
+    }
+    let mut links = Vec::with_capacity(order.len());
+    for &old in &order {
+        let ul = &urdf.links[old];
+        let parent = match parent_joint.get(&old) {
+            None => None,
+            Some(&j) => {
+                let joint = &urdf.joints[j];
+                let motion = match chain_index.get(&j) {
+                    Some(&index) => {
+                        let a = Vector3::from(joint.axis.xyz.0);
+                        let axis = Unit::try_new(a, 1e-9).ok_or_else(|| {
+                            RobotError::field(
+                                file,
+                                format!("joint `{}`", joint.name),
+                                "axis has zero length",
+                            )
+                        })?;
+                        JointMotion::Revolute { index, axis }
+                    }
+                    None if joint.joint_type == urdf_rs::JointType::Fixed => JointMotion::Fixed,
+                    None => {
+                        return Err(RobotError::field(
+                            file,
+                            format!("joint `{}`", joint.name),
+                            format!("movable, but not on the chain to the TCP `{tcp_name}`"),
+                        ))
+                    }
+                };
+                Some(LinkParent {
+                    link: new_index[by_name[joint.parent.link.as_str()]],
+                    joint_name: joint.name.clone(),
+                    origin: pose_of(&joint.origin),
+                    motion,
+                })
+            }
+        };
+        let mut collision = Vec::new();
+        for c in &ul.collision {
+            let geometry = read_geometry(&c.geometry, file, &ul.name, mesh_dir)?;
+            collision.push(CollisionGeometry {
+                origin: pose_of(&c.origin),
+                geometry,
+            });
+        }
+        links.push(Link {
+            name: ul.name.clone(),
+            parent,
+            collision,
+        });
+    }
+    Ok(Tree {
+        name: urdf.name,
+        links,
+        joint_names,
+        limits: limits.try_into().expect("DOF limits checked above"),
+        tcp_link: new_index[tcp_old],
+    })
+}
+
+fn positive(v: f64, file: &Path, link: &str, what: &str) -> Result<f64, RobotError> {
+    if v.is_finite() && v > 0.0 {
+        Ok(v)
+    } else {
+        Err(RobotError::field(
+            file,
+            format!("link `{link}` collision {what}"),
+            format!("{v} is not a positive length"),
+        ))
+    }
+}
+
+fn read_geometry(
+    g: &urdf_rs::Geometry,
+    file: &Path,
+    link: &str,
+    mesh_dir: Option<&Path>,
+) -> Result<Geometry, RobotError> {
+    Ok(match g {
+        urdf_rs::Geometry::Box { size } => {
+            let [x, y, z] = size.0;
+            Geometry::Box {
+                half_extents_m: [
+                    positive(x, file, link, "box size")? / 2.0,
+                    positive(y, file, link, "box size")? / 2.0,
+                    positive(z, file, link, "box size")? / 2.0,
+                ],
+            }
+        }
+        urdf_rs::Geometry::Cylinder { radius, length } => Geometry::Cylinder {
+            radius_m: positive(*radius, file, link, "cylinder radius")?,
+            half_length_m: positive(*length, file, link, "cylinder length")? / 2.0,
+        },
+        urdf_rs::Geometry::Capsule { radius, length } => Geometry::Capsule {
+            radius_m: positive(*radius, file, link, "capsule radius")?,
+            half_length_m: positive(*length, file, link, "capsule length")? / 2.0,
+        },
+        urdf_rs::Geometry::Sphere { radius } => Geometry::Sphere {
+            radius_m: positive(*radius, file, link, "sphere radius")?,
+        },
+        urdf_rs::Geometry::Mesh { filename, scale } => {
+            let scale = scale.as_ref().map(|s| s.0).unwrap_or([1.0; 3]);
+            for s in scale {
+                positive(s, file, link, "mesh scale")?;
+            }
+            let path = resolve_mesh(filename, file, mesh_dir)?;
+            let points_m = read_stl_points(&path, filename, file)?
+                .into_iter()
+                .map(|p| [p[0] * scale[0], p[1] * scale[1], p[2] * scale[2]])
+                .collect();
+            Geometry::ConvexHull {
+                mesh: filename.clone(),
+                points_m,
+            }
+        }
+    })
+}
+
+/// Resolves a mesh reference: a path relative to the URDF's directory,
+/// `file://…`, or `package://NAME/…` (NAME looked up among the directory's
+/// ancestors).
+fn resolve_mesh(
+    filename: &str,
+    file: &Path,
+    mesh_dir: Option<&Path>,
+) -> Result<PathBuf, RobotError> {
+    let err = |reason: String| RobotError::Mesh {
+        file: file.to_path_buf(),
+        mesh: filename.to_string(),
+        reason,
+    };
+    let dir =
+        mesh_dir.ok_or_else(|| err("meshes are not allowed in an embedded description".into()))?;
+    let path = if let Some(rest) = filename.strip_prefix("file://") {
+        PathBuf::from(rest)
+    } else if let Some(rest) = filename.strip_prefix("package://") {
+        let (package, inner) = rest.split_once('/').unwrap_or((rest, ""));
+        let root = dir
+            .ancestors()
+            .find(|a| a.file_name().is_some_and(|n| n == package))
+            .ok_or_else(|| {
+                err(format!(
+                    "package `{package}` is not a directory above {}",
+                    dir.display()
+                ))
+            })?;
+        root.join(inner)
+    } else {
+        dir.join(filename)
+    };
+    if !path.is_file() {
+        return Err(err(format!("{} does not exist", path.display())));
+    }
+    Ok(path)
+}
+
+fn read_stl_points(path: &Path, mesh: &str, file: &Path) -> Result<Vec<[f64; 3]>, RobotError> {
+    let err = |reason: String| RobotError::Mesh {
+        file: file.to_path_buf(),
+        mesh: mesh.to_string(),
+        reason,
+    };
+    let is_stl = path
+        .extension()
+        .and_then(|e| e.to_str())
+        .is_some_and(|e| e.eq_ignore_ascii_case("stl"));
+    if !is_stl {
+        return Err(err("only STL collision meshes are supported".into()));
+    }
+    let mut f = std::fs::File::open(path).map_err(|e| err(format!("{}: {e}", path.display())))?;
+    let mesh_data = stl_io::read_stl(&mut f)
+        .map_err(|e| err(format!("{}: not a readable STL: {e}", path.display())))?;
+    let points: Vec<[f64; 3]> = mesh_data
+        .vertices
+        .iter()
+        .map(|v| [v.0[0] as f64, v.0[1] as f64, v.0[2] as f64])
+        .collect();
+    if points.len() < 4 || points.iter().any(|p| p.iter().any(|c| !c.is_finite())) {
+        return Err(err(format!(
+            "{}: fewer than 4 finite vertices",
+            path.display()
+        )));
+    }
+    Ok(points)
+}
