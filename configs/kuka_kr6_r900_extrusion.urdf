@@ -21,9 +21,18 @@
     </collision>
   </link>
   <link name="robot_link_2">
+    <!-- upper arm from the a2 hub to the a3 hub, and the two arms of the fork around link 3 -->
     <collision>
-      <origin xyz="0.2277 -0.005 0.0001" rpy="0 0 0"/>
-      <geometry><box size="0.6329 0.2503 0.1784"/></geometry>
+      <origin xyz="0.2275 0 0" rpy="0 1.5707963267948966 0"/>
+      <geometry><capsule radius="0.089" length="0.455"/></geometry>
+    </collision>
+    <collision>
+      <origin xyz="0.422 0.093 0" rpy="0 0 0"/>
+      <geometry><box size="0.244 0.056 0.15"/></geometry>
+    </collision>
+    <collision>
+      <origin xyz="0.422 -0.0975 0" rpy="0 0 0"/>
+      <geometry><box size="0.244 0.065 0.15"/></geometry>
     </collision>
   </link>
   <link name="robot_link_3">
@@ -33,9 +42,14 @@
     </collision>
   </link>
   <link name="robot_link_4">
+    <!-- forearm with the a5 hub, and the housing on its upper side -->
     <collision>
-      <origin xyz="0.2858 -0.0006 0.0093" rpy="0 0 0"/>
-      <geometry><box size="0.3614 0.119 0.1299"/></geometry>
+      <origin xyz="0.2875 0 0" rpy="0 1.5707963267948966 0"/>
+      <geometry><capsule radius="0.06" length="0.245"/></geometry>
+    </collision>
+    <collision>
+      <origin xyz="0.185 0 0.009" rpy="0 0 0"/>
+      <geometry><box size="0.16 0.12 0.13"/></geometry>
     </collision>
   </link>
   <link name="robot_link_5">

@@ -7,6 +7,8 @@
 //! The algorithms follow Garrett et al., RSS 2020 (see the paper in
 //! `../shared/paper`).
 
+pub mod geometry;
+pub mod motion;
 pub mod problem;
 pub mod robot;
 pub mod search;

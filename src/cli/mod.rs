@@ -2,7 +2,10 @@
 //! error; 3 no valid result (search failed or timed out, violations found).
 
 mod bench;
+mod bench_robot;
 mod generate;
+mod reach;
+mod robot_args;
 mod sequence;
 mod stiffness;
 
@@ -39,8 +42,12 @@ enum Command {
     CheckSequence(sequence::CheckArgs),
     /// Write a generated structure (tower, dome, cantilever) as assembly_instances JSON.
     Generate(generate::GenerateArgs),
+    /// Can the robot extrude each element with nothing / everything else printed?
+    Reach(reach::ReachArgs),
     /// Benchmark STIFF on one problem: full structure and a sweep of subsets.
     BenchStiffness(bench::BenchStiffnessArgs),
+    /// Benchmark FK, IK, collision checks, SAMPLEEXTRUSION and PLANMOTION on one structure.
+    BenchRobot(bench_robot::BenchRobotArgs),
     /// Benchmark stiffness-only sequencing over a directory of problems.
     BenchSequence(bench::BenchSequenceArgs),
 }
@@ -51,7 +58,9 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Sequence(a) => sequence::run(a),
         Command::CheckSequence(a) => sequence::check(a),
         Command::Generate(a) => generate::run(a),
+        Command::Reach(a) => reach::run(a),
         Command::BenchStiffness(a) => bench::stiffness(a),
+        Command::BenchRobot(a) => bench_robot::run(a),
         Command::BenchSequence(a) => bench::sequence(a),
     }
 }

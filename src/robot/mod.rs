@@ -16,7 +16,7 @@ use std::path::{Path, PathBuf};
 use nalgebra::{Isometry3, Unit, Vector3};
 
 pub use error::RobotError;
-pub use ik::OpwSolver;
+pub use ik::{distance_sq, OpwSolver};
 pub use kinematics::LinkPoses;
 
 /// Number of actuated joints; the analytic IK is for 6-axis spherical-wrist arms.

@@ -1,0 +1,106 @@
+//! `filament reach`: can the robot extrude each element at all, with
+//! nothing else printed and with everything else printed?
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use clap::Args;
+use rayon::prelude::*;
+use serde_json::json;
+
+use filament::geometry::Obstacle;
+use filament::motion::ExtrusionFailure;
+use filament::search::PrintedSet;
+
+use super::load_problem;
+use super::robot_args::RobotArgs;
+
+#[derive(Args, Debug)]
+pub struct ReachArgs {
+    /// Problem file (default: the embedded structure).
+    problem: Option<PathBuf>,
+    #[command(flatten)]
+    robot: RobotArgs,
+    /// Sampling attempt number i given to SAMPLEEXTRUSION (its budget is
+    /// (i + 1) × 20 tool orientations).
+    #[arg(long, default_value_t = 4)]
+    attempt: u32,
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Print one JSON object instead of text.
+    #[arg(long)]
+    json: bool,
+}
+
+pub fn run(a: ReachArgs) -> anyhow::Result<ExitCode> {
+    let loaded = load_problem(a.problem.as_deref())?;
+    let problem = &loaded.problem;
+    let planner = a.robot.extrusion_planner(problem)?;
+    let m = problem.elements.len();
+    let empty = PrintedSet::empty(m);
+    let full = PrintedSet::full(m);
+    let results: Vec<(bool, bool, Option<String>)> = (0..m)
+        .into_par_iter()
+        .map(|e| {
+            let [n1, n2] = problem.elements[e].nodes;
+            let seed = a.seed ^ (e as u64).wrapping_mul(0x9e37_79b9_7f4a_7c15);
+            let (r_empty, _) = planner.sample_extrusion_from(e, &[n1, n2], &empty, a.attempt, seed);
+            let (r_full, _) =
+                planner.sample_extrusion_from(e, &[n1, n2], &full.without(e), a.attempt, seed);
+            let why = match &r_empty {
+                Err(
+                    f @ ExtrusionFailure::Exhausted {
+                        last_contact: Some(c),
+                        ..
+                    },
+                ) => {
+                    let robot = planner.checker().robot();
+                    let what = match c.obstacle {
+                        Obstacle::Element(x) => format!("element {x}"),
+                        Obstacle::Floor => "the floor".to_string(),
+                        Obstacle::Link(l) => format!("link {}", robot.links[l].name),
+                    };
+                    Some(format!(
+                        "{f}; last collision: {} with {what}",
+                        robot.links[c.link].name
+                    ))
+                }
+                Err(f) => Some(f.to_string()),
+                Ok(_) => None,
+            };
+            (r_empty.is_ok(), r_full.is_ok(), why)
+        })
+        .collect();
+    let reachable_empty = results.iter().filter(|r| r.0).count();
+    let reachable_full = results.iter().filter(|r| r.1).count();
+    let unreachable: Vec<usize> = (0..m).filter(|&e| !results[e].0).collect();
+    if a.json {
+        println!(
+            "{}",
+            json!({
+                "elements": m,
+                "reachable_empty": reachable_empty,
+                "reachable_full": reachable_full,
+                "unreachable": unreachable,
+            })
+        );
+    } else {
+        let robot = planner.checker().robot();
+        println!(
+            "{} with {} ({})",
+            problem.name,
+            robot.name,
+            robot.source.display()
+        );
+        println!("{m} elements");
+        println!("reachable with nothing else printed:    {reachable_empty}");
+        println!("reachable with everything else printed: {reachable_full}");
+        for &e in unreachable.iter().take(20) {
+            println!("  element {e}: {}", results[e].2.as_deref().unwrap_or(""));
+        }
+        if unreachable.len() > 20 {
+            println!("  … and {} more", unreachable.len() - 20);
+        }
+    }
+    Ok(ExitCode::SUCCESS)
+}

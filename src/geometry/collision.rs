@@ -1,0 +1,278 @@
+//! Configuration and swept-motion collision checks: robot vs printed
+//! elements (broad phase through the elements' BVH, exact narrow phase
+//! after), vs the floor, and vs itself.
+
+use std::cell::RefCell;
+use std::sync::Arc;
+
+use nalgebra::Isometry3;
+use parry3d::bounding_volume::{Aabb, BoundingVolume};
+use parry3d::math::Pose;
+use parry3d::query::closest_points::closest_points_segment_segment_with_locations_nD;
+use parry3d::shape::Capsule;
+
+use super::convert;
+use super::element_bodies::ElementBodies;
+use super::robot_bodies::{BodyShape, RobotBodies};
+use crate::robot::{Configuration, Robot, RobotError, DOF};
+use crate::search::PrintedSet;
+
+/// What the robot touched.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Obstacle {
+    Element(usize),
+    Floor,
+    /// Another link of the robot (index into [`Robot::links`]).
+    Link(usize),
+}
+
+/// A collision: which link hit what.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Contact {
+    pub link: usize,
+    pub obstacle: Obstacle,
+}
+
+/// Settings of the collision model.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct CollisionSettings {
+    /// Height of the floor plane in metres. Default −2 mm, as in the
+    /// reference: with the floor at 0 the nozzle tip would touch it at every
+    /// ground node.
+    pub floor_z_m: f64,
+    /// Joint-space step, per joint, at which swept motions are checked (rad).
+    pub resolution_rad: [f64; DOF],
+}
+
+impl Default for CollisionSettings {
+    fn default() -> Self {
+        CollisionSettings {
+            floor_z_m: -0.002,
+            resolution_rad: [0.01; DOF],
+        }
+    }
+}
+
+/// The collision model of one robot and one structure, built once.
+#[derive(Clone)]
+pub struct CollisionChecker {
+    robot: Arc<Robot>,
+    bodies: RobotBodies,
+    elements: Arc<ElementBodies>,
+    settings: CollisionSettings,
+}
+
+#[derive(Default)]
+struct Scratch {
+    links: Vec<Isometry3<f64>>,
+    poses: Vec<Pose>,
+    aabbs: Vec<Aabb>,
+}
+
+thread_local! {
+    static SCRATCH: RefCell<Scratch> = RefCell::new(Scratch::default());
+}
+
+/// Whether a world-frame capsule and a body capsule at `pose` overlap.
+fn capsules_touch(body: &Capsule, pose: &Pose, other: &Capsule) -> bool {
+    let w = body.transform_by(pose);
+    let (l1, l2) = closest_points_segment_segment_with_locations_nD(
+        (&w.segment.a, &w.segment.b),
+        (&other.segment.a, &other.segment.b),
+    );
+    let p1 = w.segment.point_at(&l1);
+    let p2 = other.segment.point_at(&l2);
+    let r = w.radius + other.radius;
+    (p1 - p2).length_squared() <= r * r
+}
+
+impl CollisionChecker {
+    pub fn new(
+        robot: Arc<Robot>,
+        elements: Arc<ElementBodies>,
+        settings: CollisionSettings,
+    ) -> Result<Self, RobotError> {
+        let bodies = RobotBodies::new(&robot)?;
+        Ok(CollisionChecker {
+            robot,
+            bodies,
+            elements,
+            settings,
+        })
+    }
+
+    pub fn robot(&self) -> &Arc<Robot> {
+        &self.robot
+    }
+
+    pub fn elements(&self) -> &Arc<ElementBodies> {
+        &self.elements
+    }
+
+    pub fn settings(&self) -> &CollisionSettings {
+        &self.settings
+    }
+
+    pub fn bodies(&self) -> &RobotBodies {
+        &self.bodies
+    }
+
+    /// The first collision of the robot at `q` with the elements in
+    /// `printed`, the floor or itself; `None` when `q` is collision-free.
+    /// Joint limits are not checked here.
+    pub fn collision(&self, q: &Configuration, printed: &PrintedSet) -> Option<Contact> {
+        SCRATCH.with(|s| {
+            let mut s = s.borrow_mut();
+            let Scratch {
+                links,
+                poses,
+                aabbs,
+            } = &mut *s;
+            self.robot.link_poses_into(q, links);
+            poses.clear();
+            aabbs.clear();
+            for b in &self.bodies.bodies {
+                let pose = convert::pose(&(links[b.link] * b.origin));
+                aabbs.push(b.aabb(&pose));
+                poses.push(pose);
+            }
+            self.collision_at(poses, aabbs, printed)
+        })
+    }
+
+    fn collision_at(
+        &self,
+        poses: &[Pose],
+        aabbs: &[Aabb],
+        printed: &PrintedSet,
+    ) -> Option<Contact> {
+        let floor = self.settings.floor_z_m as f32;
+        let bodies = &self.bodies.bodies;
+        for (b, pose) in bodies.iter().zip(poses) {
+            if !b.is_static && b.min_z(pose, floor) <= floor {
+                return Some(Contact {
+                    link: b.link,
+                    obstacle: Obstacle::Floor,
+                });
+            }
+        }
+        for &(i, j) in &self.bodies.self_pairs {
+            let (a, b) = (&bodies[i], &bodies[j]);
+            if !aabbs[i].intersects(&aabbs[j]) {
+                continue;
+            }
+            let hit = match (&a.shape, &b.shape) {
+                (BodyShape::Capsule(ca), BodyShape::Capsule(cb)) => {
+                    capsules_touch(ca, &poses[i], &cb.transform_by(&poses[j]))
+                }
+                _ => {
+                    let sa: &dyn parry3d::shape::Shape = match &a.shape {
+                        BodyShape::Capsule(c) => c,
+                        BodyShape::Shape(s) => s.as_ref(),
+                    };
+                    let sb: &dyn parry3d::shape::Shape = match &b.shape {
+                        BodyShape::Capsule(c) => c,
+                        BodyShape::Shape(s) => s.as_ref(),
+                    };
+                    parry3d::query::intersection_test(&poses[i], sa, &poses[j], sb)
+                        .is_ok_and(|r| r.intersecting)
+                }
+            };
+            if hit {
+                return Some(Contact {
+                    link: a.link,
+                    obstacle: Obstacle::Link(b.link),
+                });
+            }
+        }
+        if printed.is_empty() {
+            return None;
+        }
+        for ((b, pose), aabb) in bodies.iter().zip(poses).zip(aabbs) {
+            let mut hit_element = None;
+            self.elements.any_overlapping(aabb, |e, capsule| {
+                if !printed.contains(e) {
+                    return false;
+                }
+                let hit = match &b.shape {
+                    BodyShape::Capsule(c) => capsules_touch(c, pose, capsule),
+                    BodyShape::Shape(s) => parry3d::query::intersection_test(
+                        pose,
+                        s.as_ref(),
+                        &Pose::IDENTITY,
+                        capsule,
+                    )
+                    .is_ok_and(|r| r.intersecting),
+                };
+                if hit {
+                    hit_element = Some(e);
+                }
+                hit
+            });
+            if let Some(e) = hit_element {
+                return Some(Contact {
+                    link: b.link,
+                    obstacle: Obstacle::Element(e),
+                });
+            }
+        }
+        None
+    }
+
+    /// Number of equal joint-space steps from `a` to `b` at the configured resolution.
+    pub fn steps(&self, a: &Configuration, b: &Configuration) -> usize {
+        let mut n = 1usize;
+        for k in 0..DOF {
+            let s = ((b[k] - a[k]).abs() / self.settings.resolution_rad[k]).ceil();
+            if s.is_finite() {
+                n = n.max(s as usize);
+            }
+        }
+        n
+    }
+
+    /// The first collision on the straight joint-space motion `a → b`,
+    /// checked at the configured resolution, `b` included and `a` excluded
+    /// (it is the previous motion's end, already checked).
+    pub fn segment_collision(
+        &self,
+        a: &Configuration,
+        b: &Configuration,
+        printed: &PrintedSet,
+    ) -> Option<Contact> {
+        if let Some(c) = self.collision(b, printed) {
+            return Some(c);
+        }
+        let n = self.steps(a, b);
+        for i in 1..n {
+            let t = i as f64 / n as f64;
+            let mut q = [0.0; DOF];
+            for k in 0..DOF {
+                q[k] = a[k] + (b[k] - a[k]) * t;
+            }
+            if let Some(c) = self.collision(&q, printed) {
+                return Some(c);
+            }
+        }
+        None
+    }
+
+    /// The first collision along a piecewise-linear joint path (every
+    /// waypoint and the motion between them), with its waypoint index.
+    pub fn path_collision(
+        &self,
+        path: &[Configuration],
+        printed: &PrintedSet,
+    ) -> Option<(usize, Contact)> {
+        let first = path.first()?;
+        if let Some(c) = self.collision(first, printed) {
+            return Some((0, c));
+        }
+        for (i, w) in path.windows(2).enumerate() {
+            if let Some(c) = self.segment_collision(&w[0], &w[1], printed) {
+                return Some((i + 1, c));
+            }
+        }
+        None
+    }
+}

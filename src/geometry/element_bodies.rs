@@ -1,0 +1,106 @@
+//! Collision bodies of the structure's elements and the static BVH over them.
+
+use parry3d::bounding_volume::Aabb;
+use parry3d::partitioning::{Bvh, BvhBuildStrategy};
+use parry3d::shape::Capsule;
+
+use super::convert;
+use crate::problem::Problem;
+
+/// Element body shape (DESIGN.md, "Robot and geometry").
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ElementBodySettings {
+    /// Diameter of the capsule around each element's axis, in metres.
+    /// Default 1/16 inch (1.5875 mm), the reference's nominal bar width.
+    pub diameter_m: f64,
+    /// Length removed at both ends, in metres, so the nozzle may touch a node
+    /// where other bars meet. Default 1 cm.
+    pub shrink_m: f64,
+}
+
+impl Default for ElementBodySettings {
+    fn default() -> Self {
+        ElementBodySettings {
+            diameter_m: 0.0254 / 16.0,
+            shrink_m: 0.01,
+        }
+    }
+}
+
+/// One capsule per element (world frame), built once per problem, and a BVH
+/// over their AABBs.
+#[derive(Clone)]
+pub struct ElementBodies {
+    /// `None` for an element shorter than twice the shrink: nothing of it is
+    /// an obstacle.
+    pub capsules: Vec<Option<Capsule>>,
+    /// BVH leaf index → element index.
+    leaf_element: Vec<usize>,
+    bvh: Bvh,
+    pub settings: ElementBodySettings,
+}
+
+impl ElementBodies {
+    pub fn new(problem: &Problem, settings: ElementBodySettings) -> Self {
+        let radius = settings.diameter_m / 2.0;
+        let mut capsules = Vec::with_capacity(problem.elements.len());
+        let mut leaves = Vec::new();
+        let mut leaf_element = Vec::new();
+        for e in 0..problem.elements.len() {
+            let (a, b) = problem.element_points(e);
+            let len = crate::problem::dist(a, b);
+            if len <= 2.0 * settings.shrink_m {
+                capsules.push(None);
+                continue;
+            }
+            let t = settings.shrink_m / len;
+            let lerp = |s: f64| {
+                [
+                    a[0] + (b[0] - a[0]) * s,
+                    a[1] + (b[1] - a[1]) * s,
+                    a[2] + (b[2] - a[2]) * s,
+                ]
+            };
+            let c = Capsule::new(
+                convert::vector(lerp(t)),
+                convert::vector(lerp(1.0 - t)),
+                radius as f32,
+            );
+            leaves.push(capsule_aabb(&c));
+            leaf_element.push(e);
+            capsules.push(Some(c));
+        }
+        let bvh = Bvh::from_leaves(BvhBuildStrategy::Binned, &leaves);
+        ElementBodies {
+            capsules,
+            leaf_element,
+            bvh,
+            settings,
+        }
+    }
+
+    /// Calls `f` with every element whose AABB overlaps `aabb`, until `f` returns true.
+    pub fn any_overlapping(&self, aabb: &Aabb, mut f: impl FnMut(usize, &Capsule) -> bool) -> bool {
+        if self.leaf_element.is_empty() {
+            return false;
+        }
+        for leaf in self.bvh.intersect_aabb(aabb) {
+            let e = self.leaf_element[leaf as usize];
+            if let Some(c) = &self.capsules[e] {
+                if f(e, c) {
+                    return true;
+                }
+            }
+        }
+        false
+    }
+}
+
+/// Axis-aligned bounds of a world-frame capsule.
+pub fn capsule_aabb(c: &Capsule) -> Aabb {
+    let r = parry3d::math::Vector::splat(c.radius);
+    Aabb::new(
+        c.segment.a.min(c.segment.b) - r,
+        c.segment.a.max(c.segment.b) + r,
+    )
+}

@@ -1,0 +1,164 @@
+//! The robot's collision shapes as parry3d shapes, and the link pairs that
+//! are checked against each other.
+
+use std::f64::consts::FRAC_PI_2;
+
+use nalgebra::{Isometry3, UnitQuaternion, Vector3};
+use parry3d::math::{Pose, Vector};
+use parry3d::shape::{Capsule, ConvexPolyhedron, Cuboid, Cylinder, SharedShape};
+
+use super::convert;
+use crate::robot::{Geometry, JointMotion, Robot, RobotError};
+
+/// A shape in its body frame. Capsules (and spheres, as capsules with a
+/// zero-length segment) get an exact segment-distance test; everything else
+/// goes through parry3d's GJK.
+#[derive(Clone)]
+pub enum BodyShape {
+    Capsule(Capsule),
+    Shape(SharedShape),
+}
+
+/// One collision shape attached to a link.
+#[derive(Clone)]
+pub struct Body {
+    pub link: usize,
+    /// Body frame in the link frame (f64, composed with the link pose before conversion).
+    pub origin: Isometry3<f64>,
+    pub shape: BodyShape,
+    /// Attached to the root through fixed joints only: it never moves.
+    pub is_static: bool,
+    /// Bounds in the body frame, so that a world AABB costs O(1) even for a
+    /// hull of thousands of vertices.
+    local_aabb: parry3d::bounding_volume::Aabb,
+}
+
+impl Body {
+    /// World-frame AABB at body pose `pose` (for hulls, the bounds of the
+    /// transformed local box: looser, but constant time).
+    pub fn aabb(&self, pose: &Pose) -> parry3d::bounding_volume::Aabb {
+        match &self.shape {
+            BodyShape::Capsule(c) => super::element_bodies::capsule_aabb(&c.transform_by(pose)),
+            BodyShape::Shape(_) => self.local_aabb.transform_by(pose),
+        }
+    }
+
+    /// Lowest world z of the body at `pose`, in metres; exact when it is
+    /// at or below `floor_z`, a lower bound otherwise.
+    pub fn min_z(&self, pose: &Pose, floor_z: f32) -> f32 {
+        match &self.shape {
+            BodyShape::Capsule(c) => {
+                let w = c.transform_by(pose);
+                w.segment.a.z.min(w.segment.b.z) - c.radius
+            }
+            BodyShape::Shape(s) => {
+                let bound = self.local_aabb.transform_by(pose).mins.z;
+                if bound > floor_z {
+                    return bound;
+                }
+                match s.as_support_map() {
+                    Some(m) => m.support_point(pose, -Vector::Z).z,
+                    None => bound,
+                }
+            }
+        }
+    }
+}
+
+/// All bodies of a robot and the body pairs checked for self-collision.
+#[derive(Clone)]
+pub struct RobotBodies {
+    pub bodies: Vec<Body>,
+    /// Body index pairs on different links that are neither disabled in the
+    /// SRDF, adjacent, nor both static.
+    pub self_pairs: Vec<(usize, usize)>,
+}
+
+impl RobotBodies {
+    pub fn new(robot: &Robot) -> Result<Self, RobotError> {
+        let mut is_static = vec![false; robot.links.len()];
+        for (i, link) in robot.links.iter().enumerate() {
+            is_static[i] = match &link.parent {
+                None => true,
+                Some(p) => matches!(p.motion, JointMotion::Fixed) && is_static[p.link],
+            };
+        }
+        // URDF cylinders and capsules run along z; parry3d's along y.
+        let z_to_y = Isometry3::from_parts(
+            nalgebra::Translation3::identity(),
+            UnitQuaternion::from_axis_angle(&Vector3::x_axis(), FRAC_PI_2),
+        );
+        let mut bodies = Vec::new();
+        for (li, link) in robot.links.iter().enumerate() {
+            for c in &link.collision {
+                let (origin, shape) = match &c.geometry {
+                    Geometry::Box { half_extents_m: h } => (
+                        c.origin,
+                        BodyShape::Shape(SharedShape::new(Cuboid::new(convert::vector(*h)))),
+                    ),
+                    Geometry::Cylinder {
+                        radius_m,
+                        half_length_m,
+                    } => (
+                        c.origin * z_to_y,
+                        BodyShape::Shape(SharedShape::new(Cylinder::new(
+                            *half_length_m as f32,
+                            *radius_m as f32,
+                        ))),
+                    ),
+                    Geometry::Capsule {
+                        radius_m,
+                        half_length_m,
+                    } => (
+                        c.origin,
+                        BodyShape::Capsule(Capsule::new_z(*half_length_m as f32, *radius_m as f32)),
+                    ),
+                    Geometry::Sphere { radius_m } => (
+                        c.origin,
+                        BodyShape::Capsule(Capsule::new(
+                            Vector::ZERO,
+                            Vector::ZERO,
+                            *radius_m as f32,
+                        )),
+                    ),
+                    Geometry::ConvexHull { mesh, points_m } => {
+                        let pts: Vec<Vector> =
+                            points_m.iter().map(|p| convert::vector(*p)).collect();
+                        let hull = ConvexPolyhedron::from_convex_hull(&pts).ok_or_else(|| {
+                            RobotError::Mesh {
+                                file: robot.source.clone(),
+                                mesh: mesh.clone(),
+                                reason: "its vertices do not span a volume (no convex hull)".into(),
+                            }
+                        })?;
+                        (c.origin, BodyShape::Shape(SharedShape::new(hull)))
+                    }
+                };
+                let local_aabb = match &shape {
+                    BodyShape::Capsule(c) => super::element_bodies::capsule_aabb(c),
+                    BodyShape::Shape(s) => s.compute_local_aabb(),
+                };
+                bodies.push(Body {
+                    link: li,
+                    origin,
+                    shape,
+                    is_static: is_static[li],
+                    local_aabb,
+                });
+            }
+        }
+        let mut self_pairs = Vec::new();
+        for i in 0..bodies.len() {
+            for j in i + 1..bodies.len() {
+                let (a, b) = (&bodies[i], &bodies[j]);
+                if a.link != b.link
+                    && !(a.is_static && b.is_static)
+                    && !robot.is_disabled_pair(a.link, b.link)
+                {
+                    self_pairs.push((i, j));
+                }
+            }
+        }
+        Ok(RobotBodies { bodies, self_pairs })
+    }
+}

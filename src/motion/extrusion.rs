@@ -1,0 +1,360 @@
+//! SAMPLEEXTRUSION(e, P; i): a start node, a tool orientation in the
+//! hemisphere opposite the print direction, IK along the approach, the
+//! element and the retreat with the orientation held constant and the IK
+//! branch continuous, every configuration checked against P.
+
+use std::f64::consts::PI;
+
+use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use serde::Serialize;
+
+use super::max_joint_gap_rad;
+use crate::geometry::{CollisionChecker, Contact};
+use crate::problem::Problem;
+use crate::robot::Configuration;
+use crate::search::PrintedSet;
+
+/// Parameters of extrusion sampling (DESIGN.md, "Robot and geometry").
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct ExtrusionSettings {
+    /// Spacing of the TCP waypoints along the element and the retractions, in metres.
+    pub waypoint_step_m: f64,
+    /// Retraction distance ρ along the tool axis before and after extruding, in metres.
+    pub retraction_m: f64,
+    /// Tool orientations sampled at attempt 0; attempt i samples (i + 1) times as many.
+    pub orientations_per_attempt: usize,
+    /// Largest joint change between consecutive waypoints (rad); a larger one
+    /// means the IK branch flipped or the wrist passed a singularity.
+    pub max_joint_step_rad: f64,
+}
+
+impl Default for ExtrusionSettings {
+    fn default() -> Self {
+        ExtrusionSettings {
+            waypoint_step_m: 0.001,
+            retraction_m: 0.01,
+            orientations_per_attempt: 20,
+            max_joint_step_rad: 0.25,
+        }
+    }
+}
+
+/// A planned extrusion of one element: approach, extrusion, retreat, each a
+/// joint path sampled at the TCP waypoints; the orientation is constant.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ExtrusionTrajectory {
+    pub element: usize,
+    /// The node extrusion starts at.
+    pub from: usize,
+    pub to: usize,
+    /// TCP orientation while extruding (world frame).
+    pub tool_orientation: UnitQuaternion<f64>,
+    /// From the retraction point above `from` down to `from` (first = τ_e(0)).
+    pub approach: Vec<Configuration>,
+    /// From `from` to `to`.
+    pub extrusion: Vec<Configuration>,
+    /// From `to` back along the tool axis (last = τ_e(1)).
+    pub retreat: Vec<Configuration>,
+}
+
+impl ExtrusionTrajectory {
+    /// τ_e(0): where the transit before this extrusion must end.
+    pub fn first(&self) -> &Configuration {
+        &self.approach[0]
+    }
+
+    /// τ_e(1): where the transit after this extrusion starts.
+    pub fn last(&self) -> &Configuration {
+        self.retreat.last().expect("retreat is never empty")
+    }
+
+    /// Every configuration in execution order (shared ends appear once).
+    pub fn configurations(&self) -> impl Iterator<Item = &Configuration> {
+        self.approach
+            .iter()
+            .chain(self.extrusion.iter().skip(1))
+            .chain(self.retreat.iter().skip(1))
+    }
+}
+
+/// What the samples of one call ran into.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize)]
+pub struct ExtrusionStats {
+    /// Tool orientations tried.
+    pub orientations: usize,
+    /// Orientations with no IK solution at the first retraction point.
+    pub no_ik: usize,
+    /// IK branches followed from the first retraction point.
+    pub branches: usize,
+    /// Branches that left the workspace or the joint limits.
+    pub unreachable: usize,
+    /// Branches with a joint jump between waypoints.
+    pub discontinuous: usize,
+    /// Branches that collided.
+    pub collisions: usize,
+}
+
+/// Why SAMPLEEXTRUSION found nothing.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ExtrusionFailure {
+    /// Neither end of the element is printed or grounded (it would float).
+    NoStartNode,
+    /// Every sample failed; the stats say how, `last_contact` what it hit last.
+    Exhausted {
+        stats: ExtrusionStats,
+        last_contact: Option<Contact>,
+    },
+}
+
+impl std::fmt::Display for ExtrusionFailure {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            ExtrusionFailure::NoStartNode => write!(f, "neither end is printed or grounded"),
+            ExtrusionFailure::Exhausted { stats, .. } => write!(
+                f,
+                "no extrusion in {} orientations ({} without IK; {} IK branches: {} left the workspace, {} discontinuous, {} in collision)",
+                stats.orientations, stats.no_ik, stats.branches, stats.unreachable, stats.discontinuous, stats.collisions
+            ),
+        }
+    }
+}
+
+/// SAMPLEEXTRUSION for one structure and robot, with what does not change
+/// between calls (node–element incidence) computed once.
+#[derive(Clone)]
+pub struct ExtrusionPlanner {
+    checker: CollisionChecker,
+    positions: Vec<Vector3<f64>>,
+    grounded: Vec<bool>,
+    node_elements: Vec<Vec<usize>>,
+    element_nodes: Vec<[usize; 2]>,
+    pub settings: ExtrusionSettings,
+}
+
+enum Branch {
+    Found(Vec<Configuration>),
+    Unreachable,
+    Discontinuous,
+    Collision(Contact),
+}
+
+impl ExtrusionPlanner {
+    pub fn new(problem: &Problem, checker: CollisionChecker, settings: ExtrusionSettings) -> Self {
+        let mut node_elements = vec![Vec::new(); problem.nodes.len()];
+        for (e, el) in problem.elements.iter().enumerate() {
+            for &n in &el.nodes {
+                node_elements[n].push(e);
+            }
+        }
+        ExtrusionPlanner {
+            checker,
+            positions: problem
+                .nodes
+                .iter()
+                .map(|n| Vector3::from(n.position_m))
+                .collect(),
+            grounded: problem.nodes.iter().map(|n| n.is_grounded).collect(),
+            node_elements,
+            element_nodes: problem.elements.iter().map(|e| e.nodes).collect(),
+            settings,
+        }
+    }
+
+    pub fn checker(&self) -> &CollisionChecker {
+        &self.checker
+    }
+
+    /// Whether node `n` is in N_P: grounded, or an end of a printed element.
+    pub fn node_is_printed(&self, n: usize, printed: &PrintedSet) -> bool {
+        self.grounded[n] || self.node_elements[n].iter().any(|&e| printed.contains(e))
+    }
+
+    /// SAMPLEEXTRUSION(e, P; i): the start node is sampled among e's ends in N_P.
+    pub fn sample_extrusion(
+        &self,
+        element: usize,
+        printed: &PrintedSet,
+        attempt: u32,
+        seed: u64,
+    ) -> (
+        Result<ExtrusionTrajectory, ExtrusionFailure>,
+        ExtrusionStats,
+    ) {
+        let [a, b] = self.element_nodes[element];
+        let starts: Vec<usize> = [a, b]
+            .into_iter()
+            .filter(|&n| self.node_is_printed(n, printed))
+            .collect();
+        self.sample_extrusion_from(element, &starts, printed, attempt, seed)
+    }
+
+    /// SAMPLEEXTRUSION with the allowed start nodes given (both ends, or one
+    /// when the direction is fixed).
+    pub fn sample_extrusion_from(
+        &self,
+        element: usize,
+        starts: &[usize],
+        printed: &PrintedSet,
+        attempt: u32,
+        seed: u64,
+    ) -> (
+        Result<ExtrusionTrajectory, ExtrusionFailure>,
+        ExtrusionStats,
+    ) {
+        let mut stats = ExtrusionStats::default();
+        if starts.is_empty() {
+            return (Err(ExtrusionFailure::NoStartNode), stats);
+        }
+        let [a, b] = self.element_nodes[element];
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let budget = self.settings.orientations_per_attempt * (attempt as usize + 1);
+        let mut last_contact = None;
+        let robot = self.checker.robot();
+        let mut solutions = Vec::new();
+        for _ in 0..budget {
+            stats.orientations += 1;
+            let from = starts[rng.random_range(0..starts.len())];
+            let to = if from == a { b } else { a };
+            let (p1, p2) = (self.positions[from], self.positions[to]);
+            let Some(dir) = (p2 - p1).try_normalize(1e-12) else {
+                break;
+            };
+            let orientation = sample_orientation(&dir, &mut rng);
+            let poses = self.waypoints(p1, p2, &orientation);
+            robot
+                .ik()
+                .solve(&poses.all[0], &robot.limits, &mut solutions);
+            if solutions.is_empty() {
+                stats.no_ik += 1;
+                continue;
+            }
+            // Try the branches in a random order so that persistence explores all of them.
+            let offset = rng.random_range(0..solutions.len());
+            for k in 0..solutions.len() {
+                let q0 = solutions[(k + offset) % solutions.len()];
+                stats.branches += 1;
+                match self.follow(&q0, &poses.all, printed) {
+                    Branch::Found(path) => {
+                        let (n_a, n_e) = (poses.approach_len, poses.extrusion_len);
+                        let approach = path[..n_a].to_vec();
+                        let extrusion = path[n_a - 1..n_a - 1 + n_e].to_vec();
+                        let retreat = path[n_a + n_e - 2..].to_vec();
+                        return (
+                            Ok(ExtrusionTrajectory {
+                                element,
+                                from,
+                                to,
+                                tool_orientation: orientation,
+                                approach,
+                                extrusion,
+                                retreat,
+                            }),
+                            stats,
+                        );
+                    }
+                    Branch::Unreachable => stats.unreachable += 1,
+                    Branch::Discontinuous => stats.discontinuous += 1,
+                    Branch::Collision(c) => {
+                        stats.collisions += 1;
+                        last_contact = Some(c);
+                    }
+                }
+            }
+        }
+        (
+            Err(ExtrusionFailure::Exhausted {
+                stats,
+                last_contact,
+            }),
+            stats,
+        )
+    }
+
+    /// Follows one IK branch through every waypoint pose.
+    fn follow(&self, q0: &Configuration, poses: &[Isometry3<f64>], printed: &PrintedSet) -> Branch {
+        let robot = self.checker.robot();
+        if let Some(c) = self.checker.collision(q0, printed) {
+            return Branch::Collision(c);
+        }
+        let mut path = Vec::with_capacity(poses.len());
+        path.push(*q0);
+        for pose in &poses[1..] {
+            let prev = *path.last().expect("non-empty");
+            let Some(q) = robot.ik().closest(pose, &robot.limits, &prev) else {
+                return Branch::Unreachable;
+            };
+            if max_joint_gap_rad(&q, &prev) > self.settings.max_joint_step_rad {
+                return Branch::Discontinuous;
+            }
+            if let Some(c) = self.checker.segment_collision(&prev, &q, printed) {
+                return Branch::Collision(c);
+            }
+            path.push(q);
+        }
+        Branch::Found(path)
+    }
+
+    /// TCP poses: retraction point → p1 (approach), p1 → p2, p2 → retraction point.
+    fn waypoints(
+        &self,
+        p1: Vector3<f64>,
+        p2: Vector3<f64>,
+        orientation: &UnitQuaternion<f64>,
+    ) -> Waypoints {
+        let step = self.settings.waypoint_step_m;
+        let back = orientation * Vector3::new(0.0, 0.0, -self.settings.retraction_m);
+        let line = |from: Vector3<f64>, to: Vector3<f64>| -> Vec<Vector3<f64>> {
+            let n = (((to - from).norm() / step).ceil() as usize).max(1);
+            (0..=n)
+                .map(|i| from + (to - from) * (i as f64 / n as f64))
+                .collect()
+        };
+        let approach = line(p1 + back, p1);
+        let extrusion = line(p1, p2);
+        let retreat = line(p2, p2 + back);
+        let (approach_len, extrusion_len) = (approach.len(), extrusion.len());
+        let all = approach
+            .into_iter()
+            .chain(extrusion.into_iter().skip(1))
+            .chain(retreat.into_iter().skip(1))
+            .map(|p| Isometry3::from_parts(Translation3::from(p), *orientation))
+            .collect();
+        Waypoints {
+            all,
+            approach_len,
+            extrusion_len,
+        }
+    }
+}
+
+struct Waypoints {
+    all: Vec<Isometry3<f64>>,
+    approach_len: usize,
+    extrusion_len: usize,
+}
+
+/// SAMPLEORIENTATION: a uniformly random tool z axis in the hemisphere
+/// X_o = { z : (p2 − p1)ᵀ z ≤ 0 } and a uniformly random roll about it.
+pub fn sample_orientation(
+    print_direction: &Vector3<f64>,
+    rng: &mut impl Rng,
+) -> UnitQuaternion<f64> {
+    let z = loop {
+        let v: Vector3<f64> = Vector3::new(
+            rng.random_range(-1.0..1.0),
+            rng.random_range(-1.0..1.0),
+            rng.random_range(-1.0..1.0),
+        );
+        let n2 = v.norm_squared();
+        if n2 > 1e-6 && n2 <= 1.0 {
+            let v = v / n2.sqrt();
+            break if v.dot(print_direction) > 0.0 { -v } else { v };
+        }
+    };
+    let align = UnitQuaternion::rotation_between(&Vector3::z(), &z)
+        .unwrap_or_else(|| UnitQuaternion::from_axis_angle(&Vector3::x_axis(), PI));
+    let roll = rng.random_range(-PI..PI);
+    align * UnitQuaternion::from_axis_angle(&Vector3::z_axis(), roll)
+}

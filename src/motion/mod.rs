@@ -1,0 +1,19 @@
+//! The robot's motion primitives: SAMPLEEXTRUSION (paper Alg. 1), the
+//! constrained extrusion path it follows, and PLANMOTION (RRT-Connect with
+//! shortcut smoothing) for transits. Every sampler is deterministic for a
+//! given seed; its budget grows with the attempt number (persistence).
+
+mod extrusion;
+mod transit;
+
+pub use extrusion::{
+    ExtrusionFailure, ExtrusionPlanner, ExtrusionSettings, ExtrusionStats, ExtrusionTrajectory,
+};
+pub use transit::{plan_motion, TransitFailure, TransitSettings, TransitStats};
+
+use crate::robot::{Configuration, DOF};
+
+/// Largest per-joint difference between two configurations, in radians.
+pub fn max_joint_gap_rad(a: &Configuration, b: &Configuration) -> f64 {
+    (0..DOF).map(|k| (a[k] - b[k]).abs()).fold(0.0, f64::max)
+}

@@ -1,0 +1,243 @@
+//! PLANMOTION(q, q', P; i): RRT-Connect in joint space, then shortcut
+//! smoothing. Edges are checked at the collision model's per-joint
+//! resolution against P, the floor and the robot itself.
+
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use serde::Serialize;
+
+use super::max_joint_gap_rad;
+use crate::geometry::{CollisionChecker, Contact};
+use crate::robot::{Configuration, DOF};
+use crate::search::PrintedSet;
+
+/// Parameters of transit planning.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct TransitSettings {
+    /// RRT-Connect iterations at attempt 0; attempt i gets (i + 1) times as many.
+    pub iterations_per_attempt: usize,
+    /// Largest joint change of one tree extension (rad, per joint).
+    pub extend_step_rad: f64,
+    /// Shortcut attempts on the found path.
+    pub smoothing_iterations: usize,
+}
+
+impl Default for TransitSettings {
+    fn default() -> Self {
+        TransitSettings {
+            iterations_per_attempt: 500,
+            extend_step_rad: 0.3,
+            smoothing_iterations: 60,
+        }
+    }
+}
+
+/// Work done by one call.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize)]
+pub struct TransitStats {
+    pub iterations: usize,
+    pub tree_nodes: usize,
+    pub shortcuts: usize,
+}
+
+/// Why PLANMOTION found nothing.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum TransitFailure {
+    StartInvalid(Option<Contact>),
+    GoalInvalid(Option<Contact>),
+    /// The iteration budget ran out.
+    Exhausted,
+}
+
+impl std::fmt::Display for TransitFailure {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            TransitFailure::StartInvalid(c) => write!(f, "start configuration invalid ({c:?})"),
+            TransitFailure::GoalInvalid(c) => write!(f, "goal configuration invalid ({c:?})"),
+            TransitFailure::Exhausted => {
+                write!(f, "no collision-free transit within the iteration budget")
+            }
+        }
+    }
+}
+
+struct Tree {
+    nodes: Vec<Configuration>,
+    parent: Vec<usize>,
+}
+
+impl Tree {
+    fn new(root: Configuration) -> Self {
+        Tree {
+            nodes: vec![root],
+            parent: vec![usize::MAX],
+        }
+    }
+
+    fn nearest(&self, q: &Configuration) -> usize {
+        let mut best = (f64::INFINITY, 0);
+        for (i, n) in self.nodes.iter().enumerate() {
+            let d = crate::robot::distance_sq(n, q);
+            if d < best.0 {
+                best = (d, i);
+            }
+        }
+        best.1
+    }
+
+    fn path_to_root(&self, mut i: usize) -> Vec<Configuration> {
+        let mut out = Vec::new();
+        while i != usize::MAX {
+            out.push(self.nodes[i]);
+            i = self.parent[i];
+        }
+        out
+    }
+}
+
+enum Extend {
+    Reached(usize),
+    Advanced(usize),
+    Trapped,
+}
+
+/// One RRT extension of `tree` toward `target`, at most `step` per joint.
+fn extend(
+    tree: &mut Tree,
+    target: &Configuration,
+    step: f64,
+    checker: &CollisionChecker,
+    printed: &PrintedSet,
+) -> Extend {
+    let near = tree.nearest(target);
+    let from = tree.nodes[near];
+    let gap = max_joint_gap_rad(&from, target);
+    let (q, reached) = if gap <= step {
+        (*target, true)
+    } else {
+        let t = step / gap;
+        let mut q = [0.0; DOF];
+        for k in 0..DOF {
+            q[k] = from[k] + (target[k] - from[k]) * t;
+        }
+        (q, false)
+    };
+    if checker.segment_collision(&from, &q, printed).is_some() {
+        return Extend::Trapped;
+    }
+    tree.nodes.push(q);
+    tree.parent.push(near);
+    let i = tree.nodes.len() - 1;
+    if reached {
+        Extend::Reached(i)
+    } else {
+        Extend::Advanced(i)
+    }
+}
+
+/// Plans a collision-free joint path from `start` to `goal` (both included)
+/// avoiding the elements of `printed`, or says why it could not.
+pub fn plan_motion(
+    checker: &CollisionChecker,
+    start: &Configuration,
+    goal: &Configuration,
+    printed: &PrintedSet,
+    attempt: u32,
+    seed: u64,
+    settings: &TransitSettings,
+) -> (Result<Vec<Configuration>, TransitFailure>, TransitStats) {
+    let mut stats = TransitStats::default();
+    let robot = checker.robot();
+    if !robot.within_limits(start) {
+        return (Err(TransitFailure::StartInvalid(None)), stats);
+    }
+    if let Some(c) = checker.collision(start, printed) {
+        return (Err(TransitFailure::StartInvalid(Some(c))), stats);
+    }
+    if !robot.within_limits(goal) {
+        return (Err(TransitFailure::GoalInvalid(None)), stats);
+    }
+    if checker.segment_collision(start, goal, printed).is_none() {
+        return (Ok(vec![*start, *goal]), stats);
+    }
+    if let Some(c) = checker.collision(goal, printed) {
+        return (Err(TransitFailure::GoalInvalid(Some(c))), stats);
+    }
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let mut a = Tree::new(*start);
+    let mut b = Tree::new(*goal);
+    let mut a_is_start = true;
+    let budget = settings.iterations_per_attempt * (attempt as usize + 1);
+    let step = settings.extend_step_rad;
+    for _ in 0..budget {
+        stats.iterations += 1;
+        let mut sample = [0.0; DOF];
+        for (v, l) in sample.iter_mut().zip(&robot.limits) {
+            *v = rng.random_range(l.lower_rad..=l.upper_rad);
+        }
+        let new = match extend(&mut a, &sample, step, checker, printed) {
+            Extend::Trapped => None,
+            Extend::Reached(i) | Extend::Advanced(i) => Some(i),
+        };
+        if let Some(i) = new {
+            let target = a.nodes[i];
+            // CONNECT: extend b toward the new node until reached or trapped.
+            loop {
+                match extend(&mut b, &target, step, checker, printed) {
+                    Extend::Advanced(_) => continue,
+                    Extend::Trapped => break,
+                    Extend::Reached(j) => {
+                        let mut from_a = a.path_to_root(i);
+                        from_a.reverse();
+                        let from_b = b.path_to_root(j);
+                        from_a.extend(from_b.into_iter().skip(1));
+                        if !a_is_start {
+                            from_a.reverse();
+                        }
+                        stats.tree_nodes = a.nodes.len() + b.nodes.len();
+                        let path = smooth(
+                            from_a,
+                            checker,
+                            printed,
+                            settings.smoothing_iterations,
+                            &mut rng,
+                            &mut stats,
+                        );
+                        return (Ok(path), stats);
+                    }
+                }
+            }
+        }
+        std::mem::swap(&mut a, &mut b);
+        a_is_start = !a_is_start;
+    }
+    stats.tree_nodes = a.nodes.len() + b.nodes.len();
+    (Err(TransitFailure::Exhausted), stats)
+}
+
+/// Random shortcuts: replace the stretch between two waypoints by a
+/// straight joint-space motion when that motion is collision-free.
+fn smooth(
+    mut path: Vec<Configuration>,
+    checker: &CollisionChecker,
+    printed: &PrintedSet,
+    iterations: usize,
+    rng: &mut ChaCha8Rng,
+    stats: &mut TransitStats,
+) -> Vec<Configuration> {
+    for _ in 0..iterations {
+        if path.len() <= 2 {
+            break;
+        }
+        let i = rng.random_range(0..path.len() - 2);
+        let j = rng.random_range(i + 2..path.len());
+        if checker
+            .segment_collision(&path[i], &path[j], printed)
+            .is_none()
+        {
+            path.drain(i + 1..j);
+            stats.shortcuts += 1;
+        }
+    }
+    path
+}
