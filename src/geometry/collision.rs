@@ -8,12 +8,12 @@ use std::sync::Arc;
 use nalgebra::Isometry3;
 use parry3d::bounding_volume::{Aabb, BoundingVolume};
 use parry3d::math::Pose;
-use parry3d::query::closest_points::closest_points_segment_segment_with_locations_nD;
 use parry3d::shape::Capsule;
 
 use super::convert;
 use super::element_bodies::ElementBodies;
 use super::robot_bodies::{BodyShape, RobotBodies};
+use super::segment_distance::segment_segment_distance_sq;
 use crate::robot::{Configuration, Robot, RobotError, DOF};
 use crate::search::PrintedSet;
 
@@ -76,14 +76,8 @@ thread_local! {
 /// Whether a world-frame capsule and a body capsule at `pose` overlap.
 fn capsules_touch(body: &Capsule, pose: &Pose, other: &Capsule) -> bool {
     let w = body.transform_by(pose);
-    let (l1, l2) = closest_points_segment_segment_with_locations_nD(
-        (&w.segment.a, &w.segment.b),
-        (&other.segment.a, &other.segment.b),
-    );
-    let p1 = w.segment.point_at(&l1);
-    let p2 = other.segment.point_at(&l2);
     let r = w.radius + other.radius;
-    (p1 - p2).length_squared() <= r * r
+    segment_segment_distance_sq(w.segment.a, w.segment.b, other.segment.a, other.segment.b) <= r * r
 }
 
 impl CollisionChecker {
@@ -146,7 +140,7 @@ impl CollisionChecker {
         aabbs: &[Aabb],
         printed: &PrintedSet,
     ) -> Option<Contact> {
-        let floor = self.settings.floor_z_m as f32;
+        let floor = convert::length(self.settings.floor_z_m);
         let bodies = &self.bodies.bodies;
         for (b, pose) in bodies.iter().zip(poses) {
             if !b.is_static && b.min_z(pose, floor) <= floor {
@@ -190,19 +184,25 @@ impl CollisionChecker {
         }
         for ((b, pose), aabb) in bodies.iter().zip(poses).zip(aabbs) {
             let mut hit_element = None;
-            self.elements.any_overlapping(aabb, |e, capsule| {
+            self.elements.any_overlapping(aabb, |e| {
                 if !printed.contains(e) {
                     return false;
                 }
                 let hit = match &b.shape {
-                    BodyShape::Capsule(c) => capsules_touch(c, pose, capsule),
-                    BodyShape::Shape(s) => parry3d::query::intersection_test(
+                    BodyShape::Capsule(c) => capsules_touch(
+                        c,
                         pose,
-                        s.as_ref(),
-                        &Pose::IDENTITY,
-                        capsule,
-                    )
-                    .is_ok_and(|r| r.intersecting),
+                        self.elements.capsules[e]
+                            .as_ref()
+                            .expect("leaves have bodies"),
+                    ),
+                    BodyShape::Shape(s) => {
+                        let (cpose, capsule) = self.elements.canonical[e]
+                            .as_ref()
+                            .expect("leaves have bodies");
+                        parry3d::query::intersection_test(pose, s.as_ref(), cpose, capsule)
+                            .is_ok_and(|r| r.intersecting)
+                    }
                 };
                 if hit {
                     hit_element = Some(e);

@@ -1,6 +1,7 @@
 //! Collision bodies of the structure's elements and the static BVH over them.
 
 use parry3d::bounding_volume::Aabb;
+use parry3d::math::Pose;
 use parry3d::partitioning::{Bvh, BvhBuildStrategy};
 use parry3d::shape::Capsule;
 
@@ -34,6 +35,9 @@ pub struct ElementBodies {
     /// `None` for an element shorter than twice the shrink: nothing of it is
     /// an obstacle.
     pub capsules: Vec<Option<Capsule>>,
+    /// The same capsules in parry3d's canonical form (centred, along local y)
+    /// with their poses, for the GJK queries against hulls and boxes.
+    pub canonical: Vec<Option<(Pose, Capsule)>>,
     /// BVH leaf index → element index.
     leaf_element: Vec<usize>,
     bvh: Bvh,
@@ -64,32 +68,41 @@ impl ElementBodies {
             let c = Capsule::new(
                 convert::vector(lerp(t)),
                 convert::vector(lerp(1.0 - t)),
-                radius as f32,
+                convert::length(radius),
             );
             leaves.push(capsule_aabb(&c));
             leaf_element.push(e);
             capsules.push(Some(c));
         }
         let bvh = Bvh::from_leaves(BvhBuildStrategy::Binned, &leaves);
+        let canonical = capsules
+            .iter()
+            .map(|c| {
+                c.as_ref().map(|c| {
+                    (
+                        c.canonical_transform(),
+                        Capsule::new_y(c.half_height(), c.radius),
+                    )
+                })
+            })
+            .collect();
         ElementBodies {
             capsules,
+            canonical,
             leaf_element,
             bvh,
             settings,
         }
     }
 
-    /// Calls `f` with every element whose AABB overlaps `aabb`, until `f` returns true.
-    pub fn any_overlapping(&self, aabb: &Aabb, mut f: impl FnMut(usize, &Capsule) -> bool) -> bool {
+    /// Calls `f` with every element (with a body) whose AABB overlaps `aabb`, until `f` returns true.
+    pub fn any_overlapping(&self, aabb: &Aabb, mut f: impl FnMut(usize) -> bool) -> bool {
         if self.leaf_element.is_empty() {
             return false;
         }
         for leaf in self.bvh.intersect_aabb(aabb) {
-            let e = self.leaf_element[leaf as usize];
-            if let Some(c) = &self.capsules[e] {
-                if f(e, c) {
-                    return true;
-                }
+            if f(self.leaf_element[leaf as usize]) {
+                return true;
             }
         }
         false

@@ -43,7 +43,7 @@ impl Body {
         }
     }
 
-    /// Lowest world z of the body at `pose`, in metres; exact when it is
+    /// Lowest world z of the body at `pose`, in millimetres; exact when it is
     /// at or below `floor_z`, a lower bound otherwise.
     pub fn min_z(&self, pose: &Pose, floor_z: f32) -> f32 {
         match &self.shape {
@@ -102,24 +102,24 @@ impl RobotBodies {
                     } => (
                         c.origin * z_to_y,
                         BodyShape::Shape(SharedShape::new(Cylinder::new(
-                            *half_length_m as f32,
-                            *radius_m as f32,
+                            convert::length(*half_length_m),
+                            convert::length(*radius_m),
                         ))),
                     ),
                     Geometry::Capsule {
                         radius_m,
                         half_length_m,
                     } => (
-                        c.origin,
-                        BodyShape::Capsule(Capsule::new_z(*half_length_m as f32, *radius_m as f32)),
+                        // Along y like parry3d's canonical capsule.
+                        c.origin * z_to_y,
+                        BodyShape::Capsule(Capsule::new_y(
+                            convert::length(*half_length_m),
+                            convert::length(*radius_m),
+                        )),
                     ),
                     Geometry::Sphere { radius_m } => (
                         c.origin,
-                        BodyShape::Capsule(Capsule::new(
-                            Vector::ZERO,
-                            Vector::ZERO,
-                            *radius_m as f32,
-                        )),
+                        BodyShape::Capsule(Capsule::new_y(0.0, convert::length(*radius_m))),
                     ),
                     Geometry::ConvexHull { mesh, points_m } => {
                         let pts: Vec<Vector> =

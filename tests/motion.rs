@@ -1,0 +1,391 @@
+//! Collision model, SAMPLEEXTRUSION and PLANMOTION.
+
+use std::sync::Arc;
+
+use filament::geometry::{
+    convert, BodyShape, CollisionChecker, CollisionSettings, ElementBodies, ElementBodySettings,
+    Obstacle,
+};
+use filament::motion::{
+    max_joint_gap_rad, plan_motion, ExtrusionFailure, ExtrusionPlanner, ExtrusionSettings,
+    TransitFailure, TransitSettings,
+};
+use filament::problem::generate::default_problem;
+use filament::problem::{Element, Material, Problem};
+use filament::robot::{Configuration, Robot};
+use filament::search::PrintedSet;
+use nalgebra::Vector3;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+fn checker(problem: &Problem, floor_z_m: f64) -> CollisionChecker {
+    let robot = Arc::new(Robot::default_robot().unwrap());
+    let bodies = Arc::new(ElementBodies::new(problem, ElementBodySettings::default()));
+    CollisionChecker::new(
+        robot,
+        bodies,
+        CollisionSettings {
+            floor_z_m,
+            ..CollisionSettings::default()
+        },
+    )
+    .unwrap()
+}
+
+fn planner(problem: &Problem) -> ExtrusionPlanner {
+    ExtrusionPlanner::new(
+        problem,
+        checker(problem, -0.002),
+        ExtrusionSettings::default(),
+    )
+}
+
+/// A structure of bars given by their end points in millimetres (first node of each bar grounded).
+fn bars(list: &[([f64; 3], [f64; 3])]) -> Problem {
+    let mut points = Vec::new();
+    let mut elements = Vec::new();
+    for (a, b) in list {
+        points.push((*a, true, [true; 6]));
+        points.push((*b, false, [true; 6]));
+        elements.push(Element {
+            nodes: [points.len() - 2, points.len() - 1],
+            layer_id: None,
+        });
+    }
+    Problem::from_parts(
+        "bars".into(),
+        points,
+        elements,
+        Material::pla_rod(),
+        [0.0; 3],
+    )
+}
+
+#[test]
+fn bvh_filtered_check_equals_brute_force_narrow_phase() {
+    let problem = default_problem();
+    // Floor far below: only element contacts are compared; configurations come
+    // from extrusions in the empty scene, so they are self-collision-free.
+    let c = checker(&problem, -100.0);
+    let p = ExtrusionPlanner::new(&problem, c.clone(), ExtrusionSettings::default());
+    let m = problem.elements.len();
+    let empty = PrintedSet::empty(m);
+    let mut configs = Vec::new();
+    for e in (0..m).step_by(3) {
+        let [a, b] = problem.elements[e].nodes;
+        if let (Ok(t), _) = p.sample_extrusion_from(e, &[a, b], &empty, 1, e as u64) {
+            configs.extend(t.configurations().step_by(4).copied());
+        }
+    }
+    assert!(configs.len() > 100);
+    let robot = c.robot().clone();
+    let bodies = c.bodies();
+    let elements = c.elements();
+    let mut rng = ChaCha8Rng::seed_from_u64(3);
+    let (mut hits, mut misses) = (0, 0);
+    for q in &configs {
+        let mut printed = PrintedSet::empty(m);
+        for e in 0..m {
+            if rng.random_bool(0.5) {
+                printed.insert(e);
+            }
+        }
+        let links = robot.link_poses(q);
+        let brute = bodies.bodies.iter().any(|b| {
+            let pose = convert::pose(&(links[b.link] * b.origin));
+            let shape: &dyn parry3d::shape::Shape = match &b.shape {
+                BodyShape::Capsule(c) => c,
+                BodyShape::Shape(s) => s.as_ref(),
+            };
+            printed.iter().any(|e| {
+                elements.canonical[e].as_ref().is_some_and(|(cpose, cap)| {
+                    parry3d::query::intersection_test(&pose, shape, cpose, cap)
+                        .unwrap()
+                        .intersecting
+                })
+            })
+        });
+        let fast = c.collision(q, &printed);
+        assert_eq!(fast.is_some(), brute, "at {q:?}");
+        if let Some(contact) = fast {
+            let Obstacle::Element(e) = contact.obstacle else {
+                panic!("{contact:?}")
+            };
+            assert!(printed.contains(e), "contact with an unprinted element");
+            hits += 1;
+        } else {
+            misses += 1;
+        }
+    }
+    assert!(
+        hits > 20 && misses > 20,
+        "both cases exercised: {hits} hits, {misses} misses"
+    );
+}
+
+#[test]
+fn floor_and_self_collisions_are_found() {
+    let problem = default_problem();
+    let c = checker(&problem, -0.002);
+    let empty = PrintedSet::empty(problem.elements.len());
+    let r = c.robot().clone();
+    assert_eq!(c.collision(&r.initial_configuration, &empty), None);
+    // Shoulder far forward and down: the arm goes through the floor.
+    let q: Configuration = [0.0, 0.7, 1.2, 0.0, 0.0, 0.0];
+    let contact = c.collision(&q, &empty).expect("below the floor");
+    assert_eq!(contact.obstacle, Obstacle::Floor);
+    // Forearm folded onto the upper arm.
+    let q: Configuration = [0.0, -1.5, 2.7, 0.0, 0.0, 0.0];
+    let contact = c.collision(&q, &empty).expect("folded");
+    let Obstacle::Link(other) = contact.obstacle else {
+        panic!("{contact:?}")
+    };
+    assert!(
+        !r.is_disabled_pair(contact.link, other),
+        "a disabled pair was reported"
+    );
+}
+
+/// A vertical bar where the tool passes at a1 = 0, and two configurations
+/// (a1 = ±0.6) on either side of it.
+fn bar_across_the_sweep() -> (Problem, Configuration, Configuration) {
+    let robot = Robot::default_robot().unwrap();
+    let q0 = robot.initial_configuration;
+    let tcp = robot.tcp_pose(&q0).translation.vector;
+    let x_mm = tcp.x * 1e3;
+    let problem = bars(&[([x_mm, 0.0, 0.0], [x_mm, 0.0, 1400.0])]);
+    let (mut a, mut b) = (q0, q0);
+    a[0] = -0.6;
+    b[0] = 0.6;
+    (problem, a, b)
+}
+
+#[test]
+fn swept_segment_check_catches_an_obstacle_between_free_ends() {
+    let (problem, a, b) = bar_across_the_sweep();
+    let c = checker(&problem, -0.002);
+    let printed = PrintedSet::full(1);
+    assert_eq!(c.collision(&a, &printed), None);
+    assert_eq!(c.collision(&b, &printed), None);
+    let hit = c
+        .segment_collision(&a, &b, &printed)
+        .expect("the bar is in the way");
+    assert_eq!(hit.obstacle, Obstacle::Element(0));
+    assert_eq!(
+        c.segment_collision(&a, &b, &PrintedSet::empty(1)),
+        None,
+        "unprinted bars are no obstacle"
+    );
+}
+
+#[test]
+fn plan_motion_goes_around_an_obstacle_and_is_deterministic() {
+    let (problem, a, b) = bar_across_the_sweep();
+    let c = checker(&problem, -0.002);
+    let printed = PrintedSet::full(1);
+    let settings = TransitSettings::default();
+    let (r1, stats) = plan_motion(&c, &a, &b, &printed, 0, 9, &settings);
+    let path = r1.expect("a way around the bar");
+    assert!(stats.iterations > 0, "not the direct path");
+    assert_eq!(path.first(), Some(&a));
+    assert_eq!(path.last(), Some(&b));
+    assert_eq!(c.path_collision(&path, &printed), None);
+    assert!(path.iter().all(|q| c.robot().within_limits(q)));
+    let (r2, _) = plan_motion(&c, &a, &b, &printed, 0, 9, &settings);
+    assert_eq!(r2.unwrap(), path, "same seed, same path");
+    // Without the bar the direct motion is returned.
+    let (direct, _) = plan_motion(&c, &a, &b, &PrintedSet::empty(1), 0, 9, &settings);
+    assert_eq!(direct.unwrap(), vec![a, b]);
+}
+
+#[test]
+fn plan_motion_refuses_a_goal_in_collision() {
+    let (problem, a, _) = bar_across_the_sweep();
+    let c = checker(&problem, -0.002);
+    let goal = c.robot().initial_configuration; // tool inside the bar's sweep at a1 = 0
+    let printed = PrintedSet::full(1);
+    assert!(c.collision(&goal, &printed).is_some());
+    let (r, _) = plan_motion(&c, &a, &goal, &printed, 0, 1, &TransitSettings::default());
+    assert!(
+        matches!(r, Err(TransitFailure::GoalInvalid(Some(_)))),
+        "{r:?}"
+    );
+}
+
+#[test]
+fn extrusion_follows_the_element_with_constant_orientation() {
+    let problem = default_problem();
+    let p = planner(&problem);
+    let m = problem.elements.len();
+    let robot = p.checker().robot().clone();
+    let settings = ExtrusionSettings::default();
+    let mut printed = PrintedSet::empty(m);
+    let mut found = 0;
+    // Elements in index order: the tower's columns, rings and diagonals, level by level.
+    for e in 0..m {
+        let (res, _) = p.sample_extrusion(e, &printed, 2, 100 + e as u64);
+        let Ok(t) = res else { continue };
+        found += 1;
+        assert_eq!(t.element, e);
+        let [a, b] = problem.elements[e].nodes;
+        assert!((t.from == a && t.to == b) || (t.from == b && t.to == a));
+        assert!(
+            p.node_is_printed(t.from, &printed),
+            "starts at a printed or grounded node"
+        );
+        let p1 = Vector3::from(problem.nodes[t.from].position_m);
+        let p2 = Vector3::from(problem.nodes[t.to].position_m);
+        let z = t.tool_orientation * Vector3::z();
+        assert!(
+            (p2 - p1).dot(&z) <= 1e-12,
+            "tool axis in the hemisphere opposite the print direction"
+        );
+        let back = -z * settings.retraction_m;
+        let on_segment = |q: &Configuration, s: Vector3<f64>, f: Vector3<f64>| {
+            let pose = robot.tcp_pose(q);
+            assert!(
+                pose.rotation.angle_to(&t.tool_orientation) < 1e-9,
+                "orientation held"
+            );
+            let x = pose.translation.vector;
+            let d = f - s;
+            let u = ((x - s).dot(&d) / d.norm_squared()).clamp(0.0, 1.0);
+            assert!((s + d * u - x).norm() < 1e-9, "TCP {x:?} off the segment");
+        };
+        t.approach.iter().for_each(|q| on_segment(q, p1 + back, p1));
+        t.extrusion.iter().for_each(|q| on_segment(q, p1, p2));
+        t.retreat.iter().for_each(|q| on_segment(q, p2, p2 + back));
+        assert!((robot.tcp_pose(t.first()).translation.vector - (p1 + back)).norm() < 1e-9);
+        assert!((robot.tcp_pose(t.last()).translation.vector - (p2 + back)).norm() < 1e-9);
+        let len = (p2 - p1).norm();
+        assert_eq!(
+            t.extrusion.len(),
+            (len / settings.waypoint_step_m).ceil() as usize + 1,
+            "1 mm waypoints"
+        );
+        let all: Vec<Configuration> = t.configurations().copied().collect();
+        for w in all.windows(2) {
+            assert!(max_joint_gap_rad(&w[0], &w[1]) <= settings.max_joint_step_rad);
+        }
+        assert!(all.iter().all(|q| robot.within_limits(q)));
+        assert_eq!(
+            p.checker().path_collision(&all, &printed),
+            None,
+            "collision-free against P"
+        );
+        printed.insert(e);
+    }
+    assert!(found >= m / 2, "{found} of {m} elements extruded in order");
+}
+
+#[test]
+fn extrusion_is_deterministic_for_a_seed() {
+    let problem = default_problem();
+    let p = planner(&problem);
+    let printed = PrintedSet::empty(problem.elements.len());
+    let (a, _) = p.sample_extrusion(0, &printed, 0, 42);
+    let (b, _) = p.sample_extrusion(0, &printed, 0, 42);
+    let (c, _) = p.sample_extrusion(0, &printed, 0, 43);
+    let (a, b, c) = (a.unwrap(), b.unwrap(), c.unwrap());
+    assert_eq!(a, b);
+    assert_ne!(a.tool_orientation, c.tool_orientation);
+}
+
+#[test]
+fn extrusion_needs_a_printed_or_grounded_end() {
+    let problem = default_problem();
+    let p = planner(&problem);
+    let m = problem.elements.len();
+    // The last element is at the top of the tower: nothing around it printed.
+    let (r, stats) = p.sample_extrusion(m - 1, &PrintedSet::empty(m), 0, 1);
+    assert_eq!(r.unwrap_err(), ExtrusionFailure::NoStartNode);
+    assert_eq!(stats.orientations, 0);
+}
+
+#[test]
+fn out_of_reach_element_fails_with_a_budget_growing_with_the_attempt() {
+    // 3 m away from the robot.
+    let problem = bars(&[([3000.0, 0.0, 0.0], [3000.0, 0.0, 50.0])]);
+    let p = planner(&problem);
+    for attempt in [0u32, 1, 4] {
+        let (r, stats) = p.sample_extrusion(0, &PrintedSet::empty(1), attempt, 5);
+        let Err(ExtrusionFailure::Exhausted { stats: s, .. }) = r else {
+            panic!("{r:?}")
+        };
+        assert_eq!(s, stats);
+        assert_eq!(stats.orientations, 20 * (attempt as usize + 1));
+        assert_eq!(stats.no_ik, stats.orientations, "no IK solution anywhere");
+    }
+}
+
+/// The reason the collision model works in millimetres (see geometry::convert).
+#[test]
+fn parry_gjk_is_exact_in_millimetres() {
+    use parry3d::math::{Pose, Rotation, Vector};
+    use parry3d::shape::Capsule;
+    let gap = |scale: f32| {
+        // Capsules of radii 8 and 0.8 (× scale), crossing at right angles, 1.7 apart.
+        let a = Capsule::new_y(2.0 * scale, 8.0 * scale);
+        let b = Capsule::new_y(10.0 * scale, 0.8 * scale);
+        let pa = Pose::from_parts(
+            Vector::new(600.0, 180.0, 50.0) * scale,
+            Rotation::from_rotation_y(0.3),
+        );
+        let pb = pa
+            * Pose::from_parts(
+                Vector::new(10.5 * scale, 0.0, 0.0),
+                Rotation::from_rotation_x(1.2),
+            );
+        let d = parry3d::query::distance(&pa, &a, &pb, &b).unwrap().distance;
+        let hit = parry3d::query::intersection_test(&pa, &a, &pb, &b)
+            .unwrap()
+            .intersecting;
+        (d / scale, hit)
+    };
+    let (mm, hit_mm) = gap(1.0);
+    assert!(
+        (mm - 1.7).abs() < 1e-3 && !hit_mm,
+        "millimetres: {mm} {hit_mm}"
+    );
+    let (m, hit_m) = gap(1e-3);
+    // When this starts failing, parry3d has fixed its tolerance and metres would do.
+    assert!((m - 1.7).abs() > 0.1 || hit_m, "metres: {m} {hit_m}");
+}
+
+#[test]
+fn segment_distance_is_exact_for_short_skew_segments() {
+    use filament::geometry::segment_segment_distance_sq;
+    use parry3d::math::Vector;
+    // A 4 mm segment along x and a 20 mm one along z, 10.5 mm apart along y.
+    let d = segment_segment_distance_sq(
+        Vector::new(-2.0, 0.0, 0.0),
+        Vector::new(2.0, 0.0, 0.0),
+        Vector::new(1.0, 10.5, -10.0),
+        Vector::new(1.0, 10.5, 10.0),
+    );
+    assert!((d.sqrt() - 10.5).abs() < 1e-5);
+    // In metres the same answer (parry3d's own routine treats these as parallel).
+    let d = segment_segment_distance_sq(
+        Vector::new(-0.002, 0.0, 0.0),
+        Vector::new(0.002, 0.0, 0.0),
+        Vector::new(0.001, 0.0105, -0.01),
+        Vector::new(0.001, 0.0105, 0.01),
+    );
+    assert!((d.sqrt() - 0.0105).abs() < 1e-8);
+    // Parallel, overlapping: the offset between the lines.
+    let d = segment_segment_distance_sq(
+        Vector::new(0.0, 0.0, 0.0),
+        Vector::new(10.0, 0.0, 0.0),
+        Vector::new(5.0, 3.0, 4.0),
+        Vector::new(15.0, 3.0, 4.0),
+    );
+    assert!((d - 25.0).abs() < 1e-4);
+    // End to end.
+    let d = segment_segment_distance_sq(
+        Vector::new(0.0, 0.0, 0.0),
+        Vector::new(1.0, 0.0, 0.0),
+        Vector::new(3.0, 0.0, 0.0),
+        Vector::new(3.0, 1.0, 0.0),
+    );
+    assert!((d - 4.0).abs() < 1e-6);
+}
