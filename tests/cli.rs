@@ -217,3 +217,44 @@ fn a_timed_out_search_exits_3_and_still_writes_its_partial_result() {
     assert_eq!(v["termination"], "timeout");
     assert_eq!(v["partial"], "prefix");
 }
+
+#[test]
+fn reach_json_counts_every_element() {
+    let shared =
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/problems/extrusion/four-frame.json");
+    let o = filament(&["reach", shared.to_str().unwrap(), "--json"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(v["elements"], 4);
+    assert_eq!(
+        v["reachable_empty"], 4,
+        "the reference printed four-frame with this robot"
+    );
+    assert!(v["reachable_full"].as_u64().unwrap() <= 4);
+    assert_eq!(v["unreachable"], serde_json::json!([]));
+    // The embedded default needs no arguments.
+    let o = filament(&["reach", "--json"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+}
+
+#[test]
+fn reach_with_a_bad_robot_file_names_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let bad = dir.path().join("arm.urdf");
+    std::fs::write(&bad, "<robot name=\"arm\"><link name=\"a\"/><joint").unwrap();
+    let o = filament(&["reach", "--robot", bad.to_str().unwrap()]);
+    no_panic(&o);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(
+        stderr(&o).contains("arm.urdf") && stderr(&o).contains("URDF"),
+        "{}",
+        stderr(&o)
+    );
+    let o = filament(&[
+        "reach",
+        "--robot",
+        dir.path().join("missing.urdf").to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(stderr(&o).contains("missing.urdf"), "{}", stderr(&o));
+}

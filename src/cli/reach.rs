@@ -22,8 +22,9 @@ pub struct ReachArgs {
     #[command(flatten)]
     robot: RobotArgs,
     /// Sampling attempt number i given to SAMPLEEXTRUSION (its budget is
-    /// (i + 1) × 20 tool orientations).
-    #[arg(long, default_value_t = 4)]
+    /// (i + 1) × 20 tool orientations). Generous by default: bars lying on
+    /// the floor leave only a narrow cone of tool orientations.
+    #[arg(long, default_value_t = 9)]
     attempt: u32,
     #[arg(long, default_value_t = 0)]
     seed: u64,
