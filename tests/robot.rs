@@ -181,3 +181,44 @@ fn missing_mesh_file_is_reported() {
         "{err}"
     );
 }
+
+#[test]
+fn srdf_initial_state_and_errors() {
+    let urdf = filament::robot::DEFAULT_URDF;
+    let label = Path::new("r.urdf");
+    let srdf = filament::robot::DEFAULT_SRDF.replace(
+        "<joint name=\"robot_joint_a2\" value=\"-0.7853981633974483\"/>",
+        "<joint name=\"robot_joint_a2\" value=\"-0.5\"/>",
+    );
+    let r = Robot::from_urdf_str(
+        urdf,
+        label,
+        None,
+        Some((&srdf, Path::new("r.srdf"))),
+        "eef_tcp_frame",
+    )
+    .unwrap();
+    assert_eq!(r.initial_configuration[1], -0.5);
+    let bad_value = filament::robot::DEFAULT_SRDF.replace("value=\"0\"/>", "value=\"zero\"/>");
+    let malformed = "<robot name=\"x\"><disable_collisions link1=\"a\"";
+    let out_of_limits = filament::robot::DEFAULT_SRDF.replace(
+        "<joint name=\"robot_joint_a1\" value=\"0\"/>",
+        "<joint name=\"robot_joint_a1\" value=\"2.5\"/>",
+    );
+    for (text, needle) in [
+        (bad_value.as_str(), "not a number"),
+        (malformed, "SRDF"),
+        (out_of_limits.as_str(), "outside the limits"),
+    ] {
+        let err = Robot::from_urdf_str(
+            urdf,
+            label,
+            None,
+            Some((text, Path::new("r.srdf"))),
+            "eef_tcp_frame",
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(err.contains(needle), "`{err}` should mention `{needle}`");
+    }
+}
