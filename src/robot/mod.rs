@@ -140,20 +140,20 @@ pub struct Robot {
 }
 
 /// The project's own KUKA KR6 R900 + extruder description (primitive collision shapes).
-pub const DEFAULT_URDF: &str = include_str!("../../configs/kuka_kr6_r900_extrusion.urdf");
+pub const DEFAULT_URDF: &str = include_str!("../../configs/filament_kr6_r900_extruder.urdf");
 /// Its SRDF: disabled self-collision pairs and the initial configuration.
-pub const DEFAULT_SRDF: &str = include_str!("../../configs/kuka_kr6_r900_extrusion.srdf");
+pub const DEFAULT_SRDF: &str = include_str!("../../configs/filament_kr6_r900_extruder.srdf");
 
 impl Robot {
     /// The embedded default robot (primitive collision shapes).
     pub fn default_robot() -> Result<Robot, RobotError> {
         Robot::from_urdf_str(
             DEFAULT_URDF,
-            Path::new("embedded:configs/kuka_kr6_r900_extrusion.urdf"),
+            Path::new("embedded:configs/filament_kr6_r900_extruder.urdf"),
             None,
             Some((
                 DEFAULT_SRDF,
-                Path::new("embedded:configs/kuka_kr6_r900_extrusion.srdf"),
+                Path::new("embedded:configs/filament_kr6_r900_extruder.srdf"),
             )),
             DEFAULT_TCP_LINK,
         )
