@@ -121,6 +121,12 @@ impl std::fmt::Display for ExtrusionFailure {
     }
 }
 
+/// The result of one SAMPLEEXTRUSION call, with what its samples ran into.
+pub type ExtrusionSample = (
+    Result<ExtrusionTrajectory, ExtrusionFailure>,
+    ExtrusionStats,
+);
+
 /// SAMPLEEXTRUSION for one structure and robot, with what does not change
 /// between calls (node–element incidence) computed once.
 #[derive(Clone)]
@@ -178,10 +184,7 @@ impl ExtrusionPlanner {
         printed: &PrintedSet,
         attempt: u32,
         seed: u64,
-    ) -> (
-        Result<ExtrusionTrajectory, ExtrusionFailure>,
-        ExtrusionStats,
-    ) {
+    ) -> ExtrusionSample {
         let [a, b] = self.element_nodes[element];
         let starts: Vec<usize> = [a, b]
             .into_iter()
@@ -199,10 +202,7 @@ impl ExtrusionPlanner {
         printed: &PrintedSet,
         attempt: u32,
         seed: u64,
-    ) -> (
-        Result<ExtrusionTrajectory, ExtrusionFailure>,
-        ExtrusionStats,
-    ) {
+    ) -> ExtrusionSample {
         let mut stats = ExtrusionStats::default();
         if starts.is_empty() {
             return (Err(ExtrusionFailure::NoStartNode), stats);

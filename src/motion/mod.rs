@@ -7,7 +7,8 @@ mod extrusion;
 mod transit;
 
 pub use extrusion::{
-    ExtrusionFailure, ExtrusionPlanner, ExtrusionSettings, ExtrusionStats, ExtrusionTrajectory,
+    ExtrusionFailure, ExtrusionPlanner, ExtrusionSample, ExtrusionSettings, ExtrusionStats,
+    ExtrusionTrajectory,
 };
 pub use transit::{plan_motion, TransitFailure, TransitSettings, TransitStats};
 
