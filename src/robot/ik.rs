@@ -32,6 +32,9 @@ pub struct OpwSolver {
     link6_in_flange: Isometry3<f64>,
     /// The TCP in our last moving link's frame.
     tcp_in_link6: Isometry3<f64>,
+    /// Inverses of the above, composed once: IK runs at every waypoint.
+    world_in_base: Isometry3<f64>,
+    flange_in_tcp: Isometry3<f64>,
 }
 
 /// Positions closer than this count as equal when checking the chain's form.
@@ -180,6 +183,8 @@ impl OpwSolver {
             base_in_world,
             link6_in_flange,
             tcp_in_link6,
+            world_in_base: base_in_world.inverse(),
+            flange_in_tcp: tcp_in_link6.inverse() * link6_in_flange.inverse(),
         };
         // Our forward kinematics and the OPW model must agree everywhere.
         let mut poses = Vec::new();
@@ -222,10 +227,7 @@ impl OpwSolver {
     }
 
     fn flange_target(&self, tcp: &Isometry3<f64>) -> Option<Pose> {
-        let t = self.base_in_world.inverse()
-            * tcp
-            * self.tcp_in_link6.inverse()
-            * self.link6_in_flange.inverse();
+        let t = self.world_in_base * tcp * self.flange_in_tcp;
         let v = t.translation.vector;
         if !(v.x.is_finite() && v.y.is_finite() && v.z.is_finite()) {
             return None;
