@@ -9,6 +9,7 @@
 
 pub mod geometry;
 pub mod motion;
+pub mod plan;
 pub mod problem;
 pub mod robot;
 pub mod search;

@@ -17,6 +17,9 @@ pub struct ProblemRef {
     pub name: String,
     /// SHA-256 of the problem file's bytes (of the written JSON for embedded problems).
     pub sha256: String,
+    /// Where the problem was read from; absent for the embedded default.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub path: Option<String>,
 }
 
 /// One step of a sequence: extrude `element` from node `from` to node `to`.

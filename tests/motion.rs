@@ -313,7 +313,9 @@ fn out_of_reach_element_fails_with_a_budget_growing_with_the_attempt() {
             panic!("{r:?}")
         };
         assert_eq!(s, stats);
-        assert_eq!(stats.orientations, 20 * (attempt as usize + 1));
+        // No orientation can be realised, so none counts against the budget of
+        // 20 (i + 1): the sampler redraws up to 10 × that many, then gives up.
+        assert_eq!(stats.orientations, 10 * 20 * (attempt as usize + 1));
         assert_eq!(stats.no_ik, stats.orientations, "no IK solution anywhere");
     }
 }

@@ -205,10 +205,7 @@ impl Evaluator for FlakyEvaluator {
 fn persistence_requeues_failed_nodes_with_one_more_attempt() {
     let p = lattice_tower(2, 60.0, 40.0);
     let h = filament::search::Heuristic::euclidean(&p);
-    let config = SearchConfig {
-        direction: Direction::Progression,
-        persist_successes: false,
-    };
+    let config = SearchConfig::stiffness_only(Direction::Progression);
     let mut search = SequenceSearch::new(&p, &h.values, config);
     // The same job comes back until it is completed.
     let j1 = search.next_job().unwrap();
@@ -218,7 +215,7 @@ fn persistence_requeues_failed_nodes_with_one_more_attempt() {
         attempts_seen: vec![],
     };
     search.complete(ev.evaluate(&j1));
-    let t = run_inline(&mut search, &mut ev, &Limits::default());
+    let t = run_inline(&mut search, &mut ev, &Limits::default(), &mut |_| {});
     assert_eq!(t, Termination::Solved);
     assert!(search.stats().failed > 0);
     assert!(ev.attempts_seen.contains(&1));

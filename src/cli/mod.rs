@@ -4,10 +4,12 @@
 mod bench;
 mod bench_robot;
 mod generate;
+mod plan;
 mod reach;
 mod robot_args;
 mod sequence;
 mod stiffness;
+mod validate;
 
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -42,6 +44,12 @@ enum Command {
     CheckSequence(sequence::CheckArgs),
     /// Write a generated structure (tower, dome, cantilever) as assembly_instances JSON.
     Generate(generate::GenerateArgs),
+    /// Plan the extrusion with the robot (PROGRESSION, FORWARDCHECK, REGRESSION) and write a plan file.
+    Plan(plan::PlanArgs),
+    /// Independently re-check a plan file: sequence, stiffness, kinematics, collisions, continuity.
+    Validate(validate::ValidateArgs),
+    /// Export a plan's joint trajectory (CSV).
+    Export(validate::ExportArgs),
     /// Can the robot extrude each element with nothing / everything else printed?
     Reach(reach::ReachArgs),
     /// Benchmark STIFF on one problem: full structure and a sweep of subsets.
@@ -58,6 +66,9 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Sequence(a) => sequence::run(a),
         Command::CheckSequence(a) => sequence::check(a),
         Command::Generate(a) => generate::run(a),
+        Command::Plan(a) => plan::run(a),
+        Command::Validate(a) => validate::validate(a),
+        Command::Export(a) => validate::export(a),
         Command::Reach(a) => reach::run(a),
         Command::BenchStiffness(a) => bench::stiffness(a),
         Command::BenchRobot(a) => bench_robot::run(a),
@@ -80,9 +91,11 @@ pub fn load_problem(path: Option<&Path>) -> anyhow::Result<Loaded> {
             let text = String::from_utf8(bytes.clone())
                 .map_err(|_| anyhow::anyhow!("{}: not UTF-8 text", p.display()))?;
             let problem = read_problem_str(&text, p)?;
+            let path = std::fs::canonicalize(p).unwrap_or_else(|_| p.to_path_buf());
             let reference = ProblemRef {
                 name: problem.name.clone(),
                 sha256: sha256_hex(&bytes),
+                path: Some(path.display().to_string()),
             };
             Ok(Loaded { problem, reference })
         }
@@ -92,6 +105,7 @@ pub fn load_problem(path: Option<&Path>) -> anyhow::Result<Loaded> {
             let reference = ProblemRef {
                 name: problem.name.clone(),
                 sha256: sha256_hex(text.as_bytes()),
+                path: None,
             };
             Ok(Loaded { problem, reference })
         }

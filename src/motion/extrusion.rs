@@ -11,7 +11,7 @@ use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
 
 use super::max_joint_gap_rad;
-use crate::geometry::{CollisionChecker, Contact};
+use crate::geometry::{CollisionChecker, Contact, Obstacle};
 use crate::problem::Problem;
 use crate::robot::Configuration;
 use crate::search::PrintedSet;
@@ -23,8 +23,14 @@ pub struct ExtrusionSettings {
     pub waypoint_step_m: f64,
     /// Retraction distance ρ along the tool axis before and after extruding, in metres.
     pub retraction_m: f64,
-    /// Tool orientations sampled at attempt 0; attempt i samples (i + 1) times as many.
+    /// Tool orientations tried against the printed elements at attempt 0;
+    /// attempt i tries (i + 1) times as many. Orientations the robot cannot
+    /// realise whatever is printed (no IK, joint limits, a flip, the floor,
+    /// itself) do not count: they are redrawn, up to `max_draws_factor` ×
+    /// the budget, so bars on the floor with a narrow cone of feasible
+    /// orientations are not starved.
     pub orientations_per_attempt: usize,
+    pub max_draws_factor: usize,
     /// Largest joint change between consecutive waypoints (rad); a larger one
     /// means the IK branch flipped or the wrist passed a singularity.
     pub max_joint_step_rad: f64,
@@ -36,6 +42,7 @@ impl Default for ExtrusionSettings {
             waypoint_step_m: 0.001,
             retraction_m: 0.01,
             orientations_per_attempt: 20,
+            max_draws_factor: 10,
             max_joint_step_rad: 0.25,
         }
     }
@@ -172,6 +179,11 @@ impl ExtrusionPlanner {
         &self.checker
     }
 
+    /// The end nodes of every element.
+    pub fn element_nodes(&self) -> &[[usize; 2]] {
+        &self.element_nodes
+    }
+
     /// Whether node `n` is in N_P: grounded, or an end of a printed element.
     pub fn node_is_printed(&self, n: usize, printed: &PrintedSet) -> bool {
         self.grounded[n] || self.node_elements[n].iter().any(|&e| printed.contains(e))
@@ -213,7 +225,11 @@ impl ExtrusionPlanner {
         let mut last_contact = None;
         let robot = self.checker.robot();
         let mut solutions = Vec::new();
-        for _ in 0..budget {
+        // The retreat moves away from the element just extruded: it is an obstacle then.
+        let after = printed.with(element);
+        let mut counted = 0;
+        let max_draws = budget * self.settings.max_draws_factor.max(1);
+        while counted < budget && stats.orientations < max_draws {
             stats.orientations += 1;
             let from = starts[rng.random_range(0..starts.len())];
             let to = if from == a { b } else { a };
@@ -232,10 +248,12 @@ impl ExtrusionPlanner {
             }
             // Try the branches in a random order so that persistence explores all of them.
             let offset = rng.random_range(0..solutions.len());
+            let mut hit_element = false;
             for k in 0..solutions.len() {
                 let q0 = solutions[(k + offset) % solutions.len()];
                 stats.branches += 1;
-                match self.follow(&q0, &poses.all, printed) {
+                let retreat_start = poses.approach_len + poses.extrusion_len - 2;
+                match self.follow(&q0, &poses.all, retreat_start, printed, &after) {
                     Branch::Found(path) => {
                         let (n_a, n_e) = (poses.approach_len, poses.extrusion_len);
                         let approach = path[..n_a].to_vec();
@@ -258,9 +276,13 @@ impl ExtrusionPlanner {
                     Branch::Discontinuous => stats.discontinuous += 1,
                     Branch::Collision(c) => {
                         stats.collisions += 1;
+                        hit_element |= matches!(c.obstacle, Obstacle::Element(_));
                         last_contact = Some(c);
                     }
                 }
+            }
+            if hit_element {
+                counted += 1;
             }
         }
         (
@@ -272,15 +294,42 @@ impl ExtrusionPlanner {
         )
     }
 
-    /// Follows one IK branch through every waypoint pose.
-    fn follow(&self, q0: &Configuration, poses: &[Isometry3<f64>], printed: &PrintedSet) -> Branch {
+    /// The first collision of an extrusion trajectory: approach and
+    /// extrusion among `printed`, the retreat among `printed` and the element.
+    pub fn trajectory_collision(
+        &self,
+        t: &ExtrusionTrajectory,
+        printed: &PrintedSet,
+    ) -> Option<Contact> {
+        let before = t.approach.iter().chain(t.extrusion.iter().skip(1));
+        let path: Vec<Configuration> = before.copied().collect();
+        if let Some((_, c)) = self.checker.path_collision(&path, printed) {
+            return Some(c);
+        }
+        let after = printed.with(t.element);
+        self.checker
+            .path_collision(&t.retreat, &after)
+            .map(|(_, c)| c)
+    }
+
+    /// Follows one IK branch through every waypoint pose; waypoints after
+    /// `retreat_start` are checked among `after` instead of `printed`.
+    fn follow(
+        &self,
+        q0: &Configuration,
+        poses: &[Isometry3<f64>],
+        retreat_start: usize,
+        printed: &PrintedSet,
+        after: &PrintedSet,
+    ) -> Branch {
         let robot = self.checker.robot();
         if let Some(c) = self.checker.collision(q0, printed) {
             return Branch::Collision(c);
         }
         let mut path = Vec::with_capacity(poses.len());
         path.push(*q0);
-        for pose in &poses[1..] {
+        for (j, pose) in poses.iter().enumerate().skip(1) {
+            let obstacles = if j > retreat_start { after } else { printed };
             let prev = *path.last().expect("non-empty");
             let Some(q) = robot.ik().closest(pose, &robot.limits, &prev) else {
                 return Branch::Unreachable;
@@ -288,8 +337,14 @@ impl ExtrusionPlanner {
             if max_joint_gap_rad(&q, &prev) > self.settings.max_joint_step_rad {
                 return Branch::Discontinuous;
             }
-            if let Some(c) = self.checker.segment_collision(&prev, &q, printed) {
+            if let Some(c) = self.checker.segment_collision(&prev, &q, obstacles) {
                 return Branch::Collision(c);
+            }
+            // At the end node the element is complete: the retreat starts among `after`.
+            if j == retreat_start {
+                if let Some(c) = self.checker.collision(&q, after) {
+                    return Branch::Collision(c);
+                }
             }
             path.push(q);
         }

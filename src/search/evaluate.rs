@@ -5,15 +5,32 @@
 use std::collections::HashMap;
 use std::time::{Duration, Instant};
 
-use super::job::{DirectedElement, Failure, Job, Outcome};
+use std::sync::Arc;
+
+use super::job::{
+    DirectedElement, Extrusion, Failure, Job, Outcome, Task, TaskOutcome, TransitJob,
+};
 use super::PrintedSet;
 use crate::problem::Problem;
+use crate::robot::Configuration;
 use crate::stiffness::{NotStiff, StiffnessChecker};
 
 /// Evaluates search jobs. Outcomes must depend only on the problem, the
 /// job and the run seed, so that any executor gives the same plan.
 pub trait Evaluator {
     fn evaluate(&mut self, job: &Job) -> Outcome;
+
+    /// PLANMOTION for a lazy transit; an evaluator without a robot has none.
+    fn plan_transit(&mut self, _job: &TransitJob) -> Option<Arc<Vec<Configuration>>> {
+        None
+    }
+
+    fn run(&mut self, task: &Task) -> TaskOutcome {
+        match task {
+            Task::Expand(j) => TaskOutcome::Expand(self.evaluate(j)),
+            Task::Transit(t) => TaskOutcome::Transit(self.plan_transit(t)),
+        }
+    }
 }
 
 /// Counters of an evaluator, for the run's statistics.
@@ -126,7 +143,7 @@ impl Evaluator for StiffnessEvaluator {
             return Outcome::Pruned(Failure::NotConnected);
         };
         match self.verdict(&job.checked_set()) {
-            Verdict::Stiff => Outcome::Extruded(directed),
+            Verdict::Stiff => Outcome::Extruded(Extrusion::direction_only(directed)),
             Verdict::NotStiff => Outcome::Pruned(Failure::NotStiff),
             Verdict::Disconnected => Outcome::Pruned(Failure::Disconnected),
         }

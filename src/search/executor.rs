@@ -1,9 +1,12 @@
-//! The inline executor: evaluates each job in the calling thread, in the
-//! search's order. The reference semantics every other executor must match.
+//! Executors drive a search core: they take its tasks, evaluate them and
+//! hand the outcomes back in the search's own order. The inline executor
+//! evaluates each task in the calling thread: the reference semantics every
+//! other executor must match.
 
 use std::time::Instant;
 
 use super::evaluate::{Evaluator, Limits};
+use super::job::{Task, TaskOutcome};
 use super::sequence::{SearchStatus, SequenceSearch};
 
 /// Why an executor stopped.
@@ -17,30 +20,102 @@ pub enum Termination {
     EvaluationLimit,
 }
 
-/// Drives `search` to the end with `evaluator`, within `limits`.
-pub fn run_inline<E: Evaluator + ?Sized>(
-    search: &mut SequenceSearch,
+/// What an executor needs of a search: tasks out, outcomes in, and a
+/// guess at what comes next (for speculation). No IO.
+pub trait SearchCore {
+    /// The task the search needs now; the same one until it is completed.
+    fn next_task(&mut self) -> Option<Task>;
+    /// The outcome of the task last returned by `next_task`.
+    fn complete_task(&mut self, outcome: TaskOutcome);
+    /// Tasks likely needed after the current one, most likely first.
+    fn predict_tasks(
+        &mut self,
+        known: &dyn Fn(&Task) -> Option<TaskOutcome>,
+        limit: usize,
+    ) -> Vec<Task>;
+    fn status(&self) -> SearchStatus;
+    /// Tasks consumed so far.
+    fn evaluated(&self) -> u64;
+}
+
+impl SearchCore for SequenceSearch {
+    fn next_task(&mut self) -> Option<Task> {
+        self.next_job().map(Task::Expand)
+    }
+
+    fn complete_task(&mut self, outcome: TaskOutcome) {
+        match outcome {
+            TaskOutcome::Expand(o) => self.complete(o),
+            TaskOutcome::Transit(_) => debug_assert!(false, "a sequence search plans no transits"),
+        }
+    }
+
+    fn predict_tasks(
+        &mut self,
+        known: &dyn Fn(&Task) -> Option<TaskOutcome>,
+        limit: usize,
+    ) -> Vec<Task> {
+        let known = |j: &super::Job| match known(&Task::Expand(j.clone())) {
+            Some(TaskOutcome::Expand(o)) => Some(o),
+            _ => None,
+        };
+        self.predict(&known, limit)
+            .into_iter()
+            .map(Task::Expand)
+            .collect()
+    }
+
+    fn status(&self) -> SearchStatus {
+        SequenceSearch::status(self)
+    }
+
+    fn evaluated(&self) -> u64 {
+        self.stats().evaluated
+    }
+}
+
+/// Checks the limits before a task is taken.
+pub(crate) fn limit_reached<S: SearchCore + ?Sized>(
+    search: &S,
+    limits: &Limits,
+) -> Option<Termination> {
+    if limits.deadline.is_some_and(|d| Instant::now() >= d) {
+        return Some(Termination::Timeout);
+    }
+    if limits
+        .max_evaluations
+        .is_some_and(|m| search.evaluated() >= m)
+    {
+        return Some(Termination::EvaluationLimit);
+    }
+    None
+}
+
+pub(crate) fn final_termination(status: SearchStatus) -> Termination {
+    match status {
+        SearchStatus::Solved => Termination::Solved,
+        _ => Termination::Exhausted,
+    }
+}
+
+/// Drives `search` to the end with `evaluator`, within `limits`, calling
+/// `progress` after every consumed outcome.
+pub fn run_inline<S: SearchCore + ?Sized, E: Evaluator + ?Sized>(
+    search: &mut S,
     evaluator: &mut E,
     limits: &Limits,
+    progress: &mut dyn FnMut(&S),
 ) -> Termination {
     loop {
-        if limits.deadline.is_some_and(|d| Instant::now() >= d) {
-            return Termination::Timeout;
+        if let Some(t) = limit_reached(search, limits) {
+            return t;
         }
-        if limits
-            .max_evaluations
-            .is_some_and(|m| search.stats().evaluated >= m)
-        {
-            return Termination::EvaluationLimit;
-        }
-        let Some(job) = search.next_job() else {
-            return match search.status() {
-                SearchStatus::Solved => Termination::Solved,
-                _ => Termination::Exhausted,
-            };
+        let Some(task) = search.next_task() else {
+            return final_termination(search.status());
         };
-        let outcome = evaluator.evaluate(&job);
-        search.complete(outcome);
+        let outcome = evaluator.run(&task);
+        search.complete_task(outcome);
+        progress(search);
         if search.status() == SearchStatus::Solved {
             return Termination::Solved;
         }

@@ -8,16 +8,27 @@ pub mod executor;
 pub mod heuristic;
 pub mod job;
 pub mod open_list;
+pub mod plan_extrusion;
+pub mod plan_search;
 pub mod plan_stiffness;
+pub mod pool;
 mod printed_set;
+pub mod robot_evaluator;
 pub mod sequence;
 pub mod stats;
 
 pub use evaluate::{Evaluator, Limits, StiffnessEvaluator};
-pub use executor::{run_inline, Termination};
+pub use executor::{run_inline, SearchCore, Termination};
 pub use heuristic::{Heuristic, HeuristicKind};
-pub use job::{DirectedElement, Direction, Failure, Job, Outcome};
+pub use job::{
+    DirectedElement, Direction, Extrusion, Failure, Job, Joints, Outcome, Task, TaskOutcome,
+    TransitJob,
+};
+pub use plan_extrusion::{plan_extrusion, Algorithm, PlanProgress, PlanReport, PlanRequest};
+pub use plan_search::{PlanSearch, TransitMode, TransitPhaseStats};
 pub use plan_stiffness::{plan_stiffness, SequenceError, SequenceReport, SequenceRequest};
+pub use pool::{run_pool, PoolStats};
 pub use printed_set::PrintedSet;
+pub use robot_evaluator::{RobotEvaluator, RobotEvaluatorOptions, RobotEvaluatorStats};
 pub use sequence::{SearchConfig, SearchStatus, SequenceSearch, StateId};
 pub use stats::SearchStats;

@@ -105,3 +105,20 @@ impl OpenList {
         self.heap.is_empty()
     }
 }
+
+impl OpenList {
+    /// The `k` lowest-keyed nodes, lowest first, leaving the list as it was.
+    pub fn peek_sorted(&mut self, k: usize) -> Vec<SearchNode> {
+        let mut out = Vec::with_capacity(k);
+        while out.len() < k {
+            match self.heap.pop() {
+                Some(n) => out.push(n),
+                None => break,
+            }
+        }
+        for n in &out {
+            self.heap.push(*n);
+        }
+        out
+    }
+}

@@ -73,25 +73,12 @@ pub fn plan_stiffness(
     let mut evaluator = StiffnessEvaluator::new(problem, checker);
 
     let th = Instant::now();
-    let heuristic = match req.heuristic {
-        HeuristicKind::Random => Heuristic::random(problem, req.seed),
-        HeuristicKind::EuclideanDist => Heuristic::euclidean(problem),
-        HeuristicKind::GraphDist => Heuristic::graph(problem),
-        HeuristicKind::StiffPlan => {
-            let order = stiff_plan(problem, &mut evaluator, &limits)
-                .map_err(SequenceError::StiffPlanUnavailable)?;
-            let order: Vec<usize> = order.iter().map(|d| d.element).collect();
-            Heuristic::from_sequence(problem.elements.len(), &order)
-        }
-    };
+    let heuristic = build_heuristic(problem, req.heuristic, req.seed, &mut evaluator, &limits)?;
     let heuristic_seconds = th.elapsed().as_secs_f64();
 
-    let config = SearchConfig {
-        direction: req.direction,
-        persist_successes: false,
-    };
+    let config = SearchConfig::stiffness_only(req.direction);
     let mut search = SequenceSearch::new(problem, &heuristic.values, config);
-    let termination = run_inline(&mut search, &mut evaluator, &limits);
+    let termination = run_inline(&mut search, &mut evaluator, &limits, &mut |_| {});
     let (sequence, complete) = match search.solution() {
         Some(s) => (s, true),
         None => (search.best_partial(), false),
@@ -107,6 +94,27 @@ pub fn plan_stiffness(
     })
 }
 
+/// h(e) for every element; StiffPlan runs its stiffness-only search with `evaluator`.
+pub fn build_heuristic(
+    problem: &Problem,
+    kind: HeuristicKind,
+    seed: u64,
+    evaluator: &mut StiffnessEvaluator,
+    limits: &Limits,
+) -> Result<Heuristic, SequenceError> {
+    Ok(match kind {
+        HeuristicKind::Random => Heuristic::random(problem, seed),
+        HeuristicKind::EuclideanDist => Heuristic::euclidean(problem),
+        HeuristicKind::GraphDist => Heuristic::graph(problem),
+        HeuristicKind::StiffPlan => {
+            let order = stiff_plan(problem, evaluator, limits)
+                .map_err(SequenceError::StiffPlanUnavailable)?;
+            let order: Vec<usize> = order.iter().map(|d| d.element).collect();
+            Heuristic::from_sequence(problem.elements.len(), &order)
+        }
+    })
+}
+
 /// The StiffPlan heuristic's plan: PROGRESSION with EuclideanDist, stiffness only.
 pub fn stiff_plan(
     problem: &Problem,
@@ -114,12 +122,9 @@ pub fn stiff_plan(
     limits: &Limits,
 ) -> Result<Vec<DirectedElement>, Termination> {
     let h = Heuristic::euclidean(problem);
-    let config = SearchConfig {
-        direction: Direction::Progression,
-        persist_successes: false,
-    };
+    let config = SearchConfig::stiffness_only(Direction::Progression);
     let mut search = SequenceSearch::new(problem, &h.values, config);
-    match run_inline(&mut search, evaluator, limits) {
+    match run_inline(&mut search, evaluator, limits, &mut |_| {}) {
         Termination::Solved => Ok(search.solution().expect("solved")),
         other => Err(other),
     }

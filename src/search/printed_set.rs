@@ -7,6 +7,7 @@ use serde::{Deserialize, Serialize};
 pub struct PrintedSet {
     words: Vec<u64>,
     len: u32,
+    capacity: u32,
 }
 
 impl PrintedSet {
@@ -15,6 +16,7 @@ impl PrintedSet {
         PrintedSet {
             words: vec![0; capacity.div_ceil(64)],
             len: 0,
+            capacity: capacity as u32,
         }
     }
 
@@ -67,6 +69,11 @@ impl PrintedSet {
 
     pub fn is_empty(&self) -> bool {
         self.len == 0
+    }
+
+    /// The number of elements in the structure (members are below it).
+    pub fn capacity(&self) -> usize {
+        self.capacity as usize
     }
 
     /// The raw words (for hashing and the wire).

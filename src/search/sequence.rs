@@ -5,7 +5,7 @@
 
 use std::collections::HashMap;
 
-use super::job::{DirectedElement, Direction, Job, Outcome};
+use super::job::{DirectedElement, Direction, Extrusion, Failure, Job, Joints, Outcome};
 use super::open_list::{OpenList, SearchNode};
 use super::stats::SearchStats;
 use super::PrintedSet;
@@ -22,6 +22,20 @@ pub struct SearchConfig {
     /// Only useful when outcomes are sampled: a deterministic evaluator
     /// would reproduce the same successor.
     pub persist_successes: bool,
+    /// Eager transits: the root state's robot configuration q0. The robot's
+    /// configuration becomes part of every state and every job.
+    pub root_robot_at: Option<Joints>,
+}
+
+impl SearchConfig {
+    /// The stiffness-only search (no robot, no persistence of successes).
+    pub fn stiffness_only(direction: Direction) -> Self {
+        SearchConfig {
+            direction,
+            persist_successes: false,
+            root_robot_at: None,
+        }
+    }
 }
 
 /// Where a search stands.
@@ -38,10 +52,13 @@ pub enum SearchStatus {
 struct State {
     printed: PrintedSet,
     parent: Option<StateId>,
-    /// The element placed between the parent and this state.
-    via: Option<DirectedElement>,
+    /// The expansion between the parent and this state.
+    via: Option<Extrusion>,
     /// Elements placed so far (printed going forward, removed going backward).
     depth: u32,
+    robot_at: Option<Joints>,
+    /// Rejected (a lazy transit through it failed), or below a rejected state.
+    dead: bool,
 }
 
 /// PROGRESSION / REGRESSION over printed sets with the open-list key
@@ -63,6 +80,8 @@ pub struct SequenceSearch {
     best: StateId,
     stats: SearchStats,
     node_degree: Vec<u32>,
+    /// The last failure of each element, for messages.
+    last_failure: HashMap<usize, Failure>,
 }
 
 impl SequenceSearch {
@@ -78,6 +97,7 @@ impl SequenceSearch {
             Direction::Progression => PrintedSet::empty(m),
             Direction::Regression => PrintedSet::full(m),
         };
+        let root_robot_at = config.root_robot_at;
         let mut s = SequenceSearch {
             element_nodes: problem.elements.iter().map(|e| e.nodes).collect(),
             grounded: problem.nodes.iter().map(|n| n.is_grounded).collect(),
@@ -92,9 +112,10 @@ impl SequenceSearch {
             best: 0,
             stats: SearchStats::default(),
             node_degree: vec![0; problem.nodes.len()],
+            last_failure: HashMap::new(),
             config,
         };
-        let root = s.add_state(root_set, None, None, 0);
+        let root = s.add_state(root_set, None, None, 0, root_robot_at);
         s.push_successors(root);
         s
     }
@@ -119,6 +140,26 @@ impl SequenceSearch {
         self.element_nodes.len()
     }
 
+    /// The goal state, once solved.
+    pub fn goal(&self) -> Option<StateId> {
+        self.goal
+    }
+
+    /// The deepest state reached (the goal once solved).
+    pub fn best_state(&self) -> StateId {
+        self.goal.unwrap_or(self.best)
+    }
+
+    /// The last failure recorded for `element`, if any.
+    pub fn last_failure(&self, element: usize) -> Option<Failure> {
+        self.last_failure.get(&element).copied()
+    }
+
+    /// The printed set of state `s`.
+    pub fn printed(&self, s: StateId) -> &PrintedSet {
+        &self.states[s as usize].printed
+    }
+
     /// The next job to evaluate, or `None` when the search is over. Until
     /// [`complete`](Self::complete) is called, it returns the same job.
     pub fn next_job(&mut self) -> Option<Job> {
@@ -134,18 +175,11 @@ impl SequenceSearch {
                 return None;
             };
             let state = &self.states[node.state as usize];
-            let printed_before = match self.config.direction {
-                Direction::Progression => state.printed.clone(),
-                Direction::Regression => state.printed.without(node.element),
-            };
+            if state.dead {
+                continue;
+            }
+            let job = self.job_for(&node);
             let depth = state.depth;
-            let job = Job {
-                state: node.state,
-                element: node.element,
-                attempt: node.key.attempts,
-                direction: self.config.direction,
-                printed_before,
-            };
             // Visited set: a successor state already reached is not evaluated again.
             if self.visited.contains_key(&self.successor_set(&job)) {
                 self.stats.revisits += 1;
@@ -157,6 +191,21 @@ impl SequenceSearch {
             self.last_depth = Some(depth);
             self.in_flight = Some((node, job.clone()));
             return Some(job);
+        }
+    }
+
+    fn job_for(&self, node: &SearchNode) -> Job {
+        let state = &self.states[node.state as usize];
+        let printed_before = match self.config.direction {
+            Direction::Progression => state.printed.clone(),
+            Direction::Regression => state.printed.without(node.element),
+        };
+        Job {
+            element: node.element,
+            attempt: node.key.attempts,
+            direction: self.config.direction,
+            printed_before,
+            robot_at: state.robot_at,
         }
     }
 
@@ -178,17 +227,28 @@ impl SequenceSearch {
             s.stats.pushed += 1;
         };
         match outcome {
-            Outcome::Extruded(directed) => {
+            Outcome::Extruded(extrusion) => {
                 self.stats.successes += 1;
                 let set = self.successor_set(&job);
                 if self.visited.contains_key(&set) {
                     self.stats.revisits += 1;
                 } else {
                     let depth = self.states[node.state as usize].depth + 1;
-                    let id = self.add_state(set, Some(node.state), Some(directed), depth);
+                    let robot_at = self.config.root_robot_at.and_then(|_| {
+                        let t = extrusion.trajectory.as_ref()?;
+                        Some(Joints(match self.config.direction {
+                            Direction::Progression => *t.last(),
+                            Direction::Regression => *t.first(),
+                        }))
+                    });
+                    let id =
+                        self.add_state(set, Some(node.state), Some(extrusion), depth, robot_at);
                     if self.is_goal(id) {
                         self.goal = Some(id);
                         self.status = SearchStatus::Solved;
+                        if self.config.persist_successes {
+                            requeue(self);
+                        }
                         return;
                     }
                     self.push_successors(id);
@@ -197,12 +257,69 @@ impl SequenceSearch {
                     requeue(self);
                 }
             }
-            Outcome::Pruned(_) => self.stats.pruned += 1,
-            Outcome::Failed(_) => {
+            Outcome::Pruned(f) => {
+                self.stats.pruned += 1;
+                self.stats.count_failure(f);
+                self.last_failure.insert(job.element, f);
+            }
+            Outcome::Failed(f) => {
                 self.stats.failed += 1;
+                self.stats.count_failure(f);
+                self.last_failure.insert(job.element, f);
                 requeue(self);
             }
         }
+    }
+
+    /// Rejects state `s` and everything below it (a lazy transit through it
+    /// failed): their open-list entries are skipped and their printed sets
+    /// may be reached again. The search resumes if it was solved.
+    pub fn reject(&mut self, s: StateId) {
+        self.stats.rejected += 1;
+        self.states[s as usize].dead = true;
+        // Children are created after their parents: one forward pass marks the subtree.
+        for i in (s as usize + 1)..self.states.len() {
+            if let Some(p) = self.states[i].parent {
+                if self.states[p as usize].dead {
+                    self.states[i].dead = true;
+                }
+            }
+        }
+        for st in self.states.iter().filter(|st| st.dead) {
+            self.visited.remove(&st.printed);
+        }
+        if self.goal.is_some_and(|g| self.states[g as usize].dead) {
+            self.goal = None;
+            self.status = SearchStatus::Running;
+        }
+        if self.states[self.best as usize].dead {
+            let mut best = 0;
+            for (i, st) in self.states.iter().enumerate() {
+                if !st.dead && st.depth > self.states[best].depth {
+                    best = i;
+                }
+            }
+            self.best = best as StateId;
+        }
+        if self.status == SearchStatus::Exhausted {
+            self.status = SearchStatus::Running;
+        }
+    }
+
+    /// The states from the root to `s`, root first.
+    pub fn path_to(&self, mut s: StateId) -> Vec<StateId> {
+        let mut out = vec![s];
+        while let Some(p) = self.states[s as usize].parent {
+            out.push(p);
+            s = p;
+        }
+        out.reverse();
+        out
+    }
+
+    /// The expansion that created state `s` (`None` for the root).
+    pub fn via(&self, s: StateId) -> Option<&Extrusion> {
+        self.states[s as usize].via.as_ref()
     }
 
     /// The solution in print order, if solved.
@@ -213,23 +330,29 @@ impl SequenceSearch {
     /// The deepest state's elements in print order: a prefix of a sequence
     /// for PROGRESSION, a suffix for REGRESSION.
     pub fn best_partial(&self) -> Vec<DirectedElement> {
-        self.print_order(self.goal.unwrap_or(self.best))
+        self.print_order(self.best_state())
     }
 
-    fn print_order(&self, mut s: StateId) -> Vec<DirectedElement> {
-        let mut out = Vec::new();
-        while let Some(via) = self.states[s as usize].via {
-            out.push(via);
-            s = self.states[s as usize]
-                .parent
-                .expect("a state with `via` has a parent");
-        }
-        // Walking up from a PROGRESSION state gives the last printed first;
-        // from a REGRESSION state, the last removed (= first printed) first.
-        if self.config.direction == Direction::Progression {
+    /// The expansions leading to `s`, in print order (with the state each created).
+    pub fn expansions_in_print_order(&self, s: StateId) -> Vec<(StateId, &Extrusion)> {
+        let mut out: Vec<(StateId, &Extrusion)> = self
+            .path_to(s)
+            .into_iter()
+            .filter_map(|id| self.via(id).map(|x| (id, x)))
+            .collect();
+        // The root-first path is print order going forward; going backward the
+        // first removal is the last print.
+        if self.config.direction == Direction::Regression {
             out.reverse();
         }
         out
+    }
+
+    fn print_order(&self, s: StateId) -> Vec<DirectedElement> {
+        self.expansions_in_print_order(s)
+            .into_iter()
+            .map(|(_, x)| x.directed)
+            .collect()
     }
 
     fn successor_set(&self, job: &Job) -> PrintedSet {
@@ -239,29 +362,36 @@ impl SequenceSearch {
         }
     }
 
-    fn is_goal(&self, s: StateId) -> bool {
-        let p = &self.states[s as usize].printed;
+    fn set_is_goal(&self, p: &PrintedSet) -> bool {
         match self.config.direction {
             Direction::Progression => p.len() == self.element_nodes.len(),
             Direction::Regression => p.is_empty(),
         }
     }
 
-    /// r(P): elements still to plan.
-    fn remaining(&self, s: StateId) -> u32 {
-        let p = &self.states[s as usize].printed;
+    fn is_goal(&self, s: StateId) -> bool {
+        self.set_is_goal(&self.states[s as usize].printed)
+    }
+
+    fn remaining_of(&self, p: &PrintedSet) -> u32 {
         match self.config.direction {
             Direction::Progression => (self.element_nodes.len() - p.len()) as u32,
             Direction::Regression => p.len() as u32,
         }
     }
 
+    /// r(P): elements still to plan.
+    fn remaining(&self, s: StateId) -> u32 {
+        self.remaining_of(&self.states[s as usize].printed)
+    }
+
     fn add_state(
         &mut self,
         printed: PrintedSet,
         parent: Option<StateId>,
-        via: Option<DirectedElement>,
+        via: Option<Extrusion>,
         depth: u32,
+        robot_at: Option<Joints>,
     ) -> StateId {
         let id = self.states.len() as StateId;
         self.visited.insert(printed.clone(), id);
@@ -270,6 +400,8 @@ impl SequenceSearch {
             parent,
             via,
             depth,
+            robot_at,
+            dead: false,
         });
         self.stats.states += 1;
         if depth as usize > self.stats.best_depth || self.states.len() == 1 {
@@ -279,11 +411,9 @@ impl SequenceSearch {
         id
     }
 
-    /// Pushes ⟨s, e⟩ for every element that may come next under the
-    /// connectivity rule: a directed element ⟨n, n'⟩ needs n grounded or printed.
-    fn push_successors(&mut self, s: StateId) {
-        let r = self.remaining(s);
-        let printed = &self.states[s as usize].printed;
+    /// Elements that may come next from `printed` under the connectivity
+    /// rule: a directed element ⟨n, n'⟩ needs n grounded or printed.
+    fn candidates(&mut self, printed: &PrintedSet) -> Vec<usize> {
         self.node_degree.fill(0);
         for e in printed.iter() {
             for n in self.element_nodes[e] {
@@ -311,9 +441,108 @@ impl SequenceSearch {
                 }
             }
         }
-        for e in candidates {
+        candidates
+    }
+
+    fn push_successors(&mut self, s: StateId) {
+        let r = self.remaining(s);
+        let printed = self.states[s as usize].printed.clone();
+        for e in self.candidates(&printed) {
             self.open.push(0, r, self.priority[e], s, e);
             self.stats.pushed += 1;
         }
+    }
+
+    /// Jobs the search is likely to ask for after the one in flight, most
+    /// likely first (DESIGN.md "The search is written once"): the predicted
+    /// greedy chain below it (assuming each step succeeds) interleaved with
+    /// the next open-list entries (needed when it fails). `known` gives the
+    /// outcomes already evaluated: a known failure ends the chain, a known
+    /// success supplies the robot configuration eager transits need.
+    pub fn predict(&mut self, known: &dyn Fn(&Job) -> Option<Outcome>, limit: usize) -> Vec<Job> {
+        let Some((node, job)) = self.in_flight.clone() else {
+            return Vec::new();
+        };
+        let chain = self.predict_chain(&node, job, known, limit);
+        let siblings: Vec<Job> = self
+            .open
+            .peek_sorted(limit)
+            .iter()
+            .filter(|n| !self.states[n.state as usize].dead)
+            .map(|n| self.job_for(n))
+            .filter(|j| !self.visited.contains_key(&self.successor_set(j)))
+            .collect();
+        let mut out = Vec::with_capacity(limit);
+        let (mut c, mut s) = (chain.into_iter(), siblings.into_iter());
+        while out.len() < limit {
+            match (c.next(), s.next()) {
+                (None, None) => break,
+                (a, b) => out.extend(a.into_iter().chain(b)),
+            }
+        }
+        out.truncate(limit);
+        out
+    }
+
+    fn predict_chain(
+        &mut self,
+        node: &SearchNode,
+        mut job: Job,
+        known: &dyn Fn(&Job) -> Option<Outcome>,
+        limit: usize,
+    ) -> Vec<Job> {
+        let mut chain = Vec::new();
+        let mut remaining = self.remaining(node.state);
+        let open_top = self.open.peek().map(|n| n.key);
+        while chain.len() < limit {
+            let robot_at = match known(&job) {
+                Some(Outcome::Extruded(x)) => match (self.config.root_robot_at, &x.trajectory) {
+                    (Some(_), Some(t)) => Some(Joints(match self.config.direction {
+                        Direction::Progression => *t.last(),
+                        Direction::Regression => *t.first(),
+                    })),
+                    _ => None,
+                },
+                Some(_) => break,
+                // Eager transits need the configuration the unknown outcome will give.
+                None if self.config.root_robot_at.is_some() => break,
+                None => None,
+            };
+            let set = self.successor_set(&job);
+            if self.set_is_goal(&set) || self.visited.contains_key(&set) {
+                break;
+            }
+            remaining -= 1;
+            let best = self
+                .candidates(&set)
+                .into_iter()
+                .map(|e| (self.priority[e], e))
+                .min_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+            let Some((h, e)) = best else { break };
+            // An existing entry with a lower key would be expanded first.
+            if let Some(k) = open_top {
+                let lower = (k.attempts, k.remaining)
+                    .cmp(&(0, remaining))
+                    .then(k.h.total_cmp(&h))
+                    .then((k.element as usize).cmp(&e))
+                    .is_lt();
+                if lower {
+                    break;
+                }
+            }
+            let printed_before = match self.config.direction {
+                Direction::Progression => set,
+                Direction::Regression => set.without(e),
+            };
+            job = Job {
+                element: e,
+                attempt: 0,
+                direction: self.config.direction,
+                printed_before,
+                robot_at,
+            };
+            chain.push(job.clone());
+        }
+        chain
     }
 }

@@ -2,6 +2,8 @@
 
 use serde::Serialize;
 
+use super::job::Failure;
+
 #[derive(Clone, Debug, Default, PartialEq, Serialize)]
 pub struct SearchStats {
     /// Search nodes evaluated (jobs completed).
@@ -22,4 +24,26 @@ pub struct SearchStats {
     pub states: u64,
     /// Most elements placed in any state (PROGRESSION: printed; REGRESSION: removed).
     pub best_depth: usize,
+    /// Nodes that failed STIFF (or left a part disconnected from ground).
+    pub stiffness_failures: u64,
+    /// Nodes whose SAMPLEEXTRUSION found nothing.
+    pub extrusion_failures: u64,
+    /// Nodes whose transit (eager) found nothing.
+    pub transit_failures: u64,
+    /// Nodes that FORWARDCHECK rejected.
+    pub forward_check_failures: u64,
+    /// States rejected after a lazy transit through them failed.
+    pub rejected: u64,
+}
+
+impl SearchStats {
+    pub fn count_failure(&mut self, f: Failure) {
+        match f {
+            Failure::NotStiff | Failure::Disconnected => self.stiffness_failures += 1,
+            Failure::NoExtrusion => self.extrusion_failures += 1,
+            Failure::NoTransit => self.transit_failures += 1,
+            Failure::ForwardCheck { .. } => self.forward_check_failures += 1,
+            Failure::NotConnected => {}
+        }
+    }
 }

@@ -1,0 +1,117 @@
+//! The plan file, `filament-plan/1` (JSON). Other tools read it: the field
+//! names documented in the README are a contract.
+
+use nalgebra::{Quaternion, UnitQuaternion};
+use serde::{Deserialize, Serialize};
+
+use super::{Motion, MotionKind};
+use crate::robot::{Configuration, DOF};
+use crate::sequence_file::{ProblemRef, SequenceEntry};
+
+pub const PLAN_FORMAT: &str = "filament-plan/1";
+
+/// A unit quaternion as written in the file.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct QuaternionXyzw {
+    pub x: f64,
+    pub y: f64,
+    pub z: f64,
+    pub w: f64,
+}
+
+impl From<UnitQuaternion<f64>> for QuaternionXyzw {
+    fn from(q: UnitQuaternion<f64>) -> Self {
+        QuaternionXyzw {
+            x: q.i,
+            y: q.j,
+            z: q.k,
+            w: q.w,
+        }
+    }
+}
+
+impl QuaternionXyzw {
+    /// The rotation, or `None` if the quaternion is not finite or near zero.
+    pub fn rotation(&self) -> Option<UnitQuaternion<f64>> {
+        let q = Quaternion::new(self.w, self.x, self.y, self.z);
+        let n = q.norm();
+        (n.is_finite() && n > 1e-9).then(|| UnitQuaternion::from_quaternion(q))
+    }
+}
+
+/// The robot a plan is for.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct RobotRef {
+    pub name: String,
+    /// Joint names, in the order of every configuration in `motions`.
+    pub joints: Vec<String>,
+    pub initial_configuration: Vec<f64>,
+    /// The URDF it was planned with; `null` for the embedded default.
+    #[serde(default)]
+    pub urdf: Option<String>,
+}
+
+/// One motion as written in the file.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct MotionEntry {
+    pub kind: MotionKind,
+    pub element: Option<usize>,
+    pub tool_orientation: Option<QuaternionXyzw>,
+    /// Joint configurations in radians, one array of `robot.joints.len()` per waypoint.
+    pub path: Vec<Vec<f64>>,
+}
+
+impl From<&Motion> for MotionEntry {
+    fn from(m: &Motion) -> Self {
+        MotionEntry {
+            kind: m.kind,
+            element: m.element,
+            tool_orientation: m.tool_orientation.map(Into::into),
+            path: m.path.iter().map(|q| q.to_vec()).collect(),
+        }
+    }
+}
+
+impl MotionEntry {
+    /// The path as configurations; `None` if a waypoint has the wrong joint count.
+    pub fn configurations(&self) -> Option<Vec<Configuration>> {
+        self.path
+            .iter()
+            .map(|q| <[f64; DOF]>::try_from(q.as_slice()).ok())
+            .collect()
+    }
+}
+
+/// Planner settings recorded with a plan (what the validator must re-check against).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct PlanSettings {
+    pub algorithm: String,
+    pub heuristic: String,
+    pub seed: u64,
+    pub transit: String,
+    pub threads: usize,
+    /// STIFF tolerance on the max nodal translation, metres.
+    pub tolerance_m: f64,
+    /// Element collision body diameter, metres.
+    pub element_diameter_m: f64,
+    /// Element bodies are shortened by this at both ends, metres.
+    pub element_shrink_m: f64,
+    /// The floor plane's height, metres.
+    pub floor_z_m: f64,
+    pub timeout_s: Option<f64>,
+}
+
+/// The whole file.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct PlanFile {
+    pub format: String,
+    pub problem: ProblemRef,
+    pub robot: RobotRef,
+    pub settings: PlanSettings,
+    /// False for the partial result of a failed run.
+    pub complete: bool,
+    pub sequence: Vec<SequenceEntry>,
+    pub motions: Vec<MotionEntry>,
+    #[serde(default)]
+    pub stats: serde_json::Value,
+}

@@ -1,0 +1,456 @@
+//! The independent plan validator. It re-checks a plan file against the
+//! problem and the robot with nothing of the planner but forward
+//! kinematics, the collision model and the stiffness checker: no sampler,
+//! no IK, no search code. Every violation is reported with its index.
+
+use std::sync::Arc;
+
+use nalgebra::{Point3, Vector3};
+use serde::Serialize;
+
+use super::file::PlanFile;
+use super::MotionKind;
+use crate::geometry::{
+    CollisionChecker, CollisionSettings, Contact, ElementBodies, ElementBodySettings, Obstacle,
+};
+use crate::problem::Problem;
+use crate::robot::{Configuration, Robot, DOF};
+use crate::search::PrintedSet;
+use crate::sequence_file::{check_sequence, Violation};
+use crate::stiffness::checker_for;
+
+/// Tolerances of the validator.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct ValidationSettings {
+    /// Largest distance of an extrusion waypoint's TCP from the element's segment, metres.
+    pub tcp_tolerance_m: f64,
+    /// Largest deviation of the TCP orientation from the motion's first, radians.
+    pub orientation_tolerance_rad: f64,
+    /// Largest joint gap between one motion's last and the next motion's first configuration, radians.
+    pub continuity_tolerance_rad: f64,
+    /// Joint-space step at which every motion is re-checked for collisions,
+    /// radians per joint. Default: the planner's own resolution (0.01);
+    /// finer steps can find grazing contacts between the planner's samples.
+    pub resolution_rad: f64,
+}
+
+impl Default for ValidationSettings {
+    fn default() -> Self {
+        ValidationSettings {
+            tcp_tolerance_m: 1e-4,
+            orientation_tolerance_rad: 1e-3,
+            continuity_tolerance_rad: 1e-9,
+            resolution_rad: 0.01,
+        }
+    }
+}
+
+/// One thing wrong with a plan.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+#[serde(tag = "kind", rename_all = "snake_case")]
+pub enum PlanViolation {
+    /// A problem with the sequence (each element once, connectivity, stiffness).
+    Sequence { violation: Violation },
+    /// The plan is for another robot (joint names or count differ).
+    Robot { message: String },
+    /// The motion is not the one the sequence calls for here.
+    MotionOrder {
+        motion: usize,
+        expected: String,
+        found: String,
+    },
+    /// A waypoint without one value per joint, or a non-finite value.
+    BadWaypoint { motion: usize, waypoint: usize },
+    /// A motion with no waypoints.
+    EmptyMotion { motion: usize },
+    JointLimit {
+        motion: usize,
+        waypoint: usize,
+        joint: usize,
+        value_rad: f64,
+    },
+    /// A motion does not start where the previous one ended.
+    Discontinuity { motion: usize, gap_rad: f64 },
+    /// The plan does not start at the initial configuration.
+    StartNotInitial { gap_rad: f64 },
+    /// The plan does not end at the initial configuration.
+    EndNotInitial { gap_rad: f64 },
+    /// An extrusion waypoint's TCP is off the element's segment.
+    OffSegment {
+        motion: usize,
+        waypoint: usize,
+        element: usize,
+        distance_m: f64,
+    },
+    /// The extrusion does not start at `from` or does not end at `to`.
+    WrongEndpoint {
+        motion: usize,
+        element: usize,
+        node: usize,
+        distance_m: f64,
+    },
+    /// An approach or retreat waypoint is off the tool axis through the node.
+    OffToolAxis {
+        motion: usize,
+        waypoint: usize,
+        distance_m: f64,
+    },
+    /// The TCP orientation changes within approach/extrusion/retreat.
+    OrientationChanged {
+        motion: usize,
+        waypoint: usize,
+        angle_rad: f64,
+    },
+    /// The recorded tool orientation is not the one the joint path realises.
+    OrientationMismatch { motion: usize, angle_rad: f64 },
+    /// The tool axis is not in the hemisphere opposite the print direction.
+    WrongHemisphere {
+        motion: usize,
+        element: usize,
+        cos_angle: f64,
+    },
+    /// A configuration on the motion (a waypoint, or between two) collides.
+    Collision {
+        motion: usize,
+        /// The waypoint, or the segment ending at it.
+        waypoint: usize,
+        link: String,
+        with: String,
+    },
+}
+
+impl std::fmt::Display for PlanViolation {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        use PlanViolation::*;
+        match self {
+            Sequence { violation } => write!(f, "sequence: {violation}"),
+            Robot { message } => write!(f, "robot: {message}"),
+            MotionOrder { motion, expected, found } => write!(f, "motion {motion}: expected {expected}, found {found}"),
+            BadWaypoint { motion, waypoint } => write!(f, "motion {motion} waypoint {waypoint}: not {DOF} finite joint values"),
+            EmptyMotion { motion } => write!(f, "motion {motion}: no waypoints"),
+            JointLimit { motion, waypoint, joint, value_rad } => write!(f, "motion {motion} waypoint {waypoint}: joint {joint} at {value_rad:.4} rad is outside its limits"),
+            Discontinuity { motion, gap_rad } => write!(f, "motion {motion}: starts {gap_rad:.3e} rad away from where motion {} ended", motion - 1),
+            StartNotInitial { gap_rad } => write!(f, "the plan starts {gap_rad:.3e} rad away from the initial configuration"),
+            EndNotInitial { gap_rad } => write!(f, "the plan ends {gap_rad:.3e} rad away from the initial configuration"),
+            OffSegment { motion, waypoint, element, distance_m } => write!(f, "motion {motion} waypoint {waypoint}: TCP {:.3} mm off element {element}", distance_m * 1e3),
+            WrongEndpoint { motion, element, node, distance_m } => write!(f, "motion {motion}: extrusion of element {element} misses node {node} by {:.3} mm", distance_m * 1e3),
+            OffToolAxis { motion, waypoint, distance_m } => write!(f, "motion {motion} waypoint {waypoint}: TCP {:.3} mm off the tool axis", distance_m * 1e3),
+            OrientationChanged { motion, waypoint, angle_rad } => write!(f, "motion {motion} waypoint {waypoint}: tool orientation turned {angle_rad:.2e} rad"),
+            OrientationMismatch { motion, angle_rad } => write!(f, "motion {motion}: recorded tool orientation is {angle_rad:.2e} rad from the path's"),
+            WrongHemisphere { motion, element, cos_angle } => write!(f, "motion {motion}: tool axis of element {element} points along the print direction (cos {cos_angle:.3})"),
+            Collision { motion, waypoint, link, with } => write!(f, "motion {motion} waypoint {waypoint}: {link} collides with {with}"),
+        }
+    }
+}
+
+/// What was checked, for the report.
+#[derive(Clone, Debug, Default, PartialEq, Serialize)]
+pub struct ValidationSummary {
+    pub elements: usize,
+    pub motions: usize,
+    pub waypoints: usize,
+    /// Configurations checked for collision, interpolated ones included.
+    pub collision_checks: u64,
+}
+
+/// Validates `plan` for `problem` and `robot`. `problem` and `robot` must be
+/// the ones the plan names (the caller checks hashes and names).
+pub fn validate_plan(
+    plan: &PlanFile,
+    problem: &Problem,
+    robot: Arc<Robot>,
+    settings: &ValidationSettings,
+) -> (Vec<PlanViolation>, ValidationSummary) {
+    let mut out = Vec::new();
+    let m = problem.elements.len();
+    let mut summary = ValidationSummary {
+        elements: m,
+        motions: plan.motions.len(),
+        ..ValidationSummary::default()
+    };
+
+    // The sequence: each element once, start node printed, every prefix stiff.
+    let mut stiffness = checker_for(problem, plan.settings.tolerance_m);
+    for v in check_sequence(problem, &mut stiffness, &plan.sequence) {
+        out.push(PlanViolation::Sequence { violation: v });
+    }
+
+    if robot.joint_names != plan.robot.joints {
+        out.push(PlanViolation::Robot {
+            message: format!(
+                "the plan's joints {:?} are not the robot's {:?}",
+                plan.robot.joints, robot.joint_names
+            ),
+        });
+        return (out, summary);
+    }
+
+    // Every waypoint well-formed and within the joint limits.
+    let mut paths: Vec<Vec<Configuration>> = Vec::with_capacity(plan.motions.len());
+    for (i, motion) in plan.motions.iter().enumerate() {
+        let mut path = Vec::with_capacity(motion.path.len());
+        for (w, q) in motion.path.iter().enumerate() {
+            match <[f64; DOF]>::try_from(q.as_slice()) {
+                Ok(q) if q.iter().all(|v| v.is_finite()) => {
+                    for (j, l) in robot.limits.iter().enumerate() {
+                        if !l.contains(q[j]) {
+                            out.push(PlanViolation::JointLimit {
+                                motion: i,
+                                waypoint: w,
+                                joint: j,
+                                value_rad: q[j],
+                            });
+                        }
+                    }
+                    path.push(q);
+                }
+                _ => out.push(PlanViolation::BadWaypoint {
+                    motion: i,
+                    waypoint: w,
+                }),
+            }
+        }
+        if motion.path.is_empty() {
+            out.push(PlanViolation::EmptyMotion { motion: i });
+        }
+        summary.waypoints += path.len();
+        paths.push(path);
+    }
+
+    // Order: transit, then approach / extrusion / retreat / transit per element.
+    let mut expected = vec![(MotionKind::Transit, None)];
+    for s in &plan.sequence {
+        for kind in [
+            MotionKind::Approach,
+            MotionKind::Extrusion,
+            MotionKind::Retreat,
+            MotionKind::Transit,
+        ] {
+            let element = (kind != MotionKind::Transit).then_some(s.element);
+            expected.push((kind, element));
+        }
+    }
+    let describe = |k: MotionKind, e: Option<usize>| match e {
+        Some(e) => format!("{} of element {e}", k.name()),
+        None => k.name().to_string(),
+    };
+    for i in 0..expected.len().max(plan.motions.len()) {
+        let want = expected.get(i).map(|&(k, e)| describe(k, e));
+        let got = plan.motions.get(i).map(|mo| describe(mo.kind, mo.element));
+        if want != got {
+            out.push(PlanViolation::MotionOrder {
+                motion: i,
+                expected: want.unwrap_or_else(|| "the end of the plan".into()),
+                found: got.unwrap_or_else(|| "the end of the plan".into()),
+            });
+        }
+    }
+
+    // Continuity, start and end.
+    let gap = |a: &Configuration, b: &Configuration| {
+        (0..DOF).map(|k| (a[k] - b[k]).abs()).fold(0.0, f64::max)
+    };
+    let q0 = robot.initial_configuration;
+    for i in 1..paths.len() {
+        if let (Some(a), Some(b)) = (paths[i - 1].last(), paths[i].first()) {
+            let g = gap(a, b);
+            if g > settings.continuity_tolerance_rad {
+                out.push(PlanViolation::Discontinuity {
+                    motion: i,
+                    gap_rad: g,
+                });
+            }
+        }
+    }
+    if let Some(first) = paths.first().and_then(|p| p.first()) {
+        let g = gap(first, &q0);
+        if g > settings.continuity_tolerance_rad {
+            out.push(PlanViolation::StartNotInitial { gap_rad: g });
+        }
+    }
+    if let Some(last) = paths.last().and_then(|p| p.last()) {
+        let g = gap(last, &q0);
+        if g > settings.continuity_tolerance_rad {
+            out.push(PlanViolation::EndNotInitial { gap_rad: g });
+        }
+    }
+
+    // Extrusion geometry: the TCP on the element, orientation constant and
+    // in the hemisphere opposite the print direction.
+    let position = |n: usize| Vector3::from(problem.nodes[n].position_m);
+    let direction_of = |e: usize| {
+        plan.sequence
+            .iter()
+            .find(|s| s.element == e)
+            .map(|s| (s.from, s.to))
+            .filter(|&(f, t)| f < problem.nodes.len() && t < problem.nodes.len())
+    };
+    for (i, motion) in plan.motions.iter().enumerate() {
+        if motion.kind == MotionKind::Transit {
+            continue;
+        }
+        let Some(e) = motion.element.filter(|&e| e < m) else {
+            continue;
+        };
+        let Some((from, to)) = direction_of(e) else {
+            continue;
+        };
+        let path = &paths[i];
+        let Some(first) = path.first() else { continue };
+        let (p1, p2) = (position(from), position(to));
+        let reference = robot.tcp_pose(first).rotation;
+        if let Some(declared) = motion.tool_orientation.and_then(|q| q.rotation()) {
+            let a = declared.angle_to(&reference);
+            if a > settings.orientation_tolerance_rad {
+                out.push(PlanViolation::OrientationMismatch {
+                    motion: i,
+                    angle_rad: a,
+                });
+            }
+        }
+        let axis = reference * Vector3::z();
+        if motion.kind == MotionKind::Extrusion {
+            let d = (p2 - p1).normalize();
+            let c = axis.dot(&d);
+            if c > 1e-9 {
+                out.push(PlanViolation::WrongHemisphere {
+                    motion: i,
+                    element: e,
+                    cos_angle: c,
+                });
+            }
+        }
+        for (w, q) in path.iter().enumerate() {
+            let pose = robot.tcp_pose(q);
+            let a = pose.rotation.angle_to(&reference);
+            if a > settings.orientation_tolerance_rad {
+                out.push(PlanViolation::OrientationChanged {
+                    motion: i,
+                    waypoint: w,
+                    angle_rad: a,
+                });
+            }
+            let p = pose.translation.vector;
+            match motion.kind {
+                MotionKind::Extrusion => {
+                    let d = point_segment_distance(&p, &p1, &p2);
+                    if d > settings.tcp_tolerance_m {
+                        out.push(PlanViolation::OffSegment {
+                            motion: i,
+                            waypoint: w,
+                            element: e,
+                            distance_m: d,
+                        });
+                    }
+                }
+                MotionKind::Approach | MotionKind::Retreat => {
+                    let node = if motion.kind == MotionKind::Approach {
+                        p1
+                    } else {
+                        p2
+                    };
+                    let r = p - node;
+                    let d = (r - axis * r.dot(&axis)).norm();
+                    if d > settings.tcp_tolerance_m {
+                        out.push(PlanViolation::OffToolAxis {
+                            motion: i,
+                            waypoint: w,
+                            distance_m: d,
+                        });
+                    }
+                }
+                MotionKind::Transit => {}
+            }
+        }
+        if motion.kind == MotionKind::Extrusion {
+            for (node, q) in [(from, path.first()), (to, path.last())] {
+                let q = q.expect("non-empty");
+                let d = (robot.tcp_pose(q).translation.vector - position(node)).norm();
+                if d > settings.tcp_tolerance_m {
+                    out.push(PlanViolation::WrongEndpoint {
+                        motion: i,
+                        element: e,
+                        node,
+                        distance_m: d,
+                    });
+                }
+            }
+        }
+    }
+
+    // Collisions: every configuration and the motion between consecutive
+    // ones, against exactly the elements printed at that time (an element
+    // counts as printed once its extrusion motion is over).
+    let bodies = ElementBodies::new(
+        problem,
+        ElementBodySettings {
+            diameter_m: plan.settings.element_diameter_m,
+            shrink_m: plan.settings.element_shrink_m,
+        },
+    );
+    let checker = match CollisionChecker::new(
+        robot.clone(),
+        Arc::new(bodies),
+        CollisionSettings {
+            floor_z_m: plan.settings.floor_z_m,
+            resolution_rad: [settings.resolution_rad; DOF],
+        },
+    ) {
+        Ok(c) => c,
+        Err(e) => {
+            out.push(PlanViolation::Robot {
+                message: format!("cannot build its collision model: {e}"),
+            });
+            return (out, summary);
+        }
+    };
+    let name = |c: &Contact| -> (String, String) {
+        let link = robot.links[c.link].name.clone();
+        let with = match c.obstacle {
+            Obstacle::Element(e) => format!("element {e}"),
+            Obstacle::Floor => "the floor".into(),
+            Obstacle::Link(l) => format!("link {}", robot.links[l].name),
+        };
+        (link, with)
+    };
+    let mut printed = PrintedSet::empty(m);
+    for (i, motion) in plan.motions.iter().enumerate() {
+        let path = &paths[i];
+        for (w, q) in path.iter().enumerate() {
+            let hit = if w == 0 {
+                summary.collision_checks += 1;
+                checker.collision(q, &printed)
+            } else {
+                summary.collision_checks += checker.steps(&path[w - 1], q) as u64;
+                checker.segment_collision(&path[w - 1], q, &printed)
+            };
+            if let Some(c) = hit {
+                let (link, with) = name(&c);
+                out.push(PlanViolation::Collision {
+                    motion: i,
+                    waypoint: w,
+                    link,
+                    with,
+                });
+            }
+        }
+        if motion.kind == MotionKind::Extrusion {
+            if let Some(e) = motion.element.filter(|&e| e < m) {
+                printed.insert(e);
+            }
+        }
+    }
+    (out, summary)
+}
+
+/// Distance from `p` to the segment `a`–`b`, metres.
+fn point_segment_distance(p: &Vector3<f64>, a: &Vector3<f64>, b: &Vector3<f64>) -> f64 {
+    let ab = b - a;
+    let t = if ab.norm_squared() > 0.0 {
+        ((p - a).dot(&ab) / ab.norm_squared()).clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
+    let closest = Point3::from(a + ab * t);
+    (Point3::from(*p) - closest).norm()
+}

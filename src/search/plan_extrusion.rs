@@ -1,0 +1,253 @@
+//! `filament plan`'s engine: PROGRESSION, FORWARDCHECK or REGRESSION with
+//! the robot (paper Alg. 2–4), any heuristic, lazy or eager transits, on the
+//! inline or the thread-pool executor.
+
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+use serde::Serialize;
+
+use super::evaluate::{EvaluatorStats, Limits, StiffnessEvaluator};
+use super::executor::{run_inline, SearchCore, Termination};
+use super::heuristic::HeuristicKind;
+use super::job::{DirectedElement, Direction, Failure, Joints};
+use super::plan_search::{PlanSearch, TransitMode, TransitPhaseStats};
+use super::plan_stiffness::{build_heuristic, SequenceError};
+use super::pool::{run_pool, PoolStats};
+use super::robot_evaluator::{RobotEvaluator, RobotEvaluatorOptions, RobotEvaluatorStats};
+use super::sequence::{SearchConfig, SequenceSearch};
+use super::stats::SearchStats;
+use crate::motion::{ExtrusionPlanner, TransitSettings};
+use crate::plan::Motion;
+use crate::problem::Problem;
+use crate::stiffness::{StiffnessChecker, StiffnessModel};
+
+/// The paper's three planners.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Algorithm {
+    Progression,
+    /// PROGRESSION with FORWARDCHECK (Alg. 3).
+    ForwardCheck,
+    Regression,
+}
+
+impl Algorithm {
+    pub const ALL: [Algorithm; 3] = [
+        Algorithm::Progression,
+        Algorithm::ForwardCheck,
+        Algorithm::Regression,
+    ];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Algorithm::Progression => "progression",
+            Algorithm::ForwardCheck => "forwardcheck",
+            Algorithm::Regression => "regression",
+        }
+    }
+
+    pub fn direction(self) -> Direction {
+        match self {
+            Algorithm::Regression => Direction::Regression,
+            _ => Direction::Progression,
+        }
+    }
+}
+
+impl std::str::FromStr for Algorithm {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s.to_ascii_lowercase().replace(['-', '_'], "").as_str() {
+            "progression" => Ok(Algorithm::Progression),
+            "forwardcheck" => Ok(Algorithm::ForwardCheck),
+            "regression" => Ok(Algorithm::Regression),
+            _ => Err(format!(
+                "unknown algorithm `{s}` (progression, forwardcheck, regression)"
+            )),
+        }
+    }
+}
+
+/// What to plan and how.
+#[derive(Clone, Debug)]
+pub struct PlanRequest {
+    pub algorithm: Algorithm,
+    pub heuristic: HeuristicKind,
+    pub seed: u64,
+    pub timeout: Option<Duration>,
+    pub tolerance_m: f64,
+    pub transit: TransitMode,
+    /// 0: the inline executor; N ≥ 1: a pool of N threads.
+    pub threads: usize,
+    pub max_evaluations: Option<u64>,
+    pub transit_settings: TransitSettings,
+}
+
+/// Where a running plan stands, for a progress display.
+#[derive(Clone, Copy, Debug)]
+pub struct PlanProgress {
+    pub elements: usize,
+    /// Elements placed in the deepest state.
+    pub best_depth: usize,
+    pub evaluated: u64,
+    pub backtracks: u64,
+    /// Lazy transit phase: transits found / needed.
+    pub transits: Option<(usize, usize)>,
+    pub seconds: f64,
+}
+
+/// The result of a planning run, complete or not.
+#[derive(Clone, Debug)]
+pub struct PlanReport {
+    pub termination: Termination,
+    pub complete: bool,
+    /// All elements in print order when complete; else the deepest partial
+    /// result (a prefix for PROGRESSION, a suffix for REGRESSION).
+    pub sequence: Vec<DirectedElement>,
+    /// Every motion in execution order when complete; else the extrusions found.
+    pub motions: Vec<Motion>,
+    pub search: SearchStats,
+    pub transit_phase: TransitPhaseStats,
+    /// Summed over the evaluators (threads).
+    pub evaluator: RobotEvaluatorStats,
+    pub stiffness: EvaluatorStats,
+    pub pool: Option<PoolStats>,
+    pub seconds: f64,
+    pub heuristic_seconds: f64,
+    /// For a failed run: the elements left at the deepest state with the
+    /// last reason each failed there (at most 10).
+    pub blocking: Vec<(usize, Failure)>,
+}
+
+/// Plans `problem` with the robot of `planner`.
+pub fn plan_extrusion(
+    problem: &Problem,
+    planner: &ExtrusionPlanner,
+    req: &PlanRequest,
+    progress: &mut dyn FnMut(&PlanProgress),
+) -> Result<PlanReport, SequenceError> {
+    let t0 = Instant::now();
+    let limits = Limits {
+        deadline: req.timeout.map(|t| t0 + t),
+        max_evaluations: req.max_evaluations,
+    };
+    let model = Arc::new(StiffnessModel::new(problem));
+    let checker = || StiffnessChecker::new(model.clone()).with_tolerance(req.tolerance_m);
+    let all: Vec<usize> = (0..problem.elements.len()).collect();
+    let complete = checker().check(&all);
+    if !complete.stiff {
+        return Err(SequenceError::CompleteStructureNotStiff(complete));
+    }
+    let th = Instant::now();
+    let mut heuristic_evaluator = StiffnessEvaluator::new(problem, checker());
+    let heuristic = build_heuristic(
+        problem,
+        req.heuristic,
+        req.seed,
+        &mut heuristic_evaluator,
+        &limits,
+    )?;
+    let heuristic_seconds = th.elapsed().as_secs_f64();
+
+    let initial = planner.checker().robot().initial_configuration;
+    let config = SearchConfig {
+        direction: req.algorithm.direction(),
+        persist_successes: true,
+        root_robot_at: (req.transit == TransitMode::Eager).then_some(Joints(initial)),
+    };
+    let inner = SequenceSearch::new(problem, &heuristic.values, config);
+    let mut search = PlanSearch::new(inner, req.transit, initial);
+    let options = RobotEvaluatorOptions {
+        forward_check: req.algorithm == Algorithm::ForwardCheck,
+    };
+    let make = |_: usize| {
+        RobotEvaluator::new(
+            StiffnessEvaluator::new(problem, checker()),
+            planner.clone(),
+            req.transit_settings,
+            options,
+            req.seed,
+        )
+    };
+    let m = problem.elements.len();
+    let mut last = Instant::now();
+    let mut on_step = |s: &PlanSearch| {
+        if last.elapsed() < Duration::from_millis(100) {
+            return;
+        }
+        last = Instant::now();
+        progress(&PlanProgress {
+            elements: m,
+            best_depth: s.inner().stats().best_depth,
+            evaluated: s.inner().stats().evaluated,
+            backtracks: s.inner().stats().backtracks,
+            transits: s.transit_progress(),
+            seconds: t0.elapsed().as_secs_f64(),
+        });
+    };
+    let (termination, evaluators, pool) = if req.threads == 0 {
+        let mut ev = make(0);
+        let t = run_inline(&mut search, &mut ev, &limits, &mut on_step);
+        (t, vec![ev], None)
+    } else {
+        let (t, evs, stats) = run_pool(&mut search, req.threads, make, &limits, &mut on_step);
+        (t, evs, Some(stats))
+    };
+    let mut evaluator = RobotEvaluatorStats::default();
+    let mut stiffness = heuristic_evaluator.stats().clone();
+    for ev in &evaluators {
+        add_robot_stats(&mut evaluator, ev.stats());
+        let s = ev.stiffness_stats();
+        stiffness.stiffness_checks += s.stiffness_checks;
+        stiffness.stiffness_cache_hits += s.stiffness_cache_hits;
+        stiffness.stiffness_seconds += s.stiffness_seconds;
+    }
+    let inner = search.inner();
+    let (complete, sequence, motions) = match (search.status(), search.motions()) {
+        (super::SearchStatus::Solved, Some(motions)) => {
+            (true, inner.solution().expect("solved"), motions)
+        }
+        _ => (false, inner.best_partial(), search.partial_motions()),
+    };
+    let blocking = if complete {
+        Vec::new()
+    } else {
+        let best = inner.printed(inner.best_state());
+        let remaining: Vec<usize> = match req.algorithm.direction() {
+            Direction::Progression => (0..m).filter(|&e| !best.contains(e)).collect(),
+            Direction::Regression => best.iter().collect(),
+        };
+        remaining
+            .into_iter()
+            .filter_map(|e| inner.last_failure(e).map(|f| (e, f)))
+            .take(10)
+            .collect()
+    };
+    Ok(PlanReport {
+        termination,
+        complete,
+        sequence,
+        motions,
+        search: inner.stats().clone(),
+        transit_phase: search.transit_stats().clone(),
+        evaluator,
+        stiffness,
+        pool,
+        seconds: t0.elapsed().as_secs_f64(),
+        heuristic_seconds,
+        blocking,
+    })
+}
+
+fn add_robot_stats(sum: &mut RobotEvaluatorStats, s: &RobotEvaluatorStats) {
+    sum.expansions += s.expansions;
+    sum.extrusion_samples += s.extrusion_samples;
+    sum.extrusion_seconds += s.extrusion_seconds;
+    sum.transits += s.transits;
+    sum.transit_seconds += s.transit_seconds;
+    sum.forward_checks += s.forward_checks;
+    sum.forward_check_elements += s.forward_check_elements;
+    sum.forward_check_cache_hits += s.forward_check_cache_hits;
+    sum.forward_check_seconds += s.forward_check_seconds;
+}

@@ -1,0 +1,357 @@
+//! The full planner's search: PROGRESSION / REGRESSION over printed sets
+//! with robot outcomes, and, for lazy transits (the reference's default),
+//! the phase after the sequence and extrusions are fixed in which every
+//! transit is planned. A transit that cannot be found sends the search back:
+//! the state whose extrusion made it necessary is rejected and the search
+//! resumes. Sans-IO like the sequence search it wraps.
+
+use std::sync::Arc;
+
+use super::executor::SearchCore;
+use super::job::{Direction, Extrusion, Joints, Task, TaskOutcome, TransitJob};
+use super::sequence::{SearchStatus, SequenceSearch, StateId};
+use super::PrintedSet;
+use crate::plan::{Motion, MotionKind};
+use crate::robot::Configuration;
+
+/// When transits are planned.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum TransitMode {
+    /// After the sequence is found (each a separate task, all independent).
+    Lazy,
+    /// During the search, inside each expansion (paper Alg. 2 l. 12, Alg. 4 l. 10).
+    Eager,
+}
+
+impl std::str::FromStr for TransitMode {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s.to_ascii_lowercase().as_str() {
+            "lazy" => Ok(TransitMode::Lazy),
+            "eager" => Ok(TransitMode::Eager),
+            _ => Err(format!("unknown transit mode `{s}` (lazy, eager)")),
+        }
+    }
+}
+
+/// Counters of the lazy transit phase.
+#[derive(Clone, Debug, Default, PartialEq, serde::Serialize)]
+pub struct TransitPhaseStats {
+    /// Transit tasks consumed (every attempt counts).
+    pub transit_tasks: u64,
+    /// Of those, failed attempts.
+    pub transit_failures: u64,
+    /// Times the whole sequence was rejected because a transit could not be found.
+    pub rejections: u64,
+}
+
+/// One transit between consecutive extrusions of a found sequence.
+#[derive(Clone, Debug)]
+struct Leg {
+    start: Joints,
+    goal: Joints,
+    printed: PrintedSet,
+    /// The state rejected if this transit cannot be found: of the two
+    /// extrusions it connects, the one the search decided last.
+    blame: StateId,
+}
+
+#[derive(Clone, Debug)]
+enum Phase {
+    Search,
+    Transits {
+        legs: Vec<Leg>,
+        next: usize,
+        attempt: u32,
+        paths: Vec<Arc<Vec<Configuration>>>,
+    },
+    Done {
+        paths: Vec<Arc<Vec<Configuration>>>,
+    },
+}
+
+/// The search of `filament plan`.
+#[derive(Debug)]
+pub struct PlanSearch {
+    inner: SequenceSearch,
+    mode: TransitMode,
+    initial: Configuration,
+    /// Attempts (growing budgets) a lazy transit gets before the sequence is rejected.
+    pub max_transit_attempts: u32,
+    phase: Phase,
+    stats: TransitPhaseStats,
+}
+
+impl PlanSearch {
+    /// `inner` must have been configured with `root_robot_at = Some(q0)`
+    /// exactly when `mode` is eager.
+    pub fn new(inner: SequenceSearch, mode: TransitMode, initial: Configuration) -> Self {
+        debug_assert_eq!(
+            inner.config().root_robot_at.is_some(),
+            mode == TransitMode::Eager
+        );
+        PlanSearch {
+            inner,
+            mode,
+            initial,
+            max_transit_attempts: 3,
+            phase: Phase::Search,
+            stats: TransitPhaseStats::default(),
+        }
+    }
+
+    pub fn inner(&self) -> &SequenceSearch {
+        &self.inner
+    }
+
+    pub fn mode(&self) -> TransitMode {
+        self.mode
+    }
+
+    pub fn transit_stats(&self) -> &TransitPhaseStats {
+        &self.stats
+    }
+
+    /// Whether the search is in the lazy transit phase, and how far.
+    pub fn transit_progress(&self) -> Option<(usize, usize)> {
+        match &self.phase {
+            Phase::Transits { legs, next, .. } => Some((*next, legs.len())),
+            _ => None,
+        }
+    }
+
+    fn extrusions(&self, s: StateId) -> Vec<(StateId, &Extrusion)> {
+        self.inner.expansions_in_print_order(s)
+    }
+
+    /// The transits a found sequence needs, in execution order.
+    fn legs(&self, goal: StateId) -> Vec<Leg> {
+        let xs = self.extrusions(goal);
+        let m = self.inner.element_count();
+        let traj = |i: usize| {
+            xs[i]
+                .1
+                .trajectory
+                .as_ref()
+                .expect("robot expansions carry a trajectory")
+        };
+        let forward = self.inner.config().direction == Direction::Progression;
+        let n = xs.len();
+        let mut legs = Vec::with_capacity(n + 1);
+        let mut printed = PrintedSet::empty(m);
+        for k in 0..=n {
+            let start = if k == 0 {
+                self.initial
+            } else {
+                *traj(k - 1).last()
+            };
+            let goal_q = if k == n {
+                self.initial
+            } else {
+                *traj(k).first()
+            };
+            // The later decision of the search: the next print going forward,
+            // the previous print going backward.
+            let blame = if forward {
+                xs[k.min(n - 1)].0
+            } else {
+                xs[k.saturating_sub(1)].0
+            };
+            legs.push(Leg {
+                start: Joints(start),
+                goal: Joints(goal_q),
+                printed: printed.clone(),
+                blame,
+            });
+            if k < n {
+                printed.insert(xs[k].1.directed.element);
+            }
+        }
+        legs
+    }
+
+    fn leg_task(leg: &Leg, attempt: u32) -> Task {
+        Task::Transit(TransitJob {
+            start: leg.start,
+            goal: leg.goal,
+            printed: leg.printed.clone(),
+            attempt,
+        })
+    }
+
+    /// The motions of the plan, in execution order, once solved.
+    pub fn motions(&self) -> Option<Vec<Motion>> {
+        let goal = self.inner.goal()?;
+        let xs = self.extrusions(goal);
+        let transit = |p: &Arc<Vec<Configuration>>| Motion {
+            kind: MotionKind::Transit,
+            element: None,
+            tool_orientation: None,
+            path: p.as_ref().clone(),
+        };
+        let mut out = Vec::new();
+        match (&self.phase, self.mode) {
+            (Phase::Done { paths }, TransitMode::Lazy) => {
+                for (k, (_, x)) in xs.iter().enumerate() {
+                    out.push(transit(&paths[k]));
+                    out.extend(extrusion_motions(x));
+                }
+                out.push(transit(paths.last()?));
+            }
+            (_, TransitMode::Eager) => {
+                let forward = self.inner.config().direction == Direction::Progression;
+                if forward {
+                    for (_, x) in &xs {
+                        out.push(transit(x.transit.as_ref()?));
+                        out.extend(extrusion_motions(x));
+                    }
+                    out.push(transit(xs.last()?.1.final_transit.as_ref()?));
+                } else {
+                    out.push(transit(xs.first()?.1.final_transit.as_ref()?));
+                    for (_, x) in &xs {
+                        out.extend(extrusion_motions(x));
+                        out.push(transit(x.transit.as_ref()?));
+                    }
+                }
+            }
+            _ => return None,
+        }
+        Some(out)
+    }
+
+    /// The extrusions (and eager transits) of the deepest state, in print
+    /// order: what a failed run still found.
+    pub fn partial_motions(&self) -> Vec<Motion> {
+        let xs = self.extrusions(self.inner.best_state());
+        let mut out = Vec::new();
+        for (_, x) in &xs {
+            out.extend(extrusion_motions(x));
+        }
+        out
+    }
+}
+
+/// Approach, extrusion and retreat of one expansion.
+fn extrusion_motions(x: &Extrusion) -> Vec<Motion> {
+    let Some(t) = &x.trajectory else {
+        return Vec::new();
+    };
+    [
+        (MotionKind::Approach, &t.approach),
+        (MotionKind::Extrusion, &t.extrusion),
+        (MotionKind::Retreat, &t.retreat),
+    ]
+    .into_iter()
+    .map(|(kind, path)| Motion {
+        kind,
+        element: Some(t.element),
+        tool_orientation: Some(t.tool_orientation),
+        path: path.clone(),
+    })
+    .collect()
+}
+
+impl SearchCore for PlanSearch {
+    fn next_task(&mut self) -> Option<Task> {
+        match &self.phase {
+            Phase::Search => self.inner.next_task(),
+            Phase::Transits {
+                legs,
+                next,
+                attempt,
+                ..
+            } => Some(Self::leg_task(&legs[*next], *attempt)),
+            Phase::Done { .. } => None,
+        }
+    }
+
+    fn complete_task(&mut self, outcome: TaskOutcome) {
+        match (&mut self.phase, outcome) {
+            (Phase::Search, o @ TaskOutcome::Expand(_)) => {
+                self.inner.complete_task(o);
+                if self.inner.status() == SearchStatus::Solved && self.mode == TransitMode::Lazy {
+                    let goal = self.inner.goal().expect("solved");
+                    self.phase = Phase::Transits {
+                        legs: self.legs(goal),
+                        next: 0,
+                        attempt: 0,
+                        paths: Vec::new(),
+                    };
+                }
+            }
+            (
+                Phase::Transits {
+                    legs,
+                    next,
+                    attempt,
+                    paths,
+                },
+                TaskOutcome::Transit(found),
+            ) => {
+                self.stats.transit_tasks += 1;
+                match found {
+                    Some(p) => {
+                        paths.push(p);
+                        *next += 1;
+                        *attempt = 0;
+                        if *next == legs.len() {
+                            self.phase = Phase::Done {
+                                paths: std::mem::take(paths),
+                            };
+                        }
+                    }
+                    None => {
+                        self.stats.transit_failures += 1;
+                        *attempt += 1;
+                        if *attempt >= self.max_transit_attempts {
+                            let blame = legs[*next].blame;
+                            self.stats.rejections += 1;
+                            self.phase = Phase::Search;
+                            self.inner.reject(blame);
+                        }
+                    }
+                }
+            }
+            _ => debug_assert!(false, "outcome does not match the task handed out"),
+        }
+    }
+
+    fn predict_tasks(
+        &mut self,
+        known: &dyn Fn(&Task) -> Option<TaskOutcome>,
+        limit: usize,
+    ) -> Vec<Task> {
+        match &self.phase {
+            Phase::Search => self.inner.predict_tasks(known, limit),
+            Phase::Transits {
+                legs,
+                next,
+                attempt,
+                ..
+            } => {
+                let mut out = vec![Self::leg_task(&legs[*next], attempt + 1)];
+                out.extend(legs[next + 1..].iter().map(|l| Self::leg_task(l, 0)));
+                out.truncate(limit);
+                out
+            }
+            Phase::Done { .. } => Vec::new(),
+        }
+    }
+
+    fn status(&self) -> SearchStatus {
+        match self.phase {
+            Phase::Search => match self.inner.status() {
+                // Lazy: solved only once every transit is found.
+                SearchStatus::Solved if self.mode == TransitMode::Lazy => SearchStatus::Running,
+                s => s,
+            },
+            Phase::Transits { .. } => SearchStatus::Running,
+            Phase::Done { .. } => SearchStatus::Solved,
+        }
+    }
+
+    fn evaluated(&self) -> u64 {
+        self.inner.stats().evaluated + self.stats.transit_tasks
+    }
+}

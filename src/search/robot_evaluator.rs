@@ -1,0 +1,280 @@
+//! The evaluator with everything switched on (paper Alg. 2–4): STIFF, then
+//! FORWARDCHECK (optional), SAMPLEEXTRUSION and, with eager transits,
+//! PLANMOTION; and PLANMOTION alone for lazy transits. Every outcome is a
+//! pure function of the problem, the robot, the task and the run seed.
+
+use std::collections::HashMap;
+use std::sync::Arc;
+use std::time::Instant;
+
+use serde::Serialize;
+
+use super::evaluate::{Evaluator, StiffnessEvaluator, Verdict};
+use super::job::{DirectedElement, Direction, Extrusion, Failure, Job, Outcome, TransitJob};
+use super::PrintedSet;
+use crate::motion::{plan_motion, ExtrusionPlanner, ExtrusionTrajectory, TransitSettings};
+use crate::robot::Configuration;
+
+/// Counters and time per phase of one evaluator (one thread or process).
+#[derive(Clone, Debug, Default, PartialEq, Serialize)]
+pub struct RobotEvaluatorStats {
+    pub expansions: u64,
+    pub extrusion_samples: u64,
+    pub extrusion_seconds: f64,
+    pub transits: u64,
+    pub transit_seconds: f64,
+    /// FORWARDCHECK calls (one per expansion that reached it).
+    pub forward_checks: u64,
+    /// Elements the forward checks looked at.
+    pub forward_check_elements: u64,
+    /// Of those, answered by a cached trajectory that is still collision-free.
+    pub forward_check_cache_hits: u64,
+    pub forward_check_seconds: f64,
+}
+
+/// What an expansion does besides STIFF and SAMPLEEXTRUSION.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct RobotEvaluatorOptions {
+    /// FORWARDCHECK after STIFF (PROGRESSION only).
+    pub forward_check: bool,
+}
+
+/// Evaluates expansions and transits with the robot.
+pub struct RobotEvaluator {
+    stiffness: StiffnessEvaluator,
+    planner: ExtrusionPlanner,
+    transit_settings: TransitSettings,
+    options: RobotEvaluatorOptions,
+    run_seed: u64,
+    initial: Configuration,
+    element_nodes: Vec<[usize; 2]>,
+    /// FORWARDCHECK's cache: per element and allowed-start mask, the
+    /// trajectories found with their candidate index (see `extrudable`).
+    fc_cache: HashMap<(usize, u8), Vec<(usize, Arc<ExtrusionTrajectory>)>>,
+    stats: RobotEvaluatorStats,
+}
+
+impl RobotEvaluator {
+    pub fn new(
+        stiffness: StiffnessEvaluator,
+        planner: ExtrusionPlanner,
+        transit_settings: TransitSettings,
+        options: RobotEvaluatorOptions,
+        run_seed: u64,
+    ) -> Self {
+        let initial = planner.checker().robot().initial_configuration;
+        let element_nodes = planner.element_nodes().to_vec();
+        RobotEvaluator {
+            stiffness,
+            planner,
+            transit_settings,
+            options,
+            run_seed,
+            initial,
+            element_nodes,
+            fc_cache: HashMap::new(),
+            stats: RobotEvaluatorStats::default(),
+        }
+    }
+
+    pub fn stats(&self) -> &RobotEvaluatorStats {
+        &self.stats
+    }
+
+    pub fn stiffness_stats(&self) -> &super::evaluate::EvaluatorStats {
+        self.stiffness.stats()
+    }
+
+    /// The ends of `e` that are printed or grounded, as a list and a mask.
+    fn starts(&self, e: usize, printed: &PrintedSet) -> (Vec<usize>, u8) {
+        let [a, b] = self.element_nodes[e];
+        let mut starts = Vec::with_capacity(2);
+        let mut mask = 0;
+        for (bit, n) in [(1, a), (2, b)] {
+            if self.planner.node_is_printed(n, printed) {
+                starts.push(n);
+                mask |= bit;
+            }
+        }
+        (starts, mask)
+    }
+
+    fn fc_seed(&self, e: usize) -> u64 {
+        let mut h = (self.run_seed ^ 0x3c6e_f372_fe94_f82b).wrapping_add(e as u64);
+        h = h.wrapping_mul(0xff51_afd7_ed55_8ccd);
+        h ^ (h >> 33)
+    }
+
+    /// Whether SAMPLEEXTRUSION(e, P; i) with FORWARDCHECK's seed for e
+    /// succeeds. That seed depends on e only, so attempt i tries a prefix of
+    /// one fixed sequence of candidates, and the answer is "some candidate
+    /// among the first budget(i) is safe under P". A cached trajectory found
+    /// at candidate k < budget(i) that is still collision-free under P proves
+    /// it without sampling (the paper's global cache, Alg. 3 l. 6), and the
+    /// answer is the same as without the cache: outcomes stay pure.
+    fn extrudable(&mut self, e: usize, printed: &PrintedSet, attempt: u32) -> bool {
+        self.stats.forward_check_elements += 1;
+        let (starts, mask) = self.starts(e, printed);
+        let budget = self.planner.settings.orientations_per_attempt * (attempt as usize + 1);
+        if let Some(cached) = self.fc_cache.get(&(e, mask)) {
+            for (k, t) in cached {
+                if *k < budget && self.planner.trajectory_collision(t, printed).is_none() {
+                    self.stats.forward_check_cache_hits += 1;
+                    return true;
+                }
+            }
+        }
+        let t = Instant::now();
+        let (found, stats) =
+            self.planner
+                .sample_extrusion_from(e, &starts, printed, attempt, self.fc_seed(e));
+        self.stats.extrusion_samples += 1;
+        self.stats.extrusion_seconds += t.elapsed().as_secs_f64();
+        match found {
+            Ok(traj) => {
+                let k = stats.orientations - 1;
+                self.fc_cache
+                    .entry((e, mask))
+                    .or_default()
+                    .push((k, Arc::new(traj)));
+                true
+            }
+            Err(_) => false,
+        }
+    }
+
+    /// FORWARDCHECK(E, G, P'; i): every unprinted element with an end in
+    /// N_P' can still be extruded. Returns the first one that cannot.
+    fn forward_check(&mut self, printed: &PrintedSet, attempt: u32) -> Option<usize> {
+        self.stats.forward_checks += 1;
+        let t = Instant::now();
+        let m = self.element_nodes.len();
+        let mut blocked = None;
+        for e in 0..m {
+            if printed.contains(e) {
+                continue;
+            }
+            let [a, b] = self.element_nodes[e];
+            if !(self.planner.node_is_printed(a, printed)
+                || self.planner.node_is_printed(b, printed))
+            {
+                continue;
+            }
+            if !self.extrudable(e, printed, attempt) {
+                blocked = Some(e);
+                break;
+            }
+        }
+        self.stats.forward_check_seconds += t.elapsed().as_secs_f64();
+        blocked
+    }
+
+    fn transit(
+        &mut self,
+        start: &Configuration,
+        goal: &Configuration,
+        printed: &PrintedSet,
+        attempt: u32,
+        seed: u64,
+    ) -> Option<Arc<Vec<Configuration>>> {
+        let t = Instant::now();
+        let (path, _) = plan_motion(
+            self.planner.checker(),
+            start,
+            goal,
+            printed,
+            attempt,
+            seed,
+            &self.transit_settings,
+        );
+        self.stats.transits += 1;
+        self.stats.transit_seconds += t.elapsed().as_secs_f64();
+        path.ok().map(Arc::new)
+    }
+}
+
+impl Evaluator for RobotEvaluator {
+    fn evaluate(&mut self, job: &Job) -> Outcome {
+        self.stats.expansions += 1;
+        let (starts, _) = self.starts(job.element, &job.printed_before);
+        if starts.is_empty() {
+            return Outcome::Pruned(Failure::NotConnected);
+        }
+        match self.stiffness.verdict(&job.checked_set()) {
+            Verdict::Stiff => {}
+            Verdict::NotStiff => return Outcome::Pruned(Failure::NotStiff),
+            Verdict::Disconnected => return Outcome::Pruned(Failure::Disconnected),
+        }
+        if self.options.forward_check && job.direction == Direction::Progression {
+            if let Some(e) = self.forward_check(&job.checked_set(), job.attempt) {
+                return Outcome::Failed(Failure::ForwardCheck { element: e });
+            }
+        }
+        let seed = job.seed(self.run_seed);
+        let t = Instant::now();
+        let (found, _) = self.planner.sample_extrusion_from(
+            job.element,
+            &starts,
+            &job.printed_before,
+            job.attempt,
+            seed,
+        );
+        self.stats.extrusion_samples += 1;
+        self.stats.extrusion_seconds += t.elapsed().as_secs_f64();
+        let Ok(traj) = found else {
+            return Outcome::Failed(Failure::NoExtrusion);
+        };
+        let directed = DirectedElement {
+            element: job.element,
+            from: traj.from,
+            to: traj.to,
+        };
+        let mut x = Extrusion {
+            directed,
+            trajectory: None,
+            transit: None,
+            final_transit: None,
+        };
+        if let Some(q) = job.robot_at {
+            let after = job.printed_before.with(job.element);
+            let q0 = self.initial;
+            let (transit, last) = match job.direction {
+                // Alg. 2 l. 12, 16: q → τ_e(0) among P; τ_e(1) → q0 among E.
+                Direction::Progression => (
+                    self.transit(&q.0, traj.first(), &job.printed_before, job.attempt, seed),
+                    job.reaches_goal()
+                        .then(|| self.transit(traj.last(), &q0, &after, job.attempt, seed ^ 1)),
+                ),
+                // Alg. 4 l. 10, 14: τ_e(1) → q among P; q0 → τ_e(0) among ∅.
+                Direction::Regression => (
+                    self.transit(traj.last(), &q.0, &after, job.attempt, seed),
+                    job.reaches_goal().then(|| {
+                        self.transit(
+                            &q0,
+                            traj.first(),
+                            &job.printed_before,
+                            job.attempt,
+                            seed ^ 1,
+                        )
+                    }),
+                ),
+            };
+            let Some(transit) = transit else {
+                return Outcome::Failed(Failure::NoTransit);
+            };
+            x.transit = Some(transit);
+            match last {
+                Some(None) => return Outcome::Failed(Failure::NoTransit),
+                Some(Some(p)) => x.final_transit = Some(p),
+                None => {}
+            }
+        }
+        x.trajectory = Some(Arc::new(traj));
+        Outcome::Extruded(x)
+    }
+
+    fn plan_transit(&mut self, job: &TransitJob) -> Option<Arc<Vec<Configuration>>> {
+        let seed = job.seed(self.run_seed);
+        self.transit(&job.start.0, &job.goal.0, &job.printed, job.attempt, seed)
+    }
+}
