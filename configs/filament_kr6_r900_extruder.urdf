@@ -67,7 +67,10 @@
   <link name="robot_tool0"/>
   <link name="robot_base"/>
   <!-- The extruder, in the flange frame (tool0): mount and body, the tapered
-       part, the heater block and the nozzle. -->
+       part, the heater block, and the nozzle as two capsules that follow its
+       taper (3 mm radius over the last 8 mm to the tip, 7 mm radius from 5 mm
+       behind it): a single fat capsule at the tip cannot reach a ground
+       node where several bars already meet (duck.json node 84). -->
   <link name="eef_base_link">
     <collision>
       <origin xyz="-0.06435 0.00635 0.06735" rpy="0 0 0"/>
@@ -82,8 +85,12 @@
       <geometry><box size="0.020 0.0362 0.0222"/></geometry>
     </collision>
     <collision>
-      <origin xyz="0.1266 0.008654 0.109056" rpy="0 1.5707963267948966 0"/>
-      <geometry><capsule radius="0.008" length="0.004"/></geometry>
+      <origin xyz="0.1311 0.008654 0.109056" rpy="0 1.5707963267948966 0"/>
+      <geometry><capsule radius="0.003" length="0.005"/></geometry>
+    </collision>
+    <collision>
+      <origin xyz="0.1226 0.008654 0.109056" rpy="0 1.5707963267948966 0"/>
+      <geometry><capsule radius="0.007" length="0.004"/></geometry>
     </collision>
   </link>
   <link name="eef_tcp_frame"/>

@@ -110,23 +110,48 @@ pub fn stiffness(a: BenchStiffnessArgs) -> anyhow::Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
+/// The problems × trials of a benchmark suite.
 #[derive(Args, Debug)]
-pub struct BenchSequenceArgs {
+pub struct SuiteArgs {
     /// Directory of problem files.
     #[arg(long, default_value = "../shared/problems/extrusion")]
-    problems: PathBuf,
+    pub problems: PathBuf,
     /// Per-run timeout, seconds.
     #[arg(long, default_value_t = 60.0)]
-    timeout: f64,
+    pub timeout: f64,
     /// Trials per cell (seeds 0..trials).
     #[arg(long, default_value_t = 1)]
-    trials: u64,
+    pub trials: u64,
     /// Skip problems whose file stem contains this (repeatable).
     #[arg(long)]
-    skip: Vec<String>,
+    pub skip: Vec<String>,
     /// Only problems whose file stem contains this (repeatable).
     #[arg(long)]
-    only: Vec<String>,
+    pub only: Vec<String>,
+}
+
+impl SuiteArgs {
+    /// The selected problem files, sorted.
+    pub fn files(&self) -> anyhow::Result<Vec<PathBuf>> {
+        let mut files: Vec<PathBuf> = std::fs::read_dir(&self.problems)
+            .map_err(|e| anyhow::anyhow!("{}: cannot list problems: {e}", self.problems.display()))?
+            .filter_map(|e| e.ok().map(|e| e.path()))
+            .filter(|p| p.extension().is_some_and(|x| x == "json"))
+            .filter(|p| {
+                let stem = p.file_stem().unwrap().to_string_lossy().to_string();
+                !self.skip.iter().any(|s| stem.contains(s.as_str()))
+                    && (self.only.is_empty() || self.only.iter().any(|s| stem.contains(s.as_str())))
+            })
+            .collect();
+        files.sort();
+        Ok(files)
+    }
+}
+
+#[derive(Args, Debug)]
+pub struct BenchSequenceArgs {
+    #[command(flatten)]
+    suite: SuiteArgs,
     #[arg(long, value_delimiter = ',', default_value = "progression,regression")]
     algorithms: Vec<Direction>,
     #[arg(
@@ -157,17 +182,7 @@ struct Row {
 }
 
 pub fn sequence(a: BenchSequenceArgs) -> anyhow::Result<ExitCode> {
-    let mut files: Vec<PathBuf> = std::fs::read_dir(&a.problems)
-        .map_err(|e| anyhow::anyhow!("{}: cannot list problems: {e}", a.problems.display()))?
-        .filter_map(|e| e.ok().map(|e| e.path()))
-        .filter(|p| p.extension().is_some_and(|x| x == "json"))
-        .filter(|p| {
-            let stem = p.file_stem().unwrap().to_string_lossy().to_string();
-            !a.skip.iter().any(|s| stem.contains(s.as_str()))
-                && (a.only.is_empty() || a.only.iter().any(|s| stem.contains(s.as_str())))
-        })
-        .collect();
-    files.sort();
+    let files = a.suite.files()?;
     let mut rows = Vec::new();
     for f in &files {
         let stem = f.file_stem().unwrap().to_string_lossy().to_string();
@@ -180,12 +195,12 @@ pub fn sequence(a: BenchSequenceArgs) -> anyhow::Result<ExitCode> {
         };
         for &alg in &a.algorithms {
             for &h in &a.heuristics {
-                for seed in 0..a.trials {
+                for seed in 0..a.suite.trials {
                     let req = SequenceRequest {
                         direction: alg,
                         heuristic: h,
                         seed,
-                        timeout: Some(Duration::from_secs_f64(a.timeout)),
+                        timeout: Some(Duration::from_secs_f64(a.suite.timeout)),
                         tolerance_m: a.tolerance,
                         max_evaluations: None,
                     };
@@ -291,8 +306,8 @@ pub fn sequence(a: BenchSequenceArgs) -> anyhow::Result<ExitCode> {
     writeln!(
         out,
         "\nStiffness-only sequencing, timeout {} s, {} trial(s); {} problems",
-        a.timeout,
-        a.trials,
+        a.suite.timeout,
+        a.suite.trials,
         files.len()
     )?;
     writeln!(
@@ -322,7 +337,7 @@ pub fn sequence(a: BenchSequenceArgs) -> anyhow::Result<ExitCode> {
                     if r.result == "solved" {
                         r.seconds
                     } else {
-                        a.timeout
+                        a.suite.timeout
                     }
                 })
                 .sum::<f64>()

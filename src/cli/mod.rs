@@ -2,6 +2,7 @@
 //! error; 3 no valid result (search failed or timed out, violations found).
 
 mod bench;
+mod bench_plan;
 mod bench_robot;
 mod generate;
 mod plan;
@@ -58,6 +59,8 @@ enum Command {
     BenchRobot(bench_robot::BenchRobotArgs),
     /// Benchmark stiffness-only sequencing over a directory of problems.
     BenchSequence(bench::BenchSequenceArgs),
+    /// Benchmark the full planners with the robot over a directory of problems.
+    BenchPlan(bench_plan::BenchPlanArgs),
 }
 
 pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
@@ -73,6 +76,7 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::BenchStiffness(a) => bench::stiffness(a),
         Command::BenchRobot(a) => bench_robot::run(a),
         Command::BenchSequence(a) => bench::sequence(a),
+        Command::BenchPlan(a) => bench_plan::run(a),
     }
 }
 

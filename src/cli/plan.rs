@@ -112,7 +112,17 @@ pub fn run(a: PlanArgs) -> anyhow::Result<ExitCode> {
         eprint!("\r\x1b[2K");
     }
     let robot = planner.checker().robot();
-    let file = plan_file(&loaded, &a, threads, robot, &report);
+    let settings = plan_settings(
+        a.algorithm,
+        a.heuristic,
+        a.seed,
+        a.transit,
+        threads,
+        a.tolerance,
+        &a.robot,
+        a.timeout,
+    );
+    let file = plan_file(&loaded, &a.robot, robot, settings, &report);
     let output = a
         .output
         .clone()
@@ -225,14 +235,39 @@ pub fn stats_json(r: &PlanReport) -> Value {
     })
 }
 
-fn plan_file(
-    loaded: &Loaded,
-    a: &PlanArgs,
+/// The settings a plan records, from the command line.
+pub(crate) fn plan_settings(
+    algorithm: Algorithm,
+    heuristic: HeuristicKind,
+    seed: u64,
+    transit: TransitMode,
     threads: usize,
+    tolerance_m: f64,
+    robot: &RobotArgs,
+    timeout_s: Option<f64>,
+) -> PlanSettings {
+    PlanSettings {
+        algorithm: algorithm.name().into(),
+        heuristic: heuristic.name().into(),
+        seed,
+        transit: transit.name().into(),
+        threads,
+        tolerance_m,
+        element_diameter_m: robot.element_diameter_mm * 1e-3,
+        element_shrink_m: ElementBodySettings::default().shrink_m,
+        floor_z_m: robot.floor_z_mm * 1e-3,
+        timeout_s,
+    }
+}
+
+/// The plan file of a run (complete or partial).
+pub(crate) fn plan_file(
+    loaded: &Loaded,
+    robot_args: &RobotArgs,
     robot: &filament::robot::Robot,
+    settings: PlanSettings,
     r: &PlanReport,
 ) -> PlanFile {
-    let bodies = ElementBodySettings::default();
     PlanFile {
         format: PLAN_FORMAT.into(),
         problem: loaded.reference.clone(),
@@ -240,28 +275,14 @@ fn plan_file(
             name: robot.name.clone(),
             joints: robot.joint_names.clone(),
             initial_configuration: robot.initial_configuration.to_vec(),
-            urdf: a.robot.robot.as_ref().map(|p| {
+            urdf: robot_args.robot.as_ref().map(|p| {
                 std::fs::canonicalize(p)
                     .unwrap_or_else(|_| p.clone())
                     .display()
                     .to_string()
             }),
         },
-        settings: PlanSettings {
-            algorithm: a.algorithm.name().into(),
-            heuristic: a.heuristic.name().into(),
-            seed: a.seed,
-            transit: match a.transit {
-                TransitMode::Lazy => "lazy".into(),
-                TransitMode::Eager => "eager".into(),
-            },
-            threads,
-            tolerance_m: a.tolerance,
-            element_diameter_m: a.robot.element_diameter_mm * 1e-3,
-            element_shrink_m: bodies.shrink_m,
-            floor_z_m: a.robot.floor_z_mm * 1e-3,
-            timeout_s: a.timeout,
-        },
+        settings,
         complete: r.complete,
         sequence: r.sequence.iter().map(|&d| d.into()).collect(),
         motions: r.motions.iter().map(MotionEntry::from).collect(),

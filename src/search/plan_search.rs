@@ -24,6 +24,15 @@ pub enum TransitMode {
     Eager,
 }
 
+impl TransitMode {
+    pub fn name(self) -> &'static str {
+        match self {
+            TransitMode::Lazy => "lazy",
+            TransitMode::Eager => "eager",
+        }
+    }
+}
+
 impl std::str::FromStr for TransitMode {
     type Err = String;
     fn from_str(s: &str) -> Result<Self, String> {
@@ -330,9 +339,16 @@ impl SearchCore for PlanSearch {
                 attempt,
                 ..
             } => {
-                let mut out = vec![Self::leg_task(&legs[*next], attempt + 1)];
-                out.extend(legs[next + 1..].iter().map(|l| Self::leg_task(l, 0)));
-                out.truncate(limit);
+                // The legs still to come first (all needed), then a retry of
+                // the current leg in case its attempt fails (rarely needed).
+                let mut out: Vec<Task> = legs[next + 1..]
+                    .iter()
+                    .take(limit)
+                    .map(|l| Self::leg_task(l, 0))
+                    .collect();
+                if out.len() < limit {
+                    out.push(Self::leg_task(&legs[*next], attempt + 1));
+                }
                 out
             }
             Phase::Done { .. } => Vec::new(),

@@ -65,7 +65,9 @@ where
     F: Fn(usize) -> E + Sync,
 {
     let threads = threads.max(1);
-    let window = 2 * threads;
+    // Tasks queued or running. One thread gets no speculation: whatever it
+    // computed ahead would only delay the task the search waits for.
+    let window = if threads == 1 { 1 } else { 2 * threads };
     let queue = Mutex::new(Queue {
         pending: VecDeque::new(),
         shutdown: false,
@@ -125,7 +127,16 @@ where
             queued.clear();
             let known = |t: &Task| memo.get(t).cloned();
             let predicted = search.predict_tasks(&known, window);
-            for t in needed.into_iter().cloned().chain(predicted) {
+            // The task the search waits for goes first and always: the
+            // window bounds speculation only (finished tasks whose outcome is
+            // not received yet still count as in flight).
+            if let Some(t) = needed {
+                if !memo.contains_key(t) && in_flight.insert(t.clone()) {
+                    queued.insert(t.clone());
+                    q.pending.push_back(t.clone());
+                }
+            }
+            for t in predicted {
                 if in_flight.len() >= window {
                     break;
                 }
@@ -140,9 +151,27 @@ where
             wake.notify_all();
         };
 
+        // An outcome arrived: memoise it.
+        let record = |(t, o): (Task, TaskOutcome),
+                      stats: &mut PoolStats,
+                      memo: &mut HashMap<Task, TaskOutcome>,
+                      in_flight: &mut HashSet<Task>,
+                      queued: &mut HashSet<Task>| {
+            stats.evaluated += 1;
+            in_flight.remove(&t);
+            queued.remove(&t);
+            if memo.len() >= MEMO_LIMIT {
+                memo.clear();
+            }
+            memo.insert(t, o);
+        };
+
         let termination = loop {
             if let Some(t) = limit_reached(search, limits) {
                 break t;
+            }
+            while let Ok(r) = rx.try_recv() {
+                record(r, &mut stats, &mut memo, &mut in_flight, &mut queued);
             }
             let Some(task) = search.next_task() else {
                 break final_termination(search.status());
@@ -164,6 +193,10 @@ where
             let t0 = Instant::now();
             let mut timed_out = false;
             while !memo.contains_key(&task) {
+                if !in_flight.contains(&task) {
+                    // Its outcome was dropped with the memo: evaluate it again.
+                    refill(search, Some(&task), &memo, &mut in_flight, &mut queued);
+                }
                 let received = match limits.deadline {
                     Some(d) => {
                         let left = d.saturating_duration_since(Instant::now());
@@ -177,17 +210,11 @@ where
                     }
                     None => Some(rx.recv().expect("the pool's threads outlive the loop")),
                 };
-                let Some((t, o)) = received else {
+                let Some(r) = received else {
                     timed_out = true;
                     break;
                 };
-                stats.evaluated += 1;
-                in_flight.remove(&t);
-                queued.remove(&t);
-                if memo.len() >= MEMO_LIMIT {
-                    memo.clear();
-                }
-                memo.insert(t, o);
+                record(r, &mut stats, &mut memo, &mut in_flight, &mut queued);
             }
             stats.wait_seconds += t0.elapsed().as_secs_f64();
             if timed_out {

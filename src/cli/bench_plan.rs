@@ -1,0 +1,371 @@
+//! `filament bench-plan`: the full planners over a directory of problems
+//! (the paper's Fig. 7 centre and right), each plan re-checked by the
+//! validator, and wall-time ratios between thread counts.
+
+use std::collections::BTreeMap;
+use std::io::Write;
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::sync::Arc;
+use std::time::Duration;
+
+use clap::Args;
+
+use filament::motion::TransitSettings;
+use filament::plan::{validate_plan, ValidationSettings};
+use filament::search::{
+    plan_extrusion, Algorithm, HeuristicKind, PlanRequest, SequenceError, Termination, TransitMode,
+};
+use filament::stiffness::DEFAULT_TOLERANCE_M;
+
+use super::bench::SuiteArgs;
+use super::plan::{plan_file, plan_settings};
+use super::robot_args::RobotArgs;
+use super::{load_problem, write_file, EXIT_NO_RESULT};
+
+#[derive(Args, Debug)]
+pub struct BenchPlanArgs {
+    #[command(flatten)]
+    suite: SuiteArgs,
+    #[arg(
+        long,
+        value_delimiter = ',',
+        default_value = "progression,forwardcheck,regression"
+    )]
+    algorithms: Vec<Algorithm>,
+    #[arg(
+        long,
+        value_delimiter = ',',
+        default_value = "random,euclidean,graph,stiffplan"
+    )]
+    heuristics: Vec<HeuristicKind>,
+    /// Thread counts to run every cell with (e.g. 1,2 for the wall-time ratio).
+    #[arg(long, value_delimiter = ',', default_value = "2")]
+    threads: Vec<usize>,
+    #[arg(long, default_value = "lazy")]
+    transit: TransitMode,
+    #[command(flatten)]
+    robot: RobotArgs,
+    #[arg(long, default_value_t = DEFAULT_TOLERANCE_M)]
+    tolerance: f64,
+    /// Skip re-checking each plan with `validate`'s checks.
+    #[arg(long)]
+    no_validate: bool,
+    /// Also write every plan file into this directory.
+    #[arg(long)]
+    plans: Option<PathBuf>,
+    /// CSV output.
+    #[arg(long, default_value = "bench-out/plan.csv")]
+    csv: PathBuf,
+}
+
+struct Row {
+    problem: String,
+    elements: usize,
+    algorithm: Algorithm,
+    heuristic: HeuristicKind,
+    seed: u64,
+    threads: usize,
+    result: &'static str,
+    seconds: f64,
+    evaluated: u64,
+    backtracks: u64,
+    stiffness_failures: u64,
+    extrusion_failures: u64,
+    transit_failures: u64,
+    transit_seconds: f64,
+    /// `None` when not solved or not validated; else the violation count.
+    violations: Option<usize>,
+}
+
+impl Row {
+    fn solved(&self) -> bool {
+        self.result == "solved"
+    }
+}
+
+pub fn run(a: BenchPlanArgs) -> anyhow::Result<ExitCode> {
+    if a.threads.is_empty() {
+        anyhow::bail!("--threads: give at least one thread count");
+    }
+    let files = a.suite.files()?;
+    let robot = Arc::new(a.robot.load_robot()?);
+    let mut rows = Vec::new();
+    for f in &files {
+        let stem = f.file_stem().unwrap().to_string_lossy().to_string();
+        let loaded = match load_problem(Some(f)) {
+            Ok(l) => l,
+            Err(e) => {
+                eprintln!("skip {stem}: {e:#}");
+                continue;
+            }
+        };
+        let problem = &loaded.problem;
+        let planner = a.robot.extrusion_planner(problem)?;
+        for &algorithm in &a.algorithms {
+            for &heuristic in &a.heuristics {
+                for seed in 0..a.suite.trials {
+                    for &threads in &a.threads {
+                        let req = PlanRequest {
+                            algorithm,
+                            heuristic,
+                            seed,
+                            timeout: Some(Duration::from_secs_f64(a.suite.timeout)),
+                            tolerance_m: a.tolerance,
+                            transit: a.transit,
+                            threads,
+                            max_evaluations: None,
+                            transit_settings: TransitSettings::default(),
+                        };
+                        let mut row = Row {
+                            problem: stem.clone(),
+                            elements: problem.elements.len(),
+                            algorithm,
+                            heuristic,
+                            seed,
+                            threads,
+                            result: "",
+                            seconds: 0.0,
+                            evaluated: 0,
+                            backtracks: 0,
+                            stiffness_failures: 0,
+                            extrusion_failures: 0,
+                            transit_failures: 0,
+                            transit_seconds: 0.0,
+                            violations: None,
+                        };
+                        match plan_extrusion(problem, &planner, &req, &mut |_| {}) {
+                            Err(SequenceError::CompleteStructureNotStiff(_)) => {
+                                row.result = "not_stiff_complete";
+                            }
+                            Err(SequenceError::StiffPlanUnavailable(_)) => {
+                                row.result = "no_stiff_plan";
+                            }
+                            Ok(r) => {
+                                row.result = match r.termination {
+                                    _ if r.complete => "solved",
+                                    Termination::Exhausted => "exhausted",
+                                    Termination::Solved => "no_transit",
+                                    _ => "timeout",
+                                };
+                                row.seconds = r.seconds;
+                                row.evaluated = r.search.evaluated;
+                                row.backtracks = r.search.backtracks;
+                                row.stiffness_failures = r.search.stiffness_failures;
+                                row.extrusion_failures = r.search.extrusion_failures;
+                                row.transit_failures =
+                                    r.search.transit_failures + r.transit_phase.transit_failures;
+                                row.transit_seconds = r.evaluator.transit_seconds;
+                                let settings = plan_settings(
+                                    algorithm,
+                                    heuristic,
+                                    seed,
+                                    a.transit,
+                                    threads,
+                                    a.tolerance,
+                                    &a.robot,
+                                    Some(a.suite.timeout),
+                                );
+                                let file = plan_file(&loaded, &a.robot, &robot, settings, &r);
+                                if r.complete && !a.no_validate {
+                                    let (v, _) = validate_plan(
+                                        &file,
+                                        problem,
+                                        robot.clone(),
+                                        &ValidationSettings::default(),
+                                    );
+                                    row.violations = Some(v.len());
+                                }
+                                if let Some(dir) = &a.plans {
+                                    let name = format!(
+                                        "{stem}.{}.{}.s{seed}.t{threads}.plan.json",
+                                        algorithm.name(),
+                                        heuristic.name()
+                                    );
+                                    write_file(&dir.join(name), &serde_json::to_string(&file)?)?;
+                                }
+                            }
+                        }
+                        eprintln!(
+                            "{:<42} {:>5} {:<12} {:<9} seed {} threads {} {:<18} {:>8.2} s {:>7} evals {:>6} backtracks{}",
+                            row.problem, row.elements, algorithm.name(), heuristic.name(), seed, threads,
+                            row.result, row.seconds, row.evaluated, row.backtracks,
+                            match row.violations { Some(0) => "  valid".to_string(), Some(n) => format!("  INVALID ({n} violations)"), None => String::new() }
+                        );
+                        rows.push(row);
+                    }
+                }
+            }
+        }
+    }
+    write_csv(&a.csv, &rows)?;
+    let mut out = std::io::stdout().lock();
+    print_tables(&mut out, &a, files.len(), &rows)?;
+    let all_valid = rows.iter().all(|r| r.violations.unwrap_or(0) == 0);
+    writeln!(
+        out,
+        "every solved plan passes the validator: {}; CSV: {}",
+        if a.no_validate {
+            "not checked".to_string()
+        } else {
+            all_valid.to_string()
+        },
+        a.csv.display()
+    )?;
+    Ok(if all_valid {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::from(EXIT_NO_RESULT)
+    })
+}
+
+fn write_csv(path: &PathBuf, rows: &[Row]) -> anyhow::Result<()> {
+    let mut csv = String::from(
+        "problem,elements,algorithm,heuristic,seed,threads,result,seconds,evaluated,backtracks,\
+         stiffness_failures,extrusion_failures,transit_failures,transit_seconds,violations\n",
+    );
+    for r in rows {
+        csv.push_str(&format!(
+            "{},{},{},{},{},{},{},{:.4},{},{},{},{},{},{:.4},{}\n",
+            r.problem,
+            r.elements,
+            r.algorithm.name(),
+            r.heuristic.name(),
+            r.seed,
+            r.threads,
+            r.result,
+            r.seconds,
+            r.evaluated,
+            r.backtracks,
+            r.stiffness_failures,
+            r.extrusion_failures,
+            r.transit_failures,
+            r.transit_seconds,
+            r.violations.map(|v| v.to_string()).unwrap_or_default()
+        ));
+    }
+    write_file(path, &csv)
+}
+
+fn print_tables(
+    out: &mut impl Write,
+    a: &BenchPlanArgs,
+    problems: usize,
+    rows: &[Row],
+) -> anyhow::Result<()> {
+    let not_stiff: std::collections::BTreeSet<&str> = rows
+        .iter()
+        .filter(|r| r.result == "not_stiff_complete")
+        .map(|r| r.problem.as_str())
+        .collect();
+    writeln!(
+        out,
+        "\nFull planning with the robot ({} transits), timeout {} s, {} trial(s), {problems} problems",
+        a.transit.name(),
+        a.suite.timeout,
+        a.suite.trials
+    )?;
+    if !not_stiff.is_empty() {
+        writeln!(
+            out,
+            "Not stiff even when complete (no valid plan exists, reported up front, not counted): {}",
+            not_stiff.iter().cloned().collect::<Vec<_>>().join(", ")
+        )?;
+    }
+    writeln!(
+        out,
+        "Success rate and mean runtime (a failed run counts as the timeout, as in the paper's Fig. 7)"
+    )?;
+    writeln!(
+        out,
+        "{:<13} {:<10} {:>7} {:>9} {:>9} {:>11} {:>12}",
+        "algorithm", "heuristic", "threads", "solved", "rate", "mean s", "mean solved s"
+    )?;
+    for &alg in &a.algorithms {
+        for &h in &a.heuristics {
+            for &t in &a.threads {
+                let cell: Vec<&Row> = rows
+                    .iter()
+                    .filter(|r| {
+                        r.algorithm == alg
+                            && r.heuristic == h
+                            && r.threads == t
+                            && r.result != "not_stiff_complete"
+                    })
+                    .collect();
+                let solved: Vec<&&Row> = cell.iter().filter(|r| r.solved()).collect();
+                let mean = cell
+                    .iter()
+                    .map(|r| {
+                        if r.solved() {
+                            r.seconds
+                        } else {
+                            a.suite.timeout
+                        }
+                    })
+                    .sum::<f64>()
+                    / cell.len().max(1) as f64;
+                let mean_solved =
+                    solved.iter().map(|r| r.seconds).sum::<f64>() / solved.len().max(1) as f64;
+                writeln!(
+                    out,
+                    "{:<13} {:<10} {:>7} {:>5}/{:<3} {:>8.1}% {:>11.2} {:>12.2}",
+                    alg.name(),
+                    h.name(),
+                    t,
+                    solved.len(),
+                    cell.len(),
+                    100.0 * solved.len() as f64 / cell.len().max(1) as f64,
+                    mean,
+                    mean_solved
+                )?;
+            }
+        }
+    }
+    if a.threads.len() > 1 {
+        print_thread_ratios(out, a, rows)?;
+    }
+    Ok(())
+}
+
+/// Wall time of every solved cell with each thread count, as a ratio to
+/// the first count (all measured in this run).
+fn print_thread_ratios(
+    out: &mut impl Write,
+    a: &BenchPlanArgs,
+    rows: &[Row],
+) -> anyhow::Result<()> {
+    let base = a.threads[0];
+    writeln!(
+        out,
+        "\nWall time per cell against --threads {base} (solved in all thread counts; same plan)"
+    )?;
+    let mut cells: BTreeMap<(String, &str, &str, u64), BTreeMap<usize, f64>> = BTreeMap::new();
+    for r in rows.iter().filter(|r| r.solved()) {
+        cells
+            .entry((
+                r.problem.clone(),
+                r.algorithm.name(),
+                r.heuristic.name(),
+                r.seed,
+            ))
+            .or_default()
+            .insert(r.threads, r.seconds);
+    }
+    for ((problem, alg, h, seed), times) in &cells {
+        if times.len() != a.threads.len() {
+            continue;
+        }
+        let t0 = times[&base];
+        let ratios: Vec<String> = a.threads[1..]
+            .iter()
+            .map(|t| format!("{t} threads {:.2} s = {:.2}x", times[t], t0 / times[t]))
+            .collect();
+        writeln!(
+            out,
+            "{problem:<42} {alg:<12} {h:<9} seed {seed}: {base} thread(s) {t0:.2} s; {}",
+            ratios.join("; ")
+        )?;
+    }
+    Ok(())
+}

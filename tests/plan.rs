@@ -1,0 +1,487 @@
+//! `filament plan`, `validate` and `export` end to end on small catalogue
+//! structures (read from ../shared by path): valid plans, the same plan for
+//! every thread count, and the validator catching each kind of corruption.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+use std::sync::{Arc, OnceLock};
+
+use filament::plan::{validate_plan, PlanFile, PlanViolation, ValidationSettings};
+use filament::problem::{read_problem_file, Problem};
+use filament::robot::Robot;
+use serde_json::Value;
+
+fn filament(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_filament"))
+        .args(args)
+        .output()
+        .expect("run filament")
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+fn catalogue(name: &str) -> Option<PathBuf> {
+    let p = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../shared/problems/extrusion")
+        .join(name);
+    if p.exists() {
+        Some(p)
+    } else {
+        eprintln!("skipping: {} not present", p.display());
+        None
+    }
+}
+
+/// Plans `problem` with the CLI and returns the plan file's JSON.
+fn plan(problem: &Path, out: &Path, extra: &[&str]) -> (Output, Value) {
+    let mut args = vec![
+        "plan",
+        problem.to_str().unwrap(),
+        "-q",
+        "-o",
+        out.to_str().unwrap(),
+    ];
+    args.extend_from_slice(extra);
+    let o = filament(&args);
+    assert!(!stderr(&o).contains("panicked"), "{}", stderr(&o));
+    let text = std::fs::read_to_string(out)
+        .unwrap_or_else(|e| panic!("no plan written ({e}): {}", stderr(&o)));
+    (o, serde_json::from_str(&text).unwrap())
+}
+
+/// One valid four-frame plan, planned once for all the corruption tests.
+fn four_frame_plan() -> Option<&'static (Problem, PlanFile)> {
+    static PLAN: OnceLock<Option<(Problem, PlanFile)>> = OnceLock::new();
+    PLAN.get_or_init(|| {
+        let problem_path = catalogue("four-frame.json")?;
+        let dir = tempfile::tempdir().unwrap();
+        let out = dir.path().join("four.plan.json");
+        let (o, v) = plan(&problem_path, &out, &["--threads", "1"]);
+        assert!(o.status.success(), "{}", stderr(&o));
+        let file: PlanFile = serde_json::from_value(v).unwrap();
+        Some((read_problem_file(&problem_path).unwrap(), file))
+    })
+    .as_ref()
+}
+
+fn violations(problem: &Problem, plan: &PlanFile) -> Vec<PlanViolation> {
+    let robot = Arc::new(Robot::default_robot().unwrap());
+    validate_plan(plan, problem, robot, &ValidationSettings::default()).0
+}
+
+/// Asserts that the corrupted plan has a violation matching `want`.
+fn caught(what: &str, corrupt: impl FnOnce(&mut PlanFile), want: impl Fn(&PlanViolation) -> bool) {
+    let Some((problem, plan)) = four_frame_plan() else {
+        return;
+    };
+    let mut bad = plan.clone();
+    corrupt(&mut bad);
+    assert_ne!(&bad, plan, "{what}: the corruption changed nothing");
+    let found = violations(problem, &bad);
+    assert!(
+        found.iter().any(&want),
+        "{what}: not caught; violations: {found:#?}"
+    );
+}
+
+fn motion_index(plan: &PlanFile, kind: &str, nth: usize) -> usize {
+    plan.motions
+        .iter()
+        .enumerate()
+        .filter(|(_, m)| m.kind.name() == kind)
+        .nth(nth)
+        .unwrap_or_else(|| panic!("no {kind} motion #{nth}"))
+        .0
+}
+
+#[test]
+fn four_frame_plan_is_valid_and_well_formed() {
+    let Some((problem, plan)) = four_frame_plan() else {
+        return;
+    };
+    assert!(plan.complete);
+    assert_eq!(plan.format, "filament-plan/1");
+    assert_eq!(plan.sequence.len(), problem.elements.len());
+    assert_eq!(plan.robot.joints.len(), 6);
+    // transit, then approach/extrusion/retreat/transit per element.
+    assert_eq!(plan.motions.len(), 1 + 4 * problem.elements.len());
+    assert_eq!(plan.motions[0].kind.name(), "transit");
+    assert_eq!(plan.motions.last().unwrap().kind.name(), "transit");
+    let initial = &plan.robot.initial_configuration;
+    assert_eq!(&plan.motions[0].path[0], initial);
+    assert_eq!(plan.motions.last().unwrap().path.last().unwrap(), initial);
+    for w in plan.motions.windows(2) {
+        assert_eq!(w[0].path.last(), w[1].path.first());
+    }
+    let found = violations(problem, plan);
+    assert!(found.is_empty(), "{found:#?}");
+    for key in ["seconds", "evaluated_nodes", "backtracks", "phase_seconds"] {
+        assert!(!plan.stats[key].is_null(), "stats.{key} missing");
+    }
+}
+
+#[test]
+fn validator_catches_a_duplicate_element() {
+    caught(
+        "duplicate",
+        |p| p.sequence[1] = p.sequence[0].clone(),
+        |v| matches!(v, PlanViolation::Sequence { .. }),
+    );
+}
+
+#[test]
+fn validator_catches_a_missing_element() {
+    caught(
+        "missing",
+        |p| {
+            p.sequence.pop();
+        },
+        |v| matches!(v, PlanViolation::Sequence { .. }),
+    );
+}
+
+#[test]
+fn validator_catches_a_print_from_an_unprinted_node() {
+    // Reverse the first element in the sequence: it now starts at a free node.
+    caught(
+        "unprinted start",
+        |p| {
+            let s = &mut p.sequence[0];
+            std::mem::swap(&mut s.from, &mut s.to);
+        },
+        |v| matches!(v, PlanViolation::Sequence { .. }),
+    );
+}
+
+#[test]
+fn validator_catches_a_prefix_that_is_not_stiff() {
+    caught(
+        "not stiff",
+        |p| p.settings.tolerance_m = 1e-9,
+        |v| matches!(v, PlanViolation::Sequence { .. }),
+    );
+}
+
+#[test]
+fn validator_catches_an_extrusion_waypoint_off_the_element() {
+    caught(
+        "off segment",
+        |p| {
+            let i = motion_index(p, "extrusion", 1);
+            let path = &mut p.motions[i].path;
+            let w = path.len() / 2;
+            path[w][0] += 0.05;
+        },
+        |v| matches!(v, PlanViolation::OffSegment { .. }),
+    );
+}
+
+#[test]
+fn validator_catches_a_tool_orientation_change() {
+    caught(
+        "orientation",
+        |p| {
+            let i = motion_index(p, "extrusion", 0);
+            let path = &mut p.motions[i].path;
+            let w = path.len() / 2;
+            path[w][5] += 0.1;
+        },
+        |v| matches!(v, PlanViolation::OrientationChanged { .. }),
+    );
+}
+
+#[test]
+fn validator_catches_a_tool_in_the_wrong_hemisphere() {
+    // Print one element backwards along the same joint path: the tool axis
+    // now points along the print direction.
+    caught(
+        "hemisphere",
+        |p| {
+            let i = motion_index(p, "extrusion", 2);
+            let e = p.motions[i].element.unwrap();
+            let s = p.sequence.iter_mut().find(|s| s.element == e).unwrap();
+            std::mem::swap(&mut s.from, &mut s.to);
+            p.motions[i].path.reverse();
+        },
+        |v| matches!(v, PlanViolation::WrongHemisphere { .. }),
+    );
+}
+
+#[test]
+fn validator_catches_a_joint_limit_violation() {
+    caught(
+        "joint limit",
+        |p| {
+            let i = motion_index(p, "transit", 1);
+            let path = &mut p.motions[i].path;
+            let w = path.len() / 2;
+            path[w][0] = 100.0;
+        },
+        |v| matches!(v, PlanViolation::JointLimit { joint: 0, .. }),
+    );
+}
+
+#[test]
+fn validator_catches_a_collision_with_a_printed_element() {
+    // Send the last transit (everything printed) through the middle of the
+    // first element's extrusion: the nozzle sits inside a printed bar.
+    let Some((problem, _)) = four_frame_plan() else {
+        return;
+    };
+    // The longest element: four-frame's short ones are within the 1 cm end
+    // shrink and have no collision body.
+    let length = |e: usize| {
+        let [a, b] = problem.elements[e].nodes;
+        let (pa, pb) = (problem.nodes[a].position_m, problem.nodes[b].position_m);
+        (0..3).map(|k| (pa[k] - pb[k]).powi(2)).sum::<f64>()
+    };
+    caught(
+        "collision",
+        |p| {
+            let e = (0..p.motions.len())
+                .filter(|&i| p.motions[i].kind.name() == "extrusion")
+                .max_by(|&i, &j| {
+                    let (a, b) = (p.motions[i].element.unwrap(), p.motions[j].element.unwrap());
+                    length(a).total_cmp(&length(b))
+                })
+                .unwrap();
+            let path = &p.motions[e].path;
+            let inside = path[path.len() / 2].clone();
+            let last = p.motions.len() - 1;
+            let transit = &mut p.motions[last].path;
+            let at = transit.len() / 2;
+            // Twice: the zero-length segment between the copies checks
+            // exactly that configuration (the way there may hit the floor first).
+            transit.insert(at.max(1), inside.clone());
+            transit.insert(at.max(1), inside);
+        },
+        |v| matches!(v, PlanViolation::Collision { with, .. } if with.contains("element")),
+    );
+}
+
+#[test]
+fn validator_catches_a_discontinuity_between_motions() {
+    caught(
+        "discontinuity",
+        |p| {
+            let i = motion_index(p, "approach", 1);
+            p.motions[i].path[0][2] += 1e-3;
+        },
+        |v| matches!(v, PlanViolation::Discontinuity { .. }),
+    );
+}
+
+#[test]
+fn validator_catches_a_plan_that_does_not_start_or_end_at_home() {
+    caught(
+        "start",
+        |p| p.motions[0].path[0][3] += 0.01,
+        |v| matches!(v, PlanViolation::StartNotInitial { .. }),
+    );
+    caught(
+        "end",
+        |p| {
+            let last = p.motions.last_mut().unwrap();
+            last.path.last_mut().unwrap()[3] += 0.01;
+        },
+        |v| matches!(v, PlanViolation::EndNotInitial { .. }),
+    );
+}
+
+#[test]
+fn validator_catches_a_missing_motion_and_a_foreign_robot() {
+    caught(
+        "missing motion",
+        |p| {
+            let i = motion_index(p, "retreat", 0);
+            p.motions.remove(i);
+        },
+        |v| matches!(v, PlanViolation::MotionOrder { .. }),
+    );
+    caught(
+        "robot",
+        |p| p.robot.joints[2] = "elbow".into(),
+        |v| matches!(v, PlanViolation::Robot { .. }),
+    );
+}
+
+/// The plan-defining parts of a plan file: everything but stats and the
+/// recorded thread count.
+fn plan_body(v: &Value) -> (Value, Value, Value) {
+    (
+        v["sequence"].clone(),
+        v["motions"].clone(),
+        v["complete"].clone(),
+    )
+}
+
+fn same_plan_for_every_thread_count(problem: &str, extra: &[&str]) {
+    let Some(path) = catalogue(problem) else {
+        return;
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let mut bodies = Vec::new();
+    for threads in ["0", "1", "2", "3"] {
+        let out = dir.path().join(format!("t{threads}.plan.json"));
+        let mut args = vec!["--threads", threads, "--seed", "3"];
+        args.extend_from_slice(extra);
+        let (o, v) = plan(&path, &out, &args);
+        assert!(o.status.success(), "threads {threads}: {}", stderr(&o));
+        assert_eq!(v["complete"], true);
+        bodies.push((threads, plan_body(&v)));
+    }
+    for (threads, b) in &bodies[1..] {
+        assert!(
+            b == &bodies[0].1,
+            "{problem}: --threads {threads} planned differently from --threads 0"
+        );
+    }
+}
+
+#[test]
+fn regression_plans_the_same_for_every_thread_count() {
+    // topopt-101_tiny backtracks (dozens of times) and re-plans transits.
+    same_plan_for_every_thread_count("topopt-101_tiny.json", &["--algorithm", "regression"]);
+}
+
+#[test]
+fn forwardcheck_plans_the_same_for_every_thread_count() {
+    same_plan_for_every_thread_count(
+        "simple_frame.json",
+        &["--algorithm", "forwardcheck", "--heuristic", "graph"],
+    );
+}
+
+#[test]
+fn eager_progression_plans_the_same_for_every_thread_count() {
+    same_plan_for_every_thread_count(
+        "simple_frame.json",
+        &["--algorithm", "progression", "--transit", "eager"],
+    );
+}
+
+#[test]
+fn every_algorithm_produces_a_valid_plan() {
+    let Some(path) = catalogue("simple_frame.json") else {
+        return;
+    };
+    let dir = tempfile::tempdir().unwrap();
+    for algorithm in ["progression", "forwardcheck", "regression"] {
+        for transit in ["lazy", "eager"] {
+            let out = dir.path().join(format!("{algorithm}-{transit}.plan.json"));
+            let (o, _) = plan(
+                &path,
+                &out,
+                &["--algorithm", algorithm, "--transit", transit],
+            );
+            assert!(o.status.success(), "{algorithm} {transit}: {}", stderr(&o));
+            let o = filament(&["validate", out.to_str().unwrap(), "--json"]);
+            let v: Value = serde_json::from_slice(&o.stdout)
+                .unwrap_or_else(|_| panic!("{algorithm}: {}", stderr(&o)));
+            assert_eq!(v["valid"], true, "{algorithm} {transit}: {v:#}");
+            assert!(o.status.success());
+        }
+    }
+}
+
+#[test]
+fn a_failed_run_writes_its_partial_result_and_exits_non_zero() {
+    let Some(path) = catalogue("simple_frame.json") else {
+        return;
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("partial.plan.json");
+    let (o, v) = plan(&path, &out, &["--max-evaluations", "3"]);
+    assert_eq!(o.status.code(), Some(3), "{}", stderr(&o));
+    assert!(stderr(&o).contains("max-evaluations"), "{}", stderr(&o));
+    assert_eq!(v["complete"], false);
+    let placed = v["sequence"].as_array().unwrap().len();
+    assert!(
+        placed > 0 && placed < 20,
+        "{placed} elements in the partial plan"
+    );
+    // The validator refuses a partial plan (exit 3) without erroring out.
+    let o = filament(&["validate", out.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(3), "{}", stderr(&o));
+    assert!(String::from_utf8_lossy(&o.stdout).contains("partial"));
+}
+
+#[test]
+fn export_writes_one_csv_row_per_waypoint() {
+    let Some(path) = catalogue("four-frame.json") else {
+        return;
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("four.plan.json");
+    let (o, v) = plan(&path, &out, &[]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let csv = dir.path().join("four.csv");
+    let o = filament(&[
+        "export",
+        out.to_str().unwrap(),
+        "--csv",
+        "-o",
+        csv.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let text = std::fs::read_to_string(&csv).unwrap();
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    assert_eq!(&header[..4], ["motion", "kind", "element", "waypoint"]);
+    assert_eq!(header.len(), 4 + 6);
+    let waypoints: usize = v["motions"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|m| m["path"].as_array().unwrap().len())
+        .sum();
+    let rows: Vec<&str> = lines.collect();
+    assert_eq!(rows.len(), waypoints);
+    // The first row is the initial configuration, value for value.
+    let first: Vec<f64> = rows[0]
+        .split(',')
+        .skip(4)
+        .map(|x| x.parse().unwrap())
+        .collect();
+    let initial: Vec<f64> =
+        serde_json::from_value(v["robot"]["initial_configuration"].clone()).unwrap();
+    assert_eq!(first, initial);
+}
+
+#[test]
+fn validate_rejects_bad_plan_files_with_a_clear_message() {
+    let dir = tempfile::tempdir().unwrap();
+    let bad = dir.path().join("bad.plan.json");
+    std::fs::write(&bad, "{ not json").unwrap();
+    let o = filament(&["validate", bad.to_str().unwrap()]);
+    assert!(!o.status.success());
+    assert!(stderr(&o).contains("bad.plan.json") && stderr(&o).contains("malformed JSON"));
+    std::fs::write(&bad, r#"{"format": "filament-plan/9"}"#).unwrap();
+    let o = filament(&["validate", bad.to_str().unwrap()]);
+    assert!(!o.status.success());
+    assert!(stderr(&o).contains("`format`"), "{}", stderr(&o));
+    std::fs::write(&bad, r#"{"format": "filament-plan/1", "problem": 3}"#).unwrap();
+    let o = filament(&["validate", bad.to_str().unwrap()]);
+    assert!(!o.status.success());
+    assert!(stderr(&o).contains("bad.plan.json"), "{}", stderr(&o));
+    assert!(!stderr(&o).contains("panicked"));
+
+    // A plan validated against another problem: the hash does not match.
+    let (Some(four), Some(simple)) = (catalogue("four-frame.json"), catalogue("simple_frame.json"))
+    else {
+        return;
+    };
+    let out = dir.path().join("four.plan.json");
+    let (o, _) = plan(&four, &out, &[]);
+    assert!(o.status.success());
+    let o = filament(&[
+        "validate",
+        out.to_str().unwrap(),
+        "--problem",
+        simple.to_str().unwrap(),
+    ]);
+    assert!(!o.status.success());
+    assert!(stderr(&o).contains("sha256"), "{}", stderr(&o));
+}
