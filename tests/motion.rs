@@ -391,3 +391,31 @@ fn segment_distance_is_exact_for_short_skew_segments() {
     );
     assert!((d - 4.0).abs() < 1e-6);
 }
+
+#[test]
+fn swept_checks_move_no_point_more_than_the_step() {
+    // The per-joint resolution is max_step over the joint's lever: verify
+    // by FK that one step of any single joint moves the TCP (the farthest
+    // point of the tool) by at most max_step, over random configurations.
+    let problem = filament::problem::generate::lattice_tower(1, 60.0, 40.0);
+    let c = checker(&problem, -0.002);
+    let step = c.settings().max_step_m;
+    let res = *c.resolution_rad();
+    // Base joints turn the whole arm: finer steps than the wrist.
+    assert!(res[0] < res[5], "{res:?}");
+    let robot = c.robot().clone();
+    let mut rng = ChaCha8Rng::seed_from_u64(5);
+    for _ in 0..200 {
+        let mut q: Configuration = [0.0; 6];
+        for (v, l) in q.iter_mut().zip(&robot.limits) {
+            *v = rng.random_range(l.lower_rad..=l.upper_rad);
+        }
+        let p0 = robot.tcp_pose(&q).translation.vector;
+        for j in 0..6 {
+            let mut q1 = q;
+            q1[j] += res[j];
+            let moved = (robot.tcp_pose(&q1).translation.vector - p0).norm();
+            assert!(moved <= step * 1.0001, "joint {j}: {moved} m > {step} m");
+        }
+    }
+}

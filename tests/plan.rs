@@ -485,3 +485,20 @@ fn validate_rejects_bad_plan_files_with_a_clear_message() {
     assert!(!o.status.success());
     assert!(stderr(&o).contains("sha256"), "{}", stderr(&o));
 }
+
+/// The 909-bar duck with the embedded robot, validated. Run with
+/// `cargo test --release --test plan -- --ignored`.
+#[test]
+#[ignore]
+fn duck_plans_and_validates() {
+    let Some(path) = catalogue("duck.json") else {
+        return;
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("duck.plan.json");
+    let (o, v) = plan(&path, &out, &["--timeout", "600"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_eq!(v["sequence"].as_array().unwrap().len(), 909);
+    let o = filament(&["validate", out.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stdout));
+}

@@ -169,6 +169,7 @@ pub fn run(a: BenchRobotArgs) -> anyhow::Result<ExitCode> {
         "plan_motion_ms": median(&mut transit),
         "plan_motion_solved": transit_ok,
         "plan_motion_problems": n_transit,
+        "swept_check_resolution_rad": checker.resolution_rad(),
     });
     if a.json {
         println!("{result}");
@@ -185,6 +186,10 @@ pub fn run(a: BenchRobotArgs) -> anyhow::Result<ExitCode> {
             robot.source.display()
         );
         println!("setup (robot, BVH)             {setup_ms:9.2} ms");
+        println!(
+            "swept checks every {:?} rad per joint",
+            checker.resolution_rad().map(|r| (r * 1e4).round() / 1e4)
+        );
         for (k, label, unit) in [
             ("fk_us", "FK (all links)", "µs"),
             ("ik_all_solutions_us", "IK, all solutions", "µs"),

@@ -42,9 +42,10 @@ pub struct ValidateArgs {
     robot: Option<PathBuf>,
     #[arg(long, requires = "robot")]
     srdf: Option<PathBuf>,
-    /// Joint-space step of the collision re-check, radians per joint.
-    #[arg(long, default_value_t = ValidationSettings::default().resolution_rad)]
-    resolution_rad: f64,
+    /// Collision re-check step: no robot point moves more than this per
+    /// joint between two checked configurations (millimetres).
+    #[arg(long, default_value_t = ValidationSettings::default().max_step_m * 1e3)]
+    step_mm: f64,
     #[arg(long)]
     json: bool,
 }
@@ -82,15 +83,15 @@ fn plan_robot(plan: &PlanFile, a: &ValidateArgs) -> anyhow::Result<Robot> {
 }
 
 pub fn validate(a: ValidateArgs) -> anyhow::Result<ExitCode> {
-    if !(a.resolution_rad > 0.0 && a.resolution_rad.is_finite()) {
-        anyhow::bail!("--resolution-rad: must be a positive number of radians");
+    if !(a.step_mm > 0.0 && a.step_mm.is_finite()) {
+        anyhow::bail!("--step-mm: must be a positive number of millimetres");
     }
     let file = a.plan.display().to_string();
     let plan = read_plan(&a.plan)?;
     let loaded = plan_problem(&plan, &file, a.problem.as_deref())?;
     let robot = Arc::new(plan_robot(&plan, &a)?);
     let settings = ValidationSettings {
-        resolution_rad: a.resolution_rad,
+        max_step_m: a.step_mm * 1e-3,
         ..ValidationSettings::default()
     };
     let (violations, summary) = validate_plan(&plan, &loaded.problem, robot.clone(), &settings);
@@ -110,12 +111,12 @@ pub fn validate(a: ValidateArgs) -> anyhow::Result<ExitCode> {
         );
     } else if valid {
         println!(
-            "valid: {} elements, {} motions, {} waypoints, {} collision checks at {} rad ({} with {})",
+            "valid: {} elements, {} motions, {} waypoints, {} collision checks at {} mm steps ({} with {})",
             summary.elements,
             summary.motions,
             summary.waypoints,
             summary.collision_checks,
-            settings.resolution_rad,
+            settings.max_step_m * 1e3,
             loaded.problem.name,
             robot.name
         );

@@ -40,15 +40,19 @@ pub struct CollisionSettings {
     /// reference: with the floor at 0 the nozzle tip would touch it at every
     /// ground node.
     pub floor_z_m: f64,
-    /// Joint-space step, per joint, at which swept motions are checked (rad).
-    pub resolution_rad: [f64; DOF],
+    /// Swept motions are checked at joint steps that move no robot point
+    /// more than this per joint (metres): the per-joint resolution is this
+    /// over the joint's lever (see [`CollisionChecker::resolution_rad`]).
+    /// Default 2 mm: 0.002 rad at the base joints, about 0.01 rad at the
+    /// wrist of the KR6 R900 with the extruder.
+    pub max_step_m: f64,
 }
 
 impl Default for CollisionSettings {
     fn default() -> Self {
         CollisionSettings {
             floor_z_m: -0.002,
-            resolution_rad: [0.01; DOF],
+            max_step_m: 0.002,
         }
     }
 }
@@ -60,7 +64,11 @@ pub struct CollisionChecker {
     bodies: RobotBodies,
     elements: Arc<ElementBodies>,
     settings: CollisionSettings,
+    resolution_rad: [f64; DOF],
 }
+
+/// The coarsest joint step ever used, for joints with a tiny lever (rad).
+const MAX_RESOLUTION_RAD: f64 = 0.05;
 
 #[derive(Default)]
 struct Scratch {
@@ -80,6 +88,14 @@ fn capsules_touch(body: &Capsule, pose: &Pose, other: &Capsule) -> bool {
     segment_segment_distance_sq(w.segment.a, w.segment.b, other.segment.a, other.segment.b) <= r * r
 }
 
+/// The interior steps 1..n of a motion cut into `n` steps, coarse to fine:
+/// each step once, those at the largest power-of-two stride first.
+fn coarse_to_fine(n: usize) -> impl Iterator<Item = usize> {
+    let top = n.next_power_of_two();
+    std::iter::successors(Some(top), |s| (*s > 1).then_some(s / 2))
+        .flat_map(move |stride| (stride..n).step_by(2 * stride))
+}
+
 impl CollisionChecker {
     pub fn new(
         robot: Arc<Robot>,
@@ -87,11 +103,20 @@ impl CollisionChecker {
         settings: CollisionSettings,
     ) -> Result<Self, RobotError> {
         let bodies = RobotBodies::new(&robot)?;
+        let levers = bodies.joint_levers_m(&robot);
+        let resolution_rad = levers.map(|l| {
+            if l > 0.0 {
+                (settings.max_step_m / l).min(MAX_RESOLUTION_RAD)
+            } else {
+                MAX_RESOLUTION_RAD
+            }
+        });
         Ok(CollisionChecker {
             robot,
             bodies,
             elements,
             settings,
+            resolution_rad,
         })
     }
 
@@ -101,6 +126,13 @@ impl CollisionChecker {
 
     pub fn elements(&self) -> &Arc<ElementBodies> {
         &self.elements
+    }
+
+    /// Joint-space step per joint at which swept motions are checked (rad):
+    /// `max_step_m` over the largest distance of any body beyond the joint
+    /// from its axis (an upper bound along the chain), at most 0.05 rad.
+    pub fn resolution_rad(&self) -> &[f64; DOF] {
+        &self.resolution_rad
     }
 
     pub fn settings(&self) -> &CollisionSettings {
@@ -184,8 +216,18 @@ impl CollisionChecker {
         }
         for ((b, pose), aabb) in bodies.iter().zip(poses).zip(aabbs) {
             let mut hit_element = None;
+            let (centre, radius) = b.bounding_sphere(pose);
             self.elements.any_overlapping(aabb, |e| {
                 if !printed.contains(e) {
+                    return false;
+                }
+                let bar = self.elements.capsules[e]
+                    .as_ref()
+                    .expect("leaves have bodies");
+                let reach = radius + bar.radius;
+                if segment_segment_distance_sq(centre, centre, bar.segment.a, bar.segment.b)
+                    > reach * reach
+                {
                     return false;
                 }
                 let hit = match &b.shape {
@@ -223,7 +265,7 @@ impl CollisionChecker {
     pub fn steps(&self, a: &Configuration, b: &Configuration) -> usize {
         let mut n = 1usize;
         for k in 0..DOF {
-            let s = ((b[k] - a[k]).abs() / self.settings.resolution_rad[k]).ceil();
+            let s = ((b[k] - a[k]).abs() / self.resolution_rad[k]).ceil();
             if s.is_finite() {
                 n = n.max(s as usize);
             }
@@ -243,8 +285,10 @@ impl CollisionChecker {
         if let Some(c) = self.collision(b, printed) {
             return Some(c);
         }
+        // Interior steps coarse to fine (midpoint, quarters, …): a blocked
+        // motion is usually found after a few checks; a free one costs the same.
         let n = self.steps(a, b);
-        for i in 1..n {
+        for i in coarse_to_fine(n) {
             let t = i as f64 / n as f64;
             let mut q = [0.0; DOF];
             for k in 0..DOF {
@@ -274,5 +318,22 @@ impl CollisionChecker {
             }
         }
         None
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::coarse_to_fine;
+
+    #[test]
+    fn coarse_to_fine_visits_every_interior_step_once() {
+        for n in [1usize, 2, 3, 7, 8, 9, 100, 257] {
+            let order: Vec<usize> = coarse_to_fine(n).collect();
+            let mut sorted = order.clone();
+            sorted.sort();
+            assert_eq!(sorted, (1..n).collect::<Vec<_>>(), "n = {n}");
+        }
+        // The midpoint region comes first.
+        assert_eq!(coarse_to_fine(8).take(3).collect::<Vec<_>>(), [4, 2, 6]);
     }
 }

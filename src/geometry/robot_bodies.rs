@@ -8,7 +8,7 @@ use parry3d::math::{Pose, Vector};
 use parry3d::shape::{Capsule, ConvexPolyhedron, Cuboid, Cylinder, SharedShape};
 
 use super::convert;
-use crate::robot::{Geometry, JointMotion, Robot, RobotError};
+use crate::robot::{Geometry, JointMotion, Robot, RobotError, DOF};
 
 /// A shape in its body frame. Capsules (and spheres, as capsules with a
 /// zero-length segment) get an exact segment-distance test; everything else
@@ -31,9 +31,17 @@ pub struct Body {
     /// Bounds in the body frame, so that a world AABB costs O(1) even for a
     /// hull of thousands of vertices.
     local_aabb: parry3d::bounding_volume::Aabb,
+    /// A sphere around the shape in the body frame (mm): a cheap rejection
+    /// test before GJK against long diagonal bars, whose AABBs are loose.
+    local_sphere: parry3d::bounding_volume::BoundingSphere,
 }
 
 impl Body {
+    /// Centre (world, mm) and radius (mm) of the bounding sphere at `pose`.
+    pub fn bounding_sphere(&self, pose: &Pose) -> (Vector, f32) {
+        (pose * self.local_sphere.center, self.local_sphere.radius)
+    }
+
     /// World-frame AABB at body pose `pose` (for hulls, the bounds of the
     /// transformed local box: looser, but constant time).
     pub fn aabb(&self, pose: &Pose) -> parry3d::bounding_volume::Aabb {
@@ -64,6 +72,9 @@ impl Body {
         }
     }
 }
+
+/// Random configurations behind [`RobotBodies::joint_levers_m`].
+const LEVER_SAMPLES: usize = 500;
 
 /// All bodies of a robot and the body pairs checked for self-collision.
 #[derive(Clone)]
@@ -138,12 +149,19 @@ impl RobotBodies {
                     BodyShape::Capsule(c) => super::element_bodies::capsule_aabb(c),
                     BodyShape::Shape(s) => s.compute_local_aabb(),
                 };
+                let local_sphere = match &shape {
+                    BodyShape::Capsule(c) => {
+                        parry3d::shape::Shape::compute_local_bounding_sphere(c)
+                    }
+                    BodyShape::Shape(s) => s.compute_local_bounding_sphere(),
+                };
                 bodies.push(Body {
                     link: li,
                     origin,
                     shape,
                     is_static: is_static[li],
                     local_aabb,
+                    local_sphere,
                 });
             }
         }
@@ -160,5 +178,53 @@ impl RobotBodies {
             }
         }
         Ok(RobotBodies { bodies, self_pairs })
+    }
+
+    /// For each actuated joint, the largest distance of any body point
+    /// beyond it from its axis (metres): a joint turning by δ rad moves no
+    /// point by more than lever × δ. The distance depends only on the joints
+    /// after it; it is taken as the maximum over a fixed set of random
+    /// configurations within the limits, plus 10 %.
+    pub fn joint_levers_m(&self, robot: &Robot) -> [f64; DOF] {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0x1e7e5);
+        let mut lever = [0.0f64; DOF];
+        let mut links = Vec::new();
+        // The joint frame of each actuated joint is its child link's frame.
+        let joints: Vec<(usize, usize, nalgebra::Unit<Vector3<f64>>)> = robot
+            .links
+            .iter()
+            .enumerate()
+            .filter_map(|(l, link)| match &link.parent {
+                Some(p) => match p.motion {
+                    JointMotion::Revolute { index, axis } => Some((l, index, axis)),
+                    JointMotion::Fixed => None,
+                },
+                None => None,
+            })
+            .collect();
+        for _ in 0..LEVER_SAMPLES {
+            let mut q = [0.0; DOF];
+            for (v, l) in q.iter_mut().zip(&robot.limits) {
+                *v = rng.random_range(l.lower_rad..=l.upper_rad);
+            }
+            robot.link_poses_into(&q, &mut links);
+            for &(l, index, axis) in &joints {
+                let origin = links[l].translation.vector;
+                let u = links[l].rotation * axis.into_inner();
+                for b in self
+                    .bodies
+                    .iter()
+                    .filter(|b| robot.is_descendant(b.link, l))
+                {
+                    let c = b.local_sphere.center;
+                    let local = nalgebra::Point3::new(c.x as f64, c.y as f64, c.z as f64) * 1e-3;
+                    let p = (links[b.link] * b.origin * local).coords - origin;
+                    let d = p.cross(&u).norm() + b.local_sphere.radius as f64 * 1e-3;
+                    lever[index] = lever[index].max(d);
+                }
+            }
+        }
+        lever.map(|l| l * 1.1)
     }
 }

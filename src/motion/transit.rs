@@ -225,18 +225,28 @@ fn smooth(
     rng: &mut ChaCha8Rng,
     stats: &mut TransitStats,
 ) -> Vec<Configuration> {
+    // Shortcuts already found blocked on the current path are not checked
+    // again (a 3-waypoint path has just one candidate).
+    let mut blocked = std::collections::HashSet::new();
     for _ in 0..iterations {
-        if path.len() <= 2 {
+        let n = path.len();
+        if n <= 2 || blocked.len() >= (n - 1) * (n - 2) / 2 {
             break;
         }
-        let i = rng.random_range(0..path.len() - 2);
-        let j = rng.random_range(i + 2..path.len());
+        let i = rng.random_range(0..n - 2);
+        let j = rng.random_range(i + 2..n);
+        if blocked.contains(&(i, j)) {
+            continue;
+        }
         if checker
             .segment_collision(&path[i], &path[j], printed)
             .is_none()
         {
             path.drain(i + 1..j);
             stats.shortcuts += 1;
+            blocked.clear();
+        } else {
+            blocked.insert((i, j));
         }
     }
     path

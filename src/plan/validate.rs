@@ -28,10 +28,11 @@ pub struct ValidationSettings {
     pub orientation_tolerance_rad: f64,
     /// Largest joint gap between one motion's last and the next motion's first configuration, radians.
     pub continuity_tolerance_rad: f64,
-    /// Joint-space step at which every motion is re-checked for collisions,
-    /// radians per joint. Default: the planner's own resolution (0.01);
-    /// finer steps can find grazing contacts between the planner's samples.
-    pub resolution_rad: f64,
+    /// Every motion is re-checked for collisions at joint steps that move
+    /// no robot point more than this per joint (metres). Default 2 mm, the
+    /// planner's own step; a finer step also looks between the planner's
+    /// samples and can find grazing contacts there.
+    pub max_step_m: f64,
 }
 
 impl Default for ValidationSettings {
@@ -40,7 +41,7 @@ impl Default for ValidationSettings {
             tcp_tolerance_m: 1e-4,
             orientation_tolerance_rad: 1e-3,
             continuity_tolerance_rad: 1e-9,
-            resolution_rad: 0.01,
+            max_step_m: 0.002,
         }
     }
 }
@@ -393,7 +394,7 @@ pub fn validate_plan(
         Arc::new(bodies),
         CollisionSettings {
             floor_z_m: plan.settings.floor_z_m,
-            resolution_rad: [settings.resolution_rad; DOF],
+            max_step_m: settings.max_step_m,
         },
     ) {
         Ok(c) => c,

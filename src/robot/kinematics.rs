@@ -34,6 +34,20 @@ impl Robot {
     }
 
     /// Like [`Robot::link_poses`], reusing `out`'s allocation.
+    /// Whether `link` is `ancestor` or lies beyond it in the tree.
+    pub fn is_descendant(&self, link: usize, ancestor: usize) -> bool {
+        let mut l = link;
+        loop {
+            if l == ancestor {
+                return true;
+            }
+            match &self.links[l].parent {
+                Some(p) => l = p.link,
+                None => return false,
+            }
+        }
+    }
+
     pub fn link_poses_into(&self, q: &Configuration, out: &mut LinkPoses) {
         link_poses_into(&self.links, q, out);
     }
