@@ -14,7 +14,8 @@ use clap::Args;
 use filament::motion::TransitSettings;
 use filament::plan::{validate_plan, ValidationSettings};
 use filament::search::{
-    plan_extrusion, Algorithm, HeuristicKind, PlanRequest, SequenceError, Termination, TransitMode,
+    plan_extrusion, plan_stiffness, Algorithm, Direction, HeuristicKind, PlanRequest,
+    SequenceError, SequenceRequest, Termination, TransitMode,
 };
 use filament::stiffness::DEFAULT_TOLERANCE_M;
 
@@ -102,6 +103,23 @@ pub fn run(a: BenchPlanArgs) -> anyhow::Result<ExitCode> {
         };
         let problem = &loaded.problem;
         let planner = a.robot.extrusion_planner(problem)?;
+        // Without the robot, an exhausted PROGRESSION proves that no valid
+        // sequence exists (stiffness and connectivity alone): no robot run
+        // can succeed, and the cells say so instead of timing out.
+        let infeasible = matches!(
+            plan_stiffness(
+                problem,
+                &SequenceRequest {
+                    direction: Direction::Progression,
+                    heuristic: HeuristicKind::EuclideanDist,
+                    seed: 0,
+                    timeout: Some(Duration::from_secs_f64(a.suite.timeout)),
+                    tolerance_m: a.tolerance,
+                    max_evaluations: None,
+                },
+            ),
+            Ok(ref r) if r.termination == Termination::Exhausted
+        );
         for &algorithm in &a.algorithms {
             for &heuristic in &a.heuristics {
                 for seed in 0..a.suite.trials {
@@ -134,6 +152,15 @@ pub fn run(a: BenchPlanArgs) -> anyhow::Result<ExitCode> {
                             transit_seconds: 0.0,
                             violations: None,
                         };
+                        if infeasible {
+                            row.result = "no_valid_sequence";
+                            eprintln!(
+                                "{:<42} {:>5} {:<12} {:<9} seed {} threads {} no valid sequence exists (stiffness-only PROGRESSION exhausted)",
+                                row.problem, row.elements, algorithm.name(), heuristic.name(), seed, threads
+                            );
+                            rows.push(row);
+                            continue;
+                        }
                         match plan_extrusion(problem, &planner, &req, &mut |_| {}) {
                             Err(SequenceError::CompleteStructureNotStiff(_)) => {
                                 row.result = "not_stiff_complete";
@@ -265,6 +292,18 @@ fn print_tables(
         a.suite.timeout,
         a.suite.trials
     )?;
+    let infeasible: std::collections::BTreeSet<&str> = rows
+        .iter()
+        .filter(|r| r.result == "no_valid_sequence")
+        .map(|r| r.problem.as_str())
+        .collect();
+    if !infeasible.is_empty() {
+        writeln!(
+            out,
+            "No valid sequence even without the robot (stiffness-only PROGRESSION exhausted; not counted): {}",
+            infeasible.iter().cloned().collect::<Vec<_>>().join(", ")
+        )?;
+    }
     if !not_stiff.is_empty() {
         writeln!(
             out,
@@ -291,6 +330,7 @@ fn print_tables(
                             && r.heuristic == h
                             && r.threads == t
                             && r.result != "not_stiff_complete"
+                            && r.result != "no_valid_sequence"
                     })
                     .collect();
                 let solved: Vec<&&Row> = cell.iter().filter(|r| r.solved()).collect();
@@ -307,17 +347,28 @@ fn print_tables(
                     / cell.len().max(1) as f64;
                 let mean_solved =
                     solved.iter().map(|r| r.seconds).sum::<f64>() / solved.len().max(1) as f64;
+                let num = |present: bool, v: f64, digits: usize| {
+                    if present {
+                        format!("{v:.digits$}")
+                    } else {
+                        "-".to_string()
+                    }
+                };
                 writeln!(
                     out,
-                    "{:<13} {:<10} {:>7} {:>5}/{:<3} {:>8.1}% {:>11.2} {:>12.2}",
+                    "{:<13} {:<10} {:>7} {:>5}/{:<3} {:>8}% {:>11} {:>12}",
                     alg.name(),
                     h.name(),
                     t,
                     solved.len(),
                     cell.len(),
-                    100.0 * solved.len() as f64 / cell.len().max(1) as f64,
-                    mean,
-                    mean_solved
+                    num(
+                        !cell.is_empty(),
+                        100.0 * solved.len() as f64 / cell.len().max(1) as f64,
+                        1
+                    ),
+                    num(!cell.is_empty(), mean, 2),
+                    num(!solved.is_empty(), mean_solved, 2)
                 )?;
             }
         }
