@@ -502,3 +502,38 @@ fn duck_plans_and_validates() {
     let o = filament(&["validate", out.to_str().unwrap()]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stdout));
 }
+
+#[test]
+fn a_structure_out_of_reach_is_refused_before_searching() {
+    let dir = tempfile::tempdir().unwrap();
+    let tower = dir.path().join("tower.json");
+    let o = filament(&[
+        "generate",
+        "tower",
+        "--levels",
+        "1",
+        "-o",
+        tower.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    // Move it 3 m in front of the robot (reach: 0.9 m).
+    let mut v: Value = serde_json::from_str(&std::fs::read_to_string(&tower).unwrap()).unwrap();
+    v["base_frame_in_rob_base"]["Origin"]["X"] = serde_json::json!(3000.0);
+    let far = dir.path().join("far.json");
+    std::fs::write(&far, v.to_string()).unwrap();
+    let out = dir.path().join("far.plan.json");
+    let o = filament(&[
+        "plan",
+        far.to_str().unwrap(),
+        "-q",
+        "-o",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    let err = stderr(&o);
+    assert!(
+        err.contains("far.json") && err.contains("element 0") && err.contains("cannot be extruded"),
+        "{err}"
+    );
+    assert!(!err.contains("panicked"));
+}

@@ -14,7 +14,7 @@ use clap::Args;
 use filament::motion::TransitSettings;
 use filament::plan::{validate_plan, ValidationSettings};
 use filament::search::{
-    plan_extrusion, plan_stiffness, Algorithm, Direction, HeuristicKind, PlanRequest,
+    plan_extrusion, plan_stiffness, Algorithm, Direction, HeuristicKind, PlanError, PlanRequest,
     SequenceError, SequenceRequest, Termination, TransitMode,
 };
 use filament::stiffness::DEFAULT_TOLERANCE_M;
@@ -162,11 +162,16 @@ pub fn run(a: BenchPlanArgs) -> anyhow::Result<ExitCode> {
                             continue;
                         }
                         match plan_extrusion(problem, &planner, &req, &mut |_| {}) {
-                            Err(SequenceError::CompleteStructureNotStiff(_)) => {
+                            Err(PlanError::Sequence(SequenceError::CompleteStructureNotStiff(
+                                _,
+                            ))) => {
                                 row.result = "not_stiff_complete";
                             }
-                            Err(SequenceError::StiffPlanUnavailable(_)) => {
+                            Err(PlanError::Sequence(SequenceError::StiffPlanUnavailable(_))) => {
                                 row.result = "no_stiff_plan";
+                            }
+                            Err(PlanError::Unreachable(_)) => {
+                                row.result = "unreachable";
                             }
                             Ok(r) => {
                                 row.result = match r.termination {

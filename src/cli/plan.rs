@@ -12,8 +12,8 @@ use filament::geometry::ElementBodySettings;
 use filament::motion::TransitSettings;
 use filament::plan::{MotionEntry, PlanFile, PlanSettings, RobotRef, PLAN_FORMAT};
 use filament::search::{
-    plan_extrusion, Algorithm, HeuristicKind, PlanProgress, PlanReport, PlanRequest, SequenceError,
-    Termination, TransitMode,
+    plan_extrusion, Algorithm, HeuristicKind, PlanError, PlanProgress, PlanReport, PlanRequest,
+    SequenceError, Termination, TransitMode,
 };
 use filament::stiffness::DEFAULT_TOLERANCE_M;
 
@@ -100,10 +100,11 @@ pub fn run(a: PlanArgs) -> anyhow::Result<ExitCode> {
     };
     let report = match plan_extrusion(&loaded.problem, &planner, &req, &mut progress) {
         Ok(r) => r,
-        Err(e @ SequenceError::CompleteStructureNotStiff(_)) => {
+        Err(e @ PlanError::Sequence(SequenceError::CompleteStructureNotStiff(_)))
+        | Err(e @ PlanError::Unreachable(_)) => {
             anyhow::bail!("{source}: {e}")
         }
-        Err(e @ SequenceError::StiffPlanUnavailable(_)) => {
+        Err(e @ PlanError::Sequence(SequenceError::StiffPlanUnavailable(_))) => {
             eprintln!("error: {source}: {e}");
             return Ok(ExitCode::from(EXIT_NO_RESULT));
         }
@@ -219,6 +220,7 @@ pub fn stats_json(r: &PlanReport) -> Value {
         // Summed over evaluator threads: with speculation these include
         // work the search never consumed.
         "phase_seconds": {
+            "reach_check": r.reach_seconds,
             "heuristic": r.heuristic_seconds,
             "stiffness": r.stiffness.stiffness_seconds,
             "extrusion": r.evaluator.extrusion_seconds,

@@ -205,6 +205,25 @@ impl ExtrusionPlanner {
         self.sample_extrusion_from(element, &starts, printed, attempt, seed)
     }
 
+    /// The elements SAMPLEEXTRUSION cannot extrude in either direction even
+    /// with nothing printed (only the floor and the robot itself in the
+    /// way), with why, in element order. More printed elements only add
+    /// obstacles, so no sequence can print them: a structure placed out of
+    /// reach is refused up front. Runs on the rayon pool; deterministic.
+    pub fn unreachable_elements(&self, attempt: u32, seed: u64) -> Vec<(usize, ExtrusionFailure)> {
+        use rayon::prelude::*;
+        let empty = PrintedSet::empty(self.element_nodes.len());
+        (0..self.element_nodes.len())
+            .into_par_iter()
+            .filter_map(|e| {
+                let seed = seed ^ (e as u64).wrapping_mul(0x9e37_79b9_7f4a_7c15);
+                let (r, _) =
+                    self.sample_extrusion_from(e, &self.element_nodes[e], &empty, attempt, seed);
+                r.err().map(|f| (e, f))
+            })
+            .collect()
+    }
+
     /// SAMPLEEXTRUSION with the allowed start nodes given (both ends, or one
     /// when the direction is fixed).
     pub fn sample_extrusion_from(

@@ -24,7 +24,9 @@ pub use job::{
     DirectedElement, Direction, Extrusion, Failure, Job, Joints, Outcome, Task, TaskOutcome,
     TransitJob,
 };
-pub use plan_extrusion::{plan_extrusion, Algorithm, PlanProgress, PlanReport, PlanRequest};
+pub use plan_extrusion::{
+    plan_extrusion, Algorithm, PlanError, PlanProgress, PlanReport, PlanRequest,
+};
 pub use plan_search::{PlanSearch, TransitMode, TransitPhaseStats};
 pub use plan_stiffness::{plan_stiffness, SequenceError, SequenceReport, SequenceRequest};
 pub use pool::{run_pool, PoolStats};

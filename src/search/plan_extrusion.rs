@@ -115,10 +115,30 @@ pub struct PlanReport {
     pub pool: Option<PoolStats>,
     pub seconds: f64,
     pub heuristic_seconds: f64,
+    /// Part of `seconds` spent on the up-front reachability check.
+    pub reach_seconds: f64,
     /// For a failed run: the elements left at the deepest state with the
     /// last reason each failed there (at most 10).
     pub blocking: Vec<(usize, Failure)>,
 }
+
+/// Why planning could not start.
+#[derive(Debug, thiserror::Error)]
+pub enum PlanError {
+    #[error(transparent)]
+    Sequence(#[from] SequenceError),
+    /// Elements the robot cannot extrude even with nothing printed (element, why).
+    #[error(
+        "{} element(s) cannot be extruded by the robot even with nothing else printed (out of reach, or only with the floor or the robot itself in the way), so no plan exists: {}",
+        .0.len(),
+        .0.iter().take(10).map(|(e, why)| format!("element {e}: {why}")).collect::<Vec<_>>().join("; ")
+    )]
+    Unreachable(Vec<(usize, String)>),
+}
+
+/// SAMPLEEXTRUSION attempt of the up-front reachability check: a generous
+/// budget, as bars on the floor leave only a narrow cone of orientations.
+const REACH_ATTEMPT: u32 = 9;
 
 /// Plans `problem` with the robot of `planner`.
 pub fn plan_extrusion(
@@ -126,7 +146,7 @@ pub fn plan_extrusion(
     planner: &ExtrusionPlanner,
     req: &PlanRequest,
     progress: &mut dyn FnMut(&PlanProgress),
-) -> Result<PlanReport, SequenceError> {
+) -> Result<PlanReport, PlanError> {
     let t0 = Instant::now();
     let limits = Limits {
         deadline: req.timeout.map(|t| t0 + t),
@@ -137,7 +157,18 @@ pub fn plan_extrusion(
     let all: Vec<usize> = (0..problem.elements.len()).collect();
     let complete = checker().check(&all);
     if !complete.stiff {
-        return Err(SequenceError::CompleteStructureNotStiff(complete));
+        return Err(SequenceError::CompleteStructureNotStiff(complete).into());
+    }
+    let t_reach = Instant::now();
+    let unreachable = planner.unreachable_elements(REACH_ATTEMPT, req.seed);
+    let reach_seconds = t_reach.elapsed().as_secs_f64();
+    if !unreachable.is_empty() {
+        return Err(PlanError::Unreachable(
+            unreachable
+                .into_iter()
+                .map(|(e, f)| (e, f.to_string()))
+                .collect(),
+        ));
     }
     let th = Instant::now();
     let mut heuristic_evaluator = StiffnessEvaluator::new(problem, checker());
@@ -236,6 +267,7 @@ pub fn plan_extrusion(
         pool,
         seconds: t0.elapsed().as_secs_f64(),
         heuristic_seconds,
+        reach_seconds,
         blocking,
     })
 }
