@@ -193,6 +193,14 @@ impl RobotEvaluator {
     }
 }
 
+/// FORWARDCHECK samples the look-ahead at the node's attempt plus this
+/// (5× the orientations at attempt 0): a spurious look-ahead failure prunes
+/// a good state and sends PROGRESSION backtracking, while a spurious
+/// expansion failure only delays one node. Measured on C_shape: with the
+/// node's own budget FORWARDCHECK times out at 60 s (291 backtracks); with
+/// this it solves in 2.4 s without backtracking.
+const FC_EXTRA_ATTEMPTS: u32 = 4;
+
 impl Evaluator for RobotEvaluator {
     fn evaluate(&mut self, job: &Job) -> Outcome {
         self.stats.expansions += 1;
@@ -206,7 +214,8 @@ impl Evaluator for RobotEvaluator {
             Verdict::Disconnected => return Outcome::Pruned(Failure::Disconnected),
         }
         if self.options.forward_check && job.direction == Direction::Progression {
-            if let Some(e) = self.forward_check(&job.checked_set(), job.attempt) {
+            if let Some(e) = self.forward_check(&job.checked_set(), job.attempt + FC_EXTRA_ATTEMPTS)
+            {
                 return Outcome::Failed(Failure::ForwardCheck { element: e });
             }
         }
