@@ -1,41 +1,20 @@
 //! The command line: JSON contracts, exit codes, and clear errors on bad input.
 
+mod common;
+
 use std::path::Path;
-use std::process::{Command, Output};
+use std::process::Output;
 
-fn filament(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_filament"))
-        .args(args)
-        .output()
-        .expect("run filament")
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
-}
+use common::{filament, stderr, write_tower};
 
 fn no_panic(o: &Output) {
     assert!(!stderr(o).contains("panicked"), "{}", stderr(o));
 }
 
-fn write_tower(dir: &Path) -> String {
-    let f = dir.join("tower.json");
-    let o = filament(&[
-        "generate",
-        "tower",
-        "--levels",
-        "3",
-        "-o",
-        f.to_str().unwrap(),
-    ]);
-    assert!(o.status.success(), "{}", stderr(&o));
-    f.to_str().unwrap().to_owned()
-}
-
 #[test]
 fn stiffness_json_has_the_documented_fields() {
     let dir = tempfile::tempdir().unwrap();
-    let tower = write_tower(dir.path());
+    let tower = write_tower(dir.path(), 3);
     let o = filament(&["stiffness", &tower, "--json"]);
     assert!(o.status.success(), "{}", stderr(&o));
     let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
@@ -73,7 +52,7 @@ fn stiffness_json_has_the_documented_fields() {
 #[test]
 fn bad_element_lists_are_clear_errors() {
     let dir = tempfile::tempdir().unwrap();
-    let tower = write_tower(dir.path());
+    let tower = write_tower(dir.path(), 3);
     for (arg, msg) in [
         ("0,99", "element 99 does not exist"),
         ("1,x", "`x` is not an element index"),
@@ -188,7 +167,7 @@ fn sequence_on_the_embedded_default_then_check_sequence() {
 #[test]
 fn a_structure_not_stiff_when_complete_is_refused_up_front() {
     let dir = tempfile::tempdir().unwrap();
-    let tower = write_tower(dir.path());
+    let tower = write_tower(dir.path(), 3);
     let o = filament(&["sequence", &tower, "--tolerance", "1e-9"]);
     assert_eq!(o.status.code(), Some(1));
     assert!(

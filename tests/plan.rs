@@ -3,7 +3,7 @@
 //! every thread count, and the validator catching each kind of corruption.
 
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::process::Output;
 use std::sync::{Arc, OnceLock};
 
 use filament::plan::{validate_plan, PlanFile, PlanViolation, ValidationSettings};
@@ -11,16 +11,8 @@ use filament::problem::{read_problem_file, Problem};
 use filament::robot::Robot;
 use serde_json::Value;
 
-fn filament(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_filament"))
-        .args(args)
-        .output()
-        .expect("run filament")
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
-}
+mod common;
+use common::{filament, stderr, write_tower};
 
 fn catalogue(name: &str) -> Option<PathBuf> {
     let p = Path::new(env!("CARGO_MANIFEST_DIR"))
@@ -506,16 +498,7 @@ fn duck_plans_and_validates() {
 #[test]
 fn a_structure_out_of_reach_is_refused_before_searching() {
     let dir = tempfile::tempdir().unwrap();
-    let tower = dir.path().join("tower.json");
-    let o = filament(&[
-        "generate",
-        "tower",
-        "--levels",
-        "1",
-        "-o",
-        tower.to_str().unwrap(),
-    ]);
-    assert!(o.status.success(), "{}", stderr(&o));
+    let tower = write_tower(dir.path(), 1);
     // Move it 3 m in front of the robot (reach: 0.9 m).
     let mut v: Value = serde_json::from_str(&std::fs::read_to_string(&tower).unwrap()).unwrap();
     v["base_frame_in_rob_base"]["Origin"]["X"] = serde_json::json!(3000.0);
