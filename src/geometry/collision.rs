@@ -43,8 +43,8 @@ pub struct CollisionSettings {
     /// Swept motions are checked at joint steps that move no robot point
     /// more than this per joint (metres): the per-joint resolution is this
     /// over the joint's lever (see [`CollisionChecker::resolution_rad`]).
-    /// Default 2 mm: 0.002 rad at the base joints, about 0.01 rad at the
-    /// wrist of the KR6 R900 with the extruder.
+    /// Default 2 mm: 0.0015 rad at a1 and 0.009 rad at a6 for the embedded
+    /// KR6 R900 with the extruder.
     pub max_step_m: f64,
 }
 
@@ -129,8 +129,9 @@ impl CollisionChecker {
     }
 
     /// Joint-space step per joint at which swept motions are checked (rad):
-    /// `max_step_m` over the largest distance of any body beyond the joint
-    /// from its axis (an upper bound along the chain), at most 0.05 rad.
+    /// `max_step_m` over the joint's lever (the largest distance of any body
+    /// beyond it from its axis, see [`RobotBodies::joint_levers_m`]), at
+    /// most 0.05 rad.
     pub fn resolution_rad(&self) -> &[f64; DOF] {
         &self.resolution_rad
     }
