@@ -60,6 +60,15 @@ pub struct BenchPlanArgs {
     csv: PathBuf,
 }
 
+/// Results that prove no plan exists, with how the tables say so.
+const NO_PLAN_EXISTS: [(&str, &str); 2] = [
+    ("not_stiff_complete", "Not stiff even when complete"),
+    (
+        "no_valid_sequence",
+        "No valid sequence even without the robot (stiffness-only PROGRESSION exhausted)",
+    ),
+];
+
 struct Row {
     problem: String,
     elements: usize,
@@ -285,11 +294,6 @@ fn print_tables(
     problems: usize,
     rows: &[Row],
 ) -> anyhow::Result<()> {
-    let not_stiff: std::collections::BTreeSet<&str> = rows
-        .iter()
-        .filter(|r| r.result == "not_stiff_complete")
-        .map(|r| r.problem.as_str())
-        .collect();
     writeln!(
         out,
         "\nFull planning with the robot ({} transits), timeout {} s, {} trial(s), {problems} problems",
@@ -297,24 +301,19 @@ fn print_tables(
         a.suite.timeout,
         a.suite.trials
     )?;
-    let infeasible: std::collections::BTreeSet<&str> = rows
-        .iter()
-        .filter(|r| r.result == "no_valid_sequence")
-        .map(|r| r.problem.as_str())
-        .collect();
-    if !infeasible.is_empty() {
-        writeln!(
-            out,
-            "No valid sequence even without the robot (stiffness-only PROGRESSION exhausted; not counted): {}",
-            infeasible.iter().cloned().collect::<Vec<_>>().join(", ")
-        )?;
-    }
-    if !not_stiff.is_empty() {
-        writeln!(
-            out,
-            "Not stiff even when complete (no valid plan exists, reported up front, not counted): {}",
-            not_stiff.iter().cloned().collect::<Vec<_>>().join(", ")
-        )?;
+    for (result, label) in NO_PLAN_EXISTS {
+        let problems: std::collections::BTreeSet<&str> = rows
+            .iter()
+            .filter(|r| r.result == result)
+            .map(|r| r.problem.as_str())
+            .collect();
+        if !problems.is_empty() {
+            writeln!(
+                out,
+                "{label} (no valid plan exists; reported up front, not counted): {}",
+                problems.into_iter().collect::<Vec<_>>().join(", ")
+            )?;
+        }
     }
     writeln!(
         out,
@@ -334,8 +333,7 @@ fn print_tables(
                         r.algorithm == alg
                             && r.heuristic == h
                             && r.threads == t
-                            && r.result != "not_stiff_complete"
-                            && r.result != "no_valid_sequence"
+                            && !NO_PLAN_EXISTS.iter().any(|(x, _)| *x == r.result)
                     })
                     .collect();
                 let solved: Vec<&&Row> = cell.iter().filter(|r| r.solved()).collect();

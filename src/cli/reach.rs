@@ -38,39 +38,40 @@ pub fn run(a: ReachArgs) -> anyhow::Result<ExitCode> {
     let problem = &loaded.problem;
     let planner = a.robot.extrusion_planner(problem)?;
     let m = problem.elements.len();
-    let empty = PrintedSet::empty(m);
     let full = PrintedSet::full(m);
-    let results: Vec<(bool, bool, Option<String>)> = (0..m)
+    let robot = planner.checker().robot();
+    // Why each element fails with nothing printed (the check `plan` runs up front).
+    let mut why: Vec<Option<String>> = vec![None; m];
+    for (e, f) in planner.unreachable_elements(a.attempt, a.seed) {
+        why[e] = Some(match &f {
+            ExtrusionFailure::Exhausted {
+                last_contact: Some(c),
+                ..
+            } => {
+                let what = match c.obstacle {
+                    Obstacle::Element(x) => format!("element {x}"),
+                    Obstacle::Floor => "the floor".to_string(),
+                    Obstacle::Link(l) => format!("link {}", robot.links[l].name),
+                };
+                format!(
+                    "{f}; last collision: {} with {what}",
+                    robot.links[c.link].name
+                )
+            }
+            _ => f.to_string(),
+        });
+    }
+    let full_ok: Vec<bool> = (0..m)
         .into_par_iter()
         .map(|e| {
-            let [n1, n2] = problem.elements[e].nodes;
             let seed = a.seed ^ (e as u64).wrapping_mul(0x9e37_79b9_7f4a_7c15);
-            let (r_empty, _) = planner.sample_extrusion_from(e, &[n1, n2], &empty, a.attempt, seed);
-            let (r_full, _) =
-                planner.sample_extrusion_from(e, &[n1, n2], &full.without(e), a.attempt, seed);
-            let why = match &r_empty {
-                Err(
-                    f @ ExtrusionFailure::Exhausted {
-                        last_contact: Some(c),
-                        ..
-                    },
-                ) => {
-                    let robot = planner.checker().robot();
-                    let what = match c.obstacle {
-                        Obstacle::Element(x) => format!("element {x}"),
-                        Obstacle::Floor => "the floor".to_string(),
-                        Obstacle::Link(l) => format!("link {}", robot.links[l].name),
-                    };
-                    Some(format!(
-                        "{f}; last collision: {} with {what}",
-                        robot.links[c.link].name
-                    ))
-                }
-                Err(f) => Some(f.to_string()),
-                Ok(_) => None,
-            };
-            (r_empty.is_ok(), r_full.is_ok(), why)
+            let ends = problem.elements[e].nodes;
+            let (r, _) = planner.sample_extrusion_from(e, &ends, &full.without(e), a.attempt, seed);
+            r.is_ok()
         })
+        .collect();
+    let results: Vec<(bool, bool, Option<String>)> = (0..m)
+        .map(|e| (why[e].is_none(), full_ok[e], why[e].take()))
         .collect();
     let reachable_empty = results.iter().filter(|r| r.0).count();
     let reachable_full = results.iter().filter(|r| r.1).count();
