@@ -7,10 +7,12 @@
 //! The algorithms follow Garrett et al., RSS 2020 (see the paper in
 //! `../shared/paper`).
 
+pub mod cli;
 pub mod geometry;
 pub mod motion;
 pub mod plan;
 pub mod problem;
+pub mod protocol;
 pub mod robot;
 pub mod search;
 pub mod sequence_file;

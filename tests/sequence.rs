@@ -215,7 +215,7 @@ fn persistence_requeues_failed_nodes_with_one_more_attempt() {
         attempts_seen: vec![],
     };
     search.complete(ev.evaluate(&j1));
-    let t = run_inline(&mut search, &mut ev, &Limits::default(), &mut |_| {});
+    let t = run_inline(&mut search, &mut ev, &Limits::default(), &mut |_| {}, None);
     assert_eq!(t, Termination::Solved);
     assert!(search.stats().failed > 0);
     assert!(ev.attempts_seen.contains(&1));

@@ -1,9 +1,7 @@
-//! `filament-coordinator`: placeholder binary until the iceoryx2 transport lands.
+//! `filament-coordinator`: the `filament` command line with the distributed
+//! engine. `filament plan --workers N`, `filament coordinator …` and
+//! `filament worker …` hand themselves over to this binary and the worker's.
 
 fn main() -> std::process::ExitCode {
-    eprintln!(
-        "filament-coordinator: the coordinator/worker transport is not built yet; \
-         plan in one process with `filament sequence` for now"
-    );
-    std::process::ExitCode::from(2)
+    filament::cli::main(Some(&filament_coordinator::IpcEngine))
 }

@@ -8,12 +8,12 @@ use std::time::{Duration, Instant};
 
 use clap::Args;
 
-use filament::problem::read_problem_file;
-use filament::search::{
+use crate::problem::read_problem_file;
+use crate::search::{
     plan_stiffness, Direction, HeuristicKind, SequenceError, SequenceRequest, Termination,
 };
-use filament::sequence_file::{check_sequence, SequenceEntry};
-use filament::stiffness::{StiffnessChecker, StiffnessModel, DEFAULT_TOLERANCE_M};
+use crate::sequence_file::{check_sequence, SequenceEntry};
+use crate::stiffness::{StiffnessChecker, StiffnessModel, DEFAULT_TOLERANCE_M};
 
 use super::{load_problem, write_file};
 
@@ -241,7 +241,7 @@ pub fn sequence(a: BenchSequenceArgs) -> anyhow::Result<ExitCode> {
                             let valid = r.complete.then(|| {
                                 let seq: Vec<SequenceEntry> =
                                     r.sequence.iter().map(|&d| d.into()).collect();
-                                let mut checker = filament::stiffness::checker_for(&p, a.tolerance);
+                                let mut checker = crate::stiffness::checker_for(&p, a.tolerance);
                                 check_sequence(&p, &mut checker, &seq).is_empty()
                             });
                             Row {

@@ -11,13 +11,13 @@ use std::time::Duration;
 
 use clap::Args;
 
-use filament::motion::TransitSettings;
-use filament::plan::{validate_plan, ValidationSettings};
-use filament::search::{
+use crate::motion::TransitSettings;
+use crate::plan::{validate_plan, ValidationSettings};
+use crate::search::{
     plan_extrusion, plan_stiffness, Algorithm, Direction, HeuristicKind, PlanError, PlanRequest,
     SequenceError, SequenceRequest, Termination, TransitMode,
 };
-use filament::stiffness::DEFAULT_TOLERANCE_M;
+use crate::stiffness::DEFAULT_TOLERANCE_M;
 
 use super::bench::SuiteArgs;
 use super::plan::{plan_file, plan_settings};
@@ -181,6 +181,9 @@ pub fn run(a: BenchPlanArgs) -> anyhow::Result<ExitCode> {
                             }
                             Err(PlanError::Unreachable(_)) => {
                                 row.result = "unreachable";
+                            }
+                            Err(PlanError::Resume(_)) => {
+                                row.result = "error";
                             }
                             Ok(r) => {
                                 row.result = match r.termination {

@@ -10,10 +10,10 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde_json::json;
 
-use filament::geometry::Obstacle;
-use filament::motion::{plan_motion, TransitSettings};
-use filament::robot::{Configuration, Robot, DOF};
-use filament::search::PrintedSet;
+use crate::geometry::Obstacle;
+use crate::motion::{plan_motion, TransitSettings};
+use crate::robot::{Configuration, Robot, DOF};
+use crate::search::PrintedSet;
 
 use super::bench::median;
 use super::load_problem;

@@ -1,25 +1,30 @@
-//! Subcommands. Exit codes: 0 success; 1 bad input or IO error; 2 usage
-//! error; 3 no valid result (search failed or timed out, violations found).
+//! The command line, as a library module so that the `filament-coordinator`
+//! binary runs exactly the same commands with its distributed [`Engine`].
+//! Exit codes: 0 success; 1 bad input or IO error; 2 usage error; 3 no valid
+//! result (search failed or timed out, violations found); 130 interrupted.
 
 mod bench;
 mod bench_plan;
 mod bench_robot;
 mod generate;
-mod plan;
+pub mod plan;
 mod reach;
-mod robot_args;
+pub mod robot_args;
 mod sequence;
 mod stiffness;
 mod validate;
 
+use std::ffi::OsString;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 use anyhow::Context;
 use clap::{Parser, Subcommand};
 
-use filament::problem::{generate::default_problem, problem_to_json, read_problem_str, Problem};
-use filament::sequence_file::{sha256_hex, ProblemRef};
+pub use plan::{print_progress, Engine, EngineRequest, PlanArgs, EXIT_INTERRUPTED};
+
+use crate::problem::{generate::default_problem, problem_to_json, read_problem_str, Problem};
+use crate::sequence_file::{sha256_hex, ProblemRef};
 
 /// Exit code for "ran correctly but found no valid result".
 pub const EXIT_NO_RESULT: u8 = 3;
@@ -47,6 +52,16 @@ enum Command {
     Generate(generate::GenerateArgs),
     /// Plan the extrusion with the robot (PROGRESSION, FORWARDCHECK, REGRESSION) and write a plan file.
     Plan(plan::PlanArgs),
+    /// Plan as a coordinator that workers join by hand (`filament worker --run NAME`);
+    /// takes every `plan` option, `--run NAME` required, `--workers N` spawns N more.
+    Coordinator(plan::PlanArgs),
+    /// A worker process: joins run NAME and evaluates its jobs (runs `filament-worker`).
+    #[command(disable_help_flag = true)]
+    Worker {
+        /// Arguments for filament-worker (`--run NAME`; `--help` lists them).
+        #[arg(trailing_var_arg = true, allow_hyphen_values = true)]
+        args: Vec<OsString>,
+    },
     /// Independently re-check a plan file: sequence, stiffness, kinematics, collisions, continuity.
     Validate(validate::ValidateArgs),
     /// Export a plan's joint trajectory (CSV).
@@ -63,13 +78,59 @@ enum Command {
     BenchPlan(bench_plan::BenchPlanArgs),
 }
 
-pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
+/// Parses the command line and runs it; `engine` is the coordinator's.
+pub fn main(engine: Option<&dyn Engine>) -> ExitCode {
+    let args = Cli::parse();
+    match run(args, engine) {
+        Ok(code) => code,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            ExitCode::from(1)
+        }
+    }
+}
+
+/// Replaces this process with the binary `name` installed beside it (the
+/// coordinator and the worker are binaries of their own crates).
+pub fn exec_sibling(
+    name: &str,
+    args: impl IntoIterator<Item = OsString>,
+) -> anyhow::Result<ExitCode> {
+    let me = std::env::current_exe().context("cannot locate the running executable")?;
+    let path = me.with_file_name(name);
+    if !path.exists() {
+        anyhow::bail!(
+            "{}: not found beside {} (build the whole workspace: `cargo build --release --workspace`)",
+            path.display(),
+            me.display()
+        );
+    }
+    let mut cmd = std::process::Command::new(&path);
+    cmd.args(args);
+    #[cfg(unix)]
+    {
+        use std::os::unix::process::CommandExt;
+        let e = cmd.exec();
+        Err(anyhow::anyhow!("{}: cannot start: {e}", path.display()))
+    }
+    #[cfg(not(unix))]
+    {
+        let status = cmd
+            .status()
+            .with_context(|| format!("{}: cannot start", path.display()))?;
+        Ok(ExitCode::from(status.code().unwrap_or(1) as u8))
+    }
+}
+
+pub fn run(cli: Cli, engine: Option<&dyn Engine>) -> anyhow::Result<ExitCode> {
     match cli.command {
         Command::Stiffness(a) => stiffness::run(a),
         Command::Sequence(a) => sequence::run(a),
         Command::CheckSequence(a) => sequence::check(a),
         Command::Generate(a) => generate::run(a),
-        Command::Plan(a) => plan::run(a),
+        Command::Plan(a) => plan::run(a, engine, false),
+        Command::Coordinator(a) => plan::run(a, engine, true),
+        Command::Worker { args } => exec_sibling("filament-worker", args),
         Command::Validate(a) => validate::validate(a),
         Command::Export(a) => validate::export(a),
         Command::Reach(a) => reach::run(a),

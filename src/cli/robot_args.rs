@@ -1,14 +1,12 @@
 //! Command-line options shared by every command that uses the robot.
 
 use std::path::PathBuf;
-use std::sync::Arc;
 
 use clap::Args;
 
-use filament::geometry::{CollisionChecker, CollisionSettings, ElementBodies, ElementBodySettings};
-use filament::motion::{ExtrusionPlanner, ExtrusionSettings};
-use filament::problem::Problem;
-use filament::robot::Robot;
+use crate::motion::{ExtrusionPlanner, RobotSpec};
+use crate::problem::Problem;
+use crate::robot::Robot;
 
 #[derive(Args, Debug, Clone)]
 pub struct RobotArgs {
@@ -28,43 +26,23 @@ pub struct RobotArgs {
 }
 
 impl RobotArgs {
-    pub fn load_robot(&self) -> anyhow::Result<Robot> {
-        Ok(match &self.robot {
-            Some(p) => Robot::from_urdf_file(p, self.srdf.as_deref())?,
-            None => Robot::default_robot()?,
-        })
+    /// The robot as data, with absolute paths (it is announced to workers
+    /// that may run in another directory).
+    pub fn spec(&self) -> RobotSpec {
+        let abs = |p: &PathBuf| std::fs::canonicalize(p).unwrap_or_else(|_| p.clone());
+        RobotSpec {
+            urdf: self.robot.as_ref().map(abs),
+            srdf: self.srdf.as_ref().map(abs),
+            element_diameter_mm: self.element_diameter_mm,
+            floor_z_mm: self.floor_z_mm,
+        }
     }
 
-    pub fn collision_checker(&self, problem: &Problem) -> anyhow::Result<CollisionChecker> {
-        if !(self.element_diameter_mm > 0.0 && self.element_diameter_mm.is_finite()) {
-            anyhow::bail!(
-                "--element-diameter-mm: must be a positive number, got {}",
-                self.element_diameter_mm
-            );
-        }
-        if !self.floor_z_mm.is_finite() {
-            anyhow::bail!("--floor-z-mm: must be a number");
-        }
-        let robot = Arc::new(self.load_robot()?);
-        let bodies = ElementBodies::new(
-            problem,
-            ElementBodySettings {
-                diameter_m: self.element_diameter_mm * 1e-3,
-                ..ElementBodySettings::default()
-            },
-        );
-        let settings = CollisionSettings {
-            floor_z_m: self.floor_z_mm * 1e-3,
-            ..CollisionSettings::default()
-        };
-        Ok(CollisionChecker::new(robot, Arc::new(bodies), settings)?)
+    pub fn load_robot(&self) -> anyhow::Result<Robot> {
+        self.spec().load_robot()
     }
 
     pub fn extrusion_planner(&self, problem: &Problem) -> anyhow::Result<ExtrusionPlanner> {
-        Ok(ExtrusionPlanner::new(
-            problem,
-            self.collision_checker(problem)?,
-            ExtrusionSettings::default(),
-        ))
+        self.spec().extrusion_planner(problem)
     }
 }

@@ -6,12 +6,12 @@ use anyhow::Context;
 use clap::Args;
 use serde_json::{json, Value};
 
-use filament::search::{
+use crate::search::{
     plan_stiffness, Direction, HeuristicKind, SequenceError, SequenceReport, SequenceRequest,
     Termination,
 };
-use filament::sequence_file::{check_sequence, SequenceEntry, SEQUENCE_FORMAT};
-use filament::stiffness::{checker_for, DEFAULT_TOLERANCE_M};
+use crate::sequence_file::{check_sequence, SequenceEntry, SEQUENCE_FORMAT};
+use crate::stiffness::{checker_for, DEFAULT_TOLERANCE_M};
 
 use super::{load_problem, write_file, Loaded, EXIT_NO_RESULT};
 

@@ -9,9 +9,9 @@ use anyhow::Context;
 use clap::Args;
 use serde_json::json;
 
-use filament::plan::{validate_plan, PlanFile, ValidationSettings, PLAN_FORMAT};
-use filament::problem::generate::default_problem;
-use filament::robot::Robot;
+use crate::plan::{validate_plan, PlanFile, ValidationSettings, PLAN_FORMAT};
+use crate::problem::generate::default_problem;
+use crate::robot::Robot;
 
 use super::{load_problem, write_file, Loaded, EXIT_NO_RESULT};
 

@@ -50,7 +50,7 @@ impl Default for ExtrusionSettings {
 
 /// A planned extrusion of one element: approach, extrusion, retreat, each a
 /// joint path sampled at the TCP waypoints; the orientation is constant.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, Serialize, serde::Deserialize)]
 pub struct ExtrusionTrajectory {
     pub element: usize,
     /// The node extrusion starts at.

@@ -4,12 +4,14 @@
 //! given seed; its budget grows with the attempt number (persistence).
 
 mod extrusion;
+mod robot_spec;
 mod transit;
 
 pub use extrusion::{
     ExtrusionFailure, ExtrusionPlanner, ExtrusionSample, ExtrusionSettings, ExtrusionStats,
     ExtrusionTrajectory,
 };
+pub use robot_spec::RobotSpec;
 pub use transit::{plan_motion, TransitFailure, TransitSettings, TransitStats};
 
 use crate::robot::{Configuration, DOF};

@@ -12,7 +12,7 @@ use crate::robot::{Configuration, DOF};
 use crate::search::PrintedSet;
 
 /// Parameters of transit planning.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, serde::Deserialize)]
 pub struct TransitSettings {
     /// RRT-Connect iterations at attempt 0; attempt i gets (i + 1) times as many.
     pub iterations_per_attempt: usize,

@@ -90,6 +90,9 @@ pub struct PlanSettings {
     pub seed: u64,
     pub transit: String,
     pub threads: usize,
+    /// Worker processes, when a coordinator planned it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub workers: Option<usize>,
     /// STIFF tolerance on the max nodal translation, metres.
     pub tolerance_m: f64,
     /// Element collision body diameter, metres.

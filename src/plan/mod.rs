@@ -40,6 +40,7 @@ pub struct Motion {
     pub path: Vec<Configuration>,
 }
 
+pub mod checkpoint;
 pub mod file;
 
 pub use file::{MotionEntry, PlanFile, PlanSettings, QuaternionXyzw, RobotRef, PLAN_FORMAT};

@@ -34,7 +34,7 @@ pub trait Evaluator {
 }
 
 /// Counters of an evaluator, for the run's statistics.
-#[derive(Clone, Debug, Default, PartialEq, serde::Serialize)]
+#[derive(Clone, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct EvaluatorStats {
     /// STIFF calls that ran the FEA (cache misses).
     pub stiffness_checks: u64,

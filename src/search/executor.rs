@@ -18,6 +18,8 @@ pub enum Termination {
     Exhausted,
     Timeout,
     EvaluationLimit,
+    /// Stopped by the user (Ctrl-C); what was found is kept.
+    Interrupted,
 }
 
 /// What an executor needs of a search: tasks out, outcomes in, and a
@@ -99,12 +101,13 @@ pub(crate) fn final_termination(status: SearchStatus) -> Termination {
 }
 
 /// Drives `search` to the end with `evaluator`, within `limits`, calling
-/// `progress` after every consumed outcome.
+/// `progress` after every consumed outcome and `journal` with it.
 pub fn run_inline<S: SearchCore + ?Sized, E: Evaluator + ?Sized>(
     search: &mut S,
     evaluator: &mut E,
     limits: &Limits,
     progress: &mut dyn FnMut(&S),
+    mut journal: Option<&mut dyn super::speculate::Journal>,
 ) -> Termination {
     loop {
         if let Some(t) = limit_reached(search, limits) {
@@ -114,6 +117,9 @@ pub fn run_inline<S: SearchCore + ?Sized, E: Evaluator + ?Sized>(
             return final_termination(search.status());
         };
         let outcome = evaluator.run(&task);
+        if let Some(j) = journal.as_deref_mut() {
+            j.record(&task, &outcome);
+        }
         search.complete_task(outcome);
         progress(search);
         if search.status() == SearchStatus::Solved {

@@ -80,7 +80,7 @@ fn mix(h: u64, x: u64) -> u64 {
 /// evaluation: nodes are evaluated when popped, not when pushed). The job
 /// names the state by its content, not by an id, so that a job predicted
 /// before its state exists is the same job the search later asks for.
-#[derive(Clone, Debug, PartialEq, Eq, Hash)]
+#[derive(Clone, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
 pub struct Job {
     pub element: usize,
     pub attempt: u32,
@@ -164,7 +164,7 @@ impl Failure {
 
 /// A successful expansion: the direction and, with a robot, the extrusion
 /// trajectory and (eager transits) the transit that connects it.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Extrusion {
     pub directed: DirectedElement,
     pub trajectory: Option<Arc<ExtrusionTrajectory>>,
@@ -189,7 +189,7 @@ impl Extrusion {
 }
 
 /// The result of evaluating a [`Job`].
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub enum Outcome {
     /// The element can be printed next, in this direction.
     Extruded(Extrusion),
@@ -201,7 +201,7 @@ pub enum Outcome {
 
 /// PLANMOTION between two fixed configurations with `printed` as obstacles
 /// (lazy transits, planned once the sequence and extrusions are fixed).
-#[derive(Clone, Debug, PartialEq, Eq, Hash)]
+#[derive(Clone, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
 pub struct TransitJob {
     pub start: Joints,
     pub goal: Joints,
@@ -223,14 +223,14 @@ impl TransitJob {
 }
 
 /// What the search hands out.
-#[derive(Clone, Debug, PartialEq, Eq, Hash)]
+#[derive(Clone, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
 pub enum Task {
     Expand(Job),
     Transit(TransitJob),
 }
 
 /// What comes back for a [`Task`].
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub enum TaskOutcome {
     Expand(Outcome),
     /// The transit path (first = start, last = goal), or `None` if none was found.

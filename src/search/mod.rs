@@ -15,9 +15,10 @@ pub mod pool;
 mod printed_set;
 pub mod robot_evaluator;
 pub mod sequence;
+pub mod speculate;
 pub mod stats;
 
-pub use evaluate::{Evaluator, Limits, StiffnessEvaluator};
+pub use evaluate::{Evaluator, EvaluatorStats, Limits, StiffnessEvaluator};
 pub use executor::{run_inline, SearchCore, Termination};
 pub use heuristic::{Heuristic, HeuristicKind};
 pub use job::{
@@ -25,12 +26,16 @@ pub use job::{
     TransitJob,
 };
 pub use plan_extrusion::{
-    plan_extrusion, Algorithm, PlanError, PlanProgress, PlanReport, PlanRequest,
+    plan_evaluator, plan_extrusion, plan_extrusion_with, Algorithm, PlanError, PlanHooks,
+    PlanProgress, PlanReport, PlanRequest,
 };
 pub use plan_search::{PlanSearch, TransitMode, TransitPhaseStats};
 pub use plan_stiffness::{plan_stiffness, SequenceError, SequenceReport, SequenceRequest};
-pub use pool::{run_pool, PoolStats};
+pub use pool::run_pool;
 pub use printed_set::PrintedSet;
 pub use robot_evaluator::{RobotEvaluator, RobotEvaluatorOptions, RobotEvaluatorStats};
 pub use sequence::{SearchConfig, SearchStatus, SequenceSearch, StateId};
+pub use speculate::{
+    replay, run_speculative, Backend, BackendEvent, Journal, PoolStats, ReplayError,
+};
 pub use stats::SearchStats;

@@ -11,11 +11,13 @@ use super::evaluate::{EvaluatorStats, Limits, StiffnessEvaluator};
 use super::executor::{run_inline, SearchCore, Termination};
 use super::heuristic::HeuristicKind;
 use super::job::{DirectedElement, Direction, Failure, Joints};
+use super::job::{Task, TaskOutcome};
 use super::plan_search::{PlanSearch, TransitMode, TransitPhaseStats};
 use super::plan_stiffness::{build_heuristic, SequenceError};
-use super::pool::{run_pool, PoolStats};
+use super::pool::run_pool;
 use super::robot_evaluator::{RobotEvaluator, RobotEvaluatorOptions, RobotEvaluatorStats};
 use super::sequence::{SearchConfig, SequenceSearch};
+use super::speculate::{replay, run_speculative, Backend, Journal, PoolStats, ReplayError};
 use super::stats::SearchStats;
 use crate::motion::{ExtrusionPlanner, TransitSettings};
 use crate::plan::Motion;
@@ -113,6 +115,8 @@ pub struct PlanReport {
     pub evaluator: RobotEvaluatorStats,
     pub stiffness: EvaluatorStats,
     pub pool: Option<PoolStats>,
+    /// With worker processes: the transport's statistics (filled by the coordinator).
+    pub engine: Option<crate::protocol::EngineStats>,
     pub seconds: f64,
     pub heuristic_seconds: f64,
     /// Part of `seconds` spent on the up-front reachability check.
@@ -127,6 +131,9 @@ pub struct PlanReport {
 pub enum PlanError {
     #[error(transparent)]
     Sequence(#[from] SequenceError),
+    /// A checkpoint that does not belong to this problem and these settings.
+    #[error("the checkpoint does not continue this run: {0}")]
+    Resume(#[from] ReplayError),
     /// Elements the robot cannot extrude even with nothing printed (element, why).
     #[error(
         "{} element(s) cannot be extruded by the robot even with nothing else printed (out of reach, or only with the floor or the robot itself in the way), so no plan exists: {}",
@@ -140,12 +147,59 @@ pub enum PlanError {
 /// budget, as bars on the floor leave only a narrow cone of orientations.
 const REACH_ATTEMPT: u32 = 9;
 
+/// How a plan run is executed and recorded, beyond its request.
+#[derive(Default)]
+pub struct PlanHooks<'a> {
+    /// Evaluators outside this process (a coordinator's workers); `None`:
+    /// the inline executor or `req.threads` threads.
+    pub backend: Option<&'a mut dyn Backend>,
+    /// Receives every outcome the search consumes, in order (a checkpoint).
+    pub journal: Option<&'a mut dyn Journal>,
+    /// Outcomes recorded by an earlier run of the same request: replayed
+    /// before anything is evaluated, so the run continues where it stopped.
+    pub replay: Vec<(Task, TaskOutcome)>,
+}
+
+/// The evaluator every executor uses for a plan: the same construction in a
+/// thread, in a worker process and inline, so outcomes are identical.
+pub fn plan_evaluator(
+    problem: &Problem,
+    model: Arc<StiffnessModel>,
+    planner: &ExtrusionPlanner,
+    tolerance_m: f64,
+    transit_settings: TransitSettings,
+    forward_check: bool,
+    seed: u64,
+) -> RobotEvaluator {
+    RobotEvaluator::new(
+        StiffnessEvaluator::new(
+            problem,
+            StiffnessChecker::new(model).with_tolerance(tolerance_m),
+        ),
+        planner.clone(),
+        transit_settings,
+        RobotEvaluatorOptions { forward_check },
+        seed,
+    )
+}
+
 /// Plans `problem` with the robot of `planner`.
 pub fn plan_extrusion(
     problem: &Problem,
     planner: &ExtrusionPlanner,
     req: &PlanRequest,
     progress: &mut dyn FnMut(&PlanProgress),
+) -> Result<PlanReport, PlanError> {
+    plan_extrusion_with(problem, planner, req, progress, PlanHooks::default())
+}
+
+/// [`plan_extrusion`] on other evaluators, with a journal, or resumed.
+pub fn plan_extrusion_with(
+    problem: &Problem,
+    planner: &ExtrusionPlanner,
+    req: &PlanRequest,
+    progress: &mut dyn FnMut(&PlanProgress),
+    hooks: PlanHooks<'_>,
 ) -> Result<PlanReport, PlanError> {
     let t0 = Instant::now();
     let limits = Limits {
@@ -189,18 +243,18 @@ pub fn plan_extrusion(
     };
     let inner = SequenceSearch::new(problem, &heuristic.values, config);
     let mut search = PlanSearch::new(inner, req.transit, initial);
-    let options = RobotEvaluatorOptions {
-        forward_check: req.algorithm == Algorithm::ForwardCheck,
-    };
     let make = |_: usize| {
-        RobotEvaluator::new(
-            StiffnessEvaluator::new(problem, checker()),
-            planner.clone(),
+        plan_evaluator(
+            problem,
+            model.clone(),
+            planner,
+            req.tolerance_m,
             req.transit_settings,
-            options,
+            req.algorithm == Algorithm::ForwardCheck,
             req.seed,
         )
     };
+    replay(&mut search, hooks.replay)?;
     let m = problem.elements.len();
     let mut last = Instant::now();
     let mut on_step = |s: &PlanSearch| {
@@ -217,13 +271,28 @@ pub fn plan_extrusion(
             seconds: t0.elapsed().as_secs_f64(),
         });
     };
-    let (termination, evaluators, pool) = if req.threads == 0 {
-        let mut ev = make(0);
-        let t = run_inline(&mut search, &mut ev, &limits, &mut on_step);
-        (t, vec![ev], None)
-    } else {
-        let (t, evs, stats) = run_pool(&mut search, req.threads, make, &limits, &mut on_step);
-        (t, evs, Some(stats))
+    let (termination, evaluators, pool) = match (hooks.backend, req.threads) {
+        (Some(backend), _) => {
+            let (t, stats) =
+                run_speculative(&mut search, backend, &limits, &mut on_step, hooks.journal);
+            (t, Vec::new(), Some(stats))
+        }
+        (None, 0) => {
+            let mut ev = make(0);
+            let t = run_inline(&mut search, &mut ev, &limits, &mut on_step, hooks.journal);
+            (t, vec![ev], None)
+        }
+        (None, threads) => {
+            let (t, evs, stats) = run_pool(
+                &mut search,
+                threads,
+                make,
+                &limits,
+                &mut on_step,
+                hooks.journal,
+            );
+            (t, evs, Some(stats))
+        }
     };
     let mut evaluator = RobotEvaluatorStats::default();
     let mut stiffness = heuristic_evaluator.stats().clone();
@@ -265,6 +334,7 @@ pub fn plan_extrusion(
         evaluator,
         stiffness,
         pool,
+        engine: None,
         seconds: t0.elapsed().as_secs_f64(),
         heuristic_seconds,
         reach_seconds,

@@ -78,7 +78,7 @@ pub fn plan_stiffness(
 
     let config = SearchConfig::stiffness_only(req.direction);
     let mut search = SequenceSearch::new(problem, &heuristic.values, config);
-    let termination = run_inline(&mut search, &mut evaluator, &limits, &mut |_| {});
+    let termination = run_inline(&mut search, &mut evaluator, &limits, &mut |_| {}, None);
     let (sequence, complete) = match search.solution() {
         Some(s) => (s, true),
         None => (search.best_partial(), false),
@@ -124,7 +124,7 @@ pub fn stiff_plan(
     let h = Heuristic::euclidean(problem);
     let config = SearchConfig::stiffness_only(Direction::Progression);
     let mut search = SequenceSearch::new(problem, &h.values, config);
-    match run_inline(&mut search, evaluator, limits, &mut |_| {}) {
+    match run_inline(&mut search, evaluator, limits, &mut |_| {}, None) {
         Termination::Solved => Ok(search.solution().expect("solved")),
         other => Err(other),
     }

@@ -102,6 +102,20 @@ impl PrintedSet {
         out.extend(self.iter());
     }
 
+    /// Whether a decoded set is internally consistent for a structure of
+    /// `capacity` elements: word count, no bits beyond it, and a true count.
+    /// Sets from another process are checked before use.
+    pub fn is_well_formed(&self, capacity: usize) -> bool {
+        if self.capacity as usize != capacity || self.words.len() != capacity.div_ceil(64) {
+            return false;
+        }
+        let tail = capacity % 64;
+        if tail != 0 && self.words.last().is_some_and(|w| w >> tail != 0) {
+            return false;
+        }
+        self.words.iter().map(|w| w.count_ones()).sum::<u32>() == self.len
+    }
+
     /// A 64-bit digest, stable across runs and platforms (FNV-1a over the words).
     pub fn digest(&self) -> u64 {
         let mut h: u64 = 0xcbf29ce484222325;

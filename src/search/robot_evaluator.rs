@@ -16,7 +16,7 @@ use crate::motion::{plan_motion, ExtrusionPlanner, ExtrusionTrajectory, TransitS
 use crate::robot::Configuration;
 
 /// Counters and time per phase of one evaluator (one thread or process).
-#[derive(Clone, Debug, Default, PartialEq, Serialize)]
+#[derive(Clone, Debug, Default, PartialEq, Serialize, serde::Deserialize)]
 pub struct RobotEvaluatorStats {
     pub expansions: u64,
     pub extrusion_samples: u64,

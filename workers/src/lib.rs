@@ -1,33 +1,265 @@
-//! The worker side of the coordinator/worker engine: a process that builds
-//! its evaluators once per problem and then evaluates jobs. The iceoryx2
-//! transport comes with the distributed-engine issue; this crate already
-//! owns the part that does not depend on it.
+//! The worker side of the coordinator/worker engine: a process that joins a
+//! run, loads the announced problem and robot once (checked by hash), builds
+//! its evaluator once, and then evaluates jobs until the run ends. Jobs and
+//! outcomes travel over iceoryx2 shared memory ([`ipc`]).
 
-use filament::search::{Evaluator, Job, Outcome, StiffnessEvaluator};
-use filament::stiffness::checker_for;
-use filament::Problem;
+pub mod ipc;
 
-/// Evaluates jobs for one problem (built once: FEA model, later the BVH).
-pub struct Worker {
-    evaluator: StiffnessEvaluator,
-    jobs_done: u64,
+use std::process::ExitCode;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+use filament::cli::load_problem;
+use filament::protocol::{validate_task, Bounds, Setup, ToCoordinator, ToWorker, WorkerStats};
+use filament::search::{plan_evaluator, Evaluator, RobotEvaluator};
+use filament::sequence_file::sha256_hex;
+use filament::stiffness::StiffnessModel;
+
+use ipc::{process_alive, Endpoint, Side};
+
+/// How often a worker says it is alive.
+pub const HEARTBEAT_INTERVAL: Duration = Duration::from_millis(250);
+
+/// What a worker is told on its command line.
+#[derive(Clone, Debug)]
+pub struct WorkerOptions {
+    pub run: String,
+    /// Give up if no coordinator answers within this time.
+    pub join_timeout: Duration,
+    pub quiet: bool,
 }
 
-impl Worker {
-    pub fn new(problem: &Problem, tolerance_m: f64) -> Self {
-        Worker {
-            evaluator: StiffnessEvaluator::new(problem, checker_for(problem, tolerance_m)),
-            jobs_done: 0,
+/// The evaluator a worker builds from a [`Setup`], and what it needs to
+/// check incoming jobs.
+pub struct LoadedSetup {
+    pub setup: Setup,
+    pub evaluator: RobotEvaluator,
+    pub bounds: Bounds,
+}
+
+/// Loads the problem and robot a coordinator announced, refusing any file
+/// whose content hash differs from the announced one.
+pub fn load_setup(setup: &Setup) -> anyhow::Result<LoadedSetup> {
+    let loaded = load_problem(setup.problem.path.as_deref())?;
+    let name = setup
+        .problem
+        .path
+        .as_ref()
+        .map_or("the embedded default structure".to_string(), |p| {
+            p.display().to_string()
+        });
+    if loaded.reference.sha256 != setup.problem.sha256 {
+        anyhow::bail!(
+            "{name}: content differs from the coordinator's (SHA-256 {} here, {} announced)",
+            loaded.reference.sha256,
+            setup.problem.sha256
+        );
+    }
+    if let Some(urdf) = &setup.robot.urdf {
+        let bytes = std::fs::read(urdf)
+            .map_err(|e| anyhow::anyhow!("{}: cannot read: {e}", urdf.display()))?;
+        let here = sha256_hex(&bytes);
+        if setup.robot_sha256.as_deref() != Some(here.as_str()) {
+            anyhow::bail!(
+                "{}: content differs from the coordinator's robot (SHA-256 {here} here, {} announced)",
+                urdf.display(),
+                setup.robot_sha256.as_deref().unwrap_or("none")
+            );
         }
     }
+    let problem = loaded.problem;
+    let planner = setup.robot.extrusion_planner(&problem)?;
+    let evaluator = plan_evaluator(
+        &problem,
+        Arc::new(StiffnessModel::new(&problem)),
+        &planner,
+        setup.tolerance_m,
+        setup.transit_settings,
+        setup.forward_check,
+        setup.seed,
+    );
+    Ok(LoadedSetup {
+        setup: setup.clone(),
+        evaluator,
+        bounds: Bounds {
+            elements: problem.elements.len(),
+            nodes: problem.nodes.len(),
+        },
+    })
+}
 
-    /// Evaluates one job; the outcome depends only on the problem and the job.
-    pub fn evaluate(&mut self, job: &Job) -> Outcome {
-        self.jobs_done += 1;
-        self.evaluator.evaluate(job)
-    }
+fn worker_id() -> u64 {
+    let nanos = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_nanos() as u64);
+    ((std::process::id() as u64) << 32 ^ nanos) | 1
+}
 
-    pub fn jobs_done(&self) -> u64 {
-        self.jobs_done
+/// Peak resident memory of this process in KiB (Linux; 0 elsewhere).
+pub fn peak_rss_kib() -> u64 {
+    std::fs::read_to_string("/proc/self/status")
+        .ok()
+        .and_then(|s| {
+            s.lines()
+                .find(|l| l.starts_with("VmHWM:"))
+                .and_then(|l| l.split_whitespace().nth(1))
+                .and_then(|v| v.parse().ok())
+        })
+        .unwrap_or(0)
+}
+
+/// Test hook: a worker that aborts (like `kill -9`) after this many jobs.
+const DIE_AFTER_ENV: &str = "FILAMENT_TEST_WORKER_DIE_AFTER";
+
+/// Joins run `opts.run` and serves it until shutdown, Ctrl-C, or the
+/// coordinator's death.
+pub fn run_worker(opts: &WorkerOptions) -> anyhow::Result<ExitCode> {
+    let id = worker_id();
+    let mut ep = Endpoint::open(&opts.run, Side::Worker)?;
+    let log = |msg: &str| {
+        if !opts.quiet {
+            eprintln!("filament-worker {id:016x} (run {}): {msg}", opts.run);
+        }
+    };
+    let die_after: Option<u64> = std::env::var(DIE_AFTER_ENV)
+        .ok()
+        .and_then(|v| v.parse().ok());
+
+    // Heartbeats come from a thread of their own, so that a long job does
+    // not look like a hang.
+    let stop = Arc::new(AtomicBool::new(false));
+    let heartbeat = {
+        let (stop, run) = (stop.clone(), opts.run.clone());
+        std::thread::spawn(move || -> anyhow::Result<()> {
+            let mut hb = Endpoint::open(&run, Side::Worker)?;
+            let mut sink = Vec::new();
+            while !stop.load(Ordering::Relaxed) {
+                // This endpoint only publishes: drop what reaches it.
+                hb.receive::<ToWorker>(Some(u64::MAX), &mut sink)?;
+                sink.clear();
+                hb.send(id, &ToCoordinator::Heartbeat)?;
+                std::thread::sleep(HEARTBEAT_INTERVAL);
+            }
+            Ok(())
+        })
+    };
+
+    let result = serve(&mut ep, id, opts, &log, die_after);
+    stop.store(true, Ordering::Relaxed);
+    let _ = heartbeat.join();
+    let _ = ep.send(id, &ToCoordinator::Bye);
+    result
+}
+
+fn serve(
+    ep: &mut Endpoint,
+    id: u64,
+    opts: &WorkerOptions,
+    log: &dyn Fn(&str),
+    die_after: Option<u64>,
+) -> anyhow::Result<ExitCode> {
+    let mut loaded: Option<LoadedSetup> = None;
+    let mut stats = WorkerStats::default();
+    let mut inbox = Vec::new();
+    let started = Instant::now();
+    let mut last_hello = None::<Instant>;
+    let mut last_liveness = Instant::now();
+    loop {
+        if loaded.is_none() && last_hello.is_none_or(|t| t.elapsed() >= Duration::from_secs(1)) {
+            if started.elapsed() > opts.join_timeout {
+                anyhow::bail!(
+                    "run `{}`: no coordinator answered within {:.0} s",
+                    opts.run,
+                    opts.join_timeout.as_secs_f64()
+                );
+            }
+            ep.send(
+                id,
+                &ToCoordinator::Hello {
+                    pid: std::process::id(),
+                },
+            )?;
+            last_hello = Some(Instant::now());
+        }
+        if ep.wait(Duration::from_millis(100)).is_err() {
+            log("interrupted");
+            return Ok(ExitCode::SUCCESS);
+        }
+        if last_liveness.elapsed() >= Duration::from_secs(1) {
+            last_liveness = Instant::now();
+            if let Some(l) = &loaded {
+                if !process_alive(l.setup.coordinator_pid) {
+                    log("the coordinator is gone; leaving");
+                    return Ok(ExitCode::SUCCESS);
+                }
+            }
+        }
+        ep.receive::<ToWorker>(Some(id), &mut inbox)?;
+        for (_, msg) in inbox.drain(..) {
+            let msg = match msg {
+                Ok(m) => m,
+                Err(e) => {
+                    log(&format!("dropped a malformed message: {e}"));
+                    continue;
+                }
+            };
+            match msg {
+                ToWorker::Setup(setup) => {
+                    if loaded.as_ref().is_some_and(|l| l.setup == *setup) {
+                        continue;
+                    }
+                    match load_setup(&setup) {
+                        Ok(l) => {
+                            loaded = Some(l);
+                            ep.send(id, &ToCoordinator::Ready)?;
+                        }
+                        Err(e) => {
+                            let reason = format!("{e:#}");
+                            ep.send(
+                                id,
+                                &ToCoordinator::Refused {
+                                    reason: reason.clone(),
+                                },
+                            )?;
+                            anyhow::bail!("refused the run's setup: {reason}");
+                        }
+                    }
+                }
+                ToWorker::Job { id: job, task } => {
+                    let Some(l) = loaded.as_mut() else {
+                        log("dropped a job that came before the setup");
+                        continue;
+                    };
+                    if let Err(e) = validate_task(&task, l.bounds) {
+                        log(&format!("dropped job {job}: {e}"));
+                        continue;
+                    }
+                    let t0 = Instant::now();
+                    let outcome = l.evaluator.run(&task);
+                    stats.jobs += 1;
+                    stats.busy_seconds += t0.elapsed().as_secs_f64();
+                    stats.robot = l.evaluator.stats().clone();
+                    stats.stiffness = l.evaluator.stiffness_stats().clone();
+                    stats.peak_rss_kib = peak_rss_kib();
+                    if die_after.is_some_and(|n| stats.jobs >= n) {
+                        // Dies without a word, as under kill -9.
+                        std::process::abort();
+                    }
+                    ep.send(
+                        id,
+                        &ToCoordinator::Done {
+                            id: job,
+                            outcome,
+                            stats: stats.clone(),
+                        },
+                    )?;
+                }
+                ToWorker::Shutdown => {
+                    log(&format!("shut down after {} jobs", stats.jobs));
+                    return Ok(ExitCode::SUCCESS);
+                }
+            }
+        }
     }
 }

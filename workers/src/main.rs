@@ -1,9 +1,43 @@
-//! `filament-worker`: placeholder binary until the iceoryx2 transport lands.
+//! `filament-worker`: joins a coordinator's run and evaluates its jobs.
 
-fn main() -> std::process::ExitCode {
-    eprintln!(
-        "filament-worker: the coordinator/worker transport is not built yet; \
-         plan in one process with `filament sequence` for now"
-    );
-    std::process::ExitCode::from(2)
+use std::process::ExitCode;
+use std::time::Duration;
+
+use clap::Parser;
+
+/// A filament worker process: joins run NAME, loads the problem and robot the
+/// coordinator announces (checked by SHA-256), and evaluates jobs until the
+/// run ends. Start a coordinator with `filament coordinator PROBLEM --run NAME`.
+#[derive(Parser, Debug)]
+#[command(name = "filament-worker", version)]
+struct Args {
+    /// The run to join (the coordinator's --run).
+    #[arg(long)]
+    run: String,
+    /// Give up if no coordinator answers within this many seconds.
+    #[arg(long, default_value_t = 600.0)]
+    join_timeout: f64,
+    /// No log lines on stderr.
+    #[arg(long, short)]
+    quiet: bool,
+}
+
+fn main() -> ExitCode {
+    let a = Args::parse();
+    if !(a.join_timeout > 0.0 && a.join_timeout.is_finite()) {
+        eprintln!("error: --join-timeout: must be a positive number of seconds");
+        return ExitCode::from(2);
+    }
+    let opts = filament_worker::WorkerOptions {
+        run: a.run,
+        join_timeout: Duration::from_secs_f64(a.join_timeout),
+        quiet: a.quiet,
+    };
+    match filament_worker::run_worker(&opts) {
+        Ok(code) => code,
+        Err(e) => {
+            eprintln!("error: filament-worker: {e:#}");
+            ExitCode::from(1)
+        }
+    }
 }

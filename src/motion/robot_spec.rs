@@ -1,0 +1,78 @@
+//! What a planner's robot is, as data: the same description builds the same
+//! [`ExtrusionPlanner`] in the CLI, in a thread pool and in a worker process.
+
+use std::path::PathBuf;
+use std::sync::Arc;
+
+use serde::{Deserialize, Serialize};
+
+use super::{ExtrusionPlanner, ExtrusionSettings};
+use crate::geometry::{CollisionChecker, CollisionSettings, ElementBodies, ElementBodySettings};
+use crate::problem::Problem;
+use crate::robot::Robot;
+
+/// The robot model and the collision bodies of the printed elements.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct RobotSpec {
+    /// URDF file; `None`: the embedded KUKA KR6 R900 with primitive shapes.
+    pub urdf: Option<PathBuf>,
+    /// SRDF with disabled collision pairs (default: found beside the URDF).
+    pub srdf: Option<PathBuf>,
+    /// Diameter of the element collision bodies, in millimetres.
+    pub element_diameter_mm: f64,
+    /// Floor height, in millimetres.
+    pub floor_z_mm: f64,
+}
+
+impl Default for RobotSpec {
+    fn default() -> Self {
+        RobotSpec {
+            urdf: None,
+            srdf: None,
+            element_diameter_mm: 25.4 / 16.0,
+            floor_z_mm: -2.0,
+        }
+    }
+}
+
+impl RobotSpec {
+    pub fn load_robot(&self) -> anyhow::Result<Robot> {
+        Ok(match &self.urdf {
+            Some(p) => Robot::from_urdf_file(p, self.srdf.as_deref())?,
+            None => Robot::default_robot()?,
+        })
+    }
+
+    pub fn collision_checker(&self, problem: &Problem) -> anyhow::Result<CollisionChecker> {
+        if !(self.element_diameter_mm > 0.0 && self.element_diameter_mm.is_finite()) {
+            anyhow::bail!(
+                "--element-diameter-mm: must be a positive number, got {}",
+                self.element_diameter_mm
+            );
+        }
+        if !self.floor_z_mm.is_finite() {
+            anyhow::bail!("--floor-z-mm: must be a number");
+        }
+        let robot = Arc::new(self.load_robot()?);
+        let bodies = ElementBodies::new(
+            problem,
+            ElementBodySettings {
+                diameter_m: self.element_diameter_mm * 1e-3,
+                ..ElementBodySettings::default()
+            },
+        );
+        let settings = CollisionSettings {
+            floor_z_m: self.floor_z_mm * 1e-3,
+            ..CollisionSettings::default()
+        };
+        Ok(CollisionChecker::new(robot, Arc::new(bodies), settings)?)
+    }
+
+    pub fn extrusion_planner(&self, problem: &Problem) -> anyhow::Result<ExtrusionPlanner> {
+        Ok(ExtrusionPlanner::new(
+            problem,
+            self.collision_checker(problem)?,
+            ExtrusionSettings::default(),
+        ))
+    }
+}

@@ -1,0 +1,399 @@
+//! The messages between a coordinator and its workers: types and codec
+//! only, no IO (the iceoryx2 transport lives in the worker and coordinator
+//! crates). Bodies are encoded with bincode 2; every decoded message is
+//! untrusted and checked against the problem before use, so a malformed
+//! payload is an error value, never a panic.
+
+use std::path::PathBuf;
+
+use serde::de::DeserializeOwned;
+use serde::{Deserialize, Serialize};
+
+use crate::motion::{ExtrusionTrajectory, RobotSpec, TransitSettings};
+use crate::robot::Configuration;
+use crate::search::{
+    DirectedElement, Job, Outcome, RobotEvaluatorStats, Task, TaskOutcome, TransitJob,
+};
+use crate::search::{EvaluatorStats, Joints};
+
+/// Bumped whenever a message changes shape; peers with another version refuse each other.
+pub const PROTOCOL_VERSION: u16 = 1;
+
+/// Largest encoded message accepted, in bytes (a long transit path is
+/// ~100 KB; anything near this is corrupt).
+pub const MAX_MESSAGE_BYTES: usize = 16 << 20;
+
+/// Where the worker finds the problem, and the hash it must have.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ProblemSource {
+    /// `None`: the embedded default structure.
+    pub path: Option<PathBuf>,
+    /// SHA-256 (hex) of the file's bytes, or of the embedded structure's JSON.
+    pub sha256: String,
+}
+
+/// Everything a worker needs to evaluate tasks exactly as the coordinator's
+/// own executors would: announced once per worker.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Setup {
+    pub run: String,
+    pub problem: ProblemSource,
+    pub robot: RobotSpec,
+    /// SHA-256 (hex) of the URDF file, when the robot is not the embedded one.
+    pub robot_sha256: Option<String>,
+    pub tolerance_m: f64,
+    pub seed: u64,
+    pub forward_check: bool,
+    pub transit_settings: TransitSettings,
+    /// The coordinator's process id: a worker whose coordinator is gone exits.
+    pub coordinator_pid: u32,
+}
+
+/// Coordinator → worker.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub enum ToWorker {
+    Setup(Box<Setup>),
+    /// Evaluate `task`; answer with [`ToCoordinator::Done`] carrying `id`.
+    Job {
+        id: u64,
+        task: Task,
+    },
+    /// The run is over: exit.
+    Shutdown,
+}
+
+/// A worker's cumulative counters (per-kind time included).
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct WorkerStats {
+    pub jobs: u64,
+    pub busy_seconds: f64,
+    /// Peak resident memory of the worker process, KiB.
+    pub peak_rss_kib: u64,
+    pub robot: RobotEvaluatorStats,
+    pub stiffness: EvaluatorStats,
+}
+
+/// What the coordinator's transport did during a run.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct EngineStats {
+    pub run: String,
+    /// Workers that became ready (respawned ones included).
+    pub workers_joined: u64,
+    /// Workers lost: exited, killed, or silent past the heartbeat timeout.
+    pub workers_lost: u64,
+    pub workers_respawned: u64,
+    /// Workers alive at the end.
+    pub workers_alive: usize,
+    pub jobs_sent: u64,
+    /// Jobs sent again because their worker was lost.
+    pub jobs_reissued: u64,
+    /// Messages dropped because they failed to decode or validate.
+    pub malformed_messages: u64,
+    /// Mean time from sending a job to receiving its outcome, minus the
+    /// worker's evaluation time (transport + queueing), in microseconds.
+    pub mean_overhead_us: f64,
+    /// Mean job round trip (send to outcome), in microseconds.
+    pub mean_round_trip_us: f64,
+    /// Peak resident memory of the coordinator process, KiB.
+    pub coordinator_peak_rss_kib: u64,
+    /// iceoryx2's files in /dev/shm at the end of the run (allocated bytes,
+    /// every run on the machine).
+    pub shm_bytes: u64,
+    /// Summed over the workers (`peak_rss_kib`: the largest).
+    pub workers: WorkerStats,
+}
+
+/// Worker → coordinator.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub enum ToCoordinator {
+    /// A worker joined the run and waits for its [`Setup`].
+    Hello { pid: u32 },
+    /// The setup is loaded (problem and robot match their hashes): send jobs.
+    Ready,
+    /// The setup cannot be used (a file is missing or its hash differs).
+    Refused { reason: String },
+    Done {
+        id: u64,
+        outcome: TaskOutcome,
+        stats: WorkerStats,
+    },
+    /// Sent periodically from a separate thread while the worker lives.
+    Heartbeat,
+    /// The worker leaves (Ctrl-C, or shutdown).
+    Bye,
+}
+
+/// Why a payload was rejected.
+#[derive(Debug, thiserror::Error, PartialEq)]
+pub enum DecodeError {
+    #[error("payload of {0} bytes exceeds the {MAX_MESSAGE_BYTES}-byte limit")]
+    TooLarge(usize),
+    #[error("malformed payload: {0}")]
+    Malformed(String),
+    #[error("{0} trailing bytes after the message")]
+    Trailing(usize),
+    #[error("message does not fit the problem: {0}")]
+    Invalid(String),
+}
+
+fn config() -> impl bincode::config::Config {
+    bincode::config::standard().with_limit::<MAX_MESSAGE_BYTES>()
+}
+
+/// Encodes `message` into `buf` (cleared first; reuse it across messages).
+pub fn encode<T: Serialize>(message: &T, buf: &mut Vec<u8>) {
+    buf.clear();
+    bincode::serde::encode_into_std_write(message, buf, config())
+        .expect("encoding into a Vec cannot fail");
+}
+
+/// Decodes one whole message from untrusted `bytes`.
+pub fn decode<T: DeserializeOwned>(bytes: &[u8]) -> Result<T, DecodeError> {
+    if bytes.len() > MAX_MESSAGE_BYTES {
+        return Err(DecodeError::TooLarge(bytes.len()));
+    }
+    let (value, used) = bincode::serde::decode_from_slice(bytes, config())
+        .map_err(|e| DecodeError::Malformed(e.to_string()))?;
+    if used != bytes.len() {
+        return Err(DecodeError::Trailing(bytes.len() - used));
+    }
+    Ok(value)
+}
+
+/// The sizes a decoded task or outcome is checked against.
+#[derive(Clone, Copy, Debug)]
+pub struct Bounds {
+    pub elements: usize,
+    pub nodes: usize,
+}
+
+fn invalid(why: impl Into<String>) -> DecodeError {
+    DecodeError::Invalid(why.into())
+}
+
+fn check_configuration(q: &Configuration, what: &str) -> Result<(), DecodeError> {
+    if q.iter().all(|x| x.is_finite()) {
+        Ok(())
+    } else {
+        Err(invalid(format!("{what}: a joint value is not finite")))
+    }
+}
+
+fn check_path(path: &[Configuration], what: &str) -> Result<(), DecodeError> {
+    if path.is_empty() {
+        return Err(invalid(format!("{what}: empty path")));
+    }
+    path.iter().try_for_each(|q| check_configuration(q, what))
+}
+
+/// Checks a decoded task against the problem's sizes.
+pub fn validate_task(task: &Task, b: Bounds) -> Result<(), DecodeError> {
+    match task {
+        Task::Expand(Job {
+            element,
+            attempt,
+            printed_before,
+            robot_at,
+            ..
+        }) => {
+            if *element >= b.elements {
+                return Err(invalid(format!(
+                    "element {element} of {} elements",
+                    b.elements
+                )));
+            }
+            if *attempt > 1 << 20 {
+                return Err(invalid(format!("attempt {attempt}")));
+            }
+            if !printed_before.is_well_formed(b.elements) {
+                return Err(invalid("printed set does not match the element count"));
+            }
+            if let Some(Joints(q)) = robot_at {
+                check_configuration(q, "robot configuration")?;
+            }
+        }
+        Task::Transit(TransitJob {
+            start,
+            goal,
+            printed,
+            attempt,
+        }) => {
+            if *attempt > 1 << 20 {
+                return Err(invalid(format!("attempt {attempt}")));
+            }
+            if !printed.is_well_formed(b.elements) {
+                return Err(invalid("printed set does not match the element count"));
+            }
+            check_configuration(&start.0, "transit start")?;
+            check_configuration(&goal.0, "transit goal")?;
+        }
+    }
+    Ok(())
+}
+
+fn check_directed(d: &DirectedElement, element: usize, b: Bounds) -> Result<(), DecodeError> {
+    if d.element != element || d.from >= b.nodes || d.to >= b.nodes || d.from == d.to {
+        return Err(invalid(format!(
+            "extrusion {d:?} does not belong to element {element}"
+        )));
+    }
+    Ok(())
+}
+
+fn check_trajectory(t: &ExtrusionTrajectory, d: &DirectedElement) -> Result<(), DecodeError> {
+    if t.element != d.element || t.from != d.from || t.to != d.to {
+        return Err(invalid("trajectory of another extrusion"));
+    }
+    let q = t.tool_orientation.quaternion();
+    if !(q.coords.iter().all(|x| x.is_finite()) && (q.norm() - 1.0).abs() < 1e-6) {
+        return Err(invalid("tool orientation is not a unit quaternion"));
+    }
+    check_path(&t.approach, "approach")?;
+    check_path(&t.extrusion, "extrusion")?;
+    check_path(&t.retreat, "retreat")
+}
+
+/// Checks a decoded outcome: it must answer `task` and fit the problem.
+pub fn validate_outcome(task: &Task, outcome: &TaskOutcome, b: Bounds) -> Result<(), DecodeError> {
+    match (task, outcome) {
+        (Task::Expand(job), TaskOutcome::Expand(o)) => match o {
+            Outcome::Extruded(x) => {
+                check_directed(&x.directed, job.element, b)?;
+                if let Some(t) = &x.trajectory {
+                    check_trajectory(t, &x.directed)?;
+                }
+                for p in [&x.transit, &x.final_transit].into_iter().flatten() {
+                    check_path(p, "transit")?;
+                }
+                Ok(())
+            }
+            Outcome::Failed(_) | Outcome::Pruned(_) => Ok(()),
+        },
+        (Task::Transit(_), TaskOutcome::Transit(path)) => match path {
+            Some(p) => check_path(p, "transit"),
+            None => Ok(()),
+        },
+        _ => Err(invalid("outcome of another kind of task")),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::search::{Direction, Extrusion, Failure, PrintedSet};
+    use std::sync::Arc;
+
+    fn job(m: usize) -> Task {
+        let mut printed = PrintedSet::empty(m);
+        printed.insert(3);
+        Task::Expand(Job {
+            element: 5,
+            attempt: 2,
+            direction: Direction::Regression,
+            printed_before: printed,
+            robot_at: Some(Joints([0.1, -0.2, 0.3, 0.0, 1.0, -1.0])),
+        })
+    }
+
+    #[test]
+    fn messages_round_trip() {
+        let mut buf = Vec::new();
+        let m = ToWorker::Job {
+            id: 7,
+            task: job(909),
+        };
+        encode(&m, &mut buf);
+        assert_eq!(decode::<ToWorker>(&buf).unwrap(), m);
+        // 909 elements travel as 15 words: the job stays small.
+        assert!(buf.len() < 200, "{} bytes", buf.len());
+        let d = ToCoordinator::Done {
+            id: 7,
+            outcome: TaskOutcome::Transit(Some(Arc::new(vec![[0.5; 6]; 100]))),
+            stats: WorkerStats::default(),
+        };
+        encode(&d, &mut buf);
+        assert_eq!(decode::<ToCoordinator>(&buf).unwrap(), d);
+    }
+
+    #[test]
+    fn malformed_payloads_are_errors() {
+        let mut buf = Vec::new();
+        encode(
+            &ToWorker::Job {
+                id: 1,
+                task: job(20),
+            },
+            &mut buf,
+        );
+        for cut in [0, 1, buf.len() / 2, buf.len() - 1] {
+            assert!(decode::<ToWorker>(&buf[..cut]).is_err(), "cut at {cut}");
+        }
+        let mut long = buf.clone();
+        long.push(0);
+        assert_eq!(decode::<ToWorker>(&long), Err(DecodeError::Trailing(1)));
+        // Garbage of every length up to 64 bytes never panics.
+        let mut x = 0x1234_5678u32;
+        for n in 0..64 {
+            let bytes: Vec<u8> = (0..n)
+                .map(|_| {
+                    x ^= x << 13;
+                    x ^= x >> 17;
+                    x ^= x << 5;
+                    x as u8
+                })
+                .collect();
+            let _ = decode::<ToWorker>(&bytes);
+            let _ = decode::<ToCoordinator>(&bytes);
+        }
+        // A huge declared length is refused without allocating it.
+        let huge = [0xfc, 0xff, 0xff, 0xff, 0x7f, 0x00];
+        assert!(decode::<ToCoordinator>(&huge).is_err());
+    }
+
+    #[test]
+    fn validation_rejects_what_does_not_fit_the_problem() {
+        let b = Bounds {
+            elements: 20,
+            nodes: 12,
+        };
+        assert!(validate_task(&job(20), b).is_ok());
+        assert!(validate_task(&job(21), b).is_err(), "wrong capacity");
+        let Task::Expand(mut j) = job(20) else {
+            unreachable!()
+        };
+        j.element = 20;
+        assert!(validate_task(&Task::Expand(j.clone()), b).is_err());
+        j.element = 5;
+        j.robot_at = Some(Joints([f64::NAN; 6]));
+        assert!(validate_task(&Task::Expand(j.clone()), b).is_err());
+        j.robot_at = None;
+        let task = Task::Expand(j);
+        let ok = TaskOutcome::Expand(Outcome::Extruded(Extrusion::direction_only(
+            DirectedElement {
+                element: 5,
+                from: 1,
+                to: 2,
+            },
+        )));
+        assert!(validate_outcome(&task, &ok, b).is_ok());
+        let other = TaskOutcome::Expand(Outcome::Extruded(Extrusion::direction_only(
+            DirectedElement {
+                element: 6,
+                from: 1,
+                to: 2,
+            },
+        )));
+        assert!(validate_outcome(&task, &other, b).is_err());
+        let node = TaskOutcome::Expand(Outcome::Extruded(Extrusion::direction_only(
+            DirectedElement {
+                element: 5,
+                from: 1,
+                to: 12,
+            },
+        )));
+        assert!(validate_outcome(&task, &node, b).is_err());
+        let failed = TaskOutcome::Expand(Outcome::Failed(Failure::NotStiff));
+        assert!(validate_outcome(&task, &failed, b).is_ok());
+        assert!(validate_outcome(&task, &TaskOutcome::Transit(None), b).is_err());
+    }
+}
