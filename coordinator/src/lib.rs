@@ -22,6 +22,9 @@ use filament::search::{
 };
 use filament_worker::ipc::{process_alive, Endpoint, Side};
 
+/// Malformed messages reported one by one before they are only counted.
+const MALFORMED_WARNINGS: u64 = 5;
+
 /// The engine the `filament-coordinator` binary gives the CLI.
 pub struct IpcEngine;
 
@@ -514,10 +517,18 @@ impl Backend for Workers {
                     Ok(m) => self.handle(from, m, out),
                     Err(e) => {
                         self.stats.malformed_messages += 1;
-                        eprintln!(
-                            "warning: run {}: dropped a malformed message from {from:016x}: {e}",
-                            self.setup.run
-                        );
+                        // Say it a few times, not once per message of a flood.
+                        if self.stats.malformed_messages <= MALFORMED_WARNINGS {
+                            eprintln!(
+                                "warning: run {}: dropped a malformed message from {from:016x}: {e}{}",
+                                self.setup.run,
+                                if self.stats.malformed_messages == MALFORMED_WARNINGS {
+                                    " (further ones are only counted)"
+                                } else {
+                                    ""
+                                }
+                            );
+                        }
                     }
                 }
             }

@@ -165,6 +165,7 @@ fn serve(
     let started = Instant::now();
     let mut last_hello = None::<Instant>;
     let mut last_liveness = Instant::now();
+    let mut malformed = 0u64;
     loop {
         if loaded.is_none() && last_hello.is_none_or(|t| t.elapsed() >= Duration::from_secs(1)) {
             if started.elapsed() > opts.join_timeout {
@@ -200,7 +201,10 @@ fn serve(
             let msg = match msg {
                 Ok(m) => m,
                 Err(e) => {
-                    log(&format!("dropped a malformed message: {e}"));
+                    malformed += 1;
+                    if malformed <= 5 {
+                        log(&format!("dropped a malformed message: {e}"));
+                    }
                     continue;
                 }
             };

@@ -1,0 +1,358 @@
+//! The coordinator + worker processes: the same plan as one thread for any
+//! worker count, through worker deaths, interruption and resumption,
+//! concurrent runs and malformed messages.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output, Stdio};
+use std::time::{Duration, Instant};
+
+use serde_json::Value;
+
+const TINY: &str = "../../shared/problems/extrusion/topopt-101_tiny.json";
+const SIMPLE: &str = "../../shared/problems/extrusion/simple_frame.json";
+
+fn coordinator() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_filament-coordinator"))
+}
+
+/// The `filament` binary beside the coordinator (built with the workspace).
+fn filament() -> Command {
+    let p = Path::new(env!("CARGO_BIN_EXE_filament-coordinator")).with_file_name("filament");
+    assert!(p.exists(), "{} missing: build the workspace", p.display());
+    Command::new(p)
+}
+
+fn plan(mut cmd: Command, problem: &str, out: &Path, extra: &[&str]) -> Output {
+    cmd.args(["plan", problem, "--quiet", "-o"])
+        .arg(out)
+        .args(extra)
+        .output()
+        .expect("runs")
+}
+
+fn read(path: &Path) -> Value {
+    serde_json::from_str(&std::fs::read_to_string(path).expect("plan written")).expect("JSON")
+}
+
+/// The part of a plan that must not depend on the executor.
+fn essence(v: &Value) -> (Value, Value, Value) {
+    (
+        v["sequence"].clone(),
+        v["motions"].clone(),
+        v["complete"].clone(),
+    )
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+fn reference(dir: &Path, problem: &str) -> Value {
+    let out = dir.join("threads1.json");
+    let o = plan(filament(), problem, &out, &["--threads", "1"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    read(&out)
+}
+
+#[test]
+fn workers_1_2_4_give_the_plan_of_one_thread() {
+    let dir = tempfile::tempdir().unwrap();
+    let want = reference(dir.path(), TINY);
+    assert_eq!(want["complete"], true);
+    for n in ["1", "2", "4"] {
+        let out = dir.path().join(format!("w{n}.json"));
+        let stats = dir.path().join(format!("w{n}.stats.json"));
+        // Through `filament plan`, which hands over to the coordinator binary.
+        let o = plan(
+            filament(),
+            TINY,
+            &out,
+            &["--workers", n, "--stats-json", stats.to_str().unwrap()],
+        );
+        assert!(o.status.success(), "--workers {n}: {}", stderr(&o));
+        assert_eq!(essence(&read(&out)), essence(&want), "--workers {n}");
+        let s = read(&stats);
+        assert_eq!(s["engine"]["workers_joined"], n.parse::<u64>().unwrap());
+        assert_eq!(s["engine"]["malformed_messages"], 0);
+        assert!(
+            s["engine"]["jobs_sent"].as_u64().unwrap() >= s["evaluated_nodes"].as_u64().unwrap()
+        );
+        // The default checkpoint goes once the plan is complete.
+        assert!(!dir.path().join(format!("w{n}.checkpoint")).exists());
+    }
+}
+
+#[test]
+fn a_worker_that_dies_mid_run_changes_nothing_but_time() {
+    let dir = tempfile::tempdir().unwrap();
+    let want = reference(dir.path(), TINY);
+    let out = dir.path().join("dying.json");
+    let stats = dir.path().join("dying.stats.json");
+    let mut cmd = coordinator();
+    // Every worker aborts (as under kill -9) after 30 jobs; the run needs
+    // ~200, so workers die and are restarted several times.
+    cmd.env("FILAMENT_TEST_WORKER_DIE_AFTER", "30");
+    let o = plan(
+        cmd,
+        TINY,
+        &out,
+        &["--workers", "2", "--stats-json", stats.to_str().unwrap()],
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_eq!(essence(&read(&out)), essence(&want));
+    let s = read(&stats);
+    assert!(s["engine"]["workers_lost"].as_u64().unwrap() >= 2, "{s}");
+    assert!(
+        s["engine"]["workers_respawned"].as_u64().unwrap() >= 2,
+        "{s}"
+    );
+    assert!(stderr(&o).contains("re-issued"), "{}", stderr(&o));
+}
+
+fn no_workers_left_of(pid: u32) {
+    // Started workers are children of the coordinator: none may survive it.
+    let t0 = Instant::now();
+    loop {
+        let o = Command::new("pgrep")
+            .args(["-P", &pid.to_string()])
+            .output()
+            .unwrap();
+        if o.stdout.is_empty() {
+            return;
+        }
+        assert!(
+            t0.elapsed() < Duration::from_secs(5),
+            "workers of {pid} left behind"
+        );
+        std::thread::sleep(Duration::from_millis(50));
+    }
+}
+
+#[test]
+fn a_stopped_run_resumes_to_the_same_plan() {
+    let dir = tempfile::tempdir().unwrap();
+    let want = reference(dir.path(), TINY);
+    let ck = dir.path().join("run.checkpoint");
+    let out = dir.path().join("part.json");
+    // Stopped after 40 evaluations: partial plan, checkpoint kept.
+    let o = plan(
+        coordinator(),
+        TINY,
+        &out,
+        &[
+            "--workers",
+            "2",
+            "--max-evaluations",
+            "40",
+            "--checkpoint",
+            ck.to_str().unwrap(),
+        ],
+    );
+    assert_eq!(o.status.code(), Some(3), "{}", stderr(&o));
+    assert!(stderr(&o).contains("--resume"), "{}", stderr(&o));
+    assert_eq!(read(&out)["complete"], false);
+    let resumed = dir.path().join("resumed.json");
+    let o = plan(
+        coordinator(),
+        TINY,
+        &resumed,
+        &["--workers", "2", "--resume", ck.to_str().unwrap()],
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(stderr(&o).contains("resuming from"), "{}", stderr(&o));
+    assert_eq!(essence(&read(&resumed)), essence(&want));
+    // A checkpoint of another run is refused with the field that differs.
+    let o = plan(
+        coordinator(),
+        TINY,
+        &resumed,
+        &[
+            "--workers",
+            "1",
+            "--seed",
+            "7",
+            "--resume",
+            ck.to_str().unwrap(),
+        ],
+    );
+    assert_eq!(o.status.code(), Some(1));
+    assert!(stderr(&o).contains("seed"), "{}", stderr(&o));
+}
+
+#[test]
+fn ctrl_c_keeps_the_checkpoint_and_the_run_resumes() {
+    let dir = tempfile::tempdir().unwrap();
+    let ck = dir.path().join("int.checkpoint");
+    let out = dir.path().join("int.json");
+    let mut child = coordinator()
+        .args([
+            "plan",
+            SIMPLE,
+            "--quiet",
+            "--workers",
+            "2",
+            "--algorithm",
+            "forwardcheck",
+            "-o",
+        ])
+        .arg(&out)
+        .arg("--checkpoint")
+        .arg(&ck)
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let pid = child.id();
+    // Interrupt once outcomes were recorded after the header (flushed
+    // every second).
+    let t0 = Instant::now();
+    let size = || std::fs::metadata(&ck).map_or(0, |m| m.len());
+    while size() == 0 && t0.elapsed() < Duration::from_secs(20) {
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    let header = size();
+    while size() == header && t0.elapsed() < Duration::from_secs(20) {
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    let _ = Command::new("kill")
+        .args(["-INT", &pid.to_string()])
+        .status();
+    let o = child.wait_with_output().unwrap();
+    no_workers_left_of(pid);
+    let finished_anyway = o.status.success();
+    if !finished_anyway {
+        assert_eq!(o.status.code(), Some(130), "{}", stderr(&o));
+        assert_eq!(read(&out)["complete"], false);
+        let resumed = dir.path().join("resumed.json");
+        let o = coordinator()
+            .args([
+                "plan",
+                SIMPLE,
+                "--quiet",
+                "--workers",
+                "2",
+                "--algorithm",
+                "forwardcheck",
+                "-o",
+            ])
+            .arg(&resumed)
+            .arg("--resume")
+            .arg(&ck)
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", stderr(&o));
+        let forward = dir.path().join("fc1.json");
+        let r = plan(
+            filament(),
+            SIMPLE,
+            &forward,
+            &["--threads", "1", "--algorithm", "forwardcheck"],
+        );
+        assert!(r.status.success());
+        assert_eq!(essence(&read(&resumed)), essence(&read(&forward)));
+    }
+}
+
+#[test]
+fn two_runs_on_one_machine_do_not_cross() {
+    let dir = tempfile::tempdir().unwrap();
+    let want_tiny = reference(dir.path(), TINY);
+    let want_simple = {
+        let out = dir.path().join("simple1.json");
+        assert!(plan(filament(), SIMPLE, &out, &["--threads", "1"])
+            .status
+            .success());
+        read(&out)
+    };
+    let spawn = |problem: &str, out: &PathBuf| {
+        coordinator()
+            .args(["plan", problem, "--quiet", "--workers", "2", "-o"])
+            .arg(out)
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap()
+    };
+    let (a, b) = (dir.path().join("a.json"), dir.path().join("b.json"));
+    let (ca, cb) = (spawn(TINY, &a), spawn(SIMPLE, &b));
+    let (oa, ob) = (
+        ca.wait_with_output().unwrap(),
+        cb.wait_with_output().unwrap(),
+    );
+    assert!(oa.status.success(), "{}", stderr(&oa));
+    assert!(ob.status.success(), "{}", stderr(&ob));
+    assert_eq!(essence(&read(&a)), essence(&want_tiny));
+    assert_eq!(essence(&read(&b)), essence(&want_simple));
+}
+
+#[test]
+fn malformed_payloads_are_dropped_by_both_sides() {
+    use filament_worker::ipc::{Endpoint, MessageHeader, Side, MAGIC};
+    let dir = tempfile::tempdir().unwrap();
+    let want = reference(dir.path(), TINY);
+    let run = format!("garbage-test-{}", std::process::id());
+    let out = dir.path().join("g.json");
+    let stats = dir.path().join("g.stats.json");
+    let mut child = coordinator()
+        .args([
+            "plan",
+            TINY,
+            "--quiet",
+            "--workers",
+            "2",
+            "--run",
+            &run,
+            "-o",
+        ])
+        .arg(&out)
+        .arg("--stats-json")
+        .arg(&stats)
+        .stderr(std::fs::File::create(dir.path().join("g.stderr")).unwrap())
+        .spawn()
+        .unwrap();
+    // Pose as a worker (garbage to the coordinator) and as a second
+    // coordinator (garbage to the workers) while the run goes.
+    let mut as_worker = Endpoint::open(&run, Side::Worker).unwrap();
+    let mut as_coordinator = Endpoint::open(&run, Side::Coordinator).unwrap();
+    let garbage: [&[u8]; 4] = [
+        b"",
+        b"\xff\xff\xff\xff\xff",
+        b"not bincode at all",
+        &[2, 0, 0xfc, 0xff, 0xff, 0xff, 0x7f],
+    ];
+    let mut sent = 0;
+    let (mut sink_w, mut sink_c) = (Vec::new(), Vec::new());
+    while child.try_wait().unwrap().is_none() {
+        // Subscribers must drain: the workers' outcomes wait for every one.
+        as_worker
+            .receive::<filament::protocol::ToWorker>(Some(u64::MAX), &mut sink_w)
+            .unwrap();
+        as_coordinator
+            .receive::<filament::protocol::ToCoordinator>(None, &mut sink_c)
+            .unwrap();
+        sink_w.clear();
+        sink_c.clear();
+        for (i, g) in garbage.iter().enumerate() {
+            let h = MessageHeader {
+                magic: if i == 1 { 0xdead } else { MAGIC },
+                version: 1,
+                reserved: 0,
+                worker: 0,
+                payload_len: g.len() as u64,
+            };
+            let _ = as_worker.send_raw(h, g);
+            let _ = as_coordinator.send_raw(h, g);
+            sent += 1;
+        }
+        std::thread::sleep(Duration::from_millis(2));
+    }
+    let status = child.wait().unwrap();
+    let err = std::fs::read_to_string(dir.path().join("g.stderr")).unwrap();
+    assert!(status.success(), "{err}");
+    assert!(sent > 0);
+    assert!(err.contains("malformed"), "{err}");
+    assert_eq!(essence(&read(&out)), essence(&want));
+    let s = read(&stats);
+    assert!(
+        s["engine"]["malformed_messages"].as_u64().unwrap() > 0,
+        "{s}"
+    );
+}
