@@ -6,6 +6,7 @@
 mod bench;
 mod bench_plan;
 mod bench_robot;
+mod bench_workers;
 mod generate;
 pub mod plan;
 mod reach;
@@ -76,6 +77,8 @@ enum Command {
     BenchSequence(bench::BenchSequenceArgs),
     /// Benchmark the full planners with the robot over a directory of problems.
     BenchPlan(bench_plan::BenchPlanArgs),
+    /// Benchmark `plan --workers N` for several worker counts (wall-time ratios, hit rate, round trip).
+    BenchWorkers(bench_workers::BenchWorkersArgs),
 }
 
 /// Parses the command line and runs it; `engine` is the coordinator's.
@@ -138,6 +141,7 @@ pub fn run(cli: Cli, engine: Option<&dyn Engine>) -> anyhow::Result<ExitCode> {
         Command::BenchRobot(a) => bench_robot::run(a),
         Command::BenchSequence(a) => bench::sequence(a),
         Command::BenchPlan(a) => bench_plan::run(a),
+        Command::BenchWorkers(a) => bench_workers::run(a),
     }
 }
 

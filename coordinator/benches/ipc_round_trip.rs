@@ -1,0 +1,197 @@
+//! Round trip of one job/outcome pair: through iceoryx2 between two
+//! processes (encode, shared memory, event, decode and validate on both
+//! sides) versus the thread pool's in-process channels. The payload is a
+//! typical one: a 909-element printed bitset out, a 100-waypoint extrusion
+//! trajectory back.
+//!
+//! `cargo bench -p filament-coordinator --bench ipc_round_trip`
+
+use std::sync::{mpsc, Arc};
+use std::time::{Duration, Instant};
+
+use filament::motion::ExtrusionTrajectory;
+use filament::protocol::{
+    validate_outcome, validate_task, Bounds, ToCoordinator, ToWorker, WorkerStats,
+};
+use filament::search::{
+    DirectedElement, Direction, Extrusion, Job, Outcome, PrintedSet, Task, TaskOutcome,
+};
+use filament_worker::ipc::{Endpoint, Side};
+
+const ELEMENTS: usize = 909;
+const BOUNDS: Bounds = Bounds {
+    elements: ELEMENTS,
+    nodes: 400,
+};
+const ROUND_TRIPS: usize = 20_000;
+
+fn task() -> Task {
+    let mut printed = PrintedSet::empty(ELEMENTS);
+    for e in (0..ELEMENTS).step_by(2) {
+        printed.insert(e);
+    }
+    Task::Expand(Job {
+        element: 1,
+        attempt: 0,
+        direction: Direction::Progression,
+        printed_before: printed,
+        robot_at: None,
+    })
+}
+
+fn outcome() -> TaskOutcome {
+    let path = |n: usize| (0..n).map(|i| [i as f64 * 1e-3; 6]).collect::<Vec<_>>();
+    let directed = DirectedElement {
+        element: 1,
+        from: 3,
+        to: 4,
+    };
+    TaskOutcome::Expand(Outcome::Extruded(Extrusion {
+        directed,
+        trajectory: Some(Arc::new(ExtrusionTrajectory {
+            element: 1,
+            from: 3,
+            to: 4,
+            tool_orientation: nalgebra::UnitQuaternion::identity(),
+            approach: path(10),
+            extrusion: path(80),
+            retreat: path(10),
+        })),
+        transit: None,
+        final_transit: None,
+    }))
+}
+
+fn echo(run: &str) {
+    let mut ep = Endpoint::open(run, Side::Worker).unwrap();
+    let reply = outcome();
+    let mut inbox = Vec::new();
+    let t0 = Instant::now();
+    loop {
+        let _ = ep.wait(Duration::from_millis(100));
+        ep.receive::<ToWorker>(Some(1), &mut inbox).unwrap();
+        for (_, m) in inbox.drain(..) {
+            match m.unwrap() {
+                ToWorker::Job { id, task } => {
+                    validate_task(&task, BOUNDS).unwrap();
+                    ep.send(
+                        1,
+                        &ToCoordinator::Done {
+                            id,
+                            outcome: reply.clone(),
+                            stats: WorkerStats::default(),
+                        },
+                    )
+                    .unwrap();
+                }
+                ToWorker::Shutdown => return,
+                _ => {}
+            }
+        }
+        if t0.elapsed() > Duration::from_secs(120) {
+            return;
+        }
+    }
+}
+
+fn summary(name: &str, mut us: Vec<f64>) {
+    us.sort_by(|a, b| a.partial_cmp(b).unwrap());
+    let q = |p: f64| us[((us.len() - 1) as f64 * p) as usize];
+    println!(
+        "{name:<34} median {:>7.1} µs   p90 {:>7.1} µs   p99 {:>7.1} µs   ({} round trips)",
+        q(0.5),
+        q(0.9),
+        q(0.99),
+        us.len()
+    );
+}
+
+fn main() {
+    if let Ok(run) = std::env::var("FILAMENT_IPC_ECHO") {
+        echo(&run);
+        return;
+    }
+    let run = format!("ipc-bench-{}", std::process::id());
+    let mut ep = Endpoint::open(&run, Side::Coordinator).unwrap();
+    let mut child = std::process::Command::new(std::env::current_exe().unwrap())
+        .env("FILAMENT_IPC_ECHO", &run)
+        .spawn()
+        .unwrap();
+    let task = task();
+    let mut buf = Vec::new();
+    filament::protocol::encode(
+        &ToWorker::Job {
+            id: 0,
+            task: task.clone(),
+        },
+        &mut buf,
+    );
+    let job_bytes = buf.len();
+    filament::protocol::encode(
+        &ToCoordinator::Done {
+            id: 0,
+            outcome: outcome(),
+            stats: WorkerStats::default(),
+        },
+        &mut buf,
+    );
+    println!(
+        "payload: job {job_bytes} bytes, outcome {} bytes (100 waypoints)",
+        buf.len()
+    );
+
+    let mut inbox = Vec::new();
+    let mut times = Vec::with_capacity(ROUND_TRIPS);
+    // The first round trips connect the ports: not timed.
+    for i in 0..(ROUND_TRIPS + 200) as u64 {
+        let t0 = Instant::now();
+        ep.send(
+            0,
+            &ToWorker::Job {
+                id: i,
+                task: task.clone(),
+            },
+        )
+        .unwrap();
+        'wait: loop {
+            let _ = ep.wait(Duration::from_millis(200));
+            ep.receive::<ToCoordinator>(None, &mut inbox).unwrap();
+            for (_, m) in inbox.drain(..) {
+                if let Ok(ToCoordinator::Done { id, outcome, .. }) = m {
+                    if id == i {
+                        validate_outcome(&task, &outcome, BOUNDS).unwrap();
+                        break 'wait;
+                    }
+                }
+            }
+        }
+        if i >= 200 {
+            times.push(t0.elapsed().as_secs_f64() * 1e6);
+        }
+    }
+    ep.send(0, &ToWorker::Shutdown).unwrap();
+    let _ = child.wait();
+    summary("iceoryx2, two processes", times);
+
+    // The thread pool's path: a task over one channel, the outcome back over another.
+    let (to_thread, rx) = mpsc::channel::<Task>();
+    let (tx, from_thread) = mpsc::channel::<(Task, TaskOutcome)>();
+    let reply = outcome();
+    let worker = std::thread::spawn(move || {
+        for t in rx {
+            tx.send((t, reply.clone())).unwrap();
+        }
+    });
+    let mut times = Vec::with_capacity(ROUND_TRIPS);
+    for i in 0..ROUND_TRIPS + 200 {
+        let t0 = Instant::now();
+        to_thread.send(task.clone()).unwrap();
+        let _ = from_thread.recv().unwrap();
+        if i >= 200 {
+            times.push(t0.elapsed().as_secs_f64() * 1e6);
+        }
+    }
+    drop(to_thread);
+    worker.join().unwrap();
+    summary("in-process threads (mpsc)", times);
+}
