@@ -67,12 +67,28 @@ fn echo(run: &str) {
     let reply = outcome();
     let mut inbox = Vec::new();
     let t0 = Instant::now();
+    let mut last_hello = None::<Instant>;
     loop {
+        // Until the first job: say hello (the coordinator's ports may not
+        // see this process yet).
+        if last_hello.is_some_and(|t| t.elapsed() > Duration::from_millis(50))
+            || last_hello.is_none()
+        {
+            ep.send(
+                1,
+                &ToCoordinator::Hello {
+                    pid: std::process::id(),
+                },
+            )
+            .unwrap();
+            last_hello = Some(Instant::now());
+        }
         let _ = ep.wait(Duration::from_millis(100));
         ep.receive::<ToWorker>(Some(1), &mut inbox).unwrap();
         for (_, m) in inbox.drain(..) {
             match m.unwrap() {
                 ToWorker::Job { id, task } => {
+                    last_hello = Some(t0 + Duration::from_secs(1_000_000));
                     validate_task(&task, BOUNDS).unwrap();
                     ep.send(
                         1,
@@ -141,6 +157,20 @@ fn main() {
     );
 
     let mut inbox = Vec::new();
+    // Wait for the echo process to be connected.
+    'hello: loop {
+        let _ = ep.wait(Duration::from_millis(200));
+        ep.receive::<ToCoordinator>(None, &mut inbox).unwrap();
+        if inbox
+            .drain(..)
+            .any(|(_, m)| matches!(m, Ok(ToCoordinator::Hello { .. })))
+        {
+            break 'hello;
+        }
+        if let Some(status) = child.try_wait().unwrap() {
+            panic!("the echo process ended: {status}");
+        }
+    }
     let mut times = Vec::with_capacity(ROUND_TRIPS);
     // The first round trips connect the ports: not timed.
     for i in 0..(ROUND_TRIPS + 200) as u64 {
@@ -155,6 +185,9 @@ fn main() {
         .unwrap();
         'wait: loop {
             let _ = ep.wait(Duration::from_millis(200));
+            if let Some(status) = child.try_wait().unwrap() {
+                panic!("the echo process ended: {status}");
+            }
             ep.receive::<ToCoordinator>(None, &mut inbox).unwrap();
             for (_, m) in inbox.drain(..) {
                 if let Ok(ToCoordinator::Done { id, outcome, .. }) = m {

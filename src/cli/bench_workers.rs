@@ -36,8 +36,6 @@ pub struct BenchWorkersArgs {
 
 struct Row {
     problem: String,
-    algorithm: Algorithm,
-    workers: usize,
     complete: bool,
     seconds: f64,
     hit_rate: f64,
@@ -92,8 +90,6 @@ fn run_one(
             .file_stem()
             .map(|s| s.to_string_lossy().into_owned())
             .unwrap_or_default(),
-        algorithm,
-        workers,
         complete: plan["complete"] == true,
         seconds: f(&s["seconds"]),
         hit_rate: f(&s["pool"]["speculation_hit_rate"]),
