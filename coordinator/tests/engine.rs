@@ -356,3 +356,61 @@ fn malformed_payloads_are_dropped_by_both_sides() {
         "{s}"
     );
 }
+
+#[test]
+fn workers_started_by_hand_join_a_named_run_and_leave_with_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let want = reference(dir.path(), TINY);
+    let run = format!("by-hand-{}", std::process::id());
+    let out = dir.path().join("hand.json");
+    let worker = || {
+        Command::new(
+            Path::new(env!("CARGO_BIN_EXE_filament-coordinator")).with_file_name("filament-worker"),
+        )
+        .args(["--run", &run, "--quiet"])
+        .spawn()
+        .unwrap()
+    };
+    // A worker may come before the coordinator…
+    let mut first = worker();
+    let coord = coordinator()
+        .args(["coordinator", TINY, "--quiet", "--run", &run, "-o"])
+        .arg(&out)
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    // …and another while it runs.
+    std::thread::sleep(Duration::from_millis(300));
+    let mut second = worker();
+    let o = coord.wait_with_output().unwrap();
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_eq!(essence(&read(&out)), essence(&want));
+    // The run's shutdown reaches both.
+    let t0 = Instant::now();
+    for w in [&mut first, &mut second] {
+        loop {
+            if let Some(s) = w.try_wait().unwrap() {
+                assert!(s.success());
+                break;
+            }
+            assert!(
+                t0.elapsed() < Duration::from_secs(10),
+                "a worker outlived its run"
+            );
+            std::thread::sleep(Duration::from_millis(20));
+        }
+    }
+}
+
+#[test]
+fn a_coordinator_needs_a_run_name_and_workers_need_the_workspace_binaries() {
+    let o = coordinator().args(["coordinator", TINY]).output().unwrap();
+    assert_eq!(o.status.code(), Some(1));
+    assert!(stderr(&o).contains("--run NAME"), "{}", stderr(&o));
+    let o = coordinator()
+        .args(["plan", TINY, "--workers", "1", "--run", "bad name!"])
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(1));
+    assert!(stderr(&o).contains("--run"), "{}", stderr(&o));
+}

@@ -42,6 +42,8 @@ struct Row {
     round_trip_us: f64,
     overhead_us: f64,
     jobs: u64,
+    /// Search nodes evaluated: the progress of a run that timed out.
+    evaluated: u64,
     plan_sha: String,
     coordinator_kib: u64,
     worker_kib: u64,
@@ -96,6 +98,7 @@ fn run_one(
         round_trip_us: f(&s["engine"]["mean_round_trip_us"]),
         overhead_us: f(&s["engine"]["mean_overhead_us"]),
         jobs: s["engine"]["jobs_sent"].as_u64().unwrap_or(0),
+        evaluated: s["evaluated_nodes"].as_u64().unwrap_or(0),
         plan_sha: sha256_hex(essence.as_bytes())[..12].to_string(),
         coordinator_kib: s["engine"]["coordinator_peak_rss_kib"]
             .as_u64()
@@ -116,12 +119,23 @@ pub fn run(a: BenchWorkersArgs) -> anyhow::Result<ExitCode> {
     }
     let mut csv = std::fs::File::create(&a.csv)
         .map_err(|e| anyhow::anyhow!("{}: cannot write: {e}", a.csv.display()))?;
-    writeln!(csv, "problem,algorithm,workers,complete,seconds,speedup,hit_rate,round_trip_us,overhead_us,jobs,plan_sha,coordinator_peak_kib,worker_peak_kib")?;
+    writeln!(csv, "problem,algorithm,workers,complete,seconds,speedup,hit_rate,round_trip_us,overhead_us,jobs,evaluated,plan_sha,coordinator_peak_kib,worker_peak_kib")?;
     println!(
-        "{:<36} {:<12} {:>3} {:>8} {:>7} {:>6} {:>9} {:>9} {:>6} {:<12}",
-        "problem", "algorithm", "N", "seconds", "speedup", "hit", "rt µs", "ovh µs", "jobs", "plan"
+        "{:<36} {:<12} {:>3} {:>8} {:>7} {:>6} {:>9} {:>9} {:>6} {:>6} {:<12}",
+        "problem",
+        "algorithm",
+        "N",
+        "seconds",
+        "speedup",
+        "hit",
+        "rt µs",
+        "ovh µs",
+        "jobs",
+        "nodes",
+        "plan"
     );
     let mut all_equal = true;
+    // A timed-out run's speed shows in its nodes evaluated, not its time.
     for file in &files {
         for &algorithm in &a.algorithms {
             let mut base: Option<f64> = None;
@@ -130,10 +144,13 @@ pub fn run(a: BenchWorkersArgs) -> anyhow::Result<ExitCode> {
                 let r = run_one(&a, file, algorithm, n, &tmp)?;
                 let speedup = base.map_or(1.0, |b| b / r.seconds.max(1e-9));
                 base.get_or_insert(r.seconds);
-                let same = first_plan.get_or_insert(r.plan_sha.clone()) == &r.plan_sha;
+                // Only complete plans must agree: a run that timed out stops
+                // wherever its speed took it.
+                let same =
+                    !r.complete || first_plan.get_or_insert(r.plan_sha.clone()) == &r.plan_sha;
                 all_equal &= same;
                 println!(
-                    "{:<36} {:<12} {:>3} {:>8.2} {:>6.2}× {:>6.2} {:>9.0} {:>9.0} {:>6} {:<12}{}{}",
+                    "{:<36} {:<12} {:>3} {:>8.2} {:>6.2}× {:>6.2} {:>9.0} {:>9.0} {:>6} {:>6} {:<12}{}{}",
                     r.problem,
                     algorithm.name(),
                     n,
@@ -143,13 +160,14 @@ pub fn run(a: BenchWorkersArgs) -> anyhow::Result<ExitCode> {
                     r.round_trip_us,
                     r.overhead_us,
                     r.jobs,
+                    r.evaluated,
                     r.plan_sha,
                     if r.complete { "" } else { " (incomplete)" },
                     if same { "" } else { " PLAN DIFFERS" }
                 );
                 writeln!(
                     csv,
-                    "{},{},{},{},{:.4},{:.3},{:.3},{:.1},{:.1},{},{},{},{}",
+                    "{},{},{},{},{:.4},{:.3},{:.3},{:.1},{:.1},{},{},{},{},{}",
                     r.problem,
                     algorithm.name(),
                     n,
@@ -160,6 +178,7 @@ pub fn run(a: BenchWorkersArgs) -> anyhow::Result<ExitCode> {
                     r.round_trip_us,
                     r.overhead_us,
                     r.jobs,
+                    r.evaluated,
                     r.plan_sha,
                     r.coordinator_kib,
                     r.worker_kib
