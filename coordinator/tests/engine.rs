@@ -414,3 +414,70 @@ fn a_coordinator_needs_a_run_name_and_workers_need_the_workspace_binaries() {
     assert_eq!(o.status.code(), Some(1));
     assert!(stderr(&o).contains("--run"), "{}", stderr(&o));
 }
+
+#[test]
+fn silent_workers_are_given_up_after_the_heartbeat_timeout() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("stopped.json");
+    let stats = dir.path().join("stopped.stats.json");
+    let ck = dir.path().join("stopped.checkpoint");
+    let mut child = coordinator()
+        .args([
+            "plan",
+            SIMPLE,
+            "--quiet",
+            "--workers",
+            "2",
+            "--algorithm",
+            "forwardcheck",
+        ])
+        .args(["--heartbeat-timeout", "0.5", "-o"])
+        .arg(&out)
+        .arg("--stats-json")
+        .arg(&stats)
+        .arg("--checkpoint")
+        .arg(&ck)
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let pid = child.id();
+    // Once the search runs, stop (SIGSTOP) both workers: they hold their
+    // jobs and send no heartbeats, so the run can only go on without them.
+    let t0 = Instant::now();
+    let size = || std::fs::metadata(&ck).map_or(0, |m| m.len());
+    while size() == 0 && t0.elapsed() < Duration::from_secs(20) {
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    // Records appear after the header once the first flush (1 s) is due.
+    let header = size();
+    while size() == header && t0.elapsed() < Duration::from_secs(20) {
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    let running = child.try_wait().unwrap().is_none();
+    let workers = Command::new("pgrep")
+        .args(["-P", &pid.to_string()])
+        .output()
+        .unwrap();
+    let workers = String::from_utf8_lossy(&workers.stdout).into_owned();
+    let stopped = workers.split_whitespace().count();
+    for w in workers.split_whitespace() {
+        let _ = Command::new("kill").args(["-STOP", w]).status();
+    }
+    let o = child.wait_with_output().unwrap();
+    assert!(o.status.success(), "{}", stderr(&o));
+    no_workers_left_of(pid);
+    let forward = dir.path().join("fc1.json");
+    let r = plan(
+        filament(),
+        SIMPLE,
+        &forward,
+        &["--threads", "1", "--algorithm", "forwardcheck"],
+    );
+    assert!(r.status.success());
+    assert_eq!(essence(&read(&out)), essence(&read(&forward)));
+    if running && stopped == 2 {
+        let s = read(&stats);
+        assert!(s["engine"]["workers_lost"].as_u64().unwrap() >= 1, "{s}");
+        assert!(stderr(&o).contains("heartbeat timeout"), "{}", stderr(&o));
+    }
+}
