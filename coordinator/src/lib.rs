@@ -136,6 +136,8 @@ pub struct Workers {
     /// A reason the run cannot go on (every started worker refused the setup).
     fatal: Option<String>,
     refused: usize,
+    /// Started workers that died before they joined.
+    early_deaths: usize,
 }
 
 fn add(sum: &mut WorkerStats, s: &WorkerStats) {
@@ -228,6 +230,7 @@ impl Workers {
             live,
             fatal: None,
             refused: 0,
+            early_deaths: 0,
         };
         for _ in 0..spawn {
             let c = w.spawn()?;
@@ -314,14 +317,30 @@ impl Workers {
                 self.children[slot] = None;
                 match self.workers.iter().find(|(_, w)| w.child == Some(slot)) {
                     Some((&id, _)) => gone.push((id, "exited")),
-                    None if self.fatal.is_none() => match self.spawn() {
-                        // It died before joining: start another.
-                        Ok(c) => {
-                            self.children[slot] = Some(c);
-                            self.stats.workers_respawned += 1;
+                    None if self.fatal.is_none() => {
+                        // It died before joining. Retry a few times; a
+                        // worker that cannot start at all (a stale binary,
+                        // a broken setup) must not be restarted forever.
+                        self.early_deaths += 1;
+                        if self.early_deaths >= 3 * self.children.len()
+                            && self.stats.workers_joined == 0
+                        {
+                            self.fatal = Some(format!(
+                                "run {}: the workers exit before joining ({} tries; their errors are above)",
+                                self.setup.run, self.early_deaths
+                            ));
+                            out.push(BackendEvent::Interrupted);
+                            continue;
                         }
-                        Err(e) => eprintln!("warning: cannot restart a worker: {e:#}"),
-                    },
+                        match self.spawn() {
+                            // It died before joining: start another.
+                            Ok(c) => {
+                                self.children[slot] = Some(c);
+                                self.stats.workers_respawned += 1;
+                            }
+                            Err(e) => eprintln!("warning: cannot restart a worker: {e:#}"),
+                        }
+                    }
                     None => {}
                 }
             }

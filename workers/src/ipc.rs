@@ -14,7 +14,6 @@
 
 use std::time::Duration;
 
-use anyhow::Context;
 use iceoryx2::port::listener::Listener;
 use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
@@ -26,7 +25,10 @@ use serde::Serialize;
 use filament::protocol::{self, DecodeError, PROTOCOL_VERSION};
 
 /// The most workers one run accepts.
-pub const MAX_WORKERS: usize = 128;
+pub const MAX_WORKERS: usize = 64;
+
+/// Messages one publisher may have queued for one subscriber.
+const CONNECTION_BUFFER: usize = 16;
 
 /// "FLMT": a header that does not start with it is not ours.
 pub const MAGIC: u32 = 0x464c_4d54;
@@ -102,10 +104,13 @@ impl Endpoint {
                 .open_or_create()
                 .map_err(|e| anyhow::anyhow!("service {what} of run {run}: {e:?}"))
         };
-        // Sized for the worst case: every worker's publishers (main +
-        // heartbeat), and a spare for tools and tests.
-        let to_workers = pubsub("to-workers", 4, MAX_WORKERS + 4, 256)?;
-        let to_coordinator = pubsub("to-coordinator", 2 * MAX_WORKERS + 4, 4, 4 * MAX_WORKERS)?;
+        // Port counts for the worst case: every worker's publishers (main +
+        // heartbeat), and a spare for tools and tests. The buffer is per
+        // connection (one publisher → one subscriber), and each side has at
+        // most a few messages in flight to the other (one job per worker),
+        // so it stays small: connections are allocated in full in /dev/shm.
+        let to_workers = pubsub("to-workers", 4, MAX_WORKERS + 4, CONNECTION_BUFFER)?;
+        let to_coordinator = pubsub("to-coordinator", 2 * MAX_WORKERS + 4, 4, CONNECTION_BUFFER)?;
         let event = |what: &str| {
             node.service_builder(&service_name(run, what)?)
                 .event()
@@ -281,9 +286,4 @@ pub fn process_alive(pid: u32) -> bool {
             .is_some_and(|(_, rest)| rest.trim_start().starts_with('Z')),
         Err(_) => false,
     }
-}
-
-/// Context for errors from a worker's or the coordinator's main loop.
-pub fn on_run<T>(r: anyhow::Result<T>, run: &str) -> anyhow::Result<T> {
-    r.with_context(|| format!("run `{run}`"))
 }
