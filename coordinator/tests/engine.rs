@@ -481,3 +481,30 @@ fn silent_workers_are_given_up_after_the_heartbeat_timeout() {
         assert!(stderr(&o).contains("heartbeat timeout"), "{}", stderr(&o));
     }
 }
+
+#[test]
+fn workers_that_cannot_start_end_the_run_with_their_error() {
+    use std::os::unix::fs::PermissionsExt;
+    let dir = tempfile::tempdir().unwrap();
+    let exe = dir.path().join("filament-coordinator");
+    std::fs::copy(env!("CARGO_BIN_EXE_filament-coordinator"), &exe).unwrap();
+    let worker = dir.path().join("filament-worker");
+    std::fs::write(
+        &worker,
+        "#!/bin/sh\necho 'this worker cannot start' >&2\nexit 1\n",
+    )
+    .unwrap();
+    std::fs::set_permissions(&worker, std::fs::Permissions::from_mode(0o755)).unwrap();
+    let o = plan(
+        Command::new(&exe),
+        TINY,
+        &dir.path().join("x.json"),
+        &["--workers", "2"],
+    );
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    let err = stderr(&o);
+    assert!(
+        err.contains("this worker cannot start") && err.contains("exit before joining"),
+        "{err}"
+    );
+}
