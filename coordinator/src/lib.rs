@@ -73,10 +73,7 @@ impl Engine for IpcEngine {
         }
         Ok(result.map(|mut report| {
             report.evaluator = summed.robot.clone();
-            let s = &summed.stiffness;
-            report.stiffness.stiffness_checks += s.stiffness_checks;
-            report.stiffness.stiffness_cache_hits += s.stiffness_cache_hits;
-            report.stiffness.stiffness_seconds += s.stiffness_seconds;
+            report.stiffness.add(&summed.stiffness);
             report.engine = Some(stats);
             report
         }))
@@ -144,20 +141,8 @@ fn add(sum: &mut WorkerStats, s: &WorkerStats) {
     sum.jobs += s.jobs;
     sum.busy_seconds += s.busy_seconds;
     sum.peak_rss_kib = sum.peak_rss_kib.max(s.peak_rss_kib);
-    let (a, b) = (&mut sum.robot, &s.robot);
-    a.expansions += b.expansions;
-    a.extrusion_samples += b.extrusion_samples;
-    a.extrusion_seconds += b.extrusion_seconds;
-    a.transits += b.transits;
-    a.transit_seconds += b.transit_seconds;
-    a.forward_checks += b.forward_checks;
-    a.forward_check_elements += b.forward_check_elements;
-    a.forward_check_cache_hits += b.forward_check_cache_hits;
-    a.forward_check_seconds += b.forward_check_seconds;
-    let (a, b) = (&mut sum.stiffness, &s.stiffness);
-    a.stiffness_checks += b.stiffness_checks;
-    a.stiffness_cache_hits += b.stiffness_cache_hits;
-    a.stiffness_seconds += b.stiffness_seconds;
+    sum.robot.add(&s.robot);
+    sum.stiffness.add(&s.stiffness);
 }
 
 /// Bytes of shared memory iceoryx2 holds on this machine (all runs).
@@ -281,15 +266,20 @@ impl Workers {
                 // Ctrl-C reached the workers too: the run is ending.
                 return;
             }
-            match self.spawn() {
-                Ok(c) => {
-                    self.children[slot] = Some(c);
-                    self.stats.workers_respawned += 1;
-                }
-                Err(e) => eprintln!("warning: cannot restart a worker: {e:#}"),
-            }
+            self.restart(slot);
         }
         self.ep.cleanup_dead_nodes();
+    }
+
+    /// Starts a new worker process in `slot`.
+    fn restart(&mut self, slot: usize) {
+        match self.spawn() {
+            Ok(c) => {
+                self.children[slot] = Some(c);
+                self.stats.workers_respawned += 1;
+            }
+            Err(e) => eprintln!("warning: cannot restart a worker: {e:#}"),
+        }
     }
 
     /// Dead or silent workers, and started ones that exited before joining.
@@ -332,14 +322,7 @@ impl Workers {
                             out.push(BackendEvent::Interrupted);
                             continue;
                         }
-                        match self.spawn() {
-                            // It died before joining: start another.
-                            Ok(c) => {
-                                self.children[slot] = Some(c);
-                                self.stats.workers_respawned += 1;
-                            }
-                            Err(e) => eprintln!("warning: cannot restart a worker: {e:#}"),
-                        }
+                        self.restart(slot);
                     }
                     None => {}
                 }

@@ -109,6 +109,20 @@ fn a_worker_that_dies_mid_run_changes_nothing_but_time() {
     assert!(stderr(&o).contains("re-issued"), "{}", stderr(&o));
 }
 
+/// Waits until a run's checkpoint holds outcome records after its header
+/// (they appear with the first flush, one second in).
+fn wait_for_records(ck: &Path) {
+    let t0 = Instant::now();
+    let size = || std::fs::metadata(ck).map_or(0, |m| m.len());
+    while size() == 0 && t0.elapsed() < Duration::from_secs(20) {
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    let header = size();
+    while size() == header && t0.elapsed() < Duration::from_secs(20) {
+        std::thread::sleep(Duration::from_millis(5));
+    }
+}
+
 fn no_workers_left_of(pid: u32) {
     // Started workers are children of the coordinator: none may survive it.
     let t0 = Instant::now();
@@ -202,17 +216,8 @@ fn ctrl_c_keeps_the_checkpoint_and_the_run_resumes() {
         .spawn()
         .unwrap();
     let pid = child.id();
-    // Interrupt once outcomes were recorded after the header (flushed
-    // every second).
-    let t0 = Instant::now();
-    let size = || std::fs::metadata(&ck).map_or(0, |m| m.len());
-    while size() == 0 && t0.elapsed() < Duration::from_secs(20) {
-        std::thread::sleep(Duration::from_millis(5));
-    }
-    let header = size();
-    while size() == header && t0.elapsed() < Duration::from_secs(20) {
-        std::thread::sleep(Duration::from_millis(5));
-    }
+    // Interrupt once the search has consumed outcomes.
+    wait_for_records(&ck);
     let _ = Command::new("kill")
         .args(["-INT", &pid.to_string()])
         .status();
@@ -443,16 +448,7 @@ fn silent_workers_are_given_up_after_the_heartbeat_timeout() {
     let pid = child.id();
     // Once the search runs, stop (SIGSTOP) both workers: they hold their
     // jobs and send no heartbeats, so the run can only go on without them.
-    let t0 = Instant::now();
-    let size = || std::fs::metadata(&ck).map_or(0, |m| m.len());
-    while size() == 0 && t0.elapsed() < Duration::from_secs(20) {
-        std::thread::sleep(Duration::from_millis(5));
-    }
-    // Records appear after the header once the first flush (1 s) is due.
-    let header = size();
-    while size() == header && t0.elapsed() < Duration::from_secs(20) {
-        std::thread::sleep(Duration::from_millis(5));
-    }
+    wait_for_records(&ck);
     let running = child.try_wait().unwrap().is_none();
     let workers = Command::new("pgrep")
         .args(["-P", &pid.to_string()])

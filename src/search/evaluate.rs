@@ -44,6 +44,15 @@ pub struct EvaluatorStats {
     pub stiffness_seconds: f64,
 }
 
+impl EvaluatorStats {
+    /// Adds another evaluator's counters.
+    pub fn add(&mut self, s: &EvaluatorStats) {
+        self.stiffness_checks += s.stiffness_checks;
+        self.stiffness_cache_hits += s.stiffness_cache_hits;
+        self.stiffness_seconds += s.stiffness_seconds;
+    }
+}
+
 /// PLANSTIFFNESS's evaluator: connectivity and STIFF only, no robot
 /// (the paper's stiffness-only search, Fig. 7 left). Deterministic.
 pub struct StiffnessEvaluator {

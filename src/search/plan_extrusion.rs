@@ -297,11 +297,8 @@ pub fn plan_extrusion_with(
     let mut evaluator = RobotEvaluatorStats::default();
     let mut stiffness = heuristic_evaluator.stats().clone();
     for ev in &evaluators {
-        add_robot_stats(&mut evaluator, ev.stats());
-        let s = ev.stiffness_stats();
-        stiffness.stiffness_checks += s.stiffness_checks;
-        stiffness.stiffness_cache_hits += s.stiffness_cache_hits;
-        stiffness.stiffness_seconds += s.stiffness_seconds;
+        evaluator.add(ev.stats());
+        stiffness.add(ev.stiffness_stats());
     }
     let inner = search.inner();
     let (complete, sequence, motions) = match (search.status(), search.motions()) {
@@ -340,16 +337,4 @@ pub fn plan_extrusion_with(
         reach_seconds,
         blocking,
     })
-}
-
-fn add_robot_stats(sum: &mut RobotEvaluatorStats, s: &RobotEvaluatorStats) {
-    sum.expansions += s.expansions;
-    sum.extrusion_samples += s.extrusion_samples;
-    sum.extrusion_seconds += s.extrusion_seconds;
-    sum.transits += s.transits;
-    sum.transit_seconds += s.transit_seconds;
-    sum.forward_checks += s.forward_checks;
-    sum.forward_check_elements += s.forward_check_elements;
-    sum.forward_check_cache_hits += s.forward_check_cache_hits;
-    sum.forward_check_seconds += s.forward_check_seconds;
 }

@@ -32,6 +32,21 @@ pub struct RobotEvaluatorStats {
     pub forward_check_seconds: f64,
 }
 
+impl RobotEvaluatorStats {
+    /// Adds another evaluator's counters (threads or worker processes).
+    pub fn add(&mut self, s: &RobotEvaluatorStats) {
+        self.expansions += s.expansions;
+        self.extrusion_samples += s.extrusion_samples;
+        self.extrusion_seconds += s.extrusion_seconds;
+        self.transits += s.transits;
+        self.transit_seconds += s.transit_seconds;
+        self.forward_checks += s.forward_checks;
+        self.forward_check_elements += s.forward_check_elements;
+        self.forward_check_cache_hits += s.forward_check_cache_hits;
+        self.forward_check_seconds += s.forward_check_seconds;
+    }
+}
+
 /// What an expansion does besides STIFF and SAMPLEEXTRUSION.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct RobotEvaluatorOptions {
