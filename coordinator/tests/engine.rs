@@ -123,15 +123,42 @@ fn wait_for_records(ck: &Path) {
     }
 }
 
+/// Live (not zombie) child processes of `pid`, from /proc.
+fn children_of(pid: u32) -> Vec<u32> {
+    let mut out = Vec::new();
+    for e in std::fs::read_dir("/proc").unwrap().flatten() {
+        let Ok(child) = e.file_name().to_string_lossy().parse::<u32>() else {
+            continue;
+        };
+        let Ok(stat) = std::fs::read_to_string(e.path().join("stat")) else {
+            continue;
+        };
+        // pid (comm) state ppid …
+        let Some((_, rest)) = stat.rsplit_once(')') else {
+            continue;
+        };
+        let mut f = rest.split_whitespace();
+        let state = f.next().unwrap_or("");
+        let ppid: u32 = f.next().and_then(|p| p.parse().ok()).unwrap_or(0);
+        if ppid == pid && state != "Z" {
+            out.push(child);
+        }
+    }
+    out
+}
+
+fn signal(pid: u32, sig: i32) {
+    // SAFETY: kill(2) with a pid this test started; no memory is involved.
+    unsafe {
+        libc::kill(pid as i32, sig);
+    }
+}
+
 fn no_workers_left_of(pid: u32) {
     // Started workers are children of the coordinator: none may survive it.
     let t0 = Instant::now();
     loop {
-        let o = Command::new("pgrep")
-            .args(["-P", &pid.to_string()])
-            .output()
-            .unwrap();
-        if o.stdout.is_empty() {
+        if children_of(pid).is_empty() {
             return;
         }
         assert!(
@@ -198,7 +225,7 @@ fn ctrl_c_keeps_the_checkpoint_and_the_run_resumes() {
     let dir = tempfile::tempdir().unwrap();
     let ck = dir.path().join("int.checkpoint");
     let out = dir.path().join("int.json");
-    let mut child = coordinator()
+    let child = coordinator()
         .args([
             "plan",
             SIMPLE,
@@ -450,14 +477,10 @@ fn silent_workers_are_given_up_after_the_heartbeat_timeout() {
     // jobs and send no heartbeats, so the run can only go on without them.
     wait_for_records(&ck);
     let running = child.try_wait().unwrap().is_none();
-    let workers = Command::new("pgrep")
-        .args(["-P", &pid.to_string()])
-        .output()
-        .unwrap();
-    let workers = String::from_utf8_lossy(&workers.stdout).into_owned();
-    let stopped = workers.split_whitespace().count();
-    for w in workers.split_whitespace() {
-        let _ = Command::new("kill").args(["-STOP", w]).status();
+    let workers = children_of(pid);
+    let stopped = workers.len();
+    for w in workers {
+        signal(w, libc::SIGSTOP);
     }
     let o = child.wait_with_output().unwrap();
     assert!(o.status.success(), "{}", stderr(&o));
