@@ -48,8 +48,15 @@ fn stderr(o: &Output) -> String {
 }
 
 fn reference(dir: &Path, problem: &str) -> Value {
+    reference_with(dir, problem, &[])
+}
+
+/// The `--threads 1` plan of `problem` with the options `extra`.
+fn reference_with(dir: &Path, problem: &str, extra: &[&str]) -> Value {
     let out = dir.join("threads1.json");
-    let o = plan(filament(), problem, &out, &["--threads", "1"]);
+    let mut args = vec!["--threads", "1"];
+    args.extend_from_slice(extra);
+    let o = plan(filament(), problem, &out, &args);
     assert!(o.status.success(), "{}", stderr(&o));
     read(&out)
 }
@@ -272,15 +279,8 @@ fn ctrl_c_keeps_the_checkpoint_and_the_run_resumes() {
             .output()
             .unwrap();
         assert!(o.status.success(), "{}", stderr(&o));
-        let forward = dir.path().join("fc1.json");
-        let r = plan(
-            filament(),
-            SIMPLE,
-            &forward,
-            &["--threads", "1", "--algorithm", "forwardcheck"],
-        );
-        assert!(r.status.success());
-        assert_eq!(essence(&read(&resumed)), essence(&read(&forward)));
+        let want = reference_with(dir.path(), SIMPLE, &["--algorithm", "forwardcheck"]);
+        assert_eq!(essence(&read(&resumed)), essence(&want));
     }
 }
 
@@ -485,15 +485,8 @@ fn silent_workers_are_given_up_after_the_heartbeat_timeout() {
     let o = child.wait_with_output().unwrap();
     assert!(o.status.success(), "{}", stderr(&o));
     no_workers_left_of(pid);
-    let forward = dir.path().join("fc1.json");
-    let r = plan(
-        filament(),
-        SIMPLE,
-        &forward,
-        &["--threads", "1", "--algorithm", "forwardcheck"],
-    );
-    assert!(r.status.success());
-    assert_eq!(essence(&read(&out)), essence(&read(&forward)));
+    let want = reference_with(dir.path(), SIMPLE, &["--algorithm", "forwardcheck"]);
+    assert_eq!(essence(&read(&out)), essence(&want));
     if running && stopped == 2 {
         let s = read(&stats);
         assert!(s["engine"]["workers_lost"].as_u64().unwrap() >= 1, "{s}");
