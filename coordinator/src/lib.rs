@@ -46,11 +46,18 @@ impl Engine for IpcEngine {
             last = Instant::now();
             let l = live.borrow();
             let rate = l.jobs_done as f64 / l.started.elapsed().as_secs_f64().max(1e-9);
+            let hit = l.speculated as f64 / l.consumed.max(1) as f64;
+            let (r, st) = (&l.work.robot, &l.work.stiffness);
             print_progress(
                 p,
                 &format!(
-                    " · workers {} · in flight {} · {rate:.0} jobs/s",
-                    l.alive, l.in_flight
+                    " · workers {} · in flight {} · {rate:.0} jobs/s · hit {hit:.2} · s: stiff {:.1} extr {:.1} transit {:.1} fc {:.1}",
+                    l.alive,
+                    l.in_flight,
+                    st.stiffness_seconds,
+                    r.extrusion_seconds,
+                    r.transit_seconds,
+                    r.forward_check_seconds
                 ),
             );
         };
@@ -85,6 +92,10 @@ struct Live {
     alive: usize,
     in_flight: usize,
     jobs_done: u64,
+    consumed: u64,
+    speculated: u64,
+    /// The workers' summed counters (per-kind time).
+    work: WorkerStats,
     started: Instant,
 }
 
@@ -94,6 +105,9 @@ impl Default for Live {
             alive: 0,
             in_flight: 0,
             jobs_done: 0,
+            consumed: 0,
+            speculated: 0,
+            work: WorkerStats::default(),
             started: Instant::now(),
         }
     }
@@ -237,6 +251,16 @@ impl Workers {
         l.alive = self.workers.values().filter(|w| w.ready).count();
         l.in_flight = self.workers.values().filter(|w| w.busy.is_some()).count();
         l.jobs_done = self.stats.jobs_sent;
+        l.work = self.summed();
+    }
+
+    /// The counters of every worker of the run, departed ones included.
+    fn summed(&self) -> WorkerStats {
+        let mut sum = self.departed.clone();
+        for w in self.workers.values() {
+            add(&mut sum, &w.stats);
+        }
+        sum
     }
 
     /// Forgets worker `id`: its job is lost (re-issued by the loop), and a
@@ -434,10 +458,7 @@ impl Workers {
     /// returns the transport's statistics and the workers' summed counters.
     fn shut_down(mut self) -> (EngineStats, WorkerStats) {
         self.stats.workers_alive = self.workers.values().filter(|w| w.ready).count();
-        let mut summed = self.departed.clone();
-        for w in self.workers.values() {
-            add(&mut summed, &w.stats);
-        }
+        let summed = self.summed();
         self.stats.workers = summed.clone();
         if self.timed_jobs > 0 {
             self.stats.mean_round_trip_us = 1e6 * self.round_trip_s / self.timed_jobs as f64;
@@ -462,6 +483,12 @@ impl Workers {
 }
 
 impl Backend for Workers {
+    fn consumed(&mut self, speculated: bool) {
+        let mut l = self.live.borrow_mut();
+        l.consumed += 1;
+        l.speculated += speculated as u64;
+    }
+
     fn idle(&self) -> usize {
         self.workers
             .values()

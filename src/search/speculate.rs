@@ -39,6 +39,9 @@ pub trait Backend {
     fn start(&mut self, task: Task);
     /// Blocks until at least one event or `until`, pushing events to `out`.
     fn wait(&mut self, until: Instant, out: &mut Vec<BackendEvent>);
+    /// The search consumed an outcome; `speculated`: it was ready before
+    /// the search asked (for a live hit rate).
+    fn consumed(&mut self, _speculated: bool) {}
 }
 
 /// What speculation did.
@@ -170,7 +173,9 @@ pub fn run_speculative<S: SearchCore + ?Sized>(
         let Some(task) = search.next_task() else {
             break final_termination(search.status());
         };
-        let outcome = match s.memo.remove(&task) {
+        let ready = s.memo.remove(&task);
+        backend.consumed(ready.is_some());
+        let outcome = match ready {
             Some(o) => {
                 s.stats.ready_when_needed += 1;
                 o
