@@ -107,7 +107,7 @@ pub fn run_inline<S: SearchCore + ?Sized, E: Evaluator + ?Sized>(
     evaluator: &mut E,
     limits: &Limits,
     progress: &mut dyn FnMut(&S),
-    mut journal: Option<&mut dyn super::speculate::Journal>,
+    mut journal: Option<&mut dyn Journal>,
 ) -> Termination {
     loop {
         if let Some(t) = limit_reached(search, limits) {
@@ -117,13 +117,31 @@ pub fn run_inline<S: SearchCore + ?Sized, E: Evaluator + ?Sized>(
             return final_termination(search.status());
         };
         let outcome = evaluator.run(&task);
-        if let Some(j) = journal.as_deref_mut() {
-            j.record(&task, &outcome);
-        }
-        search.complete_task(outcome);
-        progress(search);
-        if search.status() == SearchStatus::Solved {
+        if consume(search, &task, outcome, progress, &mut journal) {
             return Termination::Solved;
         }
     }
+}
+
+/// Called with every outcome the search consumes, in its order (the
+/// checkpoint journal records them).
+pub trait Journal {
+    fn record(&mut self, task: &Task, outcome: &TaskOutcome);
+}
+
+/// Hands `outcome` (of `task`) to the search, as every executor does:
+/// journal first, then the search, then progress. Returns whether solved.
+pub(crate) fn consume<S: SearchCore + ?Sized>(
+    search: &mut S,
+    task: &Task,
+    outcome: TaskOutcome,
+    progress: &mut dyn FnMut(&S),
+    journal: &mut Option<&mut dyn Journal>,
+) -> bool {
+    if let Some(j) = journal {
+        j.record(task, &outcome);
+    }
+    search.complete_task(outcome);
+    progress(search);
+    search.status() == SearchStatus::Solved
 }

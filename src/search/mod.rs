@@ -19,7 +19,7 @@ pub mod speculate;
 pub mod stats;
 
 pub use evaluate::{Evaluator, EvaluatorStats, Limits, StiffnessEvaluator};
-pub use executor::{run_inline, SearchCore, Termination};
+pub use executor::{run_inline, Journal, SearchCore, Termination};
 pub use heuristic::{Heuristic, HeuristicKind};
 pub use job::{
     DirectedElement, Direction, Extrusion, Failure, Job, Joints, Outcome, Task, TaskOutcome,
@@ -35,7 +35,5 @@ pub use pool::run_pool;
 pub use printed_set::PrintedSet;
 pub use robot_evaluator::{RobotEvaluator, RobotEvaluatorOptions, RobotEvaluatorStats};
 pub use sequence::{SearchConfig, SearchStatus, SequenceSearch, StateId};
-pub use speculate::{
-    replay, run_speculative, Backend, BackendEvent, Journal, PoolStats, ReplayError,
-};
+pub use speculate::{replay, run_speculative, Backend, BackendEvent, PoolStats, ReplayError};
 pub use stats::SearchStats;

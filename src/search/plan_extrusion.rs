@@ -8,6 +8,7 @@ use std::time::{Duration, Instant};
 use serde::Serialize;
 
 use super::evaluate::{EvaluatorStats, Limits, StiffnessEvaluator};
+use super::executor::Journal;
 use super::executor::{run_inline, SearchCore, Termination};
 use super::heuristic::HeuristicKind;
 use super::job::{DirectedElement, Direction, Failure, Joints};
@@ -17,7 +18,7 @@ use super::plan_stiffness::{build_heuristic, SequenceError};
 use super::pool::run_pool;
 use super::robot_evaluator::{RobotEvaluator, RobotEvaluatorOptions, RobotEvaluatorStats};
 use super::sequence::{SearchConfig, SequenceSearch};
-use super::speculate::{replay, run_speculative, Backend, Journal, PoolStats, ReplayError};
+use super::speculate::{replay, run_speculative, Backend, PoolStats, ReplayError};
 use super::stats::SearchStats;
 use crate::motion::{ExtrusionPlanner, TransitSettings};
 use crate::plan::Motion;

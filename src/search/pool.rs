@@ -6,9 +6,10 @@ use std::sync::mpsc;
 use std::time::Instant;
 
 use super::evaluate::{Evaluator, Limits};
+use super::executor::Journal;
 use super::executor::{SearchCore, Termination};
 use super::job::{Task, TaskOutcome};
-use super::speculate::{run_speculative, Backend, BackendEvent, Journal, PoolStats};
+use super::speculate::{run_speculative, Backend, BackendEvent, PoolStats};
 
 struct ThreadBackend {
     /// Indices of the threads waiting for a task.

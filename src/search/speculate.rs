@@ -13,9 +13,10 @@ use std::time::{Duration, Instant};
 use serde::Serialize;
 
 use super::evaluate::Limits;
-use super::executor::{final_termination, limit_reached, SearchCore, Termination};
+use super::executor::{
+    consume, final_termination, limit_reached, Journal, SearchCore, Termination,
+};
 use super::job::{Task, TaskOutcome};
-use super::sequence::SearchStatus;
 
 /// What happened at the evaluators.
 #[derive(Debug)]
@@ -70,12 +71,6 @@ impl PoolStats {
             self.ready_when_needed as f64 / self.consumed as f64
         }
     }
-}
-
-/// Called with every outcome the search consumes, in its order (the
-/// checkpoint journal records them).
-pub trait Journal {
-    fn record(&mut self, task: &Task, outcome: &TaskOutcome);
 }
 
 /// Memo entries kept before speculative outcomes are dropped.
@@ -202,12 +197,7 @@ pub fn run_speculative<S: SearchCore + ?Sized>(
             }
         };
         s.stats.consumed += 1;
-        if let Some(j) = journal.as_deref_mut() {
-            j.record(&task, &outcome);
-        }
-        search.complete_task(outcome);
-        progress(search);
-        if search.status() == SearchStatus::Solved {
+        if consume(search, &task, outcome, progress, &mut journal) {
             break Termination::Solved;
         }
         // Collect whatever finished meanwhile, then keep the evaluators busy.
