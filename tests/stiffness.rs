@@ -3,7 +3,7 @@
 
 use filament::problem::generate::{cantilever, dome, lattice_tower};
 use filament::problem::{Element, Material, Problem};
-use filament::stiffness::{checker_for, NotStiff};
+use filament::stiffness::{checker_for, NotStiff, StiffnessChecker};
 
 fn rel(a: f64, b: f64) -> f64 {
     (a - b).abs() / b.abs()
@@ -120,7 +120,7 @@ fn l_frame_combines_bending_and_torsion() {
 }
 
 #[test]
-fn subset_on_the_full_pattern_equals_a_fresh_model_of_the_subset() {
+fn subset_equals_a_fresh_model_of_the_subset() {
     let p = lattice_tower(4, 60.0, 40.0);
     let subset: Vec<usize> = (0..20).collect();
     let mut full = checker_for(&p, 1.0);
@@ -179,4 +179,155 @@ fn generated_structures_are_stiff_when_complete() {
         let r = checker_for(&p, 1.5e-3).check(&all);
         assert!(r.stiff, "{}: {}", p.name, r.reason());
     }
+}
+
+/// Prefixes of the tower's elements in order of height, each also without
+/// one element: connected sets of many sizes and active-node sets.
+fn tower_subsets(p: &Problem) -> Vec<Vec<usize>> {
+    let top = |e: usize| {
+        let [a, b] = p.elements[e].nodes;
+        p.nodes[a].position_m[2].max(p.nodes[b].position_m[2])
+    };
+    let mut order: Vec<usize> = (0..p.elements.len()).collect();
+    order.sort_by(|&a, &b| top(a).total_cmp(&top(b)).then(a.cmp(&b)));
+    let mut sets = Vec::new();
+    for len in (4..=order.len()).step_by(7) {
+        let prefix = order[..len].to_vec();
+        let mut without_last = prefix.clone();
+        without_last.pop();
+        sets.push(prefix);
+        sets.push(without_last);
+    }
+    sets.push(order);
+    sets
+}
+
+#[test]
+fn answers_do_not_depend_on_the_calls_before() {
+    let p = lattice_tower(5, 60.0, 40.0);
+    let sets = tower_subsets(&p);
+    // A tolerance that some sets pass and some fail.
+    let mut probe = checker_for(&p, 1.0);
+    let mut d: Vec<f64> = sets
+        .iter()
+        .map(|s| probe.check(s).max_translation_m.unwrap())
+        .collect();
+    d.sort_by(f64::total_cmp);
+    let tolerance = d[d.len() / 2];
+    // Each set alone, on a fresh checker.
+    let alone: Vec<_> = sets
+        .iter()
+        .map(|s| {
+            let mut c = checker_for(&p, tolerance);
+            let r = c.check(s);
+            (r, c.displacements().to_vec())
+        })
+        .collect();
+    // All sets through one checker with a small cache, in a scrambled order
+    // with repeats, so systems are built, reused and evicted.
+    let mut shared = checker_for(&p, tolerance).with_system_cache(2);
+    for round in 0..3 {
+        for k in 0..sets.len() {
+            let i = (k * 7 + round * 3) % sets.len();
+            let r = shared.check(&sets[i]);
+            assert_eq!(r, alone[i].0, "set {i}, round {round}");
+            assert_eq!(shared.displacements(), &alone[i].1[..], "set {i}");
+        }
+    }
+    assert!(alone.iter().any(|(r, _)| r.stiff) && alone.iter().any(|(r, _)| !r.stiff));
+}
+
+#[test]
+fn active_node_system_equals_the_whole_pattern_with_pinned_dofs() {
+    let p = dome(4, 10, 60.0);
+    let order: Vec<usize> = filament::search::plan_stiffness(
+        &p,
+        &filament::search::SequenceRequest {
+            direction: filament::search::Direction::Progression,
+            heuristic: filament::search::HeuristicKind::EuclideanDist,
+            seed: 0,
+            timeout: None,
+            tolerance_m: 1.0,
+            max_evaluations: None,
+        },
+    )
+    .unwrap()
+    .sequence
+    .iter()
+    .map(|d| d.element)
+    .collect();
+    let mut cut = checker_for(&p, 1.0);
+    let mut whole = checker_for(&p, 1.0).with_whole_pattern(true);
+    for len in 1..=order.len() {
+        let set = &order[..len];
+        let (a, b) = (cut.check(set), whole.check(set));
+        assert_eq!(a.stiff, b.stiff);
+        let scale = b.max_translation_m.unwrap();
+        // Symmetric nodes may tie for the maximum; the one named must reach it.
+        let u = whole.displacements()[a.max_translation_node.unwrap()];
+        let t = (u[0] * u[0] + u[1] * u[1] + u[2] * u[2]).sqrt();
+        assert!(rel(t, scale) < 1e-10, "{len}");
+        assert!(rel(a.max_translation_m.unwrap(), scale) < 1e-10, "{len}");
+        for (u, v) in cut.displacements().iter().zip(whole.displacements()) {
+            for k in 0..6 {
+                assert!((u[k] - v[k]).abs() <= 1e-10 * scale.max(1e-12), "{len}");
+            }
+        }
+    }
+}
+
+#[test]
+fn systems_are_built_once_per_active_node_set() {
+    let p = lattice_tower(3, 60.0, 40.0);
+    let all: Vec<usize> = (0..p.elements.len()).collect();
+    let mut c = checker_for(&p, 1.0);
+    c.check(&all);
+    assert_eq!(
+        c.stats().systems_built,
+        0,
+        "the complete structure's is prebuilt"
+    );
+    let sets = tower_subsets(&p);
+    let mut distinct_node_sets = std::collections::HashSet::new();
+    for s in &sets {
+        c.check(s);
+        let mut nodes: Vec<usize> = s.iter().flat_map(|&e| p.elements[e].nodes).collect();
+        nodes.sort();
+        nodes.dedup();
+        distinct_node_sets.insert(nodes);
+    }
+    let built = c.stats().systems_built;
+    assert!(built >= 1 && built <= distinct_node_sets.len() as u64);
+    for s in &sets {
+        c.check(s);
+    }
+    // A cache of 8 is smaller than the number of sets, so some are rebuilt,
+    // but never more than one per call.
+    assert!(c.stats().systems_built <= built + sets.len() as u64);
+    let mut none: StiffnessChecker = checker_for(&p, 1.0).with_system_cache(0);
+    let proper: Vec<&Vec<usize>> = sets.iter().filter(|s| s.len() < all.len()).collect();
+    for s in &proper {
+        none.check(s);
+        none.check(s);
+    }
+    assert_eq!(
+        none.stats().systems_built,
+        2 * proper.len() as u64 - count_full_node_sets(&p, &proper)
+    );
+}
+
+/// Proper subsets that still touch every node with a free DOF use the
+/// complete structure's system.
+fn count_full_node_sets(p: &Problem, sets: &[&Vec<usize>]) -> u64 {
+    let free: std::collections::HashSet<usize> = (0..p.nodes.len())
+        .filter(|&n| !(p.nodes[n].is_grounded && p.nodes[n].fixities.iter().all(|&f| f)))
+        .collect();
+    2 * sets
+        .iter()
+        .filter(|s| {
+            let touched: std::collections::HashSet<usize> =
+                s.iter().flat_map(|&e| p.elements[e].nodes).collect();
+            free.iter().all(|n| touched.contains(n))
+        })
+        .count() as u64
 }

@@ -10,7 +10,8 @@ use clap::Args;
 
 use crate::problem::read_problem_file;
 use crate::search::{
-    plan_stiffness, Direction, HeuristicKind, SequenceError, SequenceRequest, Termination,
+    plan_stiffness, run_inline, Direction, Heuristic, HeuristicKind, Limits, SearchConfig,
+    SequenceError, SequenceRequest, SequenceSearch, StiffnessEvaluator, Termination,
 };
 use crate::sequence_file::{check_sequence, SequenceEntry};
 use crate::stiffness::{StiffnessChecker, StiffnessModel, DEFAULT_TOLERANCE_M};
@@ -26,6 +27,9 @@ pub struct BenchStiffnessArgs {
     /// Number of subsets (prefixes of a stiff sequence) in the sweep.
     #[arg(long, default_value_t = 100)]
     sweep: usize,
+    /// Seconds each recorded search may run (the replay part).
+    #[arg(long, default_value_t = 60.0)]
+    search_timeout: f64,
 }
 
 pub(crate) fn median(v: &mut [f64]) -> f64 {
@@ -36,6 +40,21 @@ pub(crate) fn median(v: &mut [f64]) -> f64 {
     v[v.len() / 2]
 }
 
+/// Seconds of one call.
+fn time_check(checker: &mut StiffnessChecker, set: &[usize]) -> f64 {
+    let t = Instant::now();
+    std::hint::black_box(checker.check(set));
+    t.elapsed().as_secs_f64()
+}
+
+fn ms(s: f64) -> f64 {
+    s * 1e3
+}
+
+/// Times STIFF three ways: the complete structure; a sweep over prefixes of
+/// a stiff sequence, each on a fresh active-node system ("cold") and on a
+/// cached one ("warm"); and the calls two real stiffness-only searches
+/// make, replayed in their order through one checker, as a search uses it.
 pub fn stiffness(a: BenchStiffnessArgs) -> anyhow::Result<ExitCode> {
     let loaded = load_problem(Some(&a.problem))?;
     let p = &loaded.problem;
@@ -51,25 +70,21 @@ pub fn stiffness(a: BenchStiffnessArgs) -> anyhow::Result<ExitCode> {
         m,
         model.free_dofs(),
         model.factor_nnz(),
-        setup * 1e3
+        ms(setup)
     );
     let all: Vec<usize> = (0..m).collect();
     for _ in 0..5 {
         checker.check(&all);
     }
     let mut times: Vec<f64> = (0..a.repeat.max(1))
-        .map(|_| {
-            let t = Instant::now();
-            std::hint::black_box(checker.check(&all));
-            t.elapsed().as_secs_f64()
-        })
+        .map(|_| time_check(&mut checker, &all))
         .collect();
     let full = checker.check(&all);
     println!(
         "full structure: median {:.3} ms over {} calls (min {:.3} ms); max translation {:.4} mm, stiff = {}",
-        median(&mut times) * 1e3,
+        ms(median(&mut times)),
         times.len(),
-        times[0] * 1e3,
+        ms(times[0]),
         full.max_translation_m.unwrap_or(f64::NAN) * 1e3,
         full.stiff
     );
@@ -86,27 +101,70 @@ pub fn stiffness(a: BenchStiffnessArgs) -> anyhow::Result<ExitCode> {
     let plan = plan_stiffness(p, &req)?;
     let order: Vec<usize> = plan.sequence.iter().map(|d| d.element).collect();
     let k = a.sweep.clamp(1, order.len());
-    let mut per_subset = Vec::with_capacity(k);
+    let mut cold_checker = StiffnessChecker::new(model.clone()).with_system_cache(0);
+    let mut whole_checker = StiffnessChecker::new(model.clone()).with_whole_pattern(true);
+    let (mut cold, mut warm, mut whole) = (vec![], vec![], vec![]);
     for i in 1..=k {
-        let len = i * order.len() / k;
-        let subset = &order[..len];
-        checker.check(subset);
+        let subset = &order[..i * order.len() / k];
+        cold_checker.check(subset);
         let mut reps: Vec<f64> = (0..5)
-            .map(|_| {
-                let t = Instant::now();
-                std::hint::black_box(checker.check(subset));
-                t.elapsed().as_secs_f64()
-            })
+            .map(|_| time_check(&mut cold_checker, subset))
             .collect();
-        per_subset.push(median(&mut reps));
+        cold.push(median(&mut reps));
+        checker.check(subset);
+        let mut reps: Vec<f64> = (0..5).map(|_| time_check(&mut checker, subset)).collect();
+        warm.push(median(&mut reps));
+        let mut reps: Vec<f64> = (0..5)
+            .map(|_| time_check(&mut whole_checker, subset))
+            .collect();
+        whole.push(median(&mut reps));
     }
+    let max = |v: &[f64]| v.iter().cloned().fold(0.0, f64::max);
     println!(
-        "sweep of {k} prefixes (sizes {}..{}): median {:.3} ms per call, max {:.3} ms",
+        "sweep of {k} prefixes (sizes {}..{}): median {:.3} ms per call cold (new active-node system each call, max {:.3} ms), {:.3} ms warm (cached system, max {:.3} ms)",
         order.len() / k,
         order.len(),
-        median(&mut per_subset.clone()) * 1e3,
-        per_subset.iter().cloned().fold(0.0, f64::max) * 1e3
+        ms(median(&mut cold.clone())),
+        ms(max(&cold)),
+        ms(median(&mut warm.clone())),
+        ms(max(&warm)),
     );
+    println!(
+        "  baseline, every subset on the whole pattern with untouched DOFs pinned: median {:.3} ms (cold {:.2}×, warm {:.2}× faster than it)",
+        ms(median(&mut whole.clone())),
+        median(&mut whole.clone()) / median(&mut cold.clone()),
+        median(&mut whole.clone()) / median(&mut warm.clone()),
+    );
+
+    // Replay: what a search asks, in its order.
+    for direction in [Direction::Regression, Direction::Progression] {
+        let mut evaluator = StiffnessEvaluator::new(
+            p,
+            StiffnessChecker::new(model.clone()).with_tolerance(DEFAULT_TOLERANCE_M),
+        );
+        evaluator.checker_mut().start_trace();
+        let h = Heuristic::euclidean(p);
+        let mut search = SequenceSearch::new(p, &h.values, SearchConfig::stiffness_only(direction));
+        let limits = Limits::with_timeout(Some(Duration::from_secs_f64(a.search_timeout)));
+        let termination = run_inline(&mut search, &mut evaluator, &limits, &mut |_| {}, None);
+        let trace = evaluator.checker_mut().take_trace();
+        let mut replay = StiffnessChecker::new(model.clone());
+        let mut per_call: Vec<f64> = trace.iter().map(|s| time_check(&mut replay, s)).collect();
+        let total: f64 = per_call.iter().sum();
+        let mut baseline = StiffnessChecker::new(model.clone()).with_whole_pattern(true);
+        let base_total: f64 = trace.iter().map(|s| time_check(&mut baseline, s)).sum();
+        println!(
+            "{direction:?} search ({termination:?}, euclidean): {} STIFF calls replayed in order: median {:.3} ms, mean {:.3} ms, p90 {:.3} ms; {} active-node systems built ({:.0} % of calls); whole-pattern baseline mean {:.3} ms ({:.2}×)",
+            trace.len(),
+            ms(median(&mut per_call)),
+            ms(total / trace.len().max(1) as f64),
+            ms(per_call.get(per_call.len() * 9 / 10).copied().unwrap_or(f64::NAN)),
+            replay.stats().systems_built,
+            100.0 * replay.stats().systems_built as f64 / trace.len().max(1) as f64,
+            ms(base_total / trace.len().max(1) as f64),
+            base_total / total,
+        );
+    }
     Ok(ExitCode::SUCCESS)
 }
 

@@ -87,6 +87,10 @@ impl StiffnessEvaluator {
         &self.stats
     }
 
+    pub fn checker_mut(&mut self) -> &mut StiffnessChecker {
+        &mut self.checker
+    }
+
     /// STIFF(G, P), memoised on P.
     pub fn verdict(&mut self, set: &PrintedSet) -> Verdict {
         if let Some(&v) = self.cache.get(set) {

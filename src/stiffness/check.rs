@@ -1,13 +1,14 @@
-//! STIFF(G, P): assemble the printed subset on the precomputed pattern,
-//! factorise numerically, solve, and compare the largest nodal translation
-//! with the tolerance.
+//! STIFF(G, P): assemble the printed subset, cut out the system of its
+//! active nodes (cached per active node set), factorise numerically, solve,
+//! and compare the largest nodal translation with the tolerance.
 
 use std::sync::Arc;
 
 use faer::dyn_stack::{MemBuffer, MemStack, StackReq};
 use faer::linalg::cholesky::llt::factor::LltRegularization;
-use faer::{Conj, MatMut, Par};
+use faer::{Conj, MatMut, Par, Side};
 
+use super::active_system::{ActiveSystem, ABSENT};
 use super::model::{StiffnessModel, FIXED};
 use crate::problem::validate::UnionFind;
 
@@ -61,47 +62,92 @@ impl StiffnessReport {
     }
 }
 
+/// Active-node systems a checker keeps by default (see
+/// [`StiffnessChecker::with_system_cache`]).
+pub const DEFAULT_SYSTEM_CACHE: usize = 8;
+
+/// Counters of one checker.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct CheckerStats {
+    /// STIFF calls.
+    pub calls: u64,
+    /// Calls that needed an active-node system not in the cache (a symbolic
+    /// factorisation).
+    pub systems_built: u64,
+}
+
 /// Reusable workspace for STIFF calls on one structure. Not `Sync`: give
 /// each thread its own checker over a shared [`StiffnessModel`].
 pub struct StiffnessChecker {
     model: Arc<StiffnessModel>,
     tolerance_m: f64,
+    /// Assembled values on the whole structure's lower pattern, and the load.
     values: Vec<f64>,
-    l_values: Vec<f64>,
     rhs: Vec<f64>,
+    /// The same cut down to the active system; `local_rhs` becomes the solution.
+    local_values: Vec<f64>,
+    local_rhs: Vec<f64>,
+    l_values: Vec<f64>,
     mem: MemBuffer,
+    mem_req: StackReq,
     node_active: Vec<bool>,
     uf: UnionFind,
     displacements: Vec<[f64; 6]>,
-    calls: u64,
+    /// Recently used active-node systems, most recent last, keyed by the
+    /// bitset of active nodes that have a free DOF.
+    systems: Vec<(Vec<u64>, Arc<ActiveSystem>)>,
+    system_cache: usize,
+    whole_pattern: bool,
+    key: Vec<u64>,
+    stats: CheckerStats,
+    /// Printed sets of the calls since [`Self::start_trace`], for benchmarks.
+    trace: Option<Vec<Vec<usize>>>,
 }
 
 impl StiffnessChecker {
     pub fn new(model: Arc<StiffnessModel>) -> Self {
-        let par = Par::Seq;
-        let req = StackReq::any_of(&[
-            model
-                .symbolic
-                .factorize_numeric_llt_scratch::<f64>(par, Default::default()),
-            model.symbolic.solve_in_place_scratch::<f64>(1, par),
-        ]);
         let n_nodes = model.n_nodes;
         StiffnessChecker {
             tolerance_m: DEFAULT_TOLERANCE_M,
-            values: vec![0.0; model.matrix.symbolic().row_idx().len()],
-            l_values: vec![0.0; model.symbolic.len_val()],
+            values: vec![0.0; model.lower.row_idx().len()],
             rhs: vec![0.0; model.n_free],
-            mem: MemBuffer::new(req),
+            local_values: Vec::new(),
+            local_rhs: Vec::new(),
+            l_values: Vec::new(),
+            mem: MemBuffer::new(StackReq::EMPTY),
+            mem_req: StackReq::EMPTY,
             node_active: vec![false; n_nodes],
             uf: UnionFind::new(n_nodes + 1),
             displacements: vec![[0.0; 6]; n_nodes],
-            calls: 0,
+            systems: Vec::new(),
+            system_cache: DEFAULT_SYSTEM_CACHE,
+            whole_pattern: false,
+            key: vec![0; n_nodes.div_ceil(64)],
+            stats: CheckerStats::default(),
+            trace: None,
             model,
         }
     }
 
     pub fn with_tolerance(mut self, tolerance_m: f64) -> Self {
         self.tolerance_m = tolerance_m;
+        self
+    }
+
+    /// Keep up to `systems` active-node systems besides the complete
+    /// structure's (0: build one for every call on a proper subset).
+    /// Only speed depends on it, never a result.
+    pub fn with_system_cache(mut self, systems: usize) -> Self {
+        self.system_cache = systems;
+        self.systems.truncate(systems);
+        self
+    }
+
+    /// Solve every subset on the complete structure's system instead, with
+    /// the DOFs of untouched nodes pinned (1 on the diagonal, zero load).
+    /// Same answers to rounding; the baseline the benchmark compares with.
+    pub fn with_whole_pattern(mut self, on: bool) -> Self {
+        self.whole_pattern = on;
         self
     }
 
@@ -115,7 +161,11 @@ impl StiffnessChecker {
 
     /// Number of STIFF calls made through this checker.
     pub fn calls(&self) -> u64 {
-        self.calls
+        self.stats.calls
+    }
+
+    pub fn stats(&self) -> CheckerStats {
+        self.stats
     }
 
     /// Per-node displacements (u_x, u_y, u_z, θ_x, θ_y, θ_z) of the last
@@ -124,10 +174,56 @@ impl StiffnessChecker {
         &self.displacements
     }
 
+    /// Records the printed set of every following call (benchmarks replay
+    /// a search's calls with it).
+    pub fn start_trace(&mut self) {
+        self.trace = Some(Vec::new());
+    }
+
+    /// The sets recorded since [`Self::start_trace`], in call order; stops recording.
+    pub fn take_trace(&mut self) -> Vec<Vec<usize>> {
+        self.trace.take().unwrap_or_default()
+    }
+
+    /// The system of the nodes marked in `node_active`: the complete
+    /// structure's, a cached one, or a new one.
+    fn active_system(&mut self) -> Arc<ActiveSystem> {
+        let m = &self.model;
+        self.key.fill(0);
+        let mut active_free_nodes = 0usize;
+        for (n, dofs) in m.node_dofs.iter().enumerate() {
+            if self.node_active[n] && dofs.iter().any(|&d| d != FIXED) {
+                self.key[n / 64] |= 1 << (n % 64);
+                active_free_nodes += 1;
+            }
+        }
+        if active_free_nodes == m.free_nodes || self.whole_pattern {
+            return Arc::clone(&m.complete);
+        }
+        if let Some(i) = self.systems.iter().position(|(k, _)| *k == self.key) {
+            let entry = self.systems.remove(i);
+            let system = Arc::clone(&entry.1);
+            self.systems.push(entry);
+            return system;
+        }
+        self.stats.systems_built += 1;
+        let system = Arc::new(ActiveSystem::new(m, &self.node_active));
+        if self.system_cache > 0 {
+            if self.systems.len() >= self.system_cache {
+                self.systems.remove(0);
+            }
+            self.systems.push((self.key.clone(), Arc::clone(&system)));
+        }
+        system
+    }
+
     /// STIFF(G, P) for the printed elements `printed` (indices into the
     /// problem's element list, each at most once).
     pub fn check(&mut self, printed: &[usize]) -> StiffnessReport {
-        self.calls += 1;
+        self.stats.calls += 1;
+        if let Some(trace) = &mut self.trace {
+            trace.push(printed.to_vec());
+        }
         let m = Arc::clone(&self.model);
         let mut report = StiffnessReport {
             stiff: true,
@@ -173,7 +269,8 @@ impl StiffnessChecker {
             return report;
         }
 
-        // Assemble on the full pattern.
+        // Assemble on the whole structure's pattern, then cut out the
+        // system of the active nodes.
         self.values.fill(0.0);
         self.rhs.fill(0.0);
         for &e in printed {
@@ -186,44 +283,57 @@ impl StiffnessChecker {
                 self.rhs[d as usize] += v;
             }
         }
-        for (n, dofs) in m.node_dofs.iter().enumerate() {
-            if !self.node_active[n] {
-                for &d in dofs {
-                    if d != FIXED {
-                        self.values[m.diag_pos[d as usize] as usize] = 1.0;
+        let system = self.active_system();
+        if let Some(symbolic) = &system.symbolic {
+            self.local_values.clear();
+            self.local_values
+                .extend(system.gather.iter().map(|&k| self.values[k as usize]));
+            self.local_rhs.clear();
+            self.local_rhs
+                .extend(system.global_of.iter().map(|&g| self.rhs[g as usize]));
+            if self.whole_pattern {
+                // The diagonal is each column's first entry of the lower pattern.
+                let col_ptr = system.lower.col_ptr();
+                for (n, dofs) in m.node_dofs.iter().enumerate() {
+                    if !self.node_active[n] {
+                        for &d in dofs.iter().filter(|&&d| d != FIXED) {
+                            self.local_values[col_ptr[d as usize]] = 1.0;
+                        }
                     }
                 }
             }
-        }
-
-        let stack = MemStack::new(&mut self.mem);
-        let a = faer::sparse::SparseColMatRef::new(m.matrix.symbolic(), &self.values);
-        let llt = match m.symbolic.factorize_numeric_llt(
-            &mut self.l_values,
-            a,
-            m.side,
-            LltRegularization::default(),
-            Par::Seq,
-            stack,
-            Default::default(),
-        ) {
-            Ok(llt) => llt,
-            Err(_) => {
-                report.stiff = false;
-                report.max_translation_m = None;
-                report.max_rotation_rad = None;
-                report.failure = Some(NotStiff::Singular);
-                return report;
+            self.l_values.resize(symbolic.len_val(), 0.0);
+            if self.mem_req.or(system.scratch) != self.mem_req {
+                self.mem_req = self.mem_req.or(system.scratch);
+                self.mem = MemBuffer::new(self.mem_req);
             }
-        };
-        let n = m.n_free;
-        let stack = MemStack::new(&mut self.mem);
-        llt.solve_in_place_with_conj(
-            Conj::No,
-            MatMut::from_column_major_slice_mut(&mut self.rhs, n, 1),
-            Par::Seq,
-            stack,
-        );
+            let a = faer::sparse::SparseColMatRef::new(system.lower.as_ref(), &self.local_values);
+            let llt = match symbolic.factorize_numeric_llt(
+                &mut self.l_values,
+                a,
+                Side::Lower,
+                LltRegularization::default(),
+                Par::Seq,
+                MemStack::new(&mut self.mem),
+                Default::default(),
+            ) {
+                Ok(llt) => llt,
+                Err(_) => {
+                    report.stiff = false;
+                    report.max_translation_m = None;
+                    report.max_rotation_rad = None;
+                    report.failure = Some(NotStiff::Singular);
+                    return report;
+                }
+            };
+            let n = system.dofs();
+            llt.solve_in_place_with_conj(
+                Conj::No,
+                MatMut::from_column_major_slice_mut(&mut self.local_rhs, n, 1),
+                Par::Seq,
+                MemStack::new(&mut self.mem),
+            );
+        }
 
         let (mut max_t, mut max_node, mut max_r) = (0.0f64, None, 0.0f64);
         for (node, dofs) in m.node_dofs.iter().enumerate() {
@@ -233,7 +343,9 @@ impl StiffnessChecker {
             let mut u = [0.0; 6];
             for k in 0..6 {
                 if dofs[k] != FIXED {
-                    u[k] = self.rhs[dofs[k] as usize];
+                    let l = system.local_of[dofs[k] as usize];
+                    debug_assert!(l != ABSENT, "active node's DOF in its system");
+                    u[k] = self.local_rhs[l as usize];
                 }
             }
             self.displacements[node] = u;

@@ -2,11 +2,15 @@
 //! check, with faer's sparse Cholesky. Matches the reference checker
 //! conmech's conventions (see DESIGN.md, "Stiffness model").
 
+mod active_system;
 mod check;
 pub mod element;
 mod model;
 
-pub use check::{NotStiff, StiffnessChecker, StiffnessReport, DEFAULT_TOLERANCE_M};
+pub use check::{
+    CheckerStats, NotStiff, StiffnessChecker, StiffnessReport, DEFAULT_SYSTEM_CACHE,
+    DEFAULT_TOLERANCE_M,
+};
 pub use model::StiffnessModel;
 
 use std::sync::Arc;

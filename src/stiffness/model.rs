@@ -1,20 +1,19 @@
 //! What does not change between STIFF calls on subsets of one structure:
 //! element matrices and loads, the free-DOF numbering, one fill-reducing
-//! ordering and one symbolic Cholesky factorisation of the *whole*
-//! structure's pattern, and for every element the positions its entries
-//! scatter to. A subset is solved on that same pattern: absent elements
-//! contribute zeros and DOFs of untouched nodes are pinned (1 on the
-//! diagonal, zero load), which leaves the active DOFs' solution unchanged.
+//! ordering of the *whole* structure, its matrix pattern, and for every
+//! element the positions its entries scatter to in that pattern.
+//!
+//! A subset is solved on the rows and columns of its active DOFs only (see
+//! [`super::active_system`]), in the same order restricted to them, so one
+//! AMD ordering serves every subset.
+
+use std::sync::Arc;
 
 use faer::dyn_stack::{MemBuffer, MemStack};
 use faer::sparse::linalg::amd;
-use faer::sparse::linalg::cholesky::{
-    factorize_symbolic_cholesky, CholeskySymbolicParams, SymbolicCholesky, SymbolicCholeskyRaw,
-    SymmetricOrdering,
-};
-use faer::sparse::{SparseColMat, SymbolicSparseColMat, SymbolicSparseColMatRef};
-use faer::Side;
+use faer::sparse::{SymbolicSparseColMat, SymbolicSparseColMatRef};
 
+use super::active_system::ActiveSystem;
 use super::element::{global_stiffness, self_weight_load};
 use crate::problem::Problem;
 
@@ -29,8 +28,10 @@ pub struct StiffnessModel {
     /// Per node, the (permuted) index of each of its 6 DOFs, or [`FIXED`].
     pub(crate) node_dofs: Vec<[u32; 6]>,
     pub(crate) n_free: usize,
+    /// Nodes with at least one free DOF.
+    pub(crate) free_nodes: usize,
     /// Element e's stiffness entries: `entry_pos[entry_ptr[e]..entry_ptr[e+1]]`
-    /// index into the matrix values, `entry_val` holds what to add.
+    /// index into the values of [`Self::lower`], `entry_val` holds what to add.
     pub(crate) entry_ptr: Vec<usize>,
     pub(crate) entry_pos: Vec<u32>,
     pub(crate) entry_val: Vec<f64>,
@@ -38,12 +39,13 @@ pub struct StiffnessModel {
     pub(crate) load_ptr: Vec<usize>,
     pub(crate) load_dof: Vec<u32>,
     pub(crate) load_val: Vec<f64>,
-    /// Position of each free DOF's diagonal entry in the matrix values.
-    pub(crate) diag_pos: Vec<u32>,
-    /// Matrix pattern (permuted, on the side the factorisation reads).
-    pub(crate) matrix: SparseColMat<usize, f64>,
-    pub(crate) side: Side,
-    pub(crate) symbolic: SymbolicCholesky<usize>,
+    /// Lower triangle of the whole structure's matrix pattern, permuted
+    /// (rows sorted in each column): what assembly writes into.
+    pub(crate) lower: SymbolicSparseColMat<usize>,
+    /// Upper triangle of the same pattern: what the symbolic factorisation reads.
+    pub(crate) upper: SymbolicSparseColMat<usize>,
+    /// The system with every node active (the complete structure).
+    pub(crate) complete: Arc<ActiveSystem>,
 }
 
 impl std::fmt::Debug for StiffnessModel {
@@ -52,7 +54,7 @@ impl std::fmt::Debug for StiffnessModel {
             .field("nodes", &self.n_nodes)
             .field("elements", &self.element_nodes.len())
             .field("free_dofs", &self.n_free)
-            .field("factor_nnz", &self.symbolic.len_val())
+            .field("factor_nnz", &self.factor_nnz())
             .finish()
     }
 }
@@ -116,62 +118,30 @@ impl StiffnessModel {
             })
             .collect();
 
-        // The symbolic factorisation reads one triangle; find out which on the
-        // upper pattern, then build the pattern on that side.
-        let build = |side: Side| -> SparseColMat<usize, f64> {
-            let mut cols: Vec<Vec<usize>> = (0..n_free).map(|j| vec![j]).collect();
-            for e in 0..n_el {
-                let dofs = el_dofs(&node_dofs, e);
-                for &a in &dofs {
-                    for &b in &dofs {
-                        if a != FIXED && b != FIXED && a < b {
-                            let (r, c) = match side {
-                                Side::Upper => (a as usize, b as usize),
-                                Side::Lower => (b as usize, a as usize),
-                            };
-                            cols[c].push(r);
-                        }
+        // Both triangles of the permuted pattern.
+        let mut lower_cols: Vec<Vec<usize>> = (0..n_free).map(|j| vec![j]).collect();
+        let mut upper_cols = lower_cols.clone();
+        for e in 0..n_el {
+            let dofs = el_dofs(&node_dofs, e);
+            for &a in &dofs {
+                for &b in &dofs {
+                    if a != FIXED && b != FIXED && a < b {
+                        // (row, col): lower holds (b, a), upper holds (a, b).
+                        lower_cols[a as usize].push(b as usize);
+                        upper_cols[b as usize].push(a as usize);
                     }
                 }
             }
-            let sym = csc_from_columns(n_free, &mut cols);
-            let nnz = sym.row_idx().len();
-            SparseColMat::new(sym, vec![0.0; nnz])
-        };
-        let upper = build(Side::Upper);
-        let symbolic = factorize_symbolic_cholesky(
-            upper.symbolic(),
-            Side::Upper,
-            SymmetricOrdering::Identity,
-            // Supernodal always: faer's automatic choice picks the simplicial
-            // kernel for these frames, 2.6× slower on klein_bottle (1.45 vs 0.57 ms).
-            CholeskySymbolicParams {
-                supernodal_flop_ratio_threshold:
-                    faer::sparse::linalg::SupernodalThreshold::FORCE_SUPERNODAL,
-                ..Default::default()
-            },
-        )
-        .expect("symbolic Cholesky of a valid pattern");
-        let side = match symbolic.raw() {
-            SymbolicCholeskyRaw::Simplicial(_) => Side::Upper,
-            SymbolicCholeskyRaw::Supernodal(_) => Side::Lower,
-        };
-        let matrix = if side == Side::Upper {
-            upper
-        } else {
-            build(Side::Lower)
-        };
+        }
+        let lower = csc_from_columns(n_free, &mut lower_cols);
+        let upper = csc_from_columns(n_free, &mut upper_cols);
 
         let position = |r: usize, c: usize| -> u32 {
-            let (r, c) = match side {
-                Side::Upper => (r.min(c), r.max(c)),
-                Side::Lower => (r.max(c), r.min(c)),
-            };
-            let cp = matrix.symbolic().col_ptr();
-            let rows = &matrix.symbolic().row_idx()[cp[c]..cp[c + 1]];
+            let (r, c) = (r.max(c), r.min(c));
+            let cp = lower.col_ptr();
+            let rows = &lower.row_idx()[cp[c]..cp[c + 1]];
             (cp[c] + rows.binary_search(&r).expect("entry in pattern")) as u32
         };
-        let diag_pos = (0..n_free).map(|j| position(j, j)).collect();
 
         let mut entry_ptr = vec![0usize];
         let (mut entry_pos, mut entry_val) = (Vec::new(), Vec::new());
@@ -200,10 +170,14 @@ impl StiffnessModel {
             load_ptr.push(load_dof.len());
         }
 
-        StiffnessModel {
+        let mut model = StiffnessModel {
             n_nodes,
             element_nodes: problem.elements.iter().map(|e| e.nodes).collect(),
             grounded: problem.nodes.iter().map(|n| n.is_grounded).collect(),
+            free_nodes: node_dofs
+                .iter()
+                .filter(|d| d.iter().any(|&k| k != FIXED))
+                .count(),
             node_dofs,
             n_free,
             entry_ptr,
@@ -212,11 +186,13 @@ impl StiffnessModel {
             load_ptr,
             load_dof,
             load_val,
-            diag_pos,
-            matrix,
-            side,
-            symbolic,
-        }
+            lower,
+            upper,
+            complete: Arc::new(ActiveSystem::empty()),
+        };
+        let all = vec![true; n_nodes];
+        model.complete = Arc::new(ActiveSystem::new(&model, &all));
+        model
     }
 
     /// Number of unknowns of the full structure's system.
@@ -224,9 +200,9 @@ impl StiffnessModel {
         self.n_free
     }
 
-    /// Nonzeros of the Cholesky factor of the full pattern.
+    /// Nonzeros of the Cholesky factor of the complete structure.
     pub fn factor_nnz(&self) -> usize {
-        self.symbolic.len_val()
+        self.complete.factor_nnz()
     }
 
     pub fn element_count(&self) -> usize {
