@@ -331,3 +331,72 @@ fn count_full_node_sets(p: &Problem, sets: &[&Vec<usize>]) -> u64 {
         })
         .count() as u64
 }
+
+#[test]
+fn partial_refactorisation_gives_the_bits_of_a_full_one() {
+    let p = lattice_tower(6, 60.0, 40.0);
+    let m = p.elements.len();
+    let all: Vec<usize> = (0..m).collect();
+    // Sets on the complete structure's nodes: all elements but one or two,
+    // so consecutive calls share the system and differ in a few columns.
+    let mut sets = vec![all.clone()];
+    for e in (0..m).step_by(5) {
+        sets.push(all.iter().copied().filter(|&x| x != e).collect());
+        sets.push(
+            all.iter()
+                .copied()
+                .filter(|&x| x != e && x != (e * 7 + 3) % m)
+                .collect(),
+        );
+    }
+    let mut partial = checker_for(&p, 1.0);
+    let mut full = checker_for(&p, 1.0).with_partial_refactor(false);
+    for s in &sets {
+        let (a, b) = (partial.check(s), full.check(s));
+        assert_eq!(a, b);
+        assert_eq!(partial.displacements(), full.displacements());
+    }
+    let st = partial.stats();
+    assert!(
+        st.supernodes_computed < st.supernodes_total,
+        "some supernodes were reused: {st:?}"
+    );
+    assert_eq!(
+        full.stats().supernodes_computed,
+        full.stats().supernodes_total
+    );
+}
+
+#[test]
+fn a_singular_set_between_two_good_ones_leaves_no_stale_factor() {
+    // Node 0 is a pin (translations fixed), node 1 fully fixed. Without the
+    // bar to node 1 the frame swings about the pin: singular. Node 1 has no
+    // free DOF, so all three sets share one system.
+    let pts = vec![
+        (
+            [0.0, 0.0, 0.0],
+            true,
+            [true, true, true, false, false, false],
+        ),
+        ([400.0, 0.0, 0.0], true, [true; 6]),
+        ([0.0, 0.0, 300.0], false, [false; 6]),
+        ([400.0, 0.0, 300.0], false, [false; 6]),
+    ];
+    let els = [[0, 2], [2, 3], [1, 3]]
+        .iter()
+        .map(|&nodes| Element {
+            nodes,
+            layer_id: None,
+        })
+        .collect();
+    let p = Problem::from_parts("pin".into(), pts, els, Material::pla_rod(), [0.0; 3]);
+    let mut c = checker_for(&p, 1.0);
+    let good = c.check(&[0, 1, 2]);
+    assert!(good.stiff, "{}", good.reason());
+    let swinging = c.check(&[0, 1]);
+    assert_eq!(swinging.failure, Some(NotStiff::Singular));
+    assert!(swinging.max_translation_m.is_none());
+    let again = c.check(&[0, 1, 2]);
+    assert_eq!(again, good);
+    assert_eq!(c.stats().systems_built, 0, "one system throughout");
+}

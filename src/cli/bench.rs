@@ -51,10 +51,11 @@ fn ms(s: f64) -> f64 {
     s * 1e3
 }
 
-/// Times STIFF three ways: the complete structure; a sweep over prefixes of
-/// a stiff sequence, each on a fresh active-node system ("cold") and on a
-/// cached one ("warm"); and the calls two real stiffness-only searches
-/// make, replayed in their order through one checker, as a search uses it.
+/// Times STIFF on the complete structure, on a sweep over prefixes of a
+/// stiff sequence, and on the calls two real stiffness-only searches make,
+/// replayed in their order through one checker as a search uses it. Each
+/// against the baseline: every subset on the whole pattern, with faer's
+/// full numeric factorisation every call.
 pub fn stiffness(a: BenchStiffnessArgs) -> anyhow::Result<ExitCode> {
     let loaded = load_problem(Some(&a.problem))?;
     let p = &loaded.problem;
@@ -62,7 +63,6 @@ pub fn stiffness(a: BenchStiffnessArgs) -> anyhow::Result<ExitCode> {
     let t = Instant::now();
     let model = Arc::new(StiffnessModel::new(p));
     let setup = t.elapsed().as_secs_f64();
-    let mut checker = StiffnessChecker::new(model.clone());
     println!(
         "{}: {} nodes, {} elements, {} free DOF, factor nnz {} (setup {:.2} ms: element matrices, AMD, symbolic)",
         p.name,
@@ -72,21 +72,43 @@ pub fn stiffness(a: BenchStiffnessArgs) -> anyhow::Result<ExitCode> {
         model.factor_nnz(),
         ms(setup)
     );
+    let checker = || StiffnessChecker::new(model.clone());
+    let baseline = || StiffnessChecker::new(model.clone()).with_whole_pattern(true);
+    let fresh = || StiffnessChecker::new(model.clone()).with_partial_refactor(false);
+
+    // The complete structure, a call on its own (nothing to reuse).
     let all: Vec<usize> = (0..m).collect();
-    for _ in 0..5 {
-        checker.check(&all);
-    }
-    let mut times: Vec<f64> = (0..a.repeat.max(1))
-        .map(|_| time_check(&mut checker, &all))
-        .collect();
-    let full = checker.check(&all);
+    let repeat = a.repeat.max(1);
+    let timed = |c: &mut StiffnessChecker| -> f64 {
+        c.check(&all);
+        let mut t: Vec<f64> = (0..repeat).map(|_| time_check(c, &all)).collect();
+        median(&mut t)
+    };
+    let full_fresh = timed(&mut fresh());
+    let full_base = timed(&mut baseline());
+    let report = checker().check(&all);
     println!(
-        "full structure: median {:.3} ms over {} calls (min {:.3} ms); max translation {:.4} mm, stiff = {}",
-        ms(median(&mut times)),
-        times.len(),
-        ms(times[0]),
-        full.max_translation_m.unwrap_or(f64::NAN) * 1e3,
-        full.stiff
+        "complete structure, one call: {:.3} ms (faer's numeric factorisation: {:.3} ms, {:.2}×); max translation {:.4} mm, stiff = {}",
+        ms(full_fresh),
+        ms(full_base),
+        full_base / full_fresh,
+        report.max_translation_m.unwrap_or(f64::NAN) * 1e3,
+        report.stiff
+    );
+    // The complete structure right after the structure less one element:
+    // REGRESSION's first steps. Partial refactorisation applies.
+    let mut neighbour_times = Vec::new();
+    let mut c = checker();
+    for e in (0..m).step_by((m / 50).max(1)) {
+        let less: Vec<usize> = (0..m).filter(|&x| x != e).collect();
+        c.check(&less);
+        neighbour_times.push(time_check(&mut c, &all));
+    }
+    println!(
+        "complete structure after the structure less one element: median {:.3} ms over {} elements ({:.2}× faster than the one-off call)",
+        ms(median(&mut neighbour_times.clone())),
+        neighbour_times.len(),
+        full_fresh / median(&mut neighbour_times),
     );
 
     // Sweep: prefixes of a stiff progression plan, the sets a search really asks about.
@@ -101,40 +123,51 @@ pub fn stiffness(a: BenchStiffnessArgs) -> anyhow::Result<ExitCode> {
     let plan = plan_stiffness(p, &req)?;
     let order: Vec<usize> = plan.sequence.iter().map(|d| d.element).collect();
     let k = a.sweep.clamp(1, order.len());
-    let mut cold_checker = StiffnessChecker::new(model.clone()).with_system_cache(0);
-    let mut whole_checker = StiffnessChecker::new(model.clone()).with_whole_pattern(true);
-    let (mut cold, mut warm, mut whole) = (vec![], vec![], vec![]);
+    let mut cold = StiffnessChecker::new(model.clone()).with_system_cache(0);
+    let (mut warm, mut next, mut base) = (fresh(), checker(), baseline());
+    let (mut t_cold, mut t_warm, mut t_next, mut t_base) = (vec![], vec![], vec![], vec![]);
     for i in 1..=k {
-        let subset = &order[..i * order.len() / k];
-        cold_checker.check(subset);
-        let mut reps: Vec<f64> = (0..5)
-            .map(|_| time_check(&mut cold_checker, subset))
-            .collect();
-        cold.push(median(&mut reps));
-        checker.check(subset);
-        let mut reps: Vec<f64> = (0..5).map(|_| time_check(&mut checker, subset)).collect();
-        warm.push(median(&mut reps));
-        let mut reps: Vec<f64> = (0..5)
-            .map(|_| time_check(&mut whole_checker, subset))
-            .collect();
-        whole.push(median(&mut reps));
+        let len = (i * order.len() / k).max(1);
+        let subset = &order[..len];
+        let before = &order[..len - 1];
+        // Median of 5 calls on `subset`, each right after a call on `prime`.
+        let one = |c: &mut StiffnessChecker, prime: &[usize]| {
+            let mut t: Vec<f64> = (0..5)
+                .map(|_| {
+                    c.check(prime);
+                    time_check(c, subset)
+                })
+                .collect();
+            median(&mut t)
+        };
+        t_cold.push(one(&mut cold, subset));
+        t_warm.push(one(&mut warm, subset));
+        t_next.push(one(&mut next, before));
+        t_base.push(one(&mut base, subset));
     }
+    let med = |v: &[f64]| median(&mut v.to_vec());
     let max = |v: &[f64]| v.iter().cloned().fold(0.0, f64::max);
     println!(
-        "sweep of {k} prefixes (sizes {}..{}): median {:.3} ms per call cold (new active-node system each call, max {:.3} ms), {:.3} ms warm (cached system, max {:.3} ms)",
+        "sweep of {k} prefixes (sizes {}..{}), median per call (max):",
         order.len() / k,
-        order.len(),
-        ms(median(&mut cold.clone())),
-        ms(max(&cold)),
-        ms(median(&mut warm.clone())),
-        ms(max(&warm)),
+        order.len()
     );
-    println!(
-        "  baseline, every subset on the whole pattern with untouched DOFs pinned: median {:.3} ms (cold {:.2}×, warm {:.2}× faster than it)",
-        ms(median(&mut whole.clone())),
-        median(&mut whole.clone()) / median(&mut cold.clone()),
-        median(&mut whole.clone()) / median(&mut warm.clone()),
-    );
+    for (what, v) in [
+        ("a new active-node system each call", &t_cold),
+        ("cached system, full numeric factorisation", &t_warm),
+        (
+            "cached system, right after the prefix one shorter (partial refactorisation)",
+            &t_next,
+        ),
+        ("baseline: whole pattern, pinned DOFs, faer", &t_base),
+    ] {
+        println!(
+            "  {what}: {:.3} ms ({:.3} ms), {:.2}× faster than the baseline",
+            ms(med(v)),
+            ms(max(v)),
+            med(&t_base) / med(v)
+        );
+    }
 
     // Replay: what a search asks, in its order.
     for direction in [Direction::Regression, Direction::Progression] {
@@ -148,22 +181,44 @@ pub fn stiffness(a: BenchStiffnessArgs) -> anyhow::Result<ExitCode> {
         let limits = Limits::with_timeout(Some(Duration::from_secs_f64(a.search_timeout)));
         let termination = run_inline(&mut search, &mut evaluator, &limits, &mut |_| {}, None);
         let trace = evaluator.checker_mut().take_trace();
-        let mut replay = StiffnessChecker::new(model.clone());
-        let mut per_call: Vec<f64> = trace.iter().map(|s| time_check(&mut replay, s)).collect();
-        let total: f64 = per_call.iter().sum();
-        let mut baseline = StiffnessChecker::new(model.clone()).with_whole_pattern(true);
-        let base_total: f64 = trace.iter().map(|s| time_check(&mut baseline, s)).sum();
+        let calls = trace.len().max(1) as f64;
         println!(
-            "{direction:?} search ({termination:?}, euclidean): {} STIFF calls replayed in order: median {:.3} ms, mean {:.3} ms, p90 {:.3} ms; {} active-node systems built ({:.0} % of calls); whole-pattern baseline mean {:.3} ms ({:.2}×)",
-            trace.len(),
-            ms(median(&mut per_call)),
-            ms(total / trace.len().max(1) as f64),
-            ms(per_call.get(per_call.len() * 9 / 10).copied().unwrap_or(f64::NAN)),
-            replay.stats().systems_built,
-            100.0 * replay.stats().systems_built as f64 / trace.len().max(1) as f64,
-            ms(base_total / trace.len().max(1) as f64),
-            base_total / total,
+            "{direction:?} search (euclidean, {termination:?}): {} STIFF calls replayed in order, per call:",
+            trace.len()
         );
+        let mut base_mean = f64::NAN;
+        for (what, mut c) in [
+            ("baseline: whole pattern, pinned DOFs, faer", baseline()),
+            ("active-node systems, full numeric factorisation", fresh()),
+            (
+                "active-node systems, partial refactorisation (default)",
+                checker(),
+            ),
+        ] {
+            let mut per_call: Vec<f64> = trace.iter().map(|s| time_check(&mut c, s)).collect();
+            let mean = per_call.iter().sum::<f64>() / calls;
+            if base_mean.is_nan() {
+                base_mean = mean;
+            }
+            let st = c.stats();
+            let redone = if st.supernodes_total > 0 {
+                format!(
+                    ", {:.0} % of supernodes computed",
+                    100.0 * st.supernodes_computed as f64 / st.supernodes_total as f64
+                )
+            } else {
+                String::new()
+            };
+            let p90 = per_call.len() * 9 / 10;
+            println!(
+                "  {what}: mean {:.3} ms, median {:.3} ms, p90 {:.3} ms ({:.2}× faster than the baseline's mean; {} systems built{redone})",
+                ms(mean),
+                ms(median(&mut per_call)),
+                ms(per_call.get(p90).copied().unwrap_or(f64::NAN)),
+                base_mean / mean,
+                st.systems_built,
+            );
+        }
     }
     Ok(ExitCode::SUCCESS)
 }

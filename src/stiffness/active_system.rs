@@ -15,20 +15,17 @@
 //! were checked before, so a verdict is the same in every executor.
 
 use faer::dyn_stack::StackReq;
-use faer::sparse::linalg::cholesky::{
-    factorize_symbolic_cholesky, CholeskySymbolicParams, SymbolicCholesky, SymbolicCholeskyRaw,
-    SymmetricOrdering,
-};
-use faer::sparse::linalg::SupernodalThreshold;
+use faer::sparse::linalg::cholesky::SymbolicCholesky;
 use faer::sparse::SymbolicSparseColMat;
-use faer::{Par, Side};
+use faer::Par;
 
 use super::model::{StiffnessModel, FIXED};
+use super::supernodal_llt::{SupernodalPlan, SupernodalStructure};
 
 /// Marks a global DOF that is not in this system.
 pub(crate) const ABSENT: u32 = u32::MAX;
 
-/// The free DOFs of the active nodes, their matrix pattern and symbolic factor.
+/// The free DOFs of the active nodes, their matrix pattern and factor structure.
 pub(crate) struct ActiveSystem {
     /// Global (permuted) free DOF → index in this system, or [`ABSENT`].
     pub(crate) local_of: Vec<u32>,
@@ -38,23 +35,38 @@ pub(crate) struct ActiveSystem {
     /// structure's assembled value `gather[k]`.
     pub(crate) lower: SymbolicSparseColMat<usize>,
     pub(crate) gather: Vec<u32>,
-    /// `None` when the active nodes have no free DOF (everything printed sits
-    /// on fully fixed supports).
-    pub(crate) symbolic: Option<SymbolicCholesky<usize>>,
-    /// Workspace of the numeric factorisation and the solve.
+    /// The numeric factorisation's plan; `None` when the active nodes have
+    /// no free DOF (everything printed sits on fully fixed supports).
+    pub(crate) plan: Option<SupernodalPlan>,
+    /// faer's symbolic factorisation, kept for the complete structure only
+    /// (the benchmark's baseline factorises with it).
+    pub(crate) faer_symbolic: Option<SymbolicCholesky<usize>>,
+    /// Workspace of the numeric factorisations.
     pub(crate) scratch: StackReq,
 }
 
 impl ActiveSystem {
-    /// The system of no DOF at all.
-    pub(crate) fn empty() -> Self {
+    /// The complete structure's system: every free DOF, in order, with the
+    /// structure of faer's symbolic factorisation of the whole pattern.
+    pub(crate) fn complete(
+        lower: &SymbolicSparseColMat<usize>,
+        structure: SupernodalStructure,
+        faer_symbolic: SymbolicCholesky<usize>,
+    ) -> Self {
+        let n = lower.ncols();
+        let plan = (n > 0).then(|| SupernodalPlan::new(structure, lower));
         ActiveSystem {
-            local_of: Vec::new(),
-            global_of: Vec::new(),
-            lower: SymbolicSparseColMat::new_checked(0, 0, vec![0], None, Vec::new()),
-            gather: Vec::new(),
-            symbolic: None,
-            scratch: StackReq::EMPTY,
+            local_of: (0..n as u32).collect(),
+            global_of: (0..n as u32).collect(),
+            lower: lower.clone(),
+            gather: (0..lower.row_idx().len() as u32).collect(),
+            scratch: StackReq::any_of(&[
+                plan.as_ref().map_or(StackReq::EMPTY, |p| p.scratch()),
+                faer_symbolic.factorize_numeric_llt_scratch::<f64>(Par::Seq, Default::default()),
+                faer_symbolic.solve_in_place_scratch::<f64>(1, Par::Seq),
+            ]),
+            plan,
+            faer_symbolic: Some(faer_symbolic),
         }
     }
 
@@ -71,7 +83,7 @@ impl ActiveSystem {
             }
         }
         // Number in global order, so the structure's ordering carries over.
-        let mut global_of = Vec::new();
+        let mut global_of = Vec::with_capacity(model.n_free);
         for (g, l) in local_of.iter_mut().enumerate() {
             if *l != ABSENT {
                 *l = global_of.len() as u32;
@@ -79,66 +91,36 @@ impl ActiveSystem {
             }
         }
         let n = global_of.len();
-        if n == 0 {
-            return ActiveSystem {
-                local_of,
-                ..ActiveSystem::empty()
-            };
-        }
 
-        // Cut both triangles out of the structure's pattern.
-        let cut = |pattern: &SymbolicSparseColMat<usize>, gather: Option<&mut Vec<u32>>| {
-            let (cp, ri) = (pattern.col_ptr(), pattern.row_idx());
-            let mut col_ptr = Vec::with_capacity(n + 1);
-            let mut row_idx = Vec::new();
-            let mut positions = Vec::new();
-            col_ptr.push(0);
-            for &g in &global_of {
-                let g = g as usize;
-                for k in cp[g]..cp[g + 1] {
-                    let l = local_of[ri[k]];
-                    if l != ABSENT {
-                        row_idx.push(l as usize);
-                        positions.push(k as u32);
-                    }
+        // Cut the lower triangle out of the structure's pattern.
+        let (cp, ri) = (model.lower.col_ptr(), model.lower.row_idx());
+        let mut col_ptr = Vec::with_capacity(n + 1);
+        let mut row_idx = Vec::with_capacity(ri.len());
+        let mut gather = Vec::with_capacity(ri.len());
+        col_ptr.push(0);
+        for &g in &global_of {
+            let g = g as usize;
+            for (k, &r) in ri.iter().enumerate().take(cp[g + 1]).skip(cp[g]) {
+                let l = local_of[r];
+                if l != ABSENT {
+                    row_idx.push(l as usize);
+                    gather.push(k as u32);
                 }
-                col_ptr.push(row_idx.len());
             }
-            if let Some(gather) = gather {
-                *gather = positions;
-            }
-            // Rows stay sorted: the renumbering keeps the global order.
-            SymbolicSparseColMat::new_checked(n, n, col_ptr, None, row_idx)
-        };
-        let mut gather = Vec::new();
-        let lower = cut(&model.lower, Some(&mut gather));
-        let upper = cut(&model.upper, None);
-
-        let symbolic = factorize_symbolic_cholesky(
-            upper.as_ref(),
-            Side::Upper,
-            // Already in a fill-reducing order (the structure's AMD).
-            SymmetricOrdering::Identity,
-            // Supernodal always: faer's automatic choice picks the simplicial
-            // kernel for these frames, 2.6× slower on klein_bottle (1.45 vs 0.57 ms).
-            CholeskySymbolicParams {
-                supernodal_flop_ratio_threshold: SupernodalThreshold::FORCE_SUPERNODAL,
-                ..Default::default()
-            },
-        )
-        .expect("symbolic Cholesky of a valid pattern");
-        debug_assert!(matches!(symbolic.raw(), SymbolicCholeskyRaw::Supernodal(_)));
-        let scratch = StackReq::any_of(&[
-            symbolic.factorize_numeric_llt_scratch::<f64>(Par::Seq, Default::default()),
-            symbolic.solve_in_place_scratch::<f64>(1, Par::Seq),
-        ]);
+            col_ptr.push(row_idx.len());
+        }
+        // Rows stay sorted: the renumbering keeps the global order.
+        let lower = SymbolicSparseColMat::new_checked(n, n, col_ptr, None, row_idx);
+        let plan = (n > 0)
+            .then(|| SupernodalPlan::new(model.structure.restrict(&local_of, ABSENT, n), &lower));
         ActiveSystem {
+            scratch: plan.as_ref().map_or(StackReq::EMPTY, |p| p.scratch()),
             local_of,
             global_of,
             lower,
             gather,
-            symbolic: Some(symbolic),
-            scratch,
+            plan,
+            faer_symbolic: None,
         }
     }
 
@@ -147,8 +129,9 @@ impl ActiveSystem {
         self.global_of.len()
     }
 
-    /// Nonzeros of this system's Cholesky factor.
+    /// Nonzeros of this system's Cholesky factor (as stored: supernodal
+    /// blocks, explicit zeros included).
     pub(crate) fn factor_nnz(&self) -> usize {
-        self.symbolic.as_ref().map_or(0, |s| s.len_val())
+        self.plan.as_ref().map_or(0, |p| p.len_val())
     }
 }

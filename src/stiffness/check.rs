@@ -74,6 +74,10 @@ pub struct CheckerStats {
     /// Calls that needed an active-node system not in the cache (a symbolic
     /// factorisation).
     pub systems_built: u64,
+    /// Supernodes of L computed, and how many the factorisations had in
+    /// all: their ratio is the share of L a partial refactorisation redid.
+    pub supernodes_computed: u64,
+    pub supernodes_total: u64,
 }
 
 /// Reusable workspace for STIFF calls on one structure. Not `Sync`: give
@@ -88,6 +92,14 @@ pub struct StiffnessChecker {
     local_values: Vec<f64>,
     local_rhs: Vec<f64>,
     l_values: Vec<f64>,
+    /// The system whose factor `l_values` holds, and the matrix values it
+    /// factorised: the base of a partial refactorisation.
+    factored: Option<Arc<ActiveSystem>>,
+    factored_values: Vec<f64>,
+    dirty: Vec<bool>,
+    temp: Vec<f64>,
+    solve_temp: Vec<f64>,
+    partial_refactor: bool,
     mem: MemBuffer,
     mem_req: StackReq,
     node_active: Vec<bool>,
@@ -114,6 +126,12 @@ impl StiffnessChecker {
             local_values: Vec::new(),
             local_rhs: Vec::new(),
             l_values: Vec::new(),
+            factored: None,
+            factored_values: Vec::new(),
+            dirty: Vec::new(),
+            temp: Vec::new(),
+            solve_temp: Vec::new(),
+            partial_refactor: true,
             mem: MemBuffer::new(StackReq::EMPTY),
             mem_req: StackReq::EMPTY,
             node_active: vec![false; n_nodes],
@@ -143,9 +161,17 @@ impl StiffnessChecker {
         self
     }
 
+    /// Refactorise only what changed since the last call when it used the
+    /// same active-node system (default on). Only speed depends on it.
+    pub fn with_partial_refactor(mut self, on: bool) -> Self {
+        self.partial_refactor = on;
+        self
+    }
+
     /// Solve every subset on the complete structure's system instead, with
-    /// the DOFs of untouched nodes pinned (1 on the diagonal, zero load).
-    /// Same answers to rounding; the baseline the benchmark compares with.
+    /// the DOFs of untouched nodes pinned (1 on the diagonal, zero load),
+    /// factorised by faer in full every call. Same answers to rounding; the
+    /// baseline the benchmark compares with.
     pub fn with_whole_pattern(mut self, on: bool) -> Self {
         self.whole_pattern = on;
         self
@@ -284,7 +310,7 @@ impl StiffnessChecker {
             }
         }
         let system = self.active_system();
-        if let Some(symbolic) = &system.symbolic {
+        if system.dofs() > 0 {
             self.local_values.clear();
             self.local_values
                 .extend(system.gather.iter().map(|&k| self.values[k as usize]));
@@ -302,37 +328,22 @@ impl StiffnessChecker {
                     }
                 }
             }
-            self.l_values.resize(symbolic.len_val(), 0.0);
             if self.mem_req.or(system.scratch) != self.mem_req {
                 self.mem_req = self.mem_req.or(system.scratch);
                 self.mem = MemBuffer::new(self.mem_req);
             }
-            let a = faer::sparse::SparseColMatRef::new(system.lower.as_ref(), &self.local_values);
-            let llt = match symbolic.factorize_numeric_llt(
-                &mut self.l_values,
-                a,
-                Side::Lower,
-                LltRegularization::default(),
-                Par::Seq,
-                MemStack::new(&mut self.mem),
-                Default::default(),
-            ) {
-                Ok(llt) => llt,
-                Err(_) => {
-                    report.stiff = false;
-                    report.max_translation_m = None;
-                    report.max_rotation_rad = None;
-                    report.failure = Some(NotStiff::Singular);
-                    return report;
-                }
+            let solved = if self.whole_pattern {
+                self.solve_with_faer(&system)
+            } else {
+                self.solve_with_plan(&system)
             };
-            let n = system.dofs();
-            llt.solve_in_place_with_conj(
-                Conj::No,
-                MatMut::from_column_major_slice_mut(&mut self.local_rhs, n, 1),
-                Par::Seq,
-                MemStack::new(&mut self.mem),
-            );
+            if !solved {
+                report.stiff = false;
+                report.max_translation_m = None;
+                report.max_rotation_rad = None;
+                report.failure = Some(NotStiff::Singular);
+                return report;
+            }
         }
 
         let (mut max_t, mut max_node, mut max_r) = (0.0f64, None, 0.0f64);
@@ -372,5 +383,74 @@ impl StiffnessChecker {
             report.failure = Some(NotStiff::Deflection);
         }
         report
+    }
+
+    /// Factorises (partially when the last call used the same system) and
+    /// solves into `local_rhs`; false when the matrix is not positive definite.
+    fn solve_with_plan(&mut self, system: &Arc<ActiveSystem>) -> bool {
+        let Some(plan) = &system.plan else {
+            return false;
+        };
+        let reuse = self.partial_refactor
+            && self
+                .factored
+                .as_ref()
+                .is_some_and(|f| Arc::ptr_eq(f, system));
+        self.dirty.resize(plan.supernodes(), true);
+        if reuse {
+            plan.mark_changed(&self.factored_values, &self.local_values, &mut self.dirty);
+        } else {
+            self.dirty.fill(true);
+            self.l_values.resize(plan.len_val(), 0.0);
+        }
+        self.stats.supernodes_total += plan.supernodes() as u64;
+        self.stats.supernodes_computed += self.dirty.iter().filter(|&&d| d).count() as u64;
+        self.factored = None;
+        let stack = MemStack::new(&mut self.mem);
+        if plan
+            .factor(
+                &self.local_values,
+                &mut self.l_values,
+                &self.dirty,
+                &mut self.temp,
+                stack,
+            )
+            .is_err()
+        {
+            return false;
+        }
+        self.factored = Some(Arc::clone(system));
+        std::mem::swap(&mut self.factored_values, &mut self.local_values);
+        plan.solve(&self.l_values, &mut self.local_rhs, &mut self.solve_temp);
+        true
+    }
+
+    /// faer's own numeric factorisation in full, then its solve.
+    fn solve_with_faer(&mut self, system: &ActiveSystem) -> bool {
+        let Some(symbolic) = &system.faer_symbolic else {
+            return false;
+        };
+        self.factored = None;
+        self.l_values.resize(symbolic.len_val(), 0.0);
+        let a = faer::sparse::SparseColMatRef::new(system.lower.as_ref(), &self.local_values);
+        let Ok(llt) = symbolic.factorize_numeric_llt(
+            &mut self.l_values,
+            a,
+            Side::Lower,
+            LltRegularization::default(),
+            Par::Seq,
+            MemStack::new(&mut self.mem),
+            Default::default(),
+        ) else {
+            return false;
+        };
+        let n = system.dofs();
+        llt.solve_in_place_with_conj(
+            Conj::No,
+            MatMut::from_column_major_slice_mut(&mut self.local_rhs, n, 1),
+            Par::Seq,
+            MemStack::new(&mut self.mem),
+        );
+        true
     }
 }

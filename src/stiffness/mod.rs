@@ -6,6 +6,7 @@ mod active_system;
 mod check;
 pub mod element;
 mod model;
+mod supernodal_llt;
 
 pub use check::{
     CheckerStats, NotStiff, StiffnessChecker, StiffnessReport, DEFAULT_SYSTEM_CACHE,

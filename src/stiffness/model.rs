@@ -13,8 +13,15 @@ use faer::dyn_stack::{MemBuffer, MemStack};
 use faer::sparse::linalg::amd;
 use faer::sparse::{SymbolicSparseColMat, SymbolicSparseColMatRef};
 
+use faer::sparse::linalg::cholesky::{
+    factorize_symbolic_cholesky, CholeskySymbolicParams, SymbolicCholeskyRaw, SymmetricOrdering,
+};
+use faer::sparse::linalg::SupernodalThreshold;
+use faer::Side;
+
 use super::active_system::ActiveSystem;
 use super::element::{global_stiffness, self_weight_load};
+use super::supernodal_llt::SupernodalStructure;
 use crate::problem::Problem;
 
 /// Marks a fixed (support) DOF in [`StiffnessModel::node_dofs`].
@@ -42,8 +49,9 @@ pub struct StiffnessModel {
     /// Lower triangle of the whole structure's matrix pattern, permuted
     /// (rows sorted in each column): what assembly writes into.
     pub(crate) lower: SymbolicSparseColMat<usize>,
-    /// Upper triangle of the same pattern: what the symbolic factorisation reads.
-    pub(crate) upper: SymbolicSparseColMat<usize>,
+    /// Supernodes of the complete structure's factor; every active-node
+    /// system's structure is cut out of it.
+    pub(crate) structure: SupernodalStructure,
     /// The system with every node active (the complete structure).
     pub(crate) complete: Arc<ActiveSystem>,
 }
@@ -170,7 +178,25 @@ impl StiffnessModel {
             load_ptr.push(load_dof.len());
         }
 
-        let mut model = StiffnessModel {
+        let faer_symbolic = factorize_symbolic_cholesky(
+            upper.as_ref(),
+            Side::Upper,
+            // Already in a fill-reducing order (AMD above).
+            SymmetricOrdering::Identity,
+            // Supernodal always: faer's automatic choice picks the simplicial
+            // kernel for these frames, 2.6× slower on klein_bottle (1.45 vs 0.57 ms).
+            CholeskySymbolicParams {
+                supernodal_flop_ratio_threshold: SupernodalThreshold::FORCE_SUPERNODAL,
+                ..Default::default()
+            },
+        )
+        .expect("symbolic Cholesky of a valid pattern");
+        let structure = match faer_symbolic.raw() {
+            SymbolicCholeskyRaw::Supernodal(s) => SupernodalStructure::from_faer(s),
+            // Only for a structure without free DOFs.
+            SymbolicCholeskyRaw::Simplicial(_) => SupernodalStructure::empty(),
+        };
+        let model = StiffnessModel {
             n_nodes,
             element_nodes: problem.elements.iter().map(|e| e.nodes).collect(),
             grounded: problem.nodes.iter().map(|n| n.is_grounded).collect(),
@@ -186,12 +212,14 @@ impl StiffnessModel {
             load_ptr,
             load_dof,
             load_val,
+            complete: Arc::new(ActiveSystem::complete(
+                &lower,
+                structure.clone(),
+                faer_symbolic,
+            )),
             lower,
-            upper,
-            complete: Arc::new(ActiveSystem::empty()),
+            structure,
         };
-        let all = vec![true; n_nodes];
-        model.complete = Arc::new(ActiveSystem::new(&model, &all));
         model
     }
 

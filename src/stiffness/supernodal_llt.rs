@@ -1,0 +1,507 @@
+//! A left-looking supernodal LLᵀ on faer's symbolic structure that can
+//! refactorise only the supernodes a change reaches.
+//!
+//! Supernode s of L depends on the matrix columns in s and on the
+//! supernodes below it in the elimination tree, nothing else. When the
+//! next printed set differs from the last in a few elements on the same
+//! active-node system, only the columns those elements touch change, and
+//! only their supernodes and the supernodes' ancestors need recomputing;
+//! the rest of L stays. Every supernode is computed by the same sequence
+//! of operations whether or not its neighbours were recomputed, so a
+//! partial refactorisation gives the bits of a full one: answers never
+//! depend on the calls before.
+//!
+//! The supernodal structure of an active-node system is the complete
+//! structure's (faer's symbolic factorisation, once per problem) with the
+//! inactive rows and columns struck out. That is a valid structure for the
+//! smaller matrix: a fill path among the active DOFs is one in the whole
+//! structure, and the row-subtree property survives the deletion. It costs
+//! a scan of L's row indices instead of a symbolic factorisation, and on
+//! the duck its flops equal a fresh symbolic's to within 2 % at every
+//! size tried (the relaxed supernodes of a fresh one carry as many zeros).
+//!
+//! Dense work goes to faer (GEMM, dense Cholesky, triangular solve).
+
+use faer::dyn_stack::{MemStack, StackReq};
+use faer::linalg::cholesky::llt::factor::{
+    cholesky_in_place, cholesky_in_place_scratch, LltRegularization,
+};
+use faer::linalg::matmul::matmul;
+use faer::linalg::matmul::triangular::{matmul_with_conj, BlockStructure};
+use faer::linalg::triangular_solve::solve_lower_triangular_in_place;
+use faer::reborrow::{Reborrow, ReborrowMut};
+use faer::sparse::linalg::cholesky::supernodal::SymbolicSupernodalCholesky;
+use faer::sparse::SymbolicSparseColMat;
+use faer::{Accum, Conj, MatMut, MatRef, Par};
+
+const ROOT: u32 = u32::MAX;
+
+/// One update of supernode s by a descendant d: rows `r0..r0 + m2` of d's
+/// block, of which the first `m1` fall in s's columns.
+#[derive(Clone, Copy, Debug)]
+struct Update {
+    d: u32,
+    r0: u32,
+    m1: u32,
+    m2: u32,
+    /// Start of this update's rows' positions in s's block, in `rel`.
+    rel: u32,
+    /// Those positions are consecutive: the update goes straight into s.
+    contiguous: bool,
+}
+
+/// Supernodes of L: their columns and the rows below them (each
+/// supernode's "pattern"), in elimination order.
+#[derive(Clone, Debug)]
+pub(crate) struct SupernodalStructure {
+    n: usize,
+    begin: Vec<usize>,
+    end: Vec<usize>,
+    row_ptr: Vec<usize>,
+    rows: Vec<usize>,
+}
+
+impl SupernodalStructure {
+    pub(crate) fn empty() -> Self {
+        SupernodalStructure {
+            n: 0,
+            begin: Vec::new(),
+            end: Vec::new(),
+            row_ptr: vec![0],
+            rows: Vec::new(),
+        }
+    }
+
+    pub(crate) fn from_faer(symbolic: &SymbolicSupernodalCholesky<usize>) -> Self {
+        let ns = symbolic.n_supernodes();
+        let mut row_ptr = vec![0];
+        let mut rows = Vec::new();
+        for s in 0..ns {
+            rows.extend_from_slice(
+                &symbolic.row_idx()[symbolic.col_ptr_for_row_idx()[s]..]
+                    [..symbolic.nnz_per_super()[s]],
+            );
+            row_ptr.push(rows.len());
+        }
+        SupernodalStructure {
+            n: symbolic.nrows(),
+            begin: symbolic.supernode_begin()[..ns].to_vec(),
+            end: symbolic.supernode_end()[..ns].to_vec(),
+            row_ptr,
+            rows,
+        }
+    }
+
+    /// This structure on the DOFs with `local_of[dof] != absent`,
+    /// renumbered to those values (which keep the order): struck-out rows
+    /// and columns, and supernodes left without a column, are dropped.
+    pub(crate) fn restrict(&self, local_of: &[u32], absent: u32, n_local: usize) -> Self {
+        let mut out = SupernodalStructure {
+            n: n_local,
+            begin: Vec::new(),
+            end: Vec::new(),
+            row_ptr: vec![0],
+            rows: Vec::new(),
+        };
+        for s in 0..self.begin.len() {
+            let mut cols = (self.begin[s]..self.end[s]).filter(|&j| local_of[j] != absent);
+            let Some(first) = cols.next() else {
+                continue;
+            };
+            let count = 1 + cols.count();
+            let first = local_of[first] as usize;
+            out.begin.push(first);
+            out.end.push(first + count);
+            out.rows.extend(
+                self.rows[self.row_ptr[s]..self.row_ptr[s + 1]]
+                    .iter()
+                    .map(|&r| local_of[r])
+                    .filter(|&l| l != absent)
+                    .map(|l| l as usize),
+            );
+            out.row_ptr.push(out.rows.len());
+        }
+        out
+    }
+
+    fn pattern(&self, s: usize) -> &[usize] {
+        &self.rows[self.row_ptr[s]..self.row_ptr[s + 1]]
+    }
+
+    fn ncols(&self, s: usize) -> usize {
+        self.end[s] - self.begin[s]
+    }
+}
+
+/// Everything about one supernodal structure that the numeric loop needs.
+pub(crate) struct SupernodalPlan {
+    structure: SupernodalStructure,
+    /// Start of supernode s's dense block (column-major, `nrows(s)` rows) in L's values.
+    val_ptr: Vec<usize>,
+    /// Rows of s's block: its own columns, then its pattern.
+    nrows: Vec<usize>,
+    parent: Vec<u32>,
+    super_of_col: Vec<u32>,
+    /// Matrix column j's lower entries go to these positions of L's values.
+    a_col_ptr: Vec<usize>,
+    a_to_l: Vec<u32>,
+    update_ptr: Vec<usize>,
+    updates: Vec<Update>,
+    rel: Vec<u32>,
+    /// Largest `m1 × m2` over the non-contiguous updates.
+    max_temp: usize,
+    max_cols: usize,
+}
+
+impl SupernodalPlan {
+    /// The plan for `structure`, the factor of the matrix with lower pattern `lower`.
+    pub(crate) fn new(structure: SupernodalStructure, lower: &SymbolicSparseColMat<usize>) -> Self {
+        let st = &structure;
+        let ns = st.begin.len();
+        let n = st.n;
+        let (begin, end) = (&st.begin, &st.end);
+        let pattern = |s: usize| st.pattern(s);
+        let ncols = |s: usize| st.ncols(s);
+        let nrows: Vec<usize> = (0..ns).map(|s| ncols(s) + pattern(s).len()).collect();
+        let mut val_ptr = Vec::with_capacity(ns + 1);
+        val_ptr.push(0);
+        for s in 0..ns {
+            val_ptr.push(val_ptr[s] + nrows[s] * ncols(s));
+        }
+        let mut super_of_col = vec![0u32; n];
+        for s in 0..ns {
+            super_of_col[begin[s]..end[s]].fill(s as u32);
+        }
+        let parent: Vec<u32> = (0..ns)
+            .map(|s| pattern(s).first().map_or(ROOT, |&r| super_of_col[r]))
+            .collect();
+
+        // Position of each global row within the block of the supernode
+        // being processed; valid only for that supernode's rows.
+        let mut local = vec![u32::MAX; n];
+        let set_local = |local: &mut [u32], s: usize| {
+            for j in begin[s]..end[s] {
+                local[j] = (j - begin[s]) as u32;
+            }
+            for (i, &r) in pattern(s).iter().enumerate() {
+                local[r] = (ncols(s) + i) as u32;
+            }
+        };
+
+        // Matrix entries → L positions.
+        let (cp, ri) = (lower.col_ptr(), lower.row_idx());
+        let mut a_to_l = vec![0u32; ri.len()];
+        for s in 0..ns {
+            set_local(&mut local, s);
+            for j in begin[s]..end[s] {
+                let col = j - begin[s];
+                for k in cp[j]..cp[j + 1] {
+                    a_to_l[k] = (val_ptr[s] + local[ri[k]] as usize + col * nrows[s]) as u32;
+                }
+            }
+        }
+
+        // Which descendants update which supernode, in increasing d.
+        let mut by_target: Vec<Vec<(u32, u32, u32, u32)>> = vec![Vec::new(); ns];
+        for d in 0..ns {
+            let p = pattern(d);
+            let mut i = 0;
+            while i < p.len() {
+                let s = super_of_col[p[i]] as usize;
+                let mut j = i;
+                while j < p.len() && p[j] < end[s] {
+                    j += 1;
+                }
+                by_target[s].push((
+                    d as u32,
+                    (ncols(d) + i) as u32,
+                    (j - i) as u32,
+                    (p.len() - i) as u32,
+                ));
+                i = j;
+            }
+        }
+        let mut update_ptr = vec![0usize];
+        let mut updates = Vec::new();
+        let mut rel = Vec::new();
+        let mut max_temp = 0;
+        for (s, list) in by_target.iter().enumerate() {
+            set_local(&mut local, s);
+            for &(d, r0, m1, m2) in list {
+                let start = rel.len();
+                let rows = &pattern(d as usize)[r0 as usize - ncols(d as usize)..];
+                rel.extend(rows.iter().map(|&r| local[r]));
+                let mine = &rel[start..];
+                let contiguous = mine.windows(2).all(|w| w[1] == w[0] + 1);
+                if !contiguous {
+                    max_temp = max_temp.max(m1 as usize * m2 as usize);
+                }
+                updates.push(Update {
+                    d,
+                    r0,
+                    m1,
+                    m2,
+                    rel: start as u32,
+                    contiguous,
+                });
+            }
+            update_ptr.push(updates.len());
+        }
+        SupernodalPlan {
+            max_cols: (0..ns).map(ncols).max().unwrap_or(0),
+            val_ptr,
+            nrows,
+            parent,
+            super_of_col,
+            a_col_ptr: cp.to_vec(),
+            a_to_l,
+            update_ptr,
+            updates,
+            rel,
+            max_temp,
+            structure,
+        }
+    }
+
+    /// Length of L's values.
+    pub(crate) fn len_val(&self) -> usize {
+        *self.val_ptr.last().unwrap_or(&0)
+    }
+
+    pub(crate) fn supernodes(&self) -> usize {
+        self.structure.begin.len()
+    }
+
+    /// Workspace of [`Self::factor`], besides the temporary it allocates itself.
+    pub(crate) fn scratch(&self) -> StackReq {
+        cholesky_in_place_scratch::<f64>(self.max_cols, Par::Seq, Default::default())
+    }
+
+    /// Marks the supernodes whose values change when the matrix values go
+    /// from `old` to `new` (same pattern): those holding a changed column,
+    /// and their ancestors.
+    pub(crate) fn mark_changed(&self, old: &[f64], new: &[f64], dirty: &mut [bool]) {
+        dirty.fill(false);
+        for j in 0..self.super_of_col.len() {
+            let (lo, hi) = (self.a_col_ptr[j], self.a_col_ptr[j + 1]);
+            if old[lo..hi] != new[lo..hi] {
+                dirty[self.super_of_col[j] as usize] = true;
+            }
+        }
+        // Parents come after their children.
+        for s in 0..dirty.len() {
+            if dirty[s] && self.parent[s] != ROOT {
+                dirty[self.parent[s] as usize] = true;
+            }
+        }
+    }
+
+    /// Computes the supernodes marked in `dirty` (all of them for a fresh
+    /// factorisation) of the Cholesky factor of the matrix with lower
+    /// values `a`, into `l`. `Err(s)` when supernode s meets a non-positive
+    /// pivot: the matrix is not positive definite and `l` is incomplete.
+    pub(crate) fn factor(
+        &self,
+        a: &[f64],
+        l: &mut [f64],
+        dirty: &[bool],
+        temp: &mut Vec<f64>,
+        stack: &mut MemStack,
+    ) -> Result<(), usize> {
+        assert_eq!(l.len(), self.len_val());
+        if temp.len() < self.max_temp {
+            temp.resize(self.max_temp, 0.0);
+        }
+        for s in 0..self.supernodes() {
+            if !dirty[s] {
+                continue;
+            }
+            let (nr, nc) = (self.nrows[s], self.structure.ncols(s));
+            let (head, tail) = l.split_at_mut(self.val_ptr[s]);
+            let block = &mut tail[..self.val_ptr[s + 1] - self.val_ptr[s]];
+            block.fill(0.0);
+            let base = self.val_ptr[s];
+            for j in self.structure.begin[s]..self.structure.end[s] {
+                for k in self.a_col_ptr[j]..self.a_col_ptr[j + 1] {
+                    block[self.a_to_l[k] as usize - base] = a[k];
+                }
+            }
+            let mut ls = MatMut::from_column_major_slice_mut(block, nr, nc);
+            for u in &self.updates[self.update_ptr[s]..self.update_ptr[s + 1]] {
+                let d = u.d as usize;
+                let nd = self.structure.ncols(d);
+                let ld = MatRef::from_column_major_slice(
+                    &head[self.val_ptr[d]..self.val_ptr[d + 1]],
+                    self.nrows[d],
+                    nd,
+                );
+                let (r0, m1, m2) = (u.r0 as usize, u.m1 as usize, u.m2 as usize);
+                let rows = ld.subrows(r0, m2);
+                let (top, bottom) = rows.split_at_row(m1);
+                let rel = &self.rel[u.rel as usize..][..m2];
+                if u.contiguous {
+                    let first = rel[0] as usize;
+                    let dst = ls.rb_mut().submatrix_mut(first, first, m2, m1);
+                    let (dst_top, dst_bottom) = dst.split_at_row_mut(m1);
+                    update_into(dst_top, dst_bottom, top, bottom);
+                } else {
+                    // Into the temporary, then scattered; only its lower
+                    // triangle (i ≥ k) is written and read.
+                    update_into_replace(
+                        MatMut::from_column_major_slice_mut(&mut temp[..m1 * m2], m2, m1),
+                        top,
+                        bottom,
+                    );
+                    let w = &temp[..m1 * m2];
+                    for k in 0..m1 {
+                        let col = rel[k] as usize;
+                        let dst = ls
+                            .rb_mut()
+                            .col_mut(col)
+                            .try_as_col_major_mut()
+                            .unwrap()
+                            .as_slice_mut();
+                        let src = &w[k * m2..(k + 1) * m2];
+                        for i in k..m2 {
+                            dst[rel[i] as usize] -= src[i];
+                        }
+                    }
+                }
+            }
+            let (top, bottom) = ls.split_at_row_mut(nc);
+            let mut top = top;
+            if cholesky_in_place(
+                top.rb_mut(),
+                LltRegularization::default(),
+                Par::Seq,
+                stack,
+                Default::default(),
+            )
+            .is_err()
+            {
+                return Err(s);
+            }
+            solve_lower_triangular_in_place(top.rb().conjugate(), bottom.transpose_mut(), Par::Seq);
+        }
+        Ok(())
+    }
+
+    /// Solves L Lᵀ x = `rhs` in place with the factor `l`; `temp` is scratch.
+    pub(crate) fn solve(&self, l: &[f64], x: &mut [f64], temp: &mut Vec<f64>) {
+        let st = &self.structure;
+        let ns = st.begin.len();
+        // L y = b, supernode by supernode: the diagonal block, then the rows
+        // below it through a dense temporary (contiguous, so it vectorises).
+        for s in 0..ns {
+            let (b, c, nr) = (st.begin[s], st.ncols(s), self.nrows[s]);
+            let block = &l[self.val_ptr[s]..self.val_ptr[s + 1]];
+            let rows = st.pattern(s);
+            temp.clear();
+            temp.resize(rows.len(), 0.0);
+            for j in 0..c {
+                let col = &block[j * nr..(j + 1) * nr];
+                let xj = x[b + j] / col[j];
+                x[b + j] = xj;
+                for i in j + 1..c {
+                    x[b + i] -= col[i] * xj;
+                }
+                for (t, &v) in temp.iter_mut().zip(&col[c..]) {
+                    *t += v * xj;
+                }
+            }
+            for (&r, &t) in rows.iter().zip(temp.iter()) {
+                x[r] -= t;
+            }
+        }
+        // Lᵀ x = y, in reverse.
+        for s in (0..ns).rev() {
+            let (b, c, nr) = (st.begin[s], st.ncols(s), self.nrows[s]);
+            let block = &l[self.val_ptr[s]..self.val_ptr[s + 1]];
+            let rows = st.pattern(s);
+            temp.clear();
+            temp.extend(rows.iter().map(|&r| x[r]));
+            for j in (0..c).rev() {
+                let col = &block[j * nr..(j + 1) * nr];
+                let mut acc = x[b + j] - dot(&col[c..], temp);
+                for i in j + 1..c {
+                    acc -= col[i] * x[b + i];
+                }
+                x[b + j] = acc / col[j];
+            }
+        }
+    }
+}
+
+/// Σ aᵢ bᵢ in four lanes, so that it vectorises.
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    let mut lanes = [0.0; 4];
+    let (ca, cb) = (a.chunks_exact(4), b.chunks_exact(4));
+    let (ra, rb) = (ca.remainder(), cb.remainder());
+    for (x, y) in ca.zip(cb) {
+        for k in 0..4 {
+            lanes[k] += x[k] * y[k];
+        }
+    }
+    let mut sum = (lanes[0] + lanes[1]) + (lanes[2] + lanes[3]);
+    for (x, y) in ra.iter().zip(rb) {
+        sum += x * y;
+    }
+    sum
+}
+
+/// dst −= [top; bottom] · topᵀ, lower triangle only in the square part.
+fn update_into(
+    dst_top: MatMut<'_, f64>,
+    dst_bottom: MatMut<'_, f64>,
+    top: MatRef<'_, f64>,
+    bottom: MatRef<'_, f64>,
+) {
+    matmul_with_conj(
+        dst_top,
+        BlockStructure::TriangularLower,
+        Accum::Add,
+        top,
+        BlockStructure::Rectangular,
+        Conj::No,
+        top.transpose(),
+        BlockStructure::Rectangular,
+        Conj::No,
+        -1.0,
+        Par::Seq,
+    );
+    matmul(
+        dst_bottom,
+        Accum::Add,
+        bottom,
+        top.transpose(),
+        -1.0,
+        Par::Seq,
+    );
+}
+
+/// w = [top; bottom] · topᵀ (lower triangle of the square part).
+fn update_into_replace(w: MatMut<'_, f64>, top: MatRef<'_, f64>, bottom: MatRef<'_, f64>) {
+    let m1 = top.nrows();
+    let (w_top, w_bottom) = w.split_at_row_mut(m1);
+    matmul_with_conj(
+        w_top,
+        BlockStructure::TriangularLower,
+        Accum::Replace,
+        top,
+        BlockStructure::Rectangular,
+        Conj::No,
+        top.transpose(),
+        BlockStructure::Rectangular,
+        Conj::No,
+        1.0,
+        Par::Seq,
+    );
+    matmul(
+        w_bottom,
+        Accum::Replace,
+        bottom,
+        top.transpose(),
+        1.0,
+        Par::Seq,
+    );
+}
