@@ -1,15 +1,16 @@
 //! The linear system of one set of active nodes: the rows and columns of
 //! their free DOFs, cut out of the whole structure's pattern in the
-//! structure's own (AMD) order, and its symbolic Cholesky factorisation.
+//! structure's own (AMD) order, and its factor's supernodal structure, cut
+//! out of the complete structure's (see [`super::supernodal_llt`]).
 //!
 //! Why not factorise every subset on the whole pattern? DOFs of nodes that
 //! nothing printed touches would have to be pinned (1 on the diagonal), and
 //! the factorisation still pays for them: half of the duck costs as much as
 //! all of it. Cut out, half of the duck's elements factorise about 5× faster
-//! than the whole, and the symbolic step (a fraction of one numeric
-//! factorisation) is shared by every subset with the same active nodes,
-//! which is most of what a search asks about: removing or adding one element
-//! changes the active nodes only when that element ends at a node of its own.
+//! than the whole. Building a system is cheap (no symbolic factorisation)
+//! and checkers cache them, since most of what a search asks shares the
+//! active nodes of the call before: removing or adding one element changes
+//! them only when that element ends at a node of its own.
 //!
 //! The system depends on the active node set alone, never on which sets
 //! were checked before, so a verdict is the same in every executor.

@@ -1,6 +1,8 @@
 //! Linear 3D frame FEA under self-weight (paper §III-A) and the STIFF(G, P)
-//! check, with faer's sparse Cholesky. Matches the reference checker
-//! conmech's conventions (see DESIGN.md, "Stiffness model").
+//! check: faer's AMD and symbolic Cholesky once per structure, then a
+//! supernodal LLᵀ on each subset's active nodes that refactorises only what
+//! changed since the last call. Matches the reference checker conmech's
+//! conventions (see DESIGN.md, "Stiffness model").
 
 mod active_system;
 mod check;

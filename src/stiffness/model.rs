@@ -1,11 +1,12 @@
 //! What does not change between STIFF calls on subsets of one structure:
 //! element matrices and loads, the free-DOF numbering, one fill-reducing
-//! ordering of the *whole* structure, its matrix pattern, and for every
-//! element the positions its entries scatter to in that pattern.
+//! ordering of the *whole* structure, its matrix pattern, the supernodal
+//! structure of its Cholesky factor, and for every element the positions
+//! its entries scatter to in that pattern.
 //!
 //! A subset is solved on the rows and columns of its active DOFs only (see
 //! [`super::active_system`]), in the same order restricted to them, so one
-//! AMD ordering serves every subset.
+//! AMD ordering and one symbolic factorisation serve every subset.
 
 use std::sync::Arc;
 
