@@ -80,7 +80,10 @@ pub fn stiffness(a: BenchStiffnessArgs) -> anyhow::Result<ExitCode> {
     let all: Vec<usize> = (0..m).collect();
     let repeat = a.repeat.max(1);
     let timed = |c: &mut StiffnessChecker| -> f64 {
-        c.check(&all);
+        // Warm caches and clocks first: the first calls of a process are slow.
+        for _ in 0..repeat.min(50) {
+            c.check(&all);
+        }
         let mut t: Vec<f64> = (0..repeat).map(|_| time_check(c, &all)).collect();
         median(&mut t)
     };
