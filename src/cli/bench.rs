@@ -64,13 +64,15 @@ pub fn stiffness(a: BenchStiffnessArgs) -> anyhow::Result<ExitCode> {
     let model = Arc::new(StiffnessModel::new(p));
     let setup = t.elapsed().as_secs_f64();
     println!(
-        "{}: {} nodes, {} elements, {} free DOF, factor nnz {} (setup {:.2} ms: element matrices, AMD, symbolic)",
+        "{}: {} nodes, {} elements, {} free DOF, factor nnz {} (setup {:.2} ms: element matrices, AMD, symbolic); one system {:.1} MB + factor {:.1} MB",
         p.name,
         p.nodes.len(),
         m,
         model.free_dofs(),
         model.factor_nnz(),
-        ms(setup)
+        ms(setup),
+        model.system_bytes() as f64 / 1e6,
+        model.factor_nnz() as f64 * 8.0 / 1e6,
     );
     let checker = || StiffnessChecker::new(model.clone());
     let baseline = || StiffnessChecker::new(model.clone()).with_whole_pattern(true);

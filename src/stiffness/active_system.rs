@@ -125,6 +125,13 @@ impl ActiveSystem {
         }
     }
 
+    /// Bytes this system holds, the factor's values not included.
+    pub(crate) fn memory_bytes(&self) -> usize {
+        4 * (self.local_of.len() + self.global_of.len() + self.gather.len())
+            + 8 * (self.lower.col_ptr().len() + self.lower.row_idx().len())
+            + self.plan.as_ref().map_or(0, |p| p.memory_bytes())
+    }
+
     /// Unknowns of this system.
     pub(crate) fn dofs(&self) -> usize {
         self.global_of.len()

@@ -229,6 +229,13 @@ impl StiffnessModel {
         self.n_free
     }
 
+    /// Bytes the complete structure's system holds (a cached active-node
+    /// system of a subset holds at most as much), the factor's values not
+    /// included.
+    pub fn system_bytes(&self) -> usize {
+        self.complete.memory_bytes()
+    }
+
     /// Nonzeros of the Cholesky factor of the complete structure.
     pub fn factor_nnz(&self) -> usize {
         self.complete.factor_nnz()

@@ -263,6 +263,18 @@ impl SupernodalPlan {
         }
     }
 
+    /// Bytes this plan holds (its index arrays).
+    pub(crate) fn memory_bytes(&self) -> usize {
+        let st = &self.structure;
+        8 * (st.begin.len() + st.end.len() + st.row_ptr.len() + st.rows.len())
+            + 8 * (self.val_ptr.len()
+                + self.nrows.len()
+                + self.a_col_ptr.len()
+                + self.update_ptr.len())
+            + 4 * (self.parent.len() + self.super_of_col.len() + self.a_to_l.len() + self.rel.len())
+            + std::mem::size_of::<Update>() * self.updates.len()
+    }
+
     /// Length of L's values.
     pub(crate) fn len_val(&self) -> usize {
         *self.val_ptr.last().unwrap_or(&0)
@@ -284,7 +296,12 @@ impl SupernodalPlan {
         dirty.fill(false);
         for j in 0..self.super_of_col.len() {
             let (lo, hi) = (self.a_col_ptr[j], self.a_col_ptr[j + 1]);
-            if old[lo..hi] != new[lo..hi] {
+            // Bits, not values: "unchanged" must mean the same input.
+            let differs = old[lo..hi]
+                .iter()
+                .zip(&new[lo..hi])
+                .any(|(a, b)| a.to_bits() != b.to_bits());
+            if differs {
                 dirty[self.super_of_col[j] as usize] = true;
             }
         }
