@@ -101,7 +101,8 @@ impl ActiveSystem {
         col_ptr.push(0);
         for &g in &global_of {
             let g = g as usize;
-            for (k, &r) in ri.iter().enumerate().take(cp[g + 1]).skip(cp[g]) {
+            let (lo, hi) = (cp[g], cp[g + 1]);
+            for (k, &r) in (lo..hi).zip(&ri[lo..hi]) {
                 let l = local_of[r];
                 if l != ABSENT {
                     row_idx.push(l as usize);

@@ -71,8 +71,8 @@ pub const DEFAULT_SYSTEM_CACHE: usize = 8;
 pub struct CheckerStats {
     /// STIFF calls.
     pub calls: u64,
-    /// Calls that needed an active-node system not in the cache (a symbolic
-    /// factorisation).
+    /// Calls that needed an active-node system not in the cache (its
+    /// pattern and factor structure cut out of the complete structure's).
     pub systems_built: u64,
     /// Supernodes of L computed, and how many the factorisations had in
     /// all: their ratio is the share of L a partial refactorisation redid.

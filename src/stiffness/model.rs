@@ -91,19 +91,23 @@ impl StiffnessModel {
             out[6..].copy_from_slice(&nd[b]);
             out
         };
-
-        // Upper pattern in natural numbering, for the ordering.
-        let mut cols: Vec<Vec<usize>> = (0..n_free).map(|j| vec![j]).collect();
-        for e in 0..n_el {
-            let dofs = el_dofs(&natural, e);
-            for &a in &dofs {
-                for &b in &dofs {
-                    if a != FIXED && b != FIXED && a < b {
-                        cols[b as usize].push(a as usize);
+        // Every pair (a, b), a < b, of free DOFs that some element couples.
+        let coupled_pairs = |nd: &Vec<[u32; 6]>, visit: &mut dyn FnMut(usize, usize)| {
+            for e in 0..n_el {
+                let dofs = el_dofs(nd, e);
+                for &a in &dofs {
+                    for &b in &dofs {
+                        if a != FIXED && b != FIXED && a < b {
+                            visit(a as usize, b as usize);
+                        }
                     }
                 }
             }
-        }
+        };
+
+        // Upper pattern in natural numbering, for the ordering.
+        let mut cols: Vec<Vec<usize>> = (0..n_free).map(|j| vec![j]).collect();
+        coupled_pairs(&natural, &mut |a, b| cols[b].push(a));
         let natural_upper = csc_from_columns(n_free, &mut cols);
         // AMD on the DOF graph. (AMD on the node graph with each node's DOFs
         // kept together gave 12% more fill on duck.json: 129.7k vs 115.6k.)
@@ -130,18 +134,11 @@ impl StiffnessModel {
         // Both triangles of the permuted pattern.
         let mut lower_cols: Vec<Vec<usize>> = (0..n_free).map(|j| vec![j]).collect();
         let mut upper_cols = lower_cols.clone();
-        for e in 0..n_el {
-            let dofs = el_dofs(&node_dofs, e);
-            for &a in &dofs {
-                for &b in &dofs {
-                    if a != FIXED && b != FIXED && a < b {
-                        // (row, col): lower holds (b, a), upper holds (a, b).
-                        lower_cols[a as usize].push(b as usize);
-                        upper_cols[b as usize].push(a as usize);
-                    }
-                }
-            }
-        }
+        coupled_pairs(&node_dofs, &mut |a, b| {
+            // (row, col): lower holds (b, a), upper holds (a, b).
+            lower_cols[a].push(b);
+            upper_cols[b].push(a);
+        });
         let lower = csc_from_columns(n_free, &mut lower_cols);
         let upper = csc_from_columns(n_free, &mut upper_cols);
 

@@ -359,16 +359,12 @@ impl SupernodalPlan {
                 if u.contiguous {
                     let first = rel[0] as usize;
                     let dst = ls.rb_mut().submatrix_mut(first, first, m2, m1);
-                    let (dst_top, dst_bottom) = dst.split_at_row_mut(m1);
-                    update_into(dst_top, dst_bottom, top, bottom);
+                    syrk_update(dst, Accum::Add, -1.0, top, bottom);
                 } else {
                     // Into the temporary, then scattered; only its lower
                     // triangle (i ≥ k) is written and read.
-                    update_into_replace(
-                        MatMut::from_column_major_slice_mut(&mut temp[..m1 * m2], m2, m1),
-                        top,
-                        bottom,
-                    );
+                    let w = MatMut::from_column_major_slice_mut(&mut temp[..m1 * m2], m2, m1);
+                    syrk_update(w, Accum::Replace, 1.0, top, bottom);
                     let w = &temp[..m1 * m2];
                     for k in 0..m1 {
                         let col = rel[k] as usize;
@@ -466,59 +462,28 @@ fn dot(a: &[f64], b: &[f64]) -> f64 {
     sum
 }
 
-/// dst −= [top; bottom] · topᵀ, lower triangle only in the square part.
-fn update_into(
-    dst_top: MatMut<'_, f64>,
-    dst_bottom: MatMut<'_, f64>,
+/// dst = beta·dst + alpha·[top; bottom]·topᵀ, where dst is an (m2 × m1)
+/// block whose first m1 rows are square: only their lower triangle is written.
+fn syrk_update(
+    dst: MatMut<'_, f64>,
+    beta: Accum,
+    alpha: f64,
     top: MatRef<'_, f64>,
     bottom: MatRef<'_, f64>,
 ) {
+    let (dst_top, dst_bottom) = dst.split_at_row_mut(top.nrows());
     matmul_with_conj(
         dst_top,
         BlockStructure::TriangularLower,
-        Accum::Add,
+        beta,
         top,
         BlockStructure::Rectangular,
         Conj::No,
         top.transpose(),
         BlockStructure::Rectangular,
         Conj::No,
-        -1.0,
+        alpha,
         Par::Seq,
     );
-    matmul(
-        dst_bottom,
-        Accum::Add,
-        bottom,
-        top.transpose(),
-        -1.0,
-        Par::Seq,
-    );
-}
-
-/// w = [top; bottom] · topᵀ (lower triangle of the square part).
-fn update_into_replace(w: MatMut<'_, f64>, top: MatRef<'_, f64>, bottom: MatRef<'_, f64>) {
-    let m1 = top.nrows();
-    let (w_top, w_bottom) = w.split_at_row_mut(m1);
-    matmul_with_conj(
-        w_top,
-        BlockStructure::TriangularLower,
-        Accum::Replace,
-        top,
-        BlockStructure::Rectangular,
-        Conj::No,
-        top.transpose(),
-        BlockStructure::Rectangular,
-        Conj::No,
-        1.0,
-        Par::Seq,
-    );
-    matmul(
-        w_bottom,
-        Accum::Replace,
-        bottom,
-        top.transpose(),
-        1.0,
-        Par::Seq,
-    );
+    matmul(dst_bottom, beta, bottom, top.transpose(), alpha, Par::Seq);
 }
