@@ -161,19 +161,22 @@ fn signal(pid: u32, sig: i32) {
     }
 }
 
+/// Polls `done` until it holds; fails with `what` after `limit`.
+fn wait_until(limit: Duration, what: &str, mut done: impl FnMut() -> bool) {
+    let t0 = Instant::now();
+    while !done() {
+        assert!(t0.elapsed() < limit, "{what}");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
 fn no_workers_left_of(pid: u32) {
     // Started workers are children of the coordinator: none may survive it.
-    let t0 = Instant::now();
-    loop {
-        if children_of(pid).is_empty() {
-            return;
-        }
-        assert!(
-            t0.elapsed() < Duration::from_secs(5),
-            "workers of {pid} left behind"
-        );
-        std::thread::sleep(Duration::from_millis(50));
-    }
+    wait_until(
+        Duration::from_secs(5),
+        &format!("workers of {pid} left behind"),
+        || children_of(pid).is_empty(),
+    );
 }
 
 #[test]
@@ -418,19 +421,13 @@ fn workers_started_by_hand_join_a_named_run_and_leave_with_it() {
     assert!(o.status.success(), "{}", stderr(&o));
     assert_eq!(essence(&read(&out)), essence(&want));
     // The run's shutdown reaches both.
-    let t0 = Instant::now();
     for w in [&mut first, &mut second] {
-        loop {
-            if let Some(s) = w.try_wait().unwrap() {
-                assert!(s.success());
-                break;
-            }
-            assert!(
-                t0.elapsed() < Duration::from_secs(10),
-                "a worker outlived its run"
-            );
-            std::thread::sleep(Duration::from_millis(20));
-        }
+        wait_until(Duration::from_secs(10), "a worker outlived its run", || {
+            w.try_wait()
+                .unwrap()
+                .inspect(|s| assert!(s.success()))
+                .is_some()
+        });
     }
 }
 
