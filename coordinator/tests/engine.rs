@@ -235,8 +235,10 @@ fn ctrl_c_keeps_the_checkpoint_and_the_run_resumes() {
     let dir = tempfile::tempdir().unwrap();
     let ck = dir.path().join("int.checkpoint");
     let out = dir.path().join("int.json");
-    let child = coordinator()
-        .args([
+    // FORWARDCHECK on simple_frame through 2 workers, into `out`.
+    let plan = |out: &Path| {
+        let mut c = coordinator();
+        c.args([
             "plan",
             SIMPLE,
             "--quiet",
@@ -246,7 +248,10 @@ fn ctrl_c_keeps_the_checkpoint_and_the_run_resumes() {
             "forwardcheck",
             "-o",
         ])
-        .arg(&out)
+        .arg(out);
+        c
+    };
+    let child = plan(&out)
         .arg("--checkpoint")
         .arg(&ck)
         .stderr(Stdio::piped())
@@ -255,9 +260,7 @@ fn ctrl_c_keeps_the_checkpoint_and_the_run_resumes() {
     let pid = child.id();
     // Interrupt once the search has consumed outcomes.
     wait_for_records(&ck);
-    let _ = Command::new("kill")
-        .args(["-INT", &pid.to_string()])
-        .status();
+    signal(pid, libc::SIGINT);
     let o = child.wait_with_output().unwrap();
     no_workers_left_of(pid);
     let finished_anyway = o.status.success();
@@ -265,22 +268,7 @@ fn ctrl_c_keeps_the_checkpoint_and_the_run_resumes() {
         assert_eq!(o.status.code(), Some(130), "{}", stderr(&o));
         assert_eq!(read(&out)["complete"], false);
         let resumed = dir.path().join("resumed.json");
-        let o = coordinator()
-            .args([
-                "plan",
-                SIMPLE,
-                "--quiet",
-                "--workers",
-                "2",
-                "--algorithm",
-                "forwardcheck",
-                "-o",
-            ])
-            .arg(&resumed)
-            .arg("--resume")
-            .arg(&ck)
-            .output()
-            .unwrap();
+        let o = plan(&resumed).arg("--resume").arg(&ck).output().unwrap();
         assert!(o.status.success(), "{}", stderr(&o));
         let want = reference_with(dir.path(), SIMPLE, &["--algorithm", "forwardcheck"]);
         assert_eq!(essence(&read(&resumed)), essence(&want));
