@@ -7,7 +7,6 @@
 //! The algorithms follow Garrett et al., RSS 2020 (see the paper in
 //! `../shared/paper`).
 
-pub mod cli;
 pub mod geometry;
 pub mod motion;
 pub mod plan;
@@ -19,3 +18,15 @@ pub mod sequence_file;
 pub mod stiffness;
 
 pub use problem::{Problem, ProblemError};
+
+/// The enums a user names on the command line and that files record
+/// (algorithm, heuristic, transit mode, direction, motion kind): `name()`
+/// is the canonical name, `parse()` accepts it (and aliases, any case),
+/// `VARIANTS` lists the canonical names.
+pub trait Named: Copy + Into<&'static str> + strum::VariantNames {
+    fn name(self) -> &'static str {
+        self.into()
+    }
+}
+
+impl<T: Copy + Into<&'static str> + strum::VariantNames> Named for T {}

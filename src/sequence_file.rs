@@ -3,24 +3,14 @@
 //! stiffness checker (no search code).
 
 use serde::{Deserialize, Serialize};
-use sha2::{Digest, Sha256};
 
 use crate::problem::Problem;
-use crate::search::DirectedElement;
+pub use crate::problem::{sha256_hex, ProblemRef};
+use crate::problem::DirectedElement;
 use crate::stiffness::StiffnessChecker;
 
 pub const SEQUENCE_FORMAT: &str = "filament-sequence/1";
 
-/// Which problem a file belongs to.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct ProblemRef {
-    pub name: String,
-    /// SHA-256 of the problem file's bytes (of the written JSON for embedded problems).
-    pub sha256: String,
-    /// Where the problem was read from; absent for the embedded default.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub path: Option<String>,
-}
 
 /// One step of a sequence: extrude `element` from node `from` to node `to`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -40,11 +30,6 @@ impl From<DirectedElement> for SequenceEntry {
     }
 }
 
-/// Hex SHA-256 of bytes.
-pub fn sha256_hex(bytes: &[u8]) -> String {
-    let d = Sha256::digest(bytes);
-    d.iter().map(|b| format!("{b:02x}")).collect()
-}
 
 /// What is wrong with one step of a sequence.
 #[derive(Clone, Debug, PartialEq, Serialize)]

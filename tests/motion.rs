@@ -13,7 +13,7 @@ use filament::motion::{
 use filament::problem::generate::default_problem;
 use filament::problem::{Element, Material, Problem};
 use filament::robot::{Configuration, Robot};
-use filament::search::PrintedSet;
+use filament::problem::PrintedSet;
 use nalgebra::Vector3;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;

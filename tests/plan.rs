@@ -6,6 +6,7 @@ use std::path::{Path, PathBuf};
 use std::process::Output;
 use std::sync::{Arc, OnceLock};
 
+use filament::Named;
 use filament::plan::{validate_plan, PlanFile, PlanViolation, ValidationSettings};
 use filament::problem::{read_problem_file, Problem};
 use filament::robot::Robot;
@@ -109,9 +110,11 @@ fn four_frame_plan_is_valid_and_well_formed() {
     }
     let found = violations(problem, plan);
     assert!(found.is_empty(), "{found:#?}");
+    let stats = serde_json::to_value(&plan.stats).unwrap();
     for key in ["seconds", "evaluated_nodes", "backtracks", "phase_seconds"] {
-        assert!(!plan.stats[key].is_null(), "stats.{key} missing");
+        assert!(!stats[key].is_null(), "stats.{key} missing");
     }
+    assert!(plan.stats.seconds > 0.0 && plan.stats.evaluated_nodes > 0);
 }
 
 #[test]

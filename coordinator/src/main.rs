@@ -1,7 +1,9 @@
-//! `filament-coordinator`: the `filament` command line with the distributed
-//! engine. `filament plan --workers N`, `filament coordinator …` and
-//! `filament worker …` hand themselves over to this binary and the worker's.
+//! `filament`: the one program for every command (planning, validation,
+//! workers, benchmarks), a thin command line over the library and the
+//! coordinator and worker engines.
+
+mod cli;
 
 fn main() -> std::process::ExitCode {
-    filament::cli::main(Some(&filament_coordinator::IpcEngine))
+    cli::main()
 }

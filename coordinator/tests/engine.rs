@@ -11,15 +11,13 @@ use serde_json::Value;
 const TINY: &str = "../../shared/problems/extrusion/topopt-101_tiny.json";
 const SIMPLE: &str = "../../shared/problems/extrusion/simple_frame.json";
 
+/// `filament` itself: the coordinator and the workers are subcommands of it.
 fn coordinator() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_filament-coordinator"))
+    Command::new(env!("CARGO_BIN_EXE_filament"))
 }
 
-/// The `filament` binary beside the coordinator (built with the workspace).
 fn filament() -> Command {
-    let p = Path::new(env!("CARGO_BIN_EXE_filament-coordinator")).with_file_name("filament");
-    assert!(p.exists(), "{} missing: build the workspace", p.display());
-    Command::new(p)
+    Command::new(env!("CARGO_BIN_EXE_filament"))
 }
 
 fn plan(mut cmd: Command, problem: &str, out: &Path, extra: &[&str]) -> Output {
@@ -308,6 +306,7 @@ fn two_runs_on_one_machine_do_not_cross() {
 
 #[test]
 fn malformed_payloads_are_dropped_by_both_sides() {
+    use filament::protocol::PROTOCOL_VERSION;
     use filament_worker::ipc::{Endpoint, MessageHeader, Side, MAGIC};
     let dir = tempfile::tempdir().unwrap();
     let want = reference(dir.path(), TINY);
@@ -356,8 +355,9 @@ fn malformed_payloads_are_dropped_by_both_sides() {
         for (i, g) in garbage.iter().enumerate() {
             let h = MessageHeader {
                 magic: if i == 1 { 0xdead } else { MAGIC },
-                version: 1,
+                version: PROTOCOL_VERSION,
                 reserved: 0,
+                session: 0,
                 worker: 0,
                 payload_len: g.len() as u64,
             };
@@ -387,10 +387,8 @@ fn workers_started_by_hand_join_a_named_run_and_leave_with_it() {
     let run = format!("by-hand-{}", std::process::id());
     let out = dir.path().join("hand.json");
     let worker = || {
-        Command::new(
-            Path::new(env!("CARGO_BIN_EXE_filament-coordinator")).with_file_name("filament-worker"),
-        )
-        .args(["--run", &run, "--quiet"])
+        filament()
+        .args(["worker", "--run", &run, "--quiet"])
         .spawn()
         .unwrap()
     };
@@ -420,7 +418,7 @@ fn workers_started_by_hand_join_a_named_run_and_leave_with_it() {
 }
 
 #[test]
-fn a_coordinator_needs_a_run_name_and_workers_need_the_workspace_binaries() {
+fn a_coordinator_needs_a_valid_run_name() {
     let o = coordinator().args(["coordinator", TINY]).output().unwrap();
     assert_eq!(o.status.code(), Some(1));
     assert!(stderr(&o).contains("--run NAME"), "{}", stderr(&o));
@@ -481,27 +479,126 @@ fn silent_workers_are_given_up_after_the_heartbeat_timeout() {
 
 #[test]
 fn workers_that_cannot_start_end_the_run_with_their_error() {
-    use std::os::unix::fs::PermissionsExt;
     let dir = tempfile::tempdir().unwrap();
-    let exe = dir.path().join("filament-coordinator");
-    std::fs::copy(env!("CARGO_BIN_EXE_filament-coordinator"), &exe).unwrap();
-    let worker = dir.path().join("filament-worker");
-    std::fs::write(
-        &worker,
-        "#!/bin/sh\necho 'this worker cannot start' >&2\nexit 1\n",
-    )
-    .unwrap();
-    std::fs::set_permissions(&worker, std::fs::Permissions::from_mode(0o755)).unwrap();
-    let o = plan(
-        Command::new(&exe),
-        TINY,
-        &dir.path().join("x.json"),
-        &["--workers", "2"],
-    );
+    // Every worker dies before it joins (the test hook: after 0 jobs).
+    let o = filament()
+        .args(["plan", TINY, "--quiet", "--workers", "2", "-o"])
+        .arg(dir.path().join("x.json"))
+        .env("FILAMENT_TEST_WORKER_DIE_AFTER", "0")
+        .output()
+        .unwrap();
     assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
     let err = stderr(&o);
-    assert!(
-        err.contains("this worker cannot start") && err.contains("exit before joining"),
-        "{err}"
-    );
+    assert!(err.contains("exit before joining"), "{err}");
+}
+
+/// Starts a coordinator of run `run` that plans `problem` on `workers`
+/// workers of its own into `out`.
+fn spawn_named(run: &str, problem: &str, out: &Path, workers: &str) -> std::process::Child {
+    coordinator()
+        .args(["coordinator", problem, "--quiet", "--run", run, "--workers", workers, "-o"])
+        .arg(out)
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap()
+}
+
+fn validates(plan: &Path) -> bool {
+    filament()
+        .args(["validate"])
+        .arg(plan)
+        .output()
+        .unwrap()
+        .status
+        .success()
+}
+
+#[test]
+fn a_second_coordinator_with_a_run_name_in_use_is_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let want = reference(dir.path(), TINY);
+    let run = format!("same-{}", std::process::id());
+    let (a, b) = (dir.path().join("a.json"), dir.path().join("b.json"));
+    let first = spawn_named(&run, TINY, &a, "1");
+    // Once the first one holds the name…
+    wait_until(Duration::from_secs(20), "the first coordinator never started", || {
+        filament_worker::ipc::coordinator_of(&run).is_some()
+    });
+    // …a second start under it, on another problem, is refused at once.
+    let second = spawn_named(&run, SIMPLE, &b, "1").wait_with_output().unwrap();
+    assert_eq!(second.status.code(), Some(1), "{}", stderr(&second));
+    assert!(stderr(&second).contains("in use by another coordinator"), "{}", stderr(&second));
+    assert!(!b.exists());
+    let o = first.wait_with_output().unwrap();
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_eq!(essence(&read(&a)), essence(&want));
+    assert!(validates(&a));
+}
+
+#[test]
+fn forged_outcomes_that_fit_the_index_ranges_are_rejected() {
+    use filament::problem::DirectedElement;
+    use filament::protocol::{ToCoordinator, ToWorker, WorkerStats};
+    use filament::search::{Extrusion, Outcome, Task, TaskOutcome};
+    use filament_worker::ipc::{Endpoint, Side};
+    let dir = tempfile::tempdir().unwrap();
+    let want = reference(dir.path(), TINY);
+    let run = format!("forged-{}", std::process::id());
+    let out = dir.path().join("f.json");
+    let stats = dir.path().join("f.stats.json");
+    // A coordinator with one honest worker of its own…
+    let mut child = coordinator()
+        .args(["coordinator", TINY, "--quiet", "--run", &run, "--workers", "1", "-o"])
+        .arg(&out)
+        .arg("--stats-json")
+        .arg(&stats)
+        .stderr(std::fs::File::create(dir.path().join("f.stderr")).unwrap())
+        .spawn()
+        .unwrap();
+    // …and an impostor that joins properly, then answers every job it is
+    // given with a plausible lie: the right element, in range, but an
+    // extrusion with no motion, or one the tool does not follow.
+    let mut ep = Endpoint::open(&run, Side::Worker).unwrap();
+    let mut inbox = Vec::new();
+    let (mut id, mut session, mut forged) = (0x1000u64, 0u64, 0u32);
+    let mut hello_at = Instant::now() - Duration::from_secs(1);
+    while child.try_wait().unwrap().is_none() {
+        if session == 0 && hello_at.elapsed() > Duration::from_millis(200) {
+            ep.send(id, 0, &ToCoordinator::Hello { pid: std::process::id() }).unwrap();
+            hello_at = Instant::now();
+        }
+        ep.receive::<ToWorker>(Some(id), &mut inbox).unwrap();
+        for r in inbox.drain(..) {
+            match r.body {
+                Ok(ToWorker::Setup(s)) if r.worker == id && session == 0 => {
+                    session = s.session;
+                    ep.send(id, session, &ToCoordinator::Ready).unwrap();
+                }
+                Ok(ToWorker::Job { id: job, task: Task::Expand(j) }) if r.session == session => {
+                    let d = DirectedElement { element: j.element, from: 0, to: 1 };
+                    let outcome = Outcome::Extruded(Extrusion::direction_only(d));
+                    let done = ToCoordinator::Done {
+                        id: job,
+                        outcome: TaskOutcome::Expand(outcome),
+                        stats: WorkerStats::default(),
+                    };
+                    ep.send(id, session, &done).unwrap();
+                    forged += 1;
+                    // Given up after a lie: join again under another id.
+                    id += 1;
+                    session = 0;
+                }
+                _ => {}
+            }
+        }
+        std::thread::sleep(Duration::from_millis(1));
+    }
+    let status = child.wait().unwrap();
+    let err = std::fs::read_to_string(dir.path().join("f.stderr")).unwrap();
+    assert!(status.success(), "{err}");
+    assert!(forged > 0, "the impostor was never given a job");
+    let s = read(&stats);
+    assert_eq!(s["engine"]["rejected_outcomes"].as_u64().unwrap(), forged as u64, "{s}");
+    assert_eq!(essence(&read(&out)), essence(&want));
+    assert!(validates(&out));
 }

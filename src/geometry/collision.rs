@@ -15,7 +15,7 @@ use super::element_bodies::ElementBodies;
 use super::robot_bodies::{BodyShape, RobotBodies};
 use super::segment_distance::segment_segment_distance_sq;
 use crate::robot::{Configuration, Robot, RobotError, DOF};
-use crate::search::PrintedSet;
+use crate::problem::PrintedSet;
 
 /// What the robot touched.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]

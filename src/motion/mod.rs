@@ -4,6 +4,7 @@
 //! given seed; its budget grows with the attempt number (persistence).
 
 mod extrusion;
+mod path;
 mod robot_spec;
 mod transit;
 
@@ -11,6 +12,7 @@ pub use extrusion::{
     ExtrusionFailure, ExtrusionPlanner, ExtrusionSample, ExtrusionSettings, ExtrusionStats,
     ExtrusionTrajectory,
 };
+pub use path::{Motion, MotionKind};
 pub use robot_spec::RobotSpec;
 pub use transit::{plan_motion, TransitFailure, TransitSettings, TransitStats};
 

@@ -36,6 +36,18 @@ impl Default for RobotSpec {
 }
 
 impl RobotSpec {
+    /// SHA-256 (hex) of the URDF file's bytes; `None` for the embedded robot.
+    pub fn urdf_sha256(&self) -> anyhow::Result<Option<String>> {
+        self.urdf
+            .as_deref()
+            .map(|p| {
+                std::fs::read(p)
+                    .map(|bytes| crate::problem::sha256_hex(&bytes))
+                    .map_err(|e| anyhow::anyhow!("{}: cannot read: {e}", p.display()))
+            })
+            .transpose()
+    }
+
     pub fn load_robot(&self) -> anyhow::Result<Robot> {
         Ok(match &self.urdf {
             Some(p) => Robot::from_urdf_file(p, self.srdf.as_deref())?,

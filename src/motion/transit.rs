@@ -9,7 +9,7 @@ use serde::Serialize;
 use super::max_joint_gap_rad;
 use crate::geometry::{CollisionChecker, Contact};
 use crate::robot::{Configuration, DOF};
-use crate::search::PrintedSet;
+use crate::problem::PrintedSet;
 
 /// Parameters of transit planning.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, serde::Deserialize)]

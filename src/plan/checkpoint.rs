@@ -16,7 +16,9 @@ use std::time::{Duration, Instant};
 use serde::{Deserialize, Serialize};
 
 use crate::protocol::{self, Bounds};
-use crate::search::{Journal, Task, TaskOutcome};
+use crate::motion::RobotSpec;
+use crate::search::{Journal, PlanRequest, Task, TaskOutcome};
+use crate::Named;
 
 pub const CHECKPOINT_FORMAT: &str = "filament-checkpoint/1";
 
@@ -28,6 +30,34 @@ pub struct CheckpointHeader {
     /// The robot description and planner settings, as one canonical string
     /// per field (compared field by field on resume).
     pub settings: Vec<(String, String)>,
+}
+
+impl CheckpointHeader {
+    /// The header of a plan run: every setting that changes which tasks the
+    /// search asks for, or their outcomes.
+    pub fn for_plan(
+        problem_sha256: &str,
+        req: &PlanRequest,
+        robot: &RobotSpec,
+    ) -> anyhow::Result<Self> {
+        Ok(CheckpointHeader {
+            format: CHECKPOINT_FORMAT.into(),
+            problem_sha256: problem_sha256.into(),
+            settings: vec![
+                ("filament version".into(), env!("CARGO_PKG_VERSION").into()),
+                ("algorithm".into(), req.algorithm.name().into()),
+                ("heuristic".into(), req.heuristic.name().into()),
+                ("seed".into(), req.seed.to_string()),
+                ("transit".into(), req.transit.name().into()),
+                ("tolerance".into(), format!("{:e}", req.tolerance_m)),
+                ("robot".into(), serde_json::to_string(robot)?),
+                (
+                    "robot URDF (SHA-256)".into(),
+                    robot.urdf_sha256()?.unwrap_or_else(|| "embedded".into()),
+                ),
+            ],
+        })
+    }
 }
 
 #[derive(Debug, thiserror::Error)]

@@ -4,6 +4,14 @@
 use nalgebra::{Quaternion, UnitQuaternion};
 use serde::{Deserialize, Serialize};
 
+use std::path::Path;
+
+use super::stats::{EngineStats, PlanStats};
+use crate::geometry::ElementBodySettings;
+use crate::motion::RobotSpec;
+use crate::robot::Robot;
+use crate::search::{PlanReport, PlanRequest};
+use crate::Named;
 use super::{Motion, MotionKind};
 use crate::robot::{Configuration, DOF};
 use crate::sequence_file::{ProblemRef, SequenceEntry};
@@ -116,5 +124,58 @@ pub struct PlanFile {
     pub sequence: Vec<SequenceEntry>,
     pub motions: Vec<MotionEntry>,
     #[serde(default)]
-    pub stats: serde_json::Value,
+    pub stats: PlanStats,
+}
+
+impl PlanSettings {
+    /// The settings of a run of `req` with `robot`.
+    pub fn new(req: &PlanRequest, robot: &RobotSpec, timeout_s: Option<f64>) -> Self {
+        PlanSettings {
+            algorithm: req.algorithm.name().into(),
+            heuristic: req.heuristic.name().into(),
+            seed: req.seed,
+            transit: req.transit.name().into(),
+            threads: req.threads,
+            workers: None,
+            tolerance_m: req.tolerance_m,
+            element_diameter_m: robot.element_diameter_mm * 1e-3,
+            element_shrink_m: ElementBodySettings::default().shrink_m,
+            floor_z_m: robot.floor_z_mm * 1e-3,
+            timeout_s,
+        }
+    }
+}
+
+impl PlanFile {
+    /// The plan file of run `r` (complete or partial) of `problem` with
+    /// `robot`, loaded from `urdf` (`None`: the embedded one).
+    pub fn new(
+        problem: &ProblemRef,
+        robot: &Robot,
+        urdf: Option<&Path>,
+        settings: PlanSettings,
+        r: &PlanReport,
+        engine: Option<EngineStats>,
+    ) -> Self {
+        PlanFile {
+            format: PLAN_FORMAT.into(),
+            problem: problem.clone(),
+            robot: RobotRef {
+                name: robot.name.clone(),
+                joints: robot.joint_names.clone(),
+                initial_configuration: robot.initial_configuration.to_vec(),
+                urdf: urdf.map(|p| {
+                    std::fs::canonicalize(p)
+                        .unwrap_or_else(|_| p.to_path_buf())
+                        .display()
+                        .to_string()
+                }),
+            },
+            settings,
+            complete: r.complete,
+            sequence: r.sequence.iter().map(|&d| d.into()).collect(),
+            motions: r.motions.iter().map(MotionEntry::from).collect(),
+            stats: PlanStats::new(r, engine),
+        }
+    }
 }

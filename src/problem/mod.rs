@@ -3,12 +3,16 @@
 //! writer, input validation and generators of parametric structures.
 
 mod error;
+mod printed_set;
+mod source;
 pub mod generate;
 mod reader;
 pub mod validate;
 mod writer;
 
 pub use error::ProblemError;
+pub use printed_set::PrintedSet;
+pub use source::{load_problem, sha256_hex, LoadedProblem, ProblemRef};
 pub use reader::{read_problem_file, read_problem_str};
 pub use validate::validate_structure;
 pub use writer::{problem_to_json, write_problem_file};
@@ -165,4 +169,12 @@ fn place_nodes(points_mm: &[([f64; 3], bool, [bool; 6])], base_origin_mm: [f64; 
         }
     }
     nodes
+}
+
+/// An element and the direction it is extruded in: from `from` to `to`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
+pub struct DirectedElement {
+    pub element: usize,
+    pub from: usize,
+    pub to: usize,
 }

@@ -5,19 +5,24 @@
 //! payload is an error value, never a panic.
 
 use std::path::PathBuf;
+use std::sync::Arc;
+
+use nalgebra::Vector3;
 
 use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};
 
 use crate::motion::{ExtrusionTrajectory, RobotSpec, TransitSettings};
-use crate::robot::Configuration;
+use crate::problem::{DirectedElement, ProblemRef};
+use crate::problem::Problem;
+use crate::robot::{Configuration, Robot};
 use crate::search::{
-    DirectedElement, Job, Outcome, RobotEvaluatorStats, Task, TaskOutcome, TransitJob,
+    Direction, Job, Outcome, RobotEvaluatorStats, Task, TaskOutcome, TransitJob,
 };
-use crate::search::{EvaluatorStats, Joints};
+use crate::search::{Algorithm, EvaluatorStats, Joints, PlanRequest};
 
 /// Bumped whenever a message changes shape; peers with another version refuse each other.
-pub const PROTOCOL_VERSION: u16 = 1;
+pub const PROTOCOL_VERSION: u16 = 2;
 
 /// Largest encoded message accepted, in bytes (a long transit path is
 /// ~100 KB; anything near this is corrupt).
@@ -37,6 +42,10 @@ pub struct ProblemSource {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Setup {
     pub run: String,
+    /// This start of the coordinator: random, carried in every message of
+    /// the run, so that a worker serves one coordinator and a coordinator
+    /// hears only its own workers.
+    pub session: u64,
     pub problem: ProblemSource,
     pub robot: RobotSpec,
     /// SHA-256 (hex) of the URDF file, when the robot is not the embedded one.
@@ -47,6 +56,34 @@ pub struct Setup {
     pub transit_settings: TransitSettings,
     /// The coordinator's process id: a worker whose coordinator is gone exits.
     pub coordinator_pid: u32,
+}
+
+impl Setup {
+    /// The setup a coordinator announces for `req` on `problem` with `robot`
+    /// (hashing the URDF file, so that workers refuse a different one).
+    pub fn new(
+        run: &str,
+        session: u64,
+        problem: &ProblemRef,
+        robot: RobotSpec,
+        req: &PlanRequest,
+    ) -> anyhow::Result<Setup> {
+        Ok(Setup {
+            run: run.into(),
+            session,
+            problem: ProblemSource {
+                path: problem.path.as_ref().map(PathBuf::from),
+                sha256: problem.sha256.clone(),
+            },
+            robot_sha256: robot.urdf_sha256()?,
+            robot,
+            tolerance_m: req.tolerance_m,
+            seed: req.seed,
+            forward_check: req.algorithm == Algorithm::ForwardCheck,
+            transit_settings: req.transit_settings,
+            coordinator_pid: std::process::id(),
+        })
+    }
 }
 
 /// Coordinator → worker.
@@ -71,36 +108,6 @@ pub struct WorkerStats {
     pub peak_rss_kib: u64,
     pub robot: RobotEvaluatorStats,
     pub stiffness: EvaluatorStats,
-}
-
-/// What the coordinator's transport did during a run.
-#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
-pub struct EngineStats {
-    pub run: String,
-    /// Workers that became ready (respawned ones included).
-    pub workers_joined: u64,
-    /// Workers lost: exited, killed, or silent past the heartbeat timeout.
-    pub workers_lost: u64,
-    pub workers_respawned: u64,
-    /// Workers alive at the end.
-    pub workers_alive: usize,
-    pub jobs_sent: u64,
-    /// Jobs sent again because their worker was lost.
-    pub jobs_reissued: u64,
-    /// Messages dropped because they failed to decode or validate.
-    pub malformed_messages: u64,
-    /// Mean time from sending a job to receiving its outcome, minus the
-    /// worker's evaluation time (transport + queueing), in microseconds.
-    pub mean_overhead_us: f64,
-    /// Mean job round trip (send to outcome), in microseconds.
-    pub mean_round_trip_us: f64,
-    /// Peak resident memory of the coordinator process, KiB.
-    pub coordinator_peak_rss_kib: u64,
-    /// iceoryx2's files in /dev/shm at the end of the run (allocated bytes,
-    /// every run on the machine).
-    pub shm_bytes: u64,
-    /// Summed over the workers (`peak_rss_kib`: the largest).
-    pub workers: WorkerStats,
 }
 
 /// Worker → coordinator.
@@ -277,10 +284,135 @@ pub fn validate_outcome(task: &Task, outcome: &TaskOutcome, b: Bounds) -> Result
     }
 }
 
+/// How far an extrusion's end waypoint may put the TCP from its node, in
+/// metres (the planner's waypoints are on the node to IK precision).
+const ENDPOINT_TOLERANCE_M: f64 = 1e-3;
+
+/// How far a path's end may be from the configuration it must join, rad.
+const JOIN_TOLERANCE_RAD: f64 = 1e-6;
+
+/// Checks an outcome against the task it answers beyond its shape, with
+/// the problem and the robot: a message from another process is trusted
+/// only as the answer to what was asked. Cheap (a few FK calls per
+/// outcome), so every outcome a coordinator receives goes through it.
+pub struct OutcomeVerifier {
+    robot: Arc<Robot>,
+    element_nodes: Vec<[usize; 2]>,
+    nodes_m: Vec<Vector3<f64>>,
+    bounds: Bounds,
+}
+
+fn joins(a: &Configuration, b: &Configuration) -> bool {
+    a.iter().zip(b).all(|(x, y)| (x - y).abs() <= JOIN_TOLERANCE_RAD)
+}
+
+impl OutcomeVerifier {
+    pub fn new(problem: &Problem, robot: Arc<Robot>) -> Self {
+        OutcomeVerifier {
+            robot,
+            element_nodes: problem.elements.iter().map(|e| e.nodes).collect(),
+            nodes_m: problem
+                .nodes
+                .iter()
+                .map(|n| Vector3::from(n.position_m))
+                .collect(),
+            bounds: Bounds {
+                elements: problem.elements.len(),
+                nodes: problem.nodes.len(),
+            },
+        }
+    }
+
+    /// `Ok` when `outcome` fits the problem and answers `task`: an
+    /// extrusion of the task's bar between its nodes (by FK), approach,
+    /// extrusion and retreat joined, transits from and to the
+    /// configurations the task names.
+    pub fn verify(&self, task: &Task, outcome: &TaskOutcome) -> Result<(), DecodeError> {
+        validate_outcome(task, outcome, self.bounds)?;
+        match (task, outcome) {
+            (Task::Expand(job), TaskOutcome::Expand(Outcome::Extruded(x))) => {
+                let [a, b] = self.element_nodes[job.element];
+                let d = x.directed;
+                if !((d.from, d.to) == (a, b) || (d.from, d.to) == (b, a)) {
+                    return Err(invalid(format!(
+                        "extrusion of element {} from node {} to {}, which are not its ends",
+                        d.element, d.from, d.to
+                    )));
+                }
+                // Planning with the robot: every extrusion comes with its motion.
+                let Some(t) = &x.trajectory else {
+                    return Err(invalid("an extrusion without its trajectory"));
+                };
+                {
+                    self.verify_trajectory(t)?;
+                    if let (Some(path), Some(Joints(at))) = (&x.transit, &job.robot_at) {
+                        let (a, b) = match job.direction {
+                            Direction::Progression => (at, t.first()),
+                            Direction::Regression => (t.last(), at),
+                        };
+                        self.verify_ends(path, a, b, "eager transit")?;
+                    }
+                }
+                Ok(())
+            }
+            (Task::Transit(job), TaskOutcome::Transit(Some(path))) => {
+                self.verify_ends(path, &job.start.0, &job.goal.0, "transit")
+            }
+            _ => Ok(()),
+        }
+    }
+
+    fn verify_ends(
+        &self,
+        path: &[Configuration],
+        start: &Configuration,
+        goal: &Configuration,
+        what: &str,
+    ) -> Result<(), DecodeError> {
+        let (Some(first), Some(last)) = (path.first(), path.last()) else {
+            return Err(invalid(format!("{what}: empty path")));
+        };
+        if !joins(first, start) || !joins(last, goal) {
+            return Err(invalid(format!(
+                "{what}: does not run between the configurations the task names"
+            )));
+        }
+        Ok(())
+    }
+
+    fn verify_trajectory(&self, t: &ExtrusionTrajectory) -> Result<(), DecodeError> {
+        let (Some(a_end), Some(x0), Some(x1), Some(r0)) = (
+            t.approach.last(),
+            t.extrusion.first(),
+            t.extrusion.last(),
+            t.retreat.first(),
+        ) else {
+            return Err(invalid("extrusion trajectory with an empty part"));
+        };
+        if !joins(a_end, x0) || !joins(x1, r0) {
+            return Err(invalid(
+                "approach, extrusion and retreat of the trajectory are not joined",
+            ));
+        }
+        for (node, q) in [(t.from, x0), (t.to, x1)] {
+            let d = (self.robot.tcp_pose(q).translation.vector - self.nodes_m[node]).norm();
+            if !(d <= ENDPOINT_TOLERANCE_M) {
+                return Err(invalid(format!(
+                    "extrusion of element {} puts the tool {:.1} mm from node {node}",
+                    t.element,
+                    d * 1e3
+                )));
+            }
+        }
+        Ok(())
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::search::{Direction, Extrusion, Failure, PrintedSet};
+    use crate::problem::PrintedSet;
+    use crate::search::{Direction, Extrusion, Failure};
     use std::sync::Arc;
 
     fn job(m: usize) -> Task {

@@ -8,10 +8,9 @@ use std::time::{Duration, Instant};
 use std::sync::Arc;
 
 use super::job::{
-    DirectedElement, Extrusion, Failure, Job, Outcome, Task, TaskOutcome, TransitJob,
+    Extrusion, Failure, Job, Outcome, Task, TaskOutcome, TransitJob,
 };
-use super::PrintedSet;
-use crate::problem::Problem;
+use crate::problem::{DirectedElement, PrintedSet, Problem};
 use crate::robot::Configuration;
 use crate::stiffness::{NotStiff, StiffnessChecker};
 

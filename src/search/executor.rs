@@ -10,8 +10,9 @@ use super::job::{Task, TaskOutcome};
 use super::sequence::{SearchStatus, SequenceSearch};
 
 /// Why an executor stopped.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, strum::Display)]
 #[serde(rename_all = "snake_case")]
+#[strum(serialize_all = "snake_case")]
 pub enum Termination {
     Solved,
     /// The open list ran empty.

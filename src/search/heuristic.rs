@@ -2,7 +2,6 @@
 
 use std::cmp::Ordering;
 use std::collections::BinaryHeap;
-use std::str::FromStr;
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -10,56 +9,21 @@ use rand_chacha::ChaCha8Rng;
 use crate::problem::Problem;
 
 /// Which tiebreaker orders the successors of a state.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, strum::Display, strum::EnumString, strum::IntoStaticStr, strum::VariantNames)]
+#[strum(ascii_case_insensitive)]
 pub enum HeuristicKind {
     /// h(e) ~ U(0, 1), from the run seed.
+    #[strum(serialize = "random")]
     Random,
     /// Height of the element's midpoint above the ground plane.
+    #[strum(serialize = "euclidean", serialize = "euclideandist")]
     EuclideanDist,
     /// Shortest path from any ground node to the element's midpoint through the frame.
+    #[strum(serialize = "graph", serialize = "graphdist")]
     GraphDist,
     /// Index of the element in a stiffness-only PROGRESSION plan (EuclideanDist tiebreak).
+    #[strum(serialize = "stiffplan", serialize = "stiff-plan")]
     StiffPlan,
-}
-
-impl HeuristicKind {
-    pub const ALL: [HeuristicKind; 4] = [
-        Self::Random,
-        Self::EuclideanDist,
-        Self::GraphDist,
-        Self::StiffPlan,
-    ];
-
-    /// The CLI name.
-    pub fn name(self) -> &'static str {
-        match self {
-            Self::Random => "random",
-            Self::EuclideanDist => "euclidean",
-            Self::GraphDist => "graph",
-            Self::StiffPlan => "stiffplan",
-        }
-    }
-}
-
-impl FromStr for HeuristicKind {
-    type Err = String;
-    fn from_str(s: &str) -> Result<Self, String> {
-        match s.to_ascii_lowercase().as_str() {
-            "random" => Ok(Self::Random),
-            "euclidean" | "euclideandist" => Ok(Self::EuclideanDist),
-            "graph" | "graphdist" => Ok(Self::GraphDist),
-            "stiffplan" | "stiff-plan" => Ok(Self::StiffPlan),
-            _ => Err(format!(
-                "unknown heuristic `{s}` (random, euclidean, graph, stiffplan)"
-            )),
-        }
-    }
-}
-
-impl std::fmt::Display for HeuristicKind {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(self.name())
-    }
 }
 
 /// h(e) for every element.

@@ -7,12 +7,13 @@ use std::sync::Arc;
 
 use serde::{Deserialize, Serialize};
 
-use super::PrintedSet;
+use crate::problem::{DirectedElement, PrintedSet};
 use crate::motion::ExtrusionTrajectory;
 use crate::robot::Configuration;
 
 /// Search direction (paper §VI, §VII).
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize, strum::Display, strum::EnumString, strum::IntoStaticStr, strum::VariantNames)]
+#[strum(serialize_all = "snake_case", ascii_case_insensitive)]
 pub enum Direction {
     /// PROGRESSION: forward from nothing printed, adding elements.
     Progression,
@@ -20,33 +21,6 @@ pub enum Direction {
     Regression,
 }
 
-impl Direction {
-    pub fn name(self) -> &'static str {
-        match self {
-            Direction::Progression => "progression",
-            Direction::Regression => "regression",
-        }
-    }
-}
-
-impl std::str::FromStr for Direction {
-    type Err = String;
-    fn from_str(s: &str) -> Result<Self, String> {
-        match s.to_ascii_lowercase().as_str() {
-            "progression" => Ok(Direction::Progression),
-            "regression" => Ok(Direction::Regression),
-            _ => Err(format!("unknown algorithm `{s}` (progression, regression)")),
-        }
-    }
-}
-
-/// An element and the direction it is extruded in: from `from` to `to`.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
-pub struct DirectedElement {
-    pub element: usize,
-    pub from: usize,
-    pub to: usize,
-}
 
 /// A robot configuration that can key a memo: equal when bit-for-bit equal.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]

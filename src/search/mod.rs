@@ -12,7 +12,6 @@ pub mod plan_extrusion;
 pub mod plan_search;
 pub mod plan_stiffness;
 pub mod pool;
-mod printed_set;
 pub mod robot_evaluator;
 pub mod sequence;
 pub mod speculate;
@@ -22,7 +21,7 @@ pub use evaluate::{Evaluator, EvaluatorStats, Limits, StiffnessEvaluator};
 pub use executor::{run_inline, Journal, SearchCore, Termination};
 pub use heuristic::{Heuristic, HeuristicKind};
 pub use job::{
-    DirectedElement, Direction, Extrusion, Failure, Job, Joints, Outcome, Task, TaskOutcome,
+    Direction, Extrusion, Failure, Job, Joints, Outcome, Task, TaskOutcome,
     TransitJob,
 };
 pub use plan_extrusion::{
@@ -32,7 +31,6 @@ pub use plan_extrusion::{
 pub use plan_search::{PlanSearch, TransitMode, TransitPhaseStats};
 pub use plan_stiffness::{plan_stiffness, SequenceError, SequenceReport, SequenceRequest};
 pub use pool::run_pool;
-pub use printed_set::PrintedSet;
 pub use robot_evaluator::{RobotEvaluator, RobotEvaluatorOptions, RobotEvaluatorStats};
 pub use sequence::{SearchConfig, SearchStatus, SequenceSearch, StateId};
 pub use speculate::{replay, run_speculative, Backend, BackendEvent, PoolStats, ReplayError};

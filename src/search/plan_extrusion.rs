@@ -11,7 +11,8 @@ use super::evaluate::{EvaluatorStats, Limits, StiffnessEvaluator};
 use super::executor::Journal;
 use super::executor::{run_inline, SearchCore, Termination};
 use super::heuristic::HeuristicKind;
-use super::job::{DirectedElement, Direction, Failure, Joints};
+use crate::problem::DirectedElement;
+use super::job::{Direction, Failure, Joints};
 use super::job::{Task, TaskOutcome};
 use super::plan_search::{PlanSearch, TransitMode, TransitPhaseStats};
 use super::plan_stiffness::{build_heuristic, SequenceError};
@@ -21,53 +22,29 @@ use super::sequence::{SearchConfig, SequenceSearch};
 use super::speculate::{replay, run_speculative, Backend, PoolStats, ReplayError};
 use super::stats::SearchStats;
 use crate::motion::{ExtrusionPlanner, TransitSettings};
-use crate::plan::Motion;
+use crate::motion::Motion;
 use crate::problem::Problem;
 use crate::stiffness::{StiffnessChecker, StiffnessModel};
 
 /// The paper's three planners.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, strum::Display, strum::EnumString, strum::IntoStaticStr, strum::VariantNames)]
 #[serde(rename_all = "snake_case")]
+#[strum(ascii_case_insensitive)]
 pub enum Algorithm {
+    #[strum(serialize = "progression")]
     Progression,
     /// PROGRESSION with FORWARDCHECK (Alg. 3).
+    #[strum(serialize = "forwardcheck", serialize = "forward-check", serialize = "forward_check")]
     ForwardCheck,
+    #[strum(serialize = "regression")]
     Regression,
 }
 
 impl Algorithm {
-    pub const ALL: [Algorithm; 3] = [
-        Algorithm::Progression,
-        Algorithm::ForwardCheck,
-        Algorithm::Regression,
-    ];
-
-    pub fn name(self) -> &'static str {
-        match self {
-            Algorithm::Progression => "progression",
-            Algorithm::ForwardCheck => "forwardcheck",
-            Algorithm::Regression => "regression",
-        }
-    }
-
     pub fn direction(self) -> Direction {
         match self {
             Algorithm::Regression => Direction::Regression,
             _ => Direction::Progression,
-        }
-    }
-}
-
-impl std::str::FromStr for Algorithm {
-    type Err = String;
-    fn from_str(s: &str) -> Result<Self, String> {
-        match s.to_ascii_lowercase().replace(['-', '_'], "").as_str() {
-            "progression" => Ok(Algorithm::Progression),
-            "forwardcheck" => Ok(Algorithm::ForwardCheck),
-            "regression" => Ok(Algorithm::Regression),
-            _ => Err(format!(
-                "unknown algorithm `{s}` (progression, forwardcheck, regression)"
-            )),
         }
     }
 }
@@ -116,8 +93,6 @@ pub struct PlanReport {
     pub evaluator: RobotEvaluatorStats,
     pub stiffness: EvaluatorStats,
     pub pool: Option<PoolStats>,
-    /// With worker processes: the transport's statistics (filled by the coordinator).
-    pub engine: Option<crate::protocol::EngineStats>,
     pub seconds: f64,
     pub heuristic_seconds: f64,
     /// Part of `seconds` spent on the up-front reachability check.
@@ -332,7 +307,6 @@ pub fn plan_extrusion_with(
         evaluator,
         stiffness,
         pool,
-        engine: None,
         seconds: t0.elapsed().as_secs_f64(),
         heuristic_seconds,
         reach_seconds,

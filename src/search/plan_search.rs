@@ -10,38 +10,19 @@ use std::sync::Arc;
 use super::executor::SearchCore;
 use super::job::{Direction, Extrusion, Joints, Task, TaskOutcome, TransitJob};
 use super::sequence::{SearchStatus, SequenceSearch, StateId};
-use super::PrintedSet;
-use crate::plan::{Motion, MotionKind};
+use crate::problem::PrintedSet;
+use crate::motion::{Motion, MotionKind};
 use crate::robot::Configuration;
 
 /// When transits are planned.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, strum::Display, strum::EnumString, strum::IntoStaticStr, strum::VariantNames)]
 #[serde(rename_all = "snake_case")]
+#[strum(serialize_all = "snake_case", ascii_case_insensitive)]
 pub enum TransitMode {
     /// After the sequence is found (each a separate task, all independent).
     Lazy,
     /// During the search, inside each expansion (paper Alg. 2 l. 12, Alg. 4 l. 10).
     Eager,
-}
-
-impl TransitMode {
-    pub fn name(self) -> &'static str {
-        match self {
-            TransitMode::Lazy => "lazy",
-            TransitMode::Eager => "eager",
-        }
-    }
-}
-
-impl std::str::FromStr for TransitMode {
-    type Err = String;
-    fn from_str(s: &str) -> Result<Self, String> {
-        match s.to_ascii_lowercase().as_str() {
-            "lazy" => Ok(TransitMode::Lazy),
-            "eager" => Ok(TransitMode::Eager),
-            _ => Err(format!("unknown transit mode `{s}` (lazy, eager)")),
-        }
-    }
 }
 
 /// Counters of the lazy transit phase.

@@ -27,11 +27,12 @@ impl Backend for ThreadBackend {
         self.to_thread.len()
     }
 
-    fn start(&mut self, task: Task) {
+    fn start(&mut self, task: Task) -> Result<(), Task> {
         let i = self.idle.pop().expect("start() needs an idle thread");
-        self.to_thread[i]
-            .send(task)
-            .expect("the pool's threads outlive the search");
+        self.to_thread[i].send(task).map_err(|e| {
+            // Its thread is gone (it panicked): the slot stays out of use.
+            e.0
+        })
     }
 
     fn wait(&mut self, until: Instant, out: &mut Vec<BackendEvent>) {

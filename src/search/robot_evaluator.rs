@@ -10,8 +10,9 @@ use std::time::Instant;
 use serde::Serialize;
 
 use super::evaluate::{Evaluator, StiffnessEvaluator, Verdict};
-use super::job::{DirectedElement, Direction, Extrusion, Failure, Job, Outcome, TransitJob};
-use super::PrintedSet;
+use crate::problem::DirectedElement;
+use super::job::{Direction, Extrusion, Failure, Job, Outcome, TransitJob};
+use crate::problem::PrintedSet;
 use crate::motion::{plan_motion, ExtrusionPlanner, ExtrusionTrajectory, TransitSettings};
 use crate::robot::Configuration;
 

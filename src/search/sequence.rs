@@ -5,10 +5,11 @@
 
 use std::collections::HashMap;
 
-use super::job::{DirectedElement, Direction, Extrusion, Failure, Job, Joints, Outcome};
+use crate::problem::DirectedElement;
+use super::job::{Direction, Extrusion, Failure, Job, Joints, Outcome};
 use super::open_list::{OpenList, SearchNode};
 use super::stats::SearchStats;
-use super::PrintedSet;
+use crate::problem::PrintedSet;
 use crate::problem::Problem;
 
 /// Index of a state in the search's arena.

@@ -37,7 +37,9 @@ pub trait Backend {
     /// Evaluators connected (idle or busy): bounds speculation.
     fn connected(&self) -> usize;
     /// Hands `task` to an idle evaluator (only called when `idle() > 0`).
-    fn start(&mut self, task: Task);
+    /// A task that could not be handed over (the send failed, the
+    /// evaluator is gone) comes back as `Err`: never silently dropped.
+    fn start(&mut self, task: Task) -> Result<(), Task>;
     /// Blocks until at least one event or `until`, pushing events to `out`.
     fn wait(&mut self, until: Instant, out: &mut Vec<BackendEvent>);
     /// The search consumed an outcome; `speculated`: it was ready before
@@ -99,7 +101,7 @@ impl Scheduler {
     ) {
         if let Some(t) = needed {
             if backend.idle() > 0 && !self.memo.contains_key(t) && self.running.insert(t.clone()) {
-                backend.start(t.clone());
+                self.start(backend, t.clone());
             }
         }
         if backend.connected() <= 1 || backend.idle() == 0 {
@@ -116,7 +118,16 @@ impl Scheduler {
                 continue;
             }
             self.running.insert(t.clone());
-            backend.start(t);
+            self.start(backend, t);
+        }
+    }
+
+    /// Hands `task` (already in `running`) to the backend; one it refuses
+    /// is no longer running, so the loop starts it again when it needs it.
+    fn start(&mut self, backend: &mut dyn Backend, task: Task) {
+        if let Err(task) = backend.start(task) {
+            self.running.remove(&task);
+            self.stats.reissued += 1;
         }
     }
 
@@ -235,4 +246,178 @@ pub fn replay<S: SearchCore + ?Sized>(
         step += 1;
     }
     Ok(step)
+}
+
+#[cfg(test)]
+mod tests {
+    //! The speculation loop driven by a fake backend: evaluators are slots
+    //! evaluated in this thread, and the test decides which sends fail,
+    //! which tasks are lost, when the user interrupts, and when nothing
+    //! ever comes back.
+    use super::*;
+    use crate::problem::{generate::lattice_tower, DirectedElement, Problem};
+    use crate::search::evaluate::{Evaluator, StiffnessEvaluator};
+    use crate::search::executor::run_inline;
+    use crate::search::heuristic::Heuristic;
+    use crate::search::job::Direction;
+    use crate::search::sequence::{SearchConfig, SequenceSearch};
+    use crate::stiffness::checker_for;
+
+    #[derive(Default)]
+    struct Script {
+        /// Calls of `start` (counted from 0) whose send fails: the
+        /// evaluator is gone, as when a worker cannot be reached.
+        fail_starts: Vec<usize>,
+        /// Waits (counted from 0) at which every running task is lost
+        /// with its evaluator, which then comes back empty.
+        lose_at_waits: Vec<usize>,
+        /// Wait at which the user presses Ctrl-C.
+        interrupt_at_wait: Option<usize>,
+        /// Nothing ever comes back.
+        stalled: bool,
+    }
+
+    struct Fake {
+        slots: Vec<Option<Task>>,
+        evaluator: StiffnessEvaluator,
+        script: Script,
+        starts: usize,
+        waits: usize,
+    }
+
+    impl Fake {
+        fn new(problem: &Problem, evaluators: usize, script: Script) -> Self {
+            Fake {
+                slots: vec![None; evaluators],
+                evaluator: StiffnessEvaluator::new(problem, checker_for(problem, 1.5e-3)),
+                script,
+                starts: 0,
+                waits: 0,
+            }
+        }
+    }
+
+    impl Backend for Fake {
+        fn idle(&self) -> usize {
+            self.slots.iter().filter(|s| s.is_none()).count()
+        }
+        fn connected(&self) -> usize {
+            self.slots.len()
+        }
+        fn start(&mut self, task: Task) -> Result<(), Task> {
+            let n = self.starts;
+            self.starts += 1;
+            let slot = self.slots.iter().position(|s| s.is_none()).expect("idle");
+            if self.script.fail_starts.contains(&n) {
+                self.slots.remove(slot);
+                return Err(task);
+            }
+            self.slots[slot] = Some(task);
+            Ok(())
+        }
+        fn wait(&mut self, until: Instant, out: &mut Vec<BackendEvent>) {
+            let n = self.waits;
+            self.waits += 1;
+            if self.script.interrupt_at_wait == Some(n) {
+                out.push(BackendEvent::Interrupted);
+                return;
+            }
+            if self.script.stalled {
+                std::thread::sleep(until.saturating_duration_since(Instant::now()));
+                return;
+            }
+            let lose = self.script.lose_at_waits.contains(&n);
+            for slot in &mut self.slots {
+                if let Some(t) = slot.take() {
+                    if lose {
+                        out.push(BackendEvent::Lost(t));
+                    } else {
+                        let o = self.evaluator.run(&t);
+                        out.push(BackendEvent::Done(t, o));
+                    }
+                }
+            }
+        }
+    }
+
+    fn problem() -> Problem {
+        lattice_tower(3, 60.0, 40.0)
+    }
+
+    fn search(p: &Problem) -> SequenceSearch {
+        let h = Heuristic::euclidean(p);
+        SequenceSearch::new(p, &h.values, SearchConfig::stiffness_only(Direction::Regression))
+    }
+
+    fn reference(p: &Problem) -> Vec<DirectedElement> {
+        let mut s = search(p);
+        let mut ev = StiffnessEvaluator::new(p, checker_for(p, 1.5e-3));
+        let t = run_inline(&mut s, &mut ev, &Limits::default(), &mut |_| {}, None);
+        assert_eq!(t, Termination::Solved);
+        s.solution().unwrap()
+    }
+
+    /// Runs the loop with a 20 s deadline, which only a lost task reaches.
+    fn drive(p: &Problem, fake: &mut Fake) -> (Termination, PoolStats, SequenceSearch) {
+        let mut s = search(p);
+        let limits = Limits::with_timeout(Some(Duration::from_secs(20)));
+        let (t, stats) = run_speculative(&mut s, fake, &limits, &mut |_| {}, None);
+        (t, stats, s)
+    }
+
+    #[test]
+    fn a_task_whose_send_fails_is_started_again() {
+        let p = problem();
+        // The very first start is the task the search waits for: before
+        // `start` could refuse, it stayed "running" and the loop spun to
+        // the deadline.
+        for fail in [vec![0], vec![0, 1], vec![3, 7]] {
+            let mut fake = Fake::new(&p, 4, Script { fail_starts: fail.clone(), ..Script::default() });
+            let (t, _, s) = drive(&p, &mut fake);
+            assert_eq!(t, Termination::Solved, "failed starts {fail:?}");
+            assert_eq!(s.solution().unwrap(), reference(&p));
+        }
+    }
+
+    #[test]
+    fn lost_tasks_are_reissued_and_change_nothing() {
+        let p = problem();
+        let mut fake = Fake::new(&p, 3, Script { lose_at_waits: vec![0, 2, 5, 6], ..Script::default() });
+        let (t, stats, s) = drive(&p, &mut fake);
+        assert_eq!(t, Termination::Solved);
+        assert!(stats.reissued >= 1, "{stats:?}");
+        assert_eq!(s.solution().unwrap(), reference(&p));
+    }
+
+    #[test]
+    fn the_only_evaluator_dying_with_the_needed_task_is_recovered() {
+        let p = problem();
+        // One evaluator: every task it holds is the needed one.
+        let mut fake = Fake::new(&p, 1, Script { lose_at_waits: vec![0, 1, 4], ..Script::default() });
+        let (t, _, s) = drive(&p, &mut fake);
+        assert_eq!(t, Termination::Solved);
+        assert_eq!(s.solution().unwrap(), reference(&p));
+    }
+
+    #[test]
+    fn an_interrupt_ends_the_run_and_keeps_what_was_consumed() {
+        let p = problem();
+        let mut fake = Fake::new(&p, 2, Script { interrupt_at_wait: Some(6), ..Script::default() });
+        let (t, stats, s) = drive(&p, &mut fake);
+        assert_eq!(t, Termination::Interrupted);
+        assert!(stats.consumed > 0 && s.stats().evaluated == stats.consumed);
+    }
+
+    #[test]
+    fn a_deadline_ends_a_run_whose_evaluators_never_answer() {
+        let p = problem();
+        let mut fake = Fake::new(&p, 2, Script { stalled: true, ..Script::default() });
+        let mut s = search(&p);
+        let t0 = Instant::now();
+        let limits = Limits::with_timeout(Some(Duration::from_millis(300)));
+        let (t, stats) = run_speculative(&mut s, &mut fake, &limits, &mut |_| {}, None);
+        assert_eq!(t, Termination::Timeout);
+        assert_eq!(stats.consumed, 0);
+        assert!(t0.elapsed() < Duration::from_secs(5));
+    }
 }

@@ -20,8 +20,10 @@ use faer::sparse::linalg::cholesky::SymbolicCholesky;
 use faer::sparse::SymbolicSparseColMat;
 use faer::Par;
 
-use super::model::{StiffnessModel, FIXED};
 use super::supernodal_llt::{SupernodalPlan, SupernodalStructure};
+
+/// Marks a DOF of a node that is fixed by its support (not an unknown).
+pub const FIXED: u32 = u32::MAX;
 
 /// Marks a global DOF that is not in this system.
 pub(crate) const ABSENT: u32 = u32::MAX;
@@ -71,10 +73,18 @@ impl ActiveSystem {
         }
     }
 
-    /// The system of the free DOFs of nodes with `active[node]`.
-    pub(crate) fn new(model: &StiffnessModel, active: &[bool]) -> Self {
-        let mut local_of = vec![ABSENT; model.n_free];
-        for (node, dofs) in model.node_dofs.iter().enumerate() {
+    /// The system of the free DOFs of nodes with `active[node]`, cut out of
+    /// the whole structure's pattern `whole` (its lower triangle) and
+    /// factor structure; `node_dofs[n]` are node n's global DOFs or [`FIXED`].
+    pub(crate) fn new(
+        node_dofs: &[[u32; 6]],
+        whole: &SymbolicSparseColMat<usize>,
+        structure: &SupernodalStructure,
+        active: &[bool],
+    ) -> Self {
+        let n_free = whole.ncols();
+        let mut local_of = vec![ABSENT; n_free];
+        for (node, dofs) in node_dofs.iter().enumerate() {
             if active[node] {
                 for &d in dofs {
                     if d != FIXED {
@@ -84,7 +94,7 @@ impl ActiveSystem {
             }
         }
         // Number in global order, so the structure's ordering carries over.
-        let mut global_of = Vec::with_capacity(model.n_free);
+        let mut global_of = Vec::with_capacity(n_free);
         for (g, l) in local_of.iter_mut().enumerate() {
             if *l != ABSENT {
                 *l = global_of.len() as u32;
@@ -94,7 +104,7 @@ impl ActiveSystem {
         let n = global_of.len();
 
         // Cut the lower triangle out of the structure's pattern.
-        let (cp, ri) = (model.lower.col_ptr(), model.lower.row_idx());
+        let (cp, ri) = (whole.col_ptr(), whole.row_idx());
         let mut col_ptr = Vec::with_capacity(n + 1);
         let mut row_idx = Vec::with_capacity(ri.len());
         let mut gather = Vec::with_capacity(ri.len());
@@ -114,7 +124,7 @@ impl ActiveSystem {
         // Rows stay sorted: the renumbering keeps the global order.
         let lower = SymbolicSparseColMat::new_checked(n, n, col_ptr, None, row_idx);
         let plan = (n > 0)
-            .then(|| SupernodalPlan::new(model.structure.restrict(&local_of, ABSENT, n), &lower));
+            .then(|| SupernodalPlan::new(structure.restrict(&local_of, ABSENT, n), &lower));
         ActiveSystem {
             scratch: plan.as_ref().map_or(StackReq::EMPTY, |p| p.scratch()),
             local_of,

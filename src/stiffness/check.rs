@@ -8,8 +8,8 @@ use faer::dyn_stack::{MemBuffer, MemStack, StackReq};
 use faer::linalg::cholesky::llt::factor::LltRegularization;
 use faer::{Conj, MatMut, Par, Side};
 
-use super::active_system::{ActiveSystem, ABSENT};
-use super::model::{StiffnessModel, FIXED};
+use super::active_system::{ActiveSystem, ABSENT, FIXED};
+use super::model::StiffnessModel;
 use crate::problem::validate::UnionFind;
 
 /// Default STIFF tolerance on the max nodal translation: 1.5 mm.
@@ -112,8 +112,6 @@ pub struct StiffnessChecker {
     whole_pattern: bool,
     key: Vec<u64>,
     stats: CheckerStats,
-    /// Printed sets of the calls since [`Self::start_trace`], for benchmarks.
-    trace: Option<Vec<Vec<usize>>>,
 }
 
 impl StiffnessChecker {
@@ -142,7 +140,6 @@ impl StiffnessChecker {
             whole_pattern: false,
             key: vec![0; n_nodes.div_ceil(64)],
             stats: CheckerStats::default(),
-            trace: None,
             model,
         }
     }
@@ -200,17 +197,6 @@ impl StiffnessChecker {
         &self.displacements
     }
 
-    /// Records the printed set of every following call (benchmarks replay
-    /// a search's calls with it).
-    pub fn start_trace(&mut self) {
-        self.trace = Some(Vec::new());
-    }
-
-    /// The sets recorded since [`Self::start_trace`], in call order; stops recording.
-    pub fn take_trace(&mut self) -> Vec<Vec<usize>> {
-        self.trace.take().unwrap_or_default()
-    }
-
     /// The system of the nodes marked in `node_active`: the complete
     /// structure's, a cached one, or a new one.
     fn active_system(&mut self) -> Arc<ActiveSystem> {
@@ -233,7 +219,7 @@ impl StiffnessChecker {
             return system;
         }
         self.stats.systems_built += 1;
-        let system = Arc::new(ActiveSystem::new(m, &self.node_active));
+        let system = Arc::new(ActiveSystem::new(&m.node_dofs, &m.lower, &m.structure, &self.node_active));
         if self.system_cache > 0 {
             if self.systems.len() >= self.system_cache {
                 self.systems.remove(0);
@@ -247,9 +233,6 @@ impl StiffnessChecker {
     /// problem's element list, each at most once).
     pub fn check(&mut self, printed: &[usize]) -> StiffnessReport {
         self.stats.calls += 1;
-        if let Some(trace) = &mut self.trace {
-            trace.push(printed.to_vec());
-        }
         let m = Arc::clone(&self.model);
         let mut report = StiffnessReport {
             stiff: true,

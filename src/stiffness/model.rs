@@ -20,13 +20,10 @@ use faer::sparse::linalg::cholesky::{
 use faer::sparse::linalg::SupernodalThreshold;
 use faer::Side;
 
-use super::active_system::ActiveSystem;
+use super::active_system::{ActiveSystem, FIXED};
 use super::element::{global_stiffness, self_weight_load};
 use super::supernodal_llt::SupernodalStructure;
 use crate::problem::Problem;
-
-/// Marks a fixed (support) DOF in [`StiffnessModel::node_dofs`].
-pub const FIXED: u32 = u32::MAX;
 
 /// Per-structure precomputation for [`super::StiffnessChecker`].
 pub struct StiffnessModel {

@@ -5,9 +5,25 @@
 use std::path::Path;
 use std::process::{Command, Output};
 
+/// The `filament` binary beside the test executables. It belongs to the
+/// `filament-coordinator` package (it needs the coordinator and the worker,
+/// which depend on this library), so Cargo builds it for these tests only
+/// with `--workspace`, as the README's test command does.
+pub fn filament_exe() -> std::path::PathBuf {
+    let me = std::env::current_exe().expect("test executable");
+    let profile_dir = me.parent().and_then(|d| d.parent()).expect("target/<profile>");
+    let exe = profile_dir.join(format!("filament{}", std::env::consts::EXE_SUFFIX));
+    assert!(
+        exe.exists(),
+        "{} not found: run the tests with `cargo test --workspace`",
+        exe.display()
+    );
+    exe
+}
+
 /// Runs the `filament` binary built for the tests.
 pub fn filament(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_filament"))
+    Command::new(filament_exe())
         .args(args)
         .output()
         .expect("run filament")

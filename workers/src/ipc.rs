@@ -18,6 +18,7 @@ use iceoryx2::port::listener::Listener;
 use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
+use iceoryx2::node::NodeView;
 use iceoryx2::prelude::*;
 use serde::de::DeserializeOwned;
 use serde::Serialize;
@@ -41,6 +42,11 @@ pub struct MessageHeader {
     pub magic: u32,
     pub version: u16,
     pub reserved: u16,
+    /// The coordinator start this message belongs to ([`Setup::session`];
+    /// 0 in a worker's hello, before it knows one).
+    ///
+    /// [`Setup::session`]: filament::protocol::Setup::session
+    pub session: u64,
     /// To workers: the addressee (0: every worker). To the coordinator: the sender.
     pub worker: u64,
     /// Payload length in bytes (checked against the slice).
@@ -67,9 +73,20 @@ pub struct Endpoint {
     buf: Vec<u8>,
 }
 
-/// A received message: the header's worker id and the decoded body, or why
-/// it could not be decoded (the message is then dropped by the caller).
-pub type Received<T> = (u64, Result<T, DecodeError>);
+/// A received message: the header's worker id and session, and the decoded
+/// body or why it could not be decoded (the message is then dropped).
+#[derive(Debug)]
+pub struct Received<T> {
+    pub worker: u64,
+    pub session: u64,
+    pub body: Result<T, DecodeError>,
+}
+
+/// The iceoryx2 node name of run `run`'s coordinator: one alive node with
+/// it means the run name is taken.
+fn coordinator_node_name(run: &str) -> String {
+    format!("filament-coordinator/{run}")
+}
 
 fn service_name(run: &str, what: &str) -> anyhow::Result<ServiceName> {
     let name = format!("filament/{run}/{what}");
@@ -86,8 +103,27 @@ impl Endpoint {
     /// the first endpoint. `heartbeat`: a second endpoint of a worker, for
     /// its heartbeat thread (it only publishes).
     pub fn open(run: &str, side: Side) -> anyhow::Result<Self> {
+        Self::open_with(run, side, NodeBuilder::new())
+    }
+
+    /// The endpoint of run `run`'s coordinator: refused while another
+    /// coordinator of that name is alive on this machine (its iceoryx2
+    /// node carries the run's name), so two runs never share services.
+    pub fn open_coordinator(run: &str) -> anyhow::Result<Self> {
         quiet_logs();
-        let node = NodeBuilder::new()
+        if let Some(pid) = coordinator_of(run) {
+            anyhow::bail!(
+                "run name `{run}` is in use by another coordinator on this machine (pid {pid}); choose another --run NAME, or leave --run out for a unique one"
+            );
+        }
+        let name = NodeName::new(&coordinator_node_name(run))
+            .map_err(|e| anyhow::anyhow!("run name `{run}`: {e:?}"))?;
+        Self::open_with(run, Side::Coordinator, NodeBuilder::new().name(&name))
+    }
+
+    fn open_with(run: &str, side: Side, builder: NodeBuilder) -> anyhow::Result<Self> {
+        quiet_logs();
+        let node = builder
             .create::<ipc::Service>()
             .map_err(|e| anyhow::anyhow!("iceoryx2 node: {e:?}"))?;
         let nodes = 2 * MAX_WORKERS + 16;
@@ -173,8 +209,13 @@ impl Endpoint {
     }
 
     /// Sends `message` (to worker `worker`, 0 for all, from a coordinator;
-    /// with the sender's id from a worker) and wakes the other side.
-    pub fn send<T: Serialize>(&mut self, worker: u64, message: &T) -> anyhow::Result<()> {
+    /// with the sender's id from a worker) in `session`, and wakes the other side.
+    pub fn send<T: Serialize>(
+        &mut self,
+        worker: u64,
+        session: u64,
+        message: &T,
+    ) -> anyhow::Result<()> {
         let mut buf = std::mem::take(&mut self.buf);
         protocol::encode(message, &mut buf);
         let r = self.send_raw(
@@ -182,6 +223,7 @@ impl Endpoint {
                 magic: MAGIC,
                 version: PROTOCOL_VERSION,
                 reserved: 0,
+                session,
                 worker,
                 payload_len: buf.len() as u64,
             },
@@ -244,7 +286,11 @@ impl Endpoint {
             } else {
                 protocol::decode(payload)
             };
-            out.push((h.worker, body));
+            out.push(Received {
+                worker: h.worker,
+                session: h.session,
+                body,
+            });
         }
         Ok(())
     }
@@ -267,6 +313,24 @@ impl Endpoint {
     pub fn cleanup_dead_nodes(&self) {
         let _ = self.node.try_cleanup_dead_nodes();
     }
+}
+
+/// The process id of the coordinator of run `run` alive on this machine, if any.
+pub fn coordinator_of(run: &str) -> Option<u32> {
+    let name = coordinator_node_name(run);
+    let mut found = None;
+    let _ = Node::<ipc::Service>::list(Config::global_config(), |state| {
+        if let NodeState::Alive(view) = &state {
+            if let Some(d) = view.details() {
+                if d.name().as_str() == name {
+                    found = Some(d.process_id().value() as u32);
+                    return CallbackProgression::Stop;
+                }
+            }
+        }
+        CallbackProgression::Continue
+    });
+    found
 }
 
 /// Ctrl-C or SIGTERM was received.

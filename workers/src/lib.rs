@@ -6,14 +6,13 @@
 pub mod ipc;
 
 use std::process::ExitCode;
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
-use filament::cli::load_problem;
+use filament::problem::load_problem;
 use filament::protocol::{validate_task, Bounds, Setup, ToCoordinator, ToWorker, WorkerStats};
 use filament::search::{plan_evaluator, Evaluator, RobotEvaluator};
-use filament::sequence_file::sha256_hex;
 use filament::stiffness::StiffnessModel;
 
 use ipc::{process_alive, Endpoint, Side};
@@ -27,7 +26,6 @@ pub struct WorkerOptions {
     pub run: String,
     /// Give up if no coordinator answers within this time.
     pub join_timeout: Duration,
-    pub quiet: bool,
 }
 
 /// The evaluator a worker builds from a [`Setup`], and what it needs to
@@ -56,17 +54,18 @@ pub fn load_setup(setup: &Setup) -> anyhow::Result<LoadedSetup> {
             setup.problem.sha256
         );
     }
-    if let Some(urdf) = &setup.robot.urdf {
-        let bytes = std::fs::read(urdf)
-            .map_err(|e| anyhow::anyhow!("{}: cannot read: {e}", urdf.display()))?;
-        let here = sha256_hex(&bytes);
-        if setup.robot_sha256.as_deref() != Some(here.as_str()) {
-            anyhow::bail!(
-                "{}: content differs from the coordinator's robot (SHA-256 {here} here, {} announced)",
-                urdf.display(),
-                setup.robot_sha256.as_deref().unwrap_or("none")
-            );
-        }
+    let here = setup.robot.urdf_sha256()?;
+    if here != setup.robot_sha256 {
+        anyhow::bail!(
+            "{}: content differs from the coordinator's robot (SHA-256 {} here, {} announced)",
+            setup
+                .robot
+                .urdf
+                .as_ref()
+                .map_or("the embedded robot".into(), |p| p.display().to_string()),
+            here.as_deref().unwrap_or("none"),
+            setup.robot_sha256.as_deref().unwrap_or("none")
+        );
     }
     let problem = loaded.problem;
     let planner = setup.robot.extrusion_planner(&problem)?;
@@ -117,20 +116,22 @@ const DIE_AFTER_ENV: &str = "FILAMENT_TEST_WORKER_DIE_AFTER";
 pub fn run_worker(opts: &WorkerOptions) -> anyhow::Result<ExitCode> {
     let id = worker_id();
     let mut ep = Endpoint::open(&opts.run, Side::Worker)?;
-    let log = |msg: &str| {
-        if !opts.quiet {
-            eprintln!("filament-worker {id:016x} (run {}): {msg}", opts.run);
-        }
-    };
+    let log = |msg: &str| tracing::info!("worker {id:016x} (run {}): {msg}", opts.run);
     let die_after: Option<u64> = std::env::var(DIE_AFTER_ENV)
         .ok()
         .and_then(|v| v.parse().ok());
+    if die_after == Some(0) {
+        eprintln!("worker: {DIE_AFTER_ENV}=0: dying before joining");
+        std::process::abort();
+    }
 
     // Heartbeats come from a thread of their own, so that a long job does
     // not look like a hang.
     let stop = Arc::new(AtomicBool::new(false));
+    // The session of the coordinator this worker serves (0 until its setup).
+    let session = Arc::new(AtomicU64::new(0));
     let heartbeat = {
-        let (stop, run) = (stop.clone(), opts.run.clone());
+        let (stop, session, run) = (stop.clone(), session.clone(), opts.run.clone());
         std::thread::spawn(move || -> anyhow::Result<()> {
             let mut hb = Endpoint::open(&run, Side::Worker)?;
             let mut sink = Vec::new();
@@ -138,23 +139,27 @@ pub fn run_worker(opts: &WorkerOptions) -> anyhow::Result<ExitCode> {
                 // This endpoint only publishes: drop what reaches it.
                 hb.receive::<ToWorker>(Some(u64::MAX), &mut sink)?;
                 sink.clear();
-                hb.send(id, &ToCoordinator::Heartbeat)?;
+                let s = session.load(Ordering::Relaxed);
+                if s != 0 {
+                    hb.send(id, s, &ToCoordinator::Heartbeat)?;
+                }
                 std::thread::sleep(HEARTBEAT_INTERVAL);
             }
             Ok(())
         })
     };
 
-    let result = serve(&mut ep, id, opts, &log, die_after);
+    let result = serve(&mut ep, id, &session, opts, &log, die_after);
     stop.store(true, Ordering::Relaxed);
     let _ = heartbeat.join();
-    let _ = ep.send(id, &ToCoordinator::Bye);
+    let _ = ep.send(id, session.load(Ordering::Relaxed), &ToCoordinator::Bye);
     result
 }
 
 fn serve(
     ep: &mut Endpoint,
     id: u64,
+    session: &AtomicU64,
     opts: &WorkerOptions,
     log: &dyn Fn(&str),
     die_after: Option<u64>,
@@ -177,6 +182,7 @@ fn serve(
             }
             ep.send(
                 id,
+                0,
                 &ToCoordinator::Hello {
                     pid: std::process::id(),
                 },
@@ -197,8 +203,14 @@ fn serve(
             }
         }
         ep.receive::<ToWorker>(Some(id), &mut inbox)?;
-        for (_, msg) in inbox.drain(..) {
-            let msg = match msg {
+        for received in inbox.drain(..) {
+            // Once it serves a coordinator, a worker hears nobody else
+            // (another start under the same run name, a forger).
+            let mine = session.load(Ordering::Relaxed);
+            if mine != 0 && received.session != mine {
+                continue;
+            }
+            let msg = match received.body {
                 Ok(m) => m,
                 Err(e) => {
                     malformed += 1;
@@ -210,18 +222,23 @@ fn serve(
             };
             match msg {
                 ToWorker::Setup(setup) => {
-                    if loaded.as_ref().is_some_and(|l| l.setup == *setup) {
+                    // Only a setup addressed to this worker, in the session
+                    // its header names, starts the service.
+                    if loaded.is_some() || received.worker != id || received.session != setup.session
+                    {
                         continue;
                     }
                     match load_setup(&setup) {
                         Ok(l) => {
+                            session.store(setup.session, Ordering::Relaxed);
                             loaded = Some(l);
-                            ep.send(id, &ToCoordinator::Ready)?;
+                            ep.send(id, setup.session, &ToCoordinator::Ready)?;
                         }
                         Err(e) => {
                             let reason = format!("{e:#}");
                             ep.send(
                                 id,
+                                setup.session,
                                 &ToCoordinator::Refused {
                                     reason: reason.clone(),
                                 },
@@ -252,6 +269,7 @@ fn serve(
                     }
                     ep.send(
                         id,
+                        l.setup.session,
                         &ToCoordinator::Done {
                             id: job,
                             outcome,

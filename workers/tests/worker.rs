@@ -2,11 +2,13 @@ use std::path::PathBuf;
 
 use filament::motion::{RobotSpec, TransitSettings};
 use filament::protocol::{ProblemSource, Setup};
-use filament::search::{Direction, Job, Outcome, PrintedSet, Task, TaskOutcome};
+use filament::problem::PrintedSet;
+use filament::search::{Direction, Job, Outcome, Task, TaskOutcome};
 
 fn setup(problem: &str, sha256: &str) -> Setup {
     Setup {
         run: "test".into(),
+        session: 1,
         problem: ProblemSource {
             path: Some(PathBuf::from(problem)),
             sha256: sha256.into(),

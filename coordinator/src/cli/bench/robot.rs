@@ -10,14 +10,14 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde_json::json;
 
-use crate::geometry::Obstacle;
-use crate::motion::{plan_motion, TransitSettings};
-use crate::robot::{Configuration, Robot, DOF};
-use crate::search::PrintedSet;
+use filament::geometry::Obstacle;
+use filament::motion::{plan_motion, TransitSettings};
+use filament::robot::{Configuration, Robot, DOF};
+use filament::problem::PrintedSet;
 
-use super::bench::median;
-use super::load_problem;
-use super::robot_args::RobotArgs;
+use super::median;
+use crate::cli::load_problem;
+use crate::cli::robot_args::RobotArgs;
 
 #[derive(Args, Debug)]
 pub struct BenchRobotArgs {

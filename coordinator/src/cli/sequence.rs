@@ -6,14 +6,15 @@ use anyhow::Context;
 use clap::Args;
 use serde_json::{json, Value};
 
-use crate::search::{
+use filament::Named;
+use filament::search::{
     plan_stiffness, Direction, HeuristicKind, SequenceError, SequenceReport, SequenceRequest,
     Termination,
 };
-use crate::sequence_file::{check_sequence, SequenceEntry, SEQUENCE_FORMAT};
-use crate::stiffness::{checker_for, DEFAULT_TOLERANCE_M};
+use filament::sequence_file::{check_sequence, SequenceEntry, SEQUENCE_FORMAT};
+use filament::stiffness::{checker_for, DEFAULT_TOLERANCE_M};
 
-use super::{load_problem, write_file, Loaded, EXIT_NO_RESULT};
+use super::{load_problem, write_file, LoadedProblem, EXIT_NO_RESULT};
 
 #[derive(Args, Debug)]
 pub struct SequenceArgs {
@@ -39,7 +40,7 @@ pub struct SequenceArgs {
 }
 
 /// The sequence file for a report.
-pub fn sequence_json(loaded: &Loaded, a: &SequenceArgs, r: &SequenceReport) -> Value {
+pub fn sequence_json(loaded: &LoadedProblem, a: &SequenceArgs, r: &SequenceReport) -> Value {
     let seq: Vec<SequenceEntry> = r.sequence.iter().map(|&d| d.into()).collect();
     json!({
         "format": SEQUENCE_FORMAT,

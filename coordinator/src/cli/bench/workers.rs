@@ -10,10 +10,12 @@ use std::process::{Command, ExitCode, Stdio};
 use clap::Args;
 use serde_json::Value;
 
-use crate::search::{Algorithm, HeuristicKind};
-use crate::sequence_file::sha256_hex;
+use filament::Named;
+use filament::search::{Algorithm, HeuristicKind};
+use filament::sequence_file::sha256_hex;
 
-use super::bench::SuiteArgs;
+use super::SuiteArgs;
+use crate::cli::EXIT_NO_RESULT;
 
 #[derive(Args, Debug)]
 pub struct BenchWorkersArgs {
@@ -192,6 +194,6 @@ pub fn run(a: BenchWorkersArgs) -> anyhow::Result<ExitCode> {
         Ok(ExitCode::SUCCESS)
     } else {
         eprintln!("error: some worker counts gave different plans");
-        Ok(ExitCode::from(super::EXIT_NO_RESULT))
+        Ok(ExitCode::from(EXIT_NO_RESULT))
     }
 }

@@ -5,7 +5,7 @@ use anyhow::Context;
 use clap::Args;
 use serde_json::json;
 
-use crate::stiffness::{checker_for, DEFAULT_TOLERANCE_M};
+use filament::stiffness::{checker_for, DEFAULT_TOLERANCE_M};
 
 use super::{load_problem, parse_indices};
 

@@ -3,8 +3,8 @@ use std::process::ExitCode;
 
 use clap::{Args, ValueEnum};
 
-use crate::problem::generate::{cantilever, dome, lattice_tower};
-use crate::problem::write_problem_file;
+use filament::problem::generate::{cantilever, dome, lattice_tower};
+use filament::problem::write_problem_file;
 
 #[derive(Clone, Copy, Debug, ValueEnum)]
 enum Shape {

@@ -9,11 +9,12 @@ use anyhow::Context;
 use clap::Args;
 use serde_json::json;
 
-use crate::plan::{validate_plan, PlanFile, ValidationSettings, PLAN_FORMAT};
-use crate::problem::generate::default_problem;
-use crate::robot::Robot;
+use filament::Named;
+use filament::plan::{validate_plan, PlanFile, ValidationSettings, PLAN_FORMAT};
+use filament::problem::generate::default_problem;
+use filament::robot::Robot;
 
-use super::{load_problem, write_file, Loaded, EXIT_NO_RESULT};
+use super::{load_problem, write_file, LoadedProblem, EXIT_NO_RESULT};
 
 /// Reads and parses a plan file, naming the file and the field on error.
 pub fn read_plan(path: &Path) -> anyhow::Result<PlanFile> {
@@ -50,7 +51,7 @@ pub struct ValidateArgs {
     json: bool,
 }
 
-fn plan_problem(plan: &PlanFile, file: &str, explicit: Option<&Path>) -> anyhow::Result<Loaded> {
+fn plan_problem(plan: &PlanFile, file: &str, explicit: Option<&Path>) -> anyhow::Result<LoadedProblem> {
     let loaded = match (explicit, &plan.problem.path) {
         (Some(p), _) => load_problem(Some(p))?,
         (None, Some(p)) if Path::new(p).exists() => load_problem(Some(Path::new(p)))?,

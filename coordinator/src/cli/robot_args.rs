@@ -4,9 +4,9 @@ use std::path::PathBuf;
 
 use clap::Args;
 
-use crate::motion::{ExtrusionPlanner, RobotSpec};
-use crate::problem::Problem;
-use crate::robot::Robot;
+use filament::motion::{ExtrusionPlanner, RobotSpec};
+use filament::problem::Problem;
+use filament::robot::Robot;
 
 #[derive(Args, Debug, Clone)]
 pub struct RobotArgs {

@@ -11,18 +11,18 @@ use std::time::Duration;
 
 use clap::Args;
 
-use crate::motion::TransitSettings;
-use crate::plan::{validate_plan, ValidationSettings};
-use crate::search::{
+use filament::Named;
+use filament::motion::TransitSettings;
+use filament::plan::{validate_plan, PlanFile, PlanSettings, ValidationSettings};
+use filament::search::{
     plan_extrusion, plan_stiffness, Algorithm, Direction, HeuristicKind, PlanError, PlanRequest,
     SequenceError, SequenceRequest, Termination, TransitMode,
 };
-use crate::stiffness::DEFAULT_TOLERANCE_M;
+use filament::stiffness::DEFAULT_TOLERANCE_M;
 
-use super::bench::SuiteArgs;
-use super::plan::{plan_file, plan_settings};
-use super::robot_args::RobotArgs;
-use super::{load_problem, write_file, EXIT_NO_RESULT};
+use super::SuiteArgs;
+use crate::cli::robot_args::RobotArgs;
+use crate::cli::{load_problem, write_file, EXIT_NO_RESULT};
 
 #[derive(Args, Debug)]
 pub struct BenchPlanArgs {
@@ -200,17 +200,19 @@ pub fn run(a: BenchPlanArgs) -> anyhow::Result<ExitCode> {
                                 row.transit_failures =
                                     r.search.transit_failures + r.transit_phase.transit_failures;
                                 row.transit_seconds = r.evaluator.transit_seconds;
-                                let settings = plan_settings(
-                                    algorithm,
-                                    heuristic,
-                                    seed,
-                                    a.transit,
-                                    threads,
-                                    a.tolerance,
-                                    &a.robot,
+                                let settings = PlanSettings::new(
+                                    &req,
+                                    &a.robot.spec(),
                                     Some(a.suite.timeout),
                                 );
-                                let file = plan_file(&loaded, &a.robot, &robot, settings, &r);
+                                let file = PlanFile::new(
+                                    &loaded.reference,
+                                    &robot,
+                                    a.robot.robot.as_deref(),
+                                    settings,
+                                    &r,
+                                    None,
+                                );
                                 if r.complete && !a.no_validate {
                                     let (v, _) = validate_plan(
                                         &file,

@@ -8,9 +8,9 @@ use clap::Args;
 use rayon::prelude::*;
 use serde_json::json;
 
-use crate::geometry::Obstacle;
-use crate::motion::ExtrusionFailure;
-use crate::search::PrintedSet;
+use filament::geometry::Obstacle;
+use filament::motion::ExtrusionFailure;
+use filament::problem::PrintedSet;
 
 use super::load_problem;
 use super::robot_args::RobotArgs;

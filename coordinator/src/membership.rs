@@ -1,0 +1,684 @@
+//! The coordinator's membership and fault rules as a pure state machine:
+//! who has joined, who is busy with which job, who is silent or gone, what
+//! is re-issued and which started worker is restarted. Inputs are events
+//! (a decoded message, a child that exited, a tick of the clock); outputs
+//! are [`Action`]s for the IO layer (send, kill, spawn, log) and
+//! [`BackendEvent`]s for the speculation loop. No IO, no clock of its own:
+//! every input carries `now`.
+
+use std::collections::BTreeMap;
+use std::time::{Duration, Instant};
+
+use filament::plan::{EngineStats, WorkerTotals};
+use filament::protocol::{Setup, ToCoordinator, ToWorker, WorkerStats};
+use filament::search::{BackendEvent, Task, TaskOutcome};
+
+/// Started workers that die before joining, per slot, before the run gives up.
+const EARLY_DEATHS_PER_SLOT: usize = 3;
+
+/// Malformed messages reported one by one before they are only counted.
+const MALFORMED_WARNINGS: u64 = 5;
+
+/// What happened, as the IO layer saw it.
+#[derive(Debug)]
+pub enum Input {
+    /// A decoded message whose header names worker `from` and `session`.
+    Message {
+        from: u64,
+        session: u64,
+        msg: ToCoordinator,
+    },
+    /// A message that did not decode.
+    Malformed { from: u64, why: String },
+    /// The process this coordinator started in `slot` exited.
+    ChildExited { slot: usize },
+    /// A joined worker's process is gone (it was started by someone else).
+    ProcessGone { worker: u64 },
+    /// Sending to `worker` failed: it cannot be reached.
+    SendFailed { worker: u64 },
+    /// Time passed: check heartbeats.
+    Tick,
+}
+
+/// What the IO layer must do.
+#[derive(Debug, PartialEq)]
+pub enum Action {
+    Send { to: u64, msg: ToWorker },
+    /// Kill and reap the process of `slot` (it is being given up).
+    Kill { slot: usize },
+    /// Reap the process of `slot`, which refused the run and exits by itself.
+    Reap { slot: usize },
+    /// Start a worker process in `slot`.
+    Spawn { slot: usize },
+    Warn(String),
+}
+
+/// Checks an outcome against its task (the IO layer supplies the problem
+/// and robot); `Err` says why it does not answer it.
+pub type Verify = Box<dyn Fn(&Task, &TaskOutcome) -> Result<(), String>>;
+
+struct Job {
+    id: u64,
+    task: Task,
+    sent: Instant,
+}
+
+struct Worker {
+    pid: u32,
+    ready: bool,
+    busy: Option<Job>,
+    last_heard: Instant,
+    stats: WorkerStats,
+    /// The slot of the process this coordinator started, if it did.
+    slot: Option<usize>,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Slot {
+    /// Started (or restarted), process id known to the IO layer.
+    Running { pid: u32 },
+    /// Exited and not restarted (it refused the run, or the run is ending).
+    Ended,
+}
+
+/// The membership of one run.
+pub struct Membership {
+    setup: Setup,
+    heartbeat_timeout: Duration,
+    verify: Verify,
+    workers: BTreeMap<u64, Worker>,
+    slots: Vec<Slot>,
+    next_job: u64,
+    stats: EngineStats,
+    departed: WorkerTotals,
+    /// The evaluator counters of workers that left.
+    departed_evaluators: WorkerStats,
+    round_trip_s: f64,
+    overhead_s: f64,
+    timed_jobs: u64,
+    refused: usize,
+    early_deaths: usize,
+    /// The run cannot go on (every started worker refused, or none can start).
+    fatal: Option<String>,
+    /// Ctrl-C reached this process: no restarts.
+    ending: bool,
+    actions: Vec<Action>,
+    events: Vec<BackendEvent>,
+}
+
+fn add(sum: &mut WorkerTotals, s: &WorkerStats) {
+    sum.jobs += s.jobs;
+    sum.busy_seconds += s.busy_seconds;
+    sum.peak_rss_kib = sum.peak_rss_kib.max(s.peak_rss_kib);
+    sum.stiffness_seconds += s.stiffness.stiffness_seconds;
+    sum.extrusion_seconds += s.robot.extrusion_seconds;
+    sum.transit_seconds += s.robot.transit_seconds;
+    sum.forward_check_seconds += s.robot.forward_check_seconds;
+}
+
+impl Membership {
+    /// A run announced with `setup`; `job_base`: the first job id (random,
+    /// so that ids of another start of the coordinator do not fit).
+    pub fn new(setup: Setup, heartbeat_timeout: Duration, job_base: u64, verify: Verify) -> Self {
+        Membership {
+            stats: EngineStats {
+                run: setup.run.clone(),
+                ..EngineStats::default()
+            },
+            setup,
+            heartbeat_timeout,
+            verify,
+            workers: BTreeMap::new(),
+            slots: Vec::new(),
+            next_job: job_base | 1,
+            departed: WorkerTotals::default(),
+            departed_evaluators: WorkerStats::default(),
+            round_trip_s: 0.0,
+            overhead_s: 0.0,
+            timed_jobs: 0,
+            refused: 0,
+            early_deaths: 0,
+            fatal: None,
+            ending: false,
+            actions: Vec::new(),
+            events: Vec::new(),
+        }
+    }
+
+    /// The IO layer started a worker process in a new slot.
+    pub fn add_slot(&mut self, pid: u32) -> usize {
+        self.slots.push(Slot::Running { pid });
+        self.slots.len() - 1
+    }
+
+    /// The IO layer (re)started the process of `slot`.
+    pub fn restarted(&mut self, slot: usize, pid: u32) {
+        self.slots[slot] = Slot::Running { pid };
+        self.stats.workers_respawned += 1;
+    }
+
+    /// Ctrl-C: workers that die now are not restarted.
+    pub fn set_ending(&mut self) {
+        self.ending = true;
+    }
+
+    pub fn session(&self) -> u64 {
+        self.setup.session
+    }
+
+    /// Workers that can take a job now.
+    pub fn idle(&self) -> usize {
+        self.workers
+            .values()
+            .filter(|w| w.ready && w.busy.is_none())
+            .count()
+    }
+
+    /// Workers that joined (idle or busy).
+    pub fn connected(&self) -> usize {
+        self.workers.values().filter(|w| w.ready).count()
+    }
+
+    pub fn in_flight(&self) -> usize {
+        self.workers.values().filter(|w| w.busy.is_some()).count()
+    }
+
+    pub fn jobs_sent(&self) -> u64 {
+        self.stats.jobs_sent
+    }
+
+    pub fn fatal(&self) -> Option<&str> {
+        self.fatal.as_deref()
+    }
+
+    /// The pids of joined workers this coordinator did not start, for the
+    /// IO layer's liveness check.
+    pub fn foreign_workers(&self) -> Vec<(u64, u32)> {
+        self.workers
+            .iter()
+            .filter(|(_, w)| w.slot.is_none())
+            .map(|(&id, w)| (id, w.pid))
+            .collect()
+    }
+
+    pub fn take_actions(&mut self) -> Vec<Action> {
+        std::mem::take(&mut self.actions)
+    }
+
+    pub fn drain_events(&mut self, out: &mut Vec<BackendEvent>) {
+        out.append(&mut self.events);
+    }
+
+    /// Chooses an idle worker for `task` and the message to send it. The
+    /// job counts as sent only once the IO layer reports [`Self::sent`].
+    pub fn assign(&mut self, task: &Task) -> Option<(u64, ToWorker)> {
+        let (&id, _) = self
+            .workers
+            .iter()
+            .find(|(_, w)| w.ready && w.busy.is_none())?;
+        let job = self.next_job;
+        self.next_job = self.next_job.wrapping_add(2);
+        Some((
+            id,
+            ToWorker::Job {
+                id: job,
+                task: task.clone(),
+            },
+        ))
+    }
+
+    /// The job `msg` (from [`Self::assign`]) reached worker `to`.
+    pub fn sent(&mut self, now: Instant, to: u64, msg: ToWorker) {
+        let ToWorker::Job { id, task } = msg else {
+            return;
+        };
+        if let Some(w) = self.workers.get_mut(&to) {
+            self.stats.jobs_sent += 1;
+            w.busy = Some(Job {
+                id,
+                task,
+                sent: now,
+            });
+        }
+    }
+
+    pub fn handle(&mut self, now: Instant, input: Input) {
+        match input {
+            Input::Message { from, session, msg } => self.message(now, from, session, msg),
+            Input::Malformed { from, why } => self.malformed(from, &why),
+            Input::ChildExited { slot } => self.child_exited(slot),
+            Input::ProcessGone { worker } => self.drop_worker(worker, "exited"),
+            Input::SendFailed { worker } => self.drop_worker(worker, "cannot be reached"),
+            Input::Tick => {
+                let silent: Vec<u64> = self
+                    .workers
+                    .iter()
+                    .filter(|(_, w)| now.duration_since(w.last_heard) > self.heartbeat_timeout)
+                    .map(|(&id, _)| id)
+                    .collect();
+                for id in silent {
+                    self.drop_worker(id, "stopped answering (heartbeat timeout)");
+                }
+            }
+        }
+    }
+
+    fn malformed(&mut self, from: u64, why: &str) {
+        self.stats.malformed_messages += 1;
+        // Say it a few times, not once per message of a flood.
+        if self.stats.malformed_messages <= MALFORMED_WARNINGS {
+            let more = if self.stats.malformed_messages == MALFORMED_WARNINGS {
+                " (further ones are only counted)"
+            } else {
+                ""
+            };
+            self.warn(format!(
+                "dropped a message from {from:016x}: {why}{more}"
+            ));
+        }
+    }
+
+    fn warn(&mut self, what: String) {
+        self.actions
+            .push(Action::Warn(format!("run {}: {what}", self.setup.run)));
+    }
+
+    fn message(&mut self, now: Instant, from: u64, session: u64, msg: ToCoordinator) {
+        // Only a hello may come before the worker knows the session.
+        let hello = matches!(msg, ToCoordinator::Hello { .. });
+        if session != self.setup.session && !(hello && session == 0) {
+            return self.malformed(from, "not of this coordinator's session");
+        }
+        if !hello && !self.workers.contains_key(&from) {
+            return self.malformed(from, "from a worker that did not join this run");
+        }
+        if let Some(w) = self.workers.get_mut(&from) {
+            w.last_heard = now;
+        }
+        match msg {
+            ToCoordinator::Hello { pid } => {
+                let slot = self
+                    .slots
+                    .iter()
+                    .position(|s| *s == Slot::Running { pid });
+                self.workers.entry(from).or_insert(Worker {
+                    pid,
+                    ready: false,
+                    busy: None,
+                    last_heard: now,
+                    stats: WorkerStats::default(),
+                    slot,
+                });
+                self.actions.push(Action::Send {
+                    to: from,
+                    msg: ToWorker::Setup(Box::new(self.setup.clone())),
+                });
+            }
+            ToCoordinator::Ready => {
+                let w = self.workers.get_mut(&from).expect("checked above");
+                if !w.ready {
+                    w.ready = true;
+                    self.stats.workers_joined += 1;
+                }
+            }
+            ToCoordinator::Refused { reason } => self.refused(from, reason),
+            ToCoordinator::Done { id, outcome, stats } => self.done(now, from, id, outcome, stats),
+            ToCoordinator::Heartbeat => {}
+            ToCoordinator::Bye => self.drop_worker(from, "left"),
+        }
+    }
+
+    fn refused(&mut self, from: u64, reason: String) {
+        self.warn(format!("a worker refused the run: {reason}"));
+        self.refused += 1;
+        if let Some(w) = self.workers.remove(&from) {
+            if let Some(slot) = w.slot {
+                // A started worker refuses for good (same files): not restarted.
+                self.slots[slot] = Slot::Ended;
+                self.actions.push(Action::Reap { slot });
+            }
+        }
+        let started = self.slots.len();
+        if started > 0 && self.refused >= started && self.connected() == 0 {
+            self.fatal = Some(format!(
+                "run {}: every worker refused the run: {reason}",
+                self.setup.run
+            ));
+            self.events.push(BackendEvent::Interrupted);
+        }
+    }
+
+    fn done(&mut self, now: Instant, from: u64, id: u64, outcome: TaskOutcome, stats: WorkerStats) {
+        let w = self.workers.get_mut(&from).expect("checked above");
+        // Only the answer to the job this worker holds counts.
+        if w.busy.as_ref().is_none_or(|j| j.id != id) {
+            return self.malformed(from, "an outcome of a job it was not given");
+        }
+        let job = w.busy.take().expect("checked");
+        let eval_s = stats.busy_seconds - w.stats.busy_seconds;
+        w.stats = stats;
+        match (self.verify)(&job.task, &outcome) {
+            Ok(()) => {
+                let rt = now.duration_since(job.sent).as_secs_f64();
+                self.round_trip_s += rt;
+                self.overhead_s += (rt - eval_s).max(0.0);
+                self.timed_jobs += 1;
+                self.events.push(BackendEvent::Done(job.task, outcome));
+            }
+            Err(why) => {
+                // The worker answered wrongly: give it up, so that a
+                // deterministic bad answer is not asked for again.
+                self.stats.rejected_outcomes += 1;
+                self.warn(format!(
+                    "rejected an outcome of worker {from:016x}: {why}; the job is re-issued"
+                ));
+                let w = self.workers.get_mut(&from).expect("present");
+                w.busy = Some(job);
+                self.drop_worker(from, "answered a job wrongly");
+            }
+        }
+    }
+
+    fn child_exited(&mut self, slot: usize) {
+        if let Some((&id, _)) = self.workers.iter().find(|(_, w)| w.slot == Some(slot)) {
+            return self.drop_worker(id, "exited");
+        }
+        if self.slots[slot] == Slot::Ended || self.fatal.is_some() {
+            return;
+        }
+        // It died before joining. Retry a few times: a worker that cannot
+        // start at all (a broken setup) must not be restarted forever.
+        self.early_deaths += 1;
+        if self.early_deaths >= EARLY_DEATHS_PER_SLOT * self.slots.len()
+            && self.stats.workers_joined == 0
+        {
+            self.fatal = Some(format!(
+                "run {}: the workers exit before joining ({} tries; their errors are above)",
+                self.setup.run, self.early_deaths
+            ));
+            self.events.push(BackendEvent::Interrupted);
+            return;
+        }
+        self.restart(slot);
+    }
+
+    fn restart(&mut self, slot: usize) {
+        if self.ending {
+            self.slots[slot] = Slot::Ended;
+        } else {
+            self.actions.push(Action::Spawn { slot });
+        }
+    }
+
+    /// Forgets worker `id`: its job is lost (re-issued by the loop), and a
+    /// worker this coordinator started is restarted.
+    fn drop_worker(&mut self, id: u64, why: &str) {
+        let Some(w) = self.workers.remove(&id) else {
+            return;
+        };
+        add(&mut self.departed, &w.stats);
+        self.departed_evaluators.robot.add(&w.stats.robot);
+        self.departed_evaluators.stiffness.add(&w.stats.stiffness);
+        if let Some(job) = w.busy {
+            self.stats.jobs_reissued += 1;
+            self.events.push(BackendEvent::Lost(job.task));
+        }
+        if why != "left" {
+            self.stats.workers_lost += 1;
+            self.warn(format!(
+                "worker {id:016x} (pid {}) {why}; its job is re-issued",
+                w.pid
+            ));
+        }
+        if let Some(slot) = w.slot {
+            self.actions.push(Action::Kill { slot });
+            self.restart(slot);
+        }
+    }
+
+    /// The run's transport statistics; `peak_rss_kib` and `shm_bytes` are
+    /// the IO layer's to fill.
+    pub fn finish(&mut self) -> EngineStats {
+        let mut stats = self.stats.clone();
+        stats.workers_alive = self.connected();
+        let mut sum = self.departed.clone();
+        for w in self.workers.values() {
+            add(&mut sum, &w.stats);
+        }
+        stats.workers = sum;
+        if self.timed_jobs > 0 {
+            stats.mean_round_trip_us = 1e6 * self.round_trip_s / self.timed_jobs as f64;
+            stats.mean_overhead_us = 1e6 * self.overhead_s / self.timed_jobs as f64;
+        }
+        stats
+    }
+
+    /// The workers' summed per-kind seconds so far (for the progress line).
+    pub fn work(&self) -> WorkerTotals {
+        let mut sum = self.departed.clone();
+        for w in self.workers.values() {
+            add(&mut sum, &w.stats);
+        }
+        sum
+    }
+
+    /// The workers' counters, summed, in the evaluator's own types (for
+    /// the plan report).
+    pub fn summed_stats(&self) -> WorkerStats {
+        let mut sum = self.departed_evaluators.clone();
+        for s in self.workers.values().map(|w| &w.stats) {
+            sum.robot.add(&s.robot);
+            sum.stiffness.add(&s.stiffness);
+        }
+        sum
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use filament::motion::{RobotSpec, TransitSettings};
+    use filament::problem::PrintedSet;
+    use filament::protocol::ProblemSource;
+    use filament::search::{Joints, TransitJob};
+
+    const SESSION: u64 = 0xabcd;
+    const HEARTBEAT: Duration = Duration::from_secs(5);
+
+    fn setup() -> Setup {
+        Setup {
+            run: "r".into(),
+            session: SESSION,
+            problem: ProblemSource {
+                path: None,
+                sha256: "00".into(),
+            },
+            robot: RobotSpec::default(),
+            robot_sha256: None,
+            tolerance_m: 1.5e-3,
+            seed: 0,
+            forward_check: false,
+            transit_settings: TransitSettings::default(),
+            coordinator_pid: 1,
+        }
+    }
+
+    fn task(k: u32) -> Task {
+        Task::Transit(TransitJob {
+            start: Joints([0.0; 6]),
+            goal: Joints([k as f64; 6]),
+            printed: PrintedSet::empty(3),
+            attempt: 0,
+        })
+    }
+
+    /// Accepts every outcome except a transit to `[9; 6]`.
+    fn membership() -> Membership {
+        let verify: Verify = Box::new(|t, _| match t {
+            Task::Transit(j) if j.goal.0[0] == 9.0 => Err("a lie".into()),
+            _ => Ok(()),
+        });
+        Membership::new(setup(), HEARTBEAT, 100, verify)
+    }
+
+    fn msg(m: &mut Membership, now: Instant, from: u64, session: u64, msg: ToCoordinator) {
+        m.handle(now, Input::Message { from, session, msg });
+    }
+
+    /// Worker `id` (started in `slot`, pid 1000 + id) joins.
+    fn join(m: &mut Membership, now: Instant, id: u64, pid: u32) {
+        msg(m, now, id, 0, ToCoordinator::Hello { pid });
+        msg(m, now, id, SESSION, ToCoordinator::Ready);
+    }
+
+    fn give(m: &mut Membership, now: Instant, t: &Task) -> (u64, u64) {
+        let (to, job) = m.assign(t).expect("an idle worker");
+        let ToWorker::Job { id, .. } = &job else {
+            panic!("not a job")
+        };
+        let id = *id;
+        m.sent(now, to, job);
+        (to, id)
+    }
+
+    fn events(m: &mut Membership) -> Vec<BackendEvent> {
+        let mut out = Vec::new();
+        m.drain_events(&mut out);
+        out
+    }
+
+    /// An answer to job `id` (a transit that found nothing).
+    fn answer(id: u64) -> ToCoordinator {
+        ToCoordinator::Done {
+            id,
+            outcome: TaskOutcome::Transit(None),
+            stats: WorkerStats::default(),
+        }
+    }
+
+    #[test]
+    fn a_worker_joins_gets_the_setup_and_its_answer_is_delivered() {
+        let (mut m, now) = (membership(), Instant::now());
+        msg(&mut m, now, 7, 0, ToCoordinator::Hello { pid: 42 });
+        assert!(matches!(
+            m.take_actions().as_slice(),
+            [Action::Send { to: 7, msg: ToWorker::Setup(s) }] if s.session == SESSION
+        ));
+        assert_eq!(m.connected(), 0, "not ready yet");
+        msg(&mut m, now, 7, SESSION, ToCoordinator::Ready);
+        assert_eq!((m.connected(), m.idle()), (1, 1));
+        let (to, id) = give(&mut m, now, &task(1));
+        assert_eq!((to, m.idle(), m.in_flight()), (7, 0, 1));
+        msg(&mut m, now, 7, SESSION, answer(id));
+        assert!(matches!(events(&mut m).as_slice(), [BackendEvent::Done(t, _)] if *t == task(1)));
+        assert_eq!(m.idle(), 1);
+    }
+
+    #[test]
+    fn only_the_answer_to_the_job_held_in_this_session_counts() {
+        let (mut m, now) = (membership(), Instant::now());
+        join(&mut m, now, 7, 42);
+        let (_, id) = give(&mut m, now, &task(1));
+        // Another job id, another session, a worker that never joined.
+        msg(&mut m, now, 7, SESSION, answer(id + 2));
+        msg(&mut m, now, 7, SESSION ^ 1, answer(id));
+        msg(&mut m, now, 8, SESSION, answer(id));
+        msg(&mut m, now, 8, 0, ToCoordinator::Ready);
+        assert!(events(&mut m).is_empty());
+        assert_eq!(m.finish().malformed_messages, 4);
+        assert_eq!(m.in_flight(), 1, "still waiting for the real answer");
+        msg(&mut m, now, 7, SESSION, answer(id));
+        assert_eq!(events(&mut m).len(), 1);
+    }
+
+    #[test]
+    fn a_wrong_answer_gives_the_worker_up_and_its_job_is_lost() {
+        let (mut m, now) = (membership(), Instant::now());
+        let slot = m.add_slot(42);
+        join(&mut m, now, 7, 42);
+        m.take_actions();
+        let (_, id) = give(&mut m, now, &task(9));
+        msg(&mut m, now, 7, SESSION, answer(id));
+        assert!(matches!(events(&mut m).as_slice(), [BackendEvent::Lost(t)] if *t == task(9)));
+        let actions = m.take_actions();
+        assert!(actions.contains(&Action::Kill { slot }));
+        assert!(actions.contains(&Action::Spawn { slot }));
+        let s = m.finish();
+        assert_eq!((s.rejected_outcomes, s.workers_lost, s.jobs_reissued), (1, 1, 1));
+        assert_eq!(m.connected(), 0);
+    }
+
+    #[test]
+    fn a_silent_worker_loses_its_job_and_is_restarted() {
+        let (mut m, t0) = (membership(), Instant::now());
+        let slot = m.add_slot(42);
+        join(&mut m, t0, 7, 42);
+        join(&mut m, t0, 8, 43);
+        let (busy, _) = give(&mut m, t0, &task(1));
+        m.take_actions();
+        // The other one keeps sending heartbeats.
+        let idle = if busy == 7 { 8 } else { 7 };
+        let later = t0 + HEARTBEAT + Duration::from_secs(1);
+        msg(&mut m, later, idle, SESSION, ToCoordinator::Heartbeat);
+        m.handle(later, Input::Tick);
+        assert!(matches!(events(&mut m).as_slice(), [BackendEvent::Lost(t)] if *t == task(1)));
+        assert_eq!(m.connected(), 1);
+        if busy == 7 {
+            assert_eq!(m.take_actions().iter().filter(|a| matches!(a, Action::Spawn { .. })).count(), 1);
+        }
+        m.restarted(slot, 44);
+        assert_eq!(m.finish().workers_respawned, 1);
+    }
+
+    #[test]
+    fn a_failed_send_drops_the_worker_without_losing_a_task() {
+        let (mut m, now) = (membership(), Instant::now());
+        join(&mut m, now, 7, 42);
+        let (to, _job) = m.assign(&task(1)).unwrap();
+        m.handle(now, Input::SendFailed { worker: to });
+        // The job was never held: the caller gets the task back from start().
+        assert!(events(&mut m).is_empty());
+        assert_eq!(m.connected(), 0);
+        assert_eq!(m.finish().workers_lost, 1);
+    }
+
+    #[test]
+    fn workers_that_keep_dying_before_joining_end_the_run() {
+        let (mut m, now) = (membership(), Instant::now());
+        let slots = [m.add_slot(1), m.add_slot(2)];
+        for round in 0..EARLY_DEATHS_PER_SLOT {
+            for &slot in &slots {
+                m.handle(now, Input::ChildExited { slot });
+                if m.fatal().is_none() {
+                    assert!(m.take_actions().contains(&Action::Spawn { slot }), "round {round}");
+                    m.restarted(slot, 100 + slot as u32);
+                }
+            }
+        }
+        assert!(m.fatal().unwrap().contains("exit before joining"));
+        assert!(matches!(events(&mut m).as_slice(), [BackendEvent::Interrupted]));
+    }
+
+    #[test]
+    fn a_run_every_started_worker_refuses_ends_with_the_reason() {
+        let (mut m, now) = (membership(), Instant::now());
+        let slot = m.add_slot(42);
+        msg(&mut m, now, 7, 0, ToCoordinator::Hello { pid: 42 });
+        msg(&mut m, now, 7, SESSION, ToCoordinator::Refused { reason: "hash differs".into() });
+        assert!(m.take_actions().contains(&Action::Reap { slot }));
+        assert!(m.fatal().unwrap().contains("hash differs"));
+        assert!(matches!(events(&mut m).as_slice(), [BackendEvent::Interrupted]));
+    }
+
+    #[test]
+    fn no_restarts_once_the_run_is_ending() {
+        let (mut m, now) = (membership(), Instant::now());
+        let slot = m.add_slot(42);
+        join(&mut m, now, 7, 42);
+        m.take_actions();
+        m.set_ending();
+        m.handle(now, Input::ChildExited { slot });
+        let actions = m.take_actions();
+        assert!(!actions.iter().any(|a| matches!(a, Action::Spawn { .. })), "{actions:?}");
+    }
+}

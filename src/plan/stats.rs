@@ -1,0 +1,153 @@
+//! The statistics a plan file records (`stats`): typed, so that every
+//! writer fills the same fields and every reader finds them. Plain numbers
+//! and names only, so the plan file's readers (the validator) need no
+//! search type.
+
+use serde::{Deserialize, Serialize};
+
+use crate::search::PlanReport;
+
+/// `stats` of a plan file.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct PlanStats {
+    pub seconds: f64,
+    /// solved, exhausted, timeout, evaluation_limit or interrupted.
+    pub termination: String,
+    pub evaluated_nodes: u64,
+    pub backtracks: u64,
+    pub states: u64,
+    pub best_depth: usize,
+    pub stiffness_failures: u64,
+    pub extrusion_failures: u64,
+    pub transit_failures: u64,
+    pub forward_check_failures: u64,
+    pub rejected_sequences: u64,
+    pub lazy_transit_tasks: u64,
+    pub stiffness_checks: u64,
+    pub stiffness_cache_hits: u64,
+    pub extrusion_samples: u64,
+    pub transits_planned: u64,
+    pub forward_check_cache_hits: u64,
+    /// Summed over evaluator threads: with speculation these include work
+    /// the search never consumed.
+    pub phase_seconds: PhaseSeconds,
+    /// Speculation, with threads or workers.
+    pub pool: Option<PoolSummary>,
+    /// The coordinator's transport, with worker processes.
+    pub engine: Option<EngineStats>,
+}
+
+/// Seconds per phase (summed over evaluators).
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct PhaseSeconds {
+    pub reach_check: f64,
+    pub heuristic: f64,
+    pub stiffness: f64,
+    pub extrusion: f64,
+    pub transit: f64,
+    pub forward_check: f64,
+}
+
+/// What speculation did.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct PoolSummary {
+    pub threads: usize,
+    pub tasks_evaluated: u64,
+    pub outcomes_consumed: u64,
+    pub speculation_hit_rate: f64,
+    pub tasks_reissued: u64,
+    pub wait_seconds: f64,
+}
+
+/// What the coordinator's transport did during a run.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct EngineStats {
+    pub run: String,
+    /// Workers that became ready (restarted ones included).
+    pub workers_joined: u64,
+    /// Workers lost: exited, killed, or silent past the heartbeat timeout.
+    pub workers_lost: u64,
+    pub workers_respawned: u64,
+    /// Workers alive at the end.
+    pub workers_alive: usize,
+    pub jobs_sent: u64,
+    /// Jobs sent again because their worker was lost.
+    pub jobs_reissued: u64,
+    /// Messages dropped because they failed to decode or validate, or did
+    /// not answer what this coordinator asked.
+    pub malformed_messages: u64,
+    /// Outcomes that decoded but did not fit their task (e.g. an extrusion
+    /// whose end points are not the bar's nodes): dropped, job re-issued.
+    pub rejected_outcomes: u64,
+    /// Mean time from sending a job to receiving its outcome, minus the
+    /// worker's evaluation time (transport + queueing), in microseconds.
+    pub mean_overhead_us: f64,
+    /// Mean job round trip (send to outcome), in microseconds.
+    pub mean_round_trip_us: f64,
+    /// Peak resident memory of the coordinator process, KiB.
+    pub coordinator_peak_rss_kib: u64,
+    /// iceoryx2's files in /dev/shm at the end of the run (allocated bytes,
+    /// every run on the machine).
+    pub shm_bytes: u64,
+    /// Summed over the workers (`peak_rss_kib`: the largest).
+    pub workers: WorkerTotals,
+}
+
+/// The workers' counters, summed.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct WorkerTotals {
+    pub jobs: u64,
+    pub busy_seconds: f64,
+    pub peak_rss_kib: u64,
+    pub stiffness_seconds: f64,
+    pub extrusion_seconds: f64,
+    pub transit_seconds: f64,
+    pub forward_check_seconds: f64,
+}
+
+impl PlanStats {
+    /// The statistics of `r`, and of the transport that ran it (`engine`).
+    pub fn new(r: &PlanReport, engine: Option<EngineStats>) -> Self {
+        PlanStats {
+            seconds: r.seconds,
+            termination: r.termination.to_string(),
+            evaluated_nodes: r.search.evaluated,
+            backtracks: r.search.backtracks,
+            states: r.search.states,
+            best_depth: r.search.best_depth,
+            stiffness_failures: r.search.stiffness_failures,
+            extrusion_failures: r.search.extrusion_failures,
+            transit_failures: r.search.transit_failures + r.transit_phase.transit_failures,
+            forward_check_failures: r.search.forward_check_failures,
+            rejected_sequences: r.transit_phase.rejections,
+            lazy_transit_tasks: r.transit_phase.transit_tasks,
+            stiffness_checks: r.stiffness.stiffness_checks,
+            stiffness_cache_hits: r.stiffness.stiffness_cache_hits,
+            extrusion_samples: r.evaluator.extrusion_samples,
+            transits_planned: r.evaluator.transits,
+            forward_check_cache_hits: r.evaluator.forward_check_cache_hits,
+            phase_seconds: PhaseSeconds {
+                reach_check: r.reach_seconds,
+                heuristic: r.heuristic_seconds,
+                stiffness: r.stiffness.stiffness_seconds,
+                extrusion: r.evaluator.extrusion_seconds,
+                transit: r.evaluator.transit_seconds,
+                forward_check: r.evaluator.forward_check_seconds,
+            },
+            pool: r.pool.as_ref().map(|p| PoolSummary {
+                threads: p.threads,
+                tasks_evaluated: p.evaluated,
+                outcomes_consumed: p.consumed,
+                speculation_hit_rate: p.hit_rate(),
+                tasks_reissued: p.reissued,
+                wait_seconds: p.wait_seconds,
+            }),
+            engine,
+        }
+    }
+}
