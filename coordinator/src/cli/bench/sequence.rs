@@ -20,20 +20,6 @@ use super::SuiteArgs;
 use crate::cli::{write_file, EXIT_NO_RESULT};
 
 #[derive(Args, Debug)]
-pub struct BenchStiffnessArgs {
-    problem: PathBuf,
-    /// Timed repetitions of the full-structure check.
-    #[arg(long, default_value_t = 200)]
-    repeat: usize,
-    /// Number of subsets (prefixes of a stiff sequence) in the sweep.
-    #[arg(long, default_value_t = 100)]
-    sweep: usize,
-    /// Seconds each recorded search may run (the replay part).
-    #[arg(long, default_value_t = 60.0)]
-    search_timeout: f64,
-}
-
-#[derive(Args, Debug)]
 pub struct BenchSequenceArgs {
     #[command(flatten)]
     suite: SuiteArgs,
