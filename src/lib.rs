@@ -30,3 +30,27 @@ pub trait Named: Copy + Into<&'static str> + strum::VariantNames {
 }
 
 impl<T: Copy + Into<&'static str> + strum::VariantNames> Named for T {}
+
+#[cfg(test)]
+mod tests {
+    use super::Named;
+    use crate::search::{Algorithm, HeuristicKind, TransitMode};
+
+    #[test]
+    fn canonical_names_round_trip_and_aliases_parse() {
+        for (h, name) in [
+            (HeuristicKind::Random, "random"),
+            (HeuristicKind::EuclideanDist, "euclidean"),
+            (HeuristicKind::GraphDist, "graph"),
+            (HeuristicKind::StiffPlan, "stiffplan"),
+        ] {
+            assert_eq!(h.name(), name);
+            assert_eq!(name.parse::<HeuristicKind>().unwrap(), h);
+        }
+        assert_eq!("EuclideanDist".parse::<HeuristicKind>().unwrap(), HeuristicKind::EuclideanDist);
+        assert_eq!(Algorithm::ForwardCheck.name(), "forwardcheck");
+        assert_eq!("forward-check".parse::<Algorithm>().unwrap(), Algorithm::ForwardCheck);
+        assert_eq!(TransitMode::Eager.name(), "eager");
+        assert!("sideways".parse::<Algorithm>().is_err());
+    }
+}

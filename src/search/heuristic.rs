@@ -16,13 +16,13 @@ pub enum HeuristicKind {
     #[strum(serialize = "random")]
     Random,
     /// Height of the element's midpoint above the ground plane.
-    #[strum(serialize = "euclidean", serialize = "euclideandist")]
+    #[strum(to_string = "euclidean", serialize = "euclideandist")]
     EuclideanDist,
     /// Shortest path from any ground node to the element's midpoint through the frame.
-    #[strum(serialize = "graph", serialize = "graphdist")]
+    #[strum(to_string = "graph", serialize = "graphdist")]
     GraphDist,
     /// Index of the element in a stiffness-only PROGRESSION plan (EuclideanDist tiebreak).
-    #[strum(serialize = "stiffplan", serialize = "stiff-plan")]
+    #[strum(to_string = "stiffplan", serialize = "stiff-plan")]
     StiffPlan,
 }
 

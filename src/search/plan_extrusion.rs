@@ -34,7 +34,7 @@ pub enum Algorithm {
     #[strum(serialize = "progression")]
     Progression,
     /// PROGRESSION with FORWARDCHECK (Alg. 3).
-    #[strum(serialize = "forwardcheck", serialize = "forward-check", serialize = "forward_check")]
+    #[strum(to_string = "forwardcheck", serialize = "forward-check", serialize = "forward_check")]
     ForwardCheck,
     #[strum(serialize = "regression")]
     Regression,

@@ -112,8 +112,12 @@ struct Prepared {
 pub fn run(a: PlanArgs, coordinator: bool) -> anyhow::Result<ExitCode> {
     check_args(&a, coordinator)?;
     let distributed = coordinator || a.workers.is_some();
+    let mut a = a;
+    if distributed && a.run.is_none() {
+        a.run = Some(unique_run_name());
+    }
     if distributed && a.workers.unwrap_or(0) == 0 {
-        let run = a.run.as_deref().unwrap_or("NAME");
+        let run = a.run.as_deref().unwrap_or_default();
         eprintln!(
             "waiting for workers: start them with `filament worker --run {run}` (in other terminals, any time){}",
             if a.timeout.is_none() { "; there is no --timeout, so this waits until they come or Ctrl-C" } else { "" }
@@ -259,7 +263,7 @@ fn execute(
         );
         return Ok((result, None));
     }
-    let run = a.run.clone().unwrap_or_else(unique_run_name);
+    let run = a.run.clone().expect("named in run()");
     let session = rand::random::<u64>() | 1;
     let setup = Setup::new(&run, session, &p.loaded.reference, a.robot.spec(), &p.req)?;
     let program = std::env::current_exe()
