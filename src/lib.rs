@@ -47,9 +47,15 @@ mod tests {
             assert_eq!(h.name(), name);
             assert_eq!(name.parse::<HeuristicKind>().unwrap(), h);
         }
-        assert_eq!("EuclideanDist".parse::<HeuristicKind>().unwrap(), HeuristicKind::EuclideanDist);
+        assert_eq!(
+            "EuclideanDist".parse::<HeuristicKind>().unwrap(),
+            HeuristicKind::EuclideanDist
+        );
         assert_eq!(Algorithm::ForwardCheck.name(), "forwardcheck");
-        assert_eq!("forward-check".parse::<Algorithm>().unwrap(), Algorithm::ForwardCheck);
+        assert_eq!(
+            "forward-check".parse::<Algorithm>().unwrap(),
+            Algorithm::ForwardCheck
+        );
         assert_eq!(TransitMode::Eager.name(), "eager");
         assert!("sideways".parse::<Algorithm>().is_err());
     }

@@ -4,13 +4,12 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::problem::DirectedElement;
 use crate::problem::Problem;
 pub use crate::problem::{sha256_hex, ProblemRef};
-use crate::problem::DirectedElement;
 use crate::stiffness::StiffnessChecker;
 
 pub const SEQUENCE_FORMAT: &str = "filament-sequence/1";
-
 
 /// One step of a sequence: extrude `element` from node `from` to node `to`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -29,7 +28,6 @@ impl From<DirectedElement> for SequenceEntry {
         }
     }
 }
-
 
 /// What is wrong with one step of a sequence.
 #[derive(Clone, Debug, PartialEq, Serialize)]

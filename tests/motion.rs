@@ -11,9 +11,9 @@ use filament::motion::{
     TransitFailure, TransitSettings,
 };
 use filament::problem::generate::default_problem;
+use filament::problem::PrintedSet;
 use filament::problem::{Element, Material, Problem};
 use filament::robot::{Configuration, Robot};
-use filament::problem::PrintedSet;
 use nalgebra::Vector3;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;

@@ -6,10 +6,10 @@ use std::path::{Path, PathBuf};
 use std::process::Output;
 use std::sync::{Arc, OnceLock};
 
-use filament::Named;
 use filament::plan::{validate_plan, PlanFile, PlanViolation, ValidationSettings};
 use filament::problem::{read_problem_file, Problem};
 use filament::robot::Robot;
+use filament::Named;
 use serde_json::Value;
 
 mod common;

@@ -7,13 +7,12 @@ use std::path::Path;
 use std::time::Duration;
 
 use filament::problem::generate::{dome, lattice_tower};
+use filament::problem::DirectedElement;
 use filament::problem::{Element, Material, Problem};
 use filament::search::open_list::OpenList;
-use filament::problem::DirectedElement;
 use filament::search::{
-    plan_stiffness, run_inline, Direction, Evaluator, Failure, HeuristicKind, Job,
-    Limits, Outcome, SearchConfig, SequenceError, SequenceRequest, SequenceSearch,
-    StiffnessEvaluator, Termination,
+    plan_stiffness, run_inline, Direction, Evaluator, Failure, HeuristicKind, Job, Limits, Outcome,
+    SearchConfig, SequenceError, SequenceRequest, SequenceSearch, StiffnessEvaluator, Termination,
 };
 use filament::sequence_file::{check_sequence, SequenceEntry, Violation};
 use filament::stiffness::checker_for;
@@ -37,7 +36,12 @@ fn entries(seq: &[DirectedElement]) -> Vec<SequenceEntry> {
 fn every_algorithm_and_heuristic_solves_generated_structures_validly() {
     for p in [lattice_tower(5, 60.0, 40.0), dome(3, 8, 80.0)] {
         for dir in [Direction::Progression, Direction::Regression] {
-            for h in [HeuristicKind::Random, HeuristicKind::EuclideanDist, HeuristicKind::GraphDist, HeuristicKind::StiffPlan] {
+            for h in [
+                HeuristicKind::Random,
+                HeuristicKind::EuclideanDist,
+                HeuristicKind::GraphDist,
+                HeuristicKind::StiffPlan,
+            ] {
                 let r = plan_stiffness(&p, &request(dir, h, 1)).unwrap();
                 assert_eq!(r.termination, Termination::Solved, "{} {dir:?} {h}", p.name);
                 assert!(r.complete);

@@ -226,7 +226,10 @@ impl Workers {
             .stdin(Stdio::null())
             .spawn()
             .map_err(|e| {
-                anyhow::anyhow!("{}: cannot start a worker: {e}", self.command.program.display())
+                anyhow::anyhow!(
+                    "{}: cannot start a worker: {e}",
+                    self.command.program.display()
+                )
             })
     }
 
@@ -240,7 +243,10 @@ impl Workers {
             match action {
                 Action::Send { to, msg } => {
                     if let Err(e) = self.send(to, &msg) {
-                        tracing::warn!("run {}: cannot announce the run to a worker: {e:#}", self.run);
+                        tracing::warn!(
+                            "run {}: cannot announce the run to a worker: {e:#}",
+                            self.run
+                        );
                     }
                 }
                 Action::Kill { slot } => {

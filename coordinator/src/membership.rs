@@ -43,13 +43,22 @@ pub enum Input {
 /// What the IO layer must do.
 #[derive(Debug, PartialEq)]
 pub enum Action {
-    Send { to: u64, msg: ToWorker },
+    Send {
+        to: u64,
+        msg: ToWorker,
+    },
     /// Kill and reap the process of `slot` (it is being given up).
-    Kill { slot: usize },
+    Kill {
+        slot: usize,
+    },
     /// Reap the process of `slot`, which refused the run and exits by itself.
-    Reap { slot: usize },
+    Reap {
+        slot: usize,
+    },
     /// Start a worker process in `slot`.
-    Spawn { slot: usize },
+    Spawn {
+        slot: usize,
+    },
     Warn(String),
 }
 
@@ -272,9 +281,7 @@ impl Membership {
             } else {
                 ""
             };
-            self.warn(format!(
-                "dropped a message from {from:016x}: {why}{more}"
-            ));
+            self.warn(format!("dropped a message from {from:016x}: {why}{more}"));
         }
     }
 
@@ -297,10 +304,7 @@ impl Membership {
         }
         match msg {
             ToCoordinator::Hello { pid } => {
-                let slot = self
-                    .slots
-                    .iter()
-                    .position(|s| *s == Slot::Running { pid });
+                let slot = self.slots.iter().position(|s| *s == Slot::Running { pid });
                 self.workers.entry(from).or_insert(Worker {
                     pid,
                     ready: false,
@@ -604,7 +608,10 @@ mod tests {
         assert!(actions.contains(&Action::Kill { slot }));
         assert!(actions.contains(&Action::Spawn { slot }));
         let s = m.finish();
-        assert_eq!((s.rejected_outcomes, s.workers_lost, s.jobs_reissued), (1, 1, 1));
+        assert_eq!(
+            (s.rejected_outcomes, s.workers_lost, s.jobs_reissued),
+            (1, 1, 1)
+        );
         assert_eq!(m.connected(), 0);
     }
 
@@ -624,7 +631,13 @@ mod tests {
         assert!(matches!(events(&mut m).as_slice(), [BackendEvent::Lost(t)] if *t == task(1)));
         assert_eq!(m.connected(), 1);
         if busy == 7 {
-            assert_eq!(m.take_actions().iter().filter(|a| matches!(a, Action::Spawn { .. })).count(), 1);
+            assert_eq!(
+                m.take_actions()
+                    .iter()
+                    .filter(|a| matches!(a, Action::Spawn { .. }))
+                    .count(),
+                1
+            );
         }
         m.restarted(slot, 44);
         assert_eq!(m.finish().workers_respawned, 1);
@@ -650,13 +663,19 @@ mod tests {
             for &slot in &slots {
                 m.handle(now, Input::ChildExited { slot });
                 if m.fatal().is_none() {
-                    assert!(m.take_actions().contains(&Action::Spawn { slot }), "round {round}");
+                    assert!(
+                        m.take_actions().contains(&Action::Spawn { slot }),
+                        "round {round}"
+                    );
                     m.restarted(slot, 100 + slot as u32);
                 }
             }
         }
         assert!(m.fatal().unwrap().contains("exit before joining"));
-        assert!(matches!(events(&mut m).as_slice(), [BackendEvent::Interrupted]));
+        assert!(matches!(
+            events(&mut m).as_slice(),
+            [BackendEvent::Interrupted]
+        ));
     }
 
     #[test]
@@ -664,10 +683,21 @@ mod tests {
         let (mut m, now) = (membership(), Instant::now());
         let slot = m.add_slot(42);
         msg(&mut m, now, 7, 0, ToCoordinator::Hello { pid: 42 });
-        msg(&mut m, now, 7, SESSION, ToCoordinator::Refused { reason: "hash differs".into() });
+        msg(
+            &mut m,
+            now,
+            7,
+            SESSION,
+            ToCoordinator::Refused {
+                reason: "hash differs".into(),
+            },
+        );
         assert!(m.take_actions().contains(&Action::Reap { slot }));
         assert!(m.fatal().unwrap().contains("hash differs"));
-        assert!(matches!(events(&mut m).as_slice(), [BackendEvent::Interrupted]));
+        assert!(matches!(
+            events(&mut m).as_slice(),
+            [BackendEvent::Interrupted]
+        ));
     }
 
     #[test]
@@ -679,6 +709,9 @@ mod tests {
         m.set_ending();
         m.handle(now, Input::ChildExited { slot });
         let actions = m.take_actions();
-        assert!(!actions.iter().any(|a| matches!(a, Action::Spawn { .. })), "{actions:?}");
+        assert!(
+            !actions.iter().any(|a| matches!(a, Action::Spawn { .. })),
+            "{actions:?}"
+        );
     }
 }

@@ -388,9 +388,9 @@ fn workers_started_by_hand_join_a_named_run_and_leave_with_it() {
     let out = dir.path().join("hand.json");
     let worker = || {
         filament()
-        .args(["worker", "--run", &run, "--quiet"])
-        .spawn()
-        .unwrap()
+            .args(["worker", "--run", &run, "--quiet"])
+            .spawn()
+            .unwrap()
     };
     // A worker may come before the coordinator…
     let mut first = worker();
@@ -496,7 +496,16 @@ fn workers_that_cannot_start_end_the_run_with_their_error() {
 /// workers of its own into `out`.
 fn spawn_named(run: &str, problem: &str, out: &Path, workers: &str) -> std::process::Child {
     coordinator()
-        .args(["coordinator", problem, "--quiet", "--run", run, "--workers", workers, "-o"])
+        .args([
+            "coordinator",
+            problem,
+            "--quiet",
+            "--run",
+            run,
+            "--workers",
+            workers,
+            "-o",
+        ])
         .arg(out)
         .stderr(Stdio::piped())
         .spawn()
@@ -521,13 +530,21 @@ fn a_second_coordinator_with_a_run_name_in_use_is_refused() {
     let (a, b) = (dir.path().join("a.json"), dir.path().join("b.json"));
     let first = spawn_named(&run, TINY, &a, "1");
     // Once the first one holds the name…
-    wait_until(Duration::from_secs(20), "the first coordinator never started", || {
-        filament_worker::ipc::coordinator_of(&run).is_some()
-    });
+    wait_until(
+        Duration::from_secs(20),
+        "the first coordinator never started",
+        || filament_worker::ipc::coordinator_of(&run).is_some(),
+    );
     // …a second start under it, on another problem, is refused at once.
-    let second = spawn_named(&run, SIMPLE, &b, "1").wait_with_output().unwrap();
+    let second = spawn_named(&run, SIMPLE, &b, "1")
+        .wait_with_output()
+        .unwrap();
     assert_eq!(second.status.code(), Some(1), "{}", stderr(&second));
-    assert!(stderr(&second).contains("in use by another coordinator"), "{}", stderr(&second));
+    assert!(
+        stderr(&second).contains("in use by another coordinator"),
+        "{}",
+        stderr(&second)
+    );
     assert!(!b.exists());
     let o = first.wait_with_output().unwrap();
     assert!(o.status.success(), "{}", stderr(&o));
@@ -548,7 +565,16 @@ fn forged_outcomes_that_fit_the_index_ranges_are_rejected() {
     let stats = dir.path().join("f.stats.json");
     // A coordinator with one honest worker of its own…
     let mut child = coordinator()
-        .args(["coordinator", TINY, "--quiet", "--run", &run, "--workers", "1", "-o"])
+        .args([
+            "coordinator",
+            TINY,
+            "--quiet",
+            "--run",
+            &run,
+            "--workers",
+            "1",
+            "-o",
+        ])
         .arg(&out)
         .arg("--stats-json")
         .arg(&stats)
@@ -564,7 +590,14 @@ fn forged_outcomes_that_fit_the_index_ranges_are_rejected() {
     let mut hello_at = Instant::now() - Duration::from_secs(1);
     while child.try_wait().unwrap().is_none() {
         if session == 0 && hello_at.elapsed() > Duration::from_millis(200) {
-            ep.send(id, 0, &ToCoordinator::Hello { pid: std::process::id() }).unwrap();
+            ep.send(
+                id,
+                0,
+                &ToCoordinator::Hello {
+                    pid: std::process::id(),
+                },
+            )
+            .unwrap();
             hello_at = Instant::now();
         }
         ep.receive::<ToWorker>(Some(id), &mut inbox).unwrap();
@@ -574,8 +607,15 @@ fn forged_outcomes_that_fit_the_index_ranges_are_rejected() {
                     session = s.session;
                     ep.send(id, session, &ToCoordinator::Ready).unwrap();
                 }
-                Ok(ToWorker::Job { id: job, task: Task::Expand(j) }) if r.session == session => {
-                    let d = DirectedElement { element: j.element, from: 0, to: 1 };
+                Ok(ToWorker::Job {
+                    id: job,
+                    task: Task::Expand(j),
+                }) if r.session == session => {
+                    let d = DirectedElement {
+                        element: j.element,
+                        from: 0,
+                        to: 1,
+                    };
                     let outcome = Outcome::Extruded(Extrusion::direction_only(d));
                     let done = ToCoordinator::Done {
                         id: job,
@@ -598,7 +638,11 @@ fn forged_outcomes_that_fit_the_index_ranges_are_rejected() {
     assert!(status.success(), "{err}");
     assert!(forged > 0, "the impostor was never given a job");
     let s = read(&stats);
-    assert_eq!(s["engine"]["rejected_outcomes"].as_u64().unwrap(), forged as u64, "{s}");
+    assert_eq!(
+        s["engine"]["rejected_outcomes"].as_u64().unwrap(),
+        forged as u64,
+        "{s}"
+    );
     assert_eq!(essence(&read(&out)), essence(&want));
     assert!(validates(&out));
 }

@@ -14,8 +14,8 @@ use super::convert;
 use super::element_bodies::ElementBodies;
 use super::robot_bodies::{BodyShape, RobotBodies};
 use super::segment_distance::segment_segment_distance_sq;
-use crate::robot::{Configuration, Robot, RobotError, DOF};
 use crate::problem::PrintedSet;
+use crate::robot::{Configuration, Robot, RobotError, DOF};
 
 /// What the robot touched.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]

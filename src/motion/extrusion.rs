@@ -12,9 +12,9 @@ use serde::Serialize;
 
 use super::max_joint_gap_rad;
 use crate::geometry::{CollisionChecker, Contact, Obstacle};
+use crate::problem::PrintedSet;
 use crate::problem::Problem;
 use crate::robot::Configuration;
-use crate::problem::PrintedSet;
 
 /// Parameters of extrusion sampling (DESIGN.md, "Robot and geometry").
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]

@@ -8,8 +8,8 @@ use serde::Serialize;
 
 use super::max_joint_gap_rad;
 use crate::geometry::{CollisionChecker, Contact};
-use crate::robot::{Configuration, DOF};
 use crate::problem::PrintedSet;
+use crate::robot::{Configuration, DOF};
 
 /// Parameters of transit planning.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, serde::Deserialize)]

@@ -15,8 +15,8 @@ use std::time::{Duration, Instant};
 
 use serde::{Deserialize, Serialize};
 
-use crate::protocol::{self, Bounds};
 use crate::motion::RobotSpec;
+use crate::protocol::{self, Bounds};
 use crate::search::{Journal, PlanRequest, Task, TaskOutcome};
 use crate::Named;
 

@@ -7,14 +7,14 @@ use serde::{Deserialize, Serialize};
 use std::path::Path;
 
 use super::stats::{EngineStats, PlanStats};
+use super::{Motion, MotionKind};
 use crate::geometry::ElementBodySettings;
 use crate::motion::RobotSpec;
 use crate::robot::Robot;
-use crate::search::{PlanReport, PlanRequest};
-use crate::Named;
-use super::{Motion, MotionKind};
 use crate::robot::{Configuration, DOF};
+use crate::search::{PlanReport, PlanRequest};
 use crate::sequence_file::{ProblemRef, SequenceEntry};
+use crate::Named;
 
 pub const PLAN_FORMAT: &str = "filament-plan/1";
 

@@ -9,16 +9,16 @@ use nalgebra::{Point3, Vector3};
 use serde::Serialize;
 
 use super::file::PlanFile;
-use crate::Named;
 use super::MotionKind;
 use crate::geometry::{
     CollisionChecker, CollisionSettings, Contact, ElementBodies, ElementBodySettings, Obstacle,
 };
+use crate::problem::PrintedSet;
 use crate::problem::Problem;
 use crate::robot::{Configuration, Robot, DOF};
-use crate::problem::PrintedSet;
 use crate::sequence_file::{check_sequence, Violation};
 use crate::stiffness::checker_for;
+use crate::Named;
 
 /// Tolerances of the validator.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]

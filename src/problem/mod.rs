@@ -3,17 +3,17 @@
 //! writer, input validation and generators of parametric structures.
 
 mod error;
-mod printed_set;
-mod source;
 pub mod generate;
+mod printed_set;
 mod reader;
+mod source;
 pub mod validate;
 mod writer;
 
 pub use error::ProblemError;
 pub use printed_set::PrintedSet;
-pub use source::{load_problem, sha256_hex, LoadedProblem, ProblemRef};
 pub use reader::{read_problem_file, read_problem_str};
+pub use source::{load_problem, sha256_hex, LoadedProblem, ProblemRef};
 pub use validate::validate_structure;
 pub use writer::{problem_to_json, write_problem_file};
 

@@ -13,13 +13,11 @@ use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};
 
 use crate::motion::{ExtrusionTrajectory, RobotSpec, TransitSettings};
-use crate::problem::{DirectedElement, ProblemRef};
 use crate::problem::Problem;
+use crate::problem::{DirectedElement, ProblemRef};
 use crate::robot::{Configuration, Robot};
-use crate::search::{
-    Direction, Job, Outcome, RobotEvaluatorStats, Task, TaskOutcome, TransitJob,
-};
 use crate::search::{Algorithm, EvaluatorStats, Joints, PlanRequest};
+use crate::search::{Direction, Job, Outcome, RobotEvaluatorStats, Task, TaskOutcome, TransitJob};
 
 /// Bumped whenever a message changes shape; peers with another version refuse each other.
 pub const PROTOCOL_VERSION: u16 = 2;
@@ -303,7 +301,9 @@ pub struct OutcomeVerifier {
 }
 
 fn joins(a: &Configuration, b: &Configuration) -> bool {
-    a.iter().zip(b).all(|(x, y)| (x - y).abs() <= JOIN_TOLERANCE_RAD)
+    a.iter()
+        .zip(b)
+        .all(|(x, y)| (x - y).abs() <= JOIN_TOLERANCE_RAD)
 }
 
 impl OutcomeVerifier {

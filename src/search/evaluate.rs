@@ -7,9 +7,7 @@ use std::time::{Duration, Instant};
 
 use std::sync::Arc;
 
-use super::job::{
-    Extrusion, Failure, Job, Outcome, Task, TaskOutcome, TransitJob,
-};
+use super::job::{Extrusion, Failure, Job, Outcome, Task, TaskOutcome, TransitJob};
 use crate::problem::{DirectedElement, PrintedSet, Problem};
 use crate::robot::Configuration;
 use crate::stiffness::{NotStiff, StiffnessChecker};

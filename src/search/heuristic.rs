@@ -9,7 +9,18 @@ use rand_chacha::ChaCha8Rng;
 use crate::problem::Problem;
 
 /// Which tiebreaker orders the successors of a state.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, strum::Display, strum::EnumString, strum::IntoStaticStr, strum::VariantNames)]
+#[derive(
+    Clone,
+    Copy,
+    Debug,
+    PartialEq,
+    Eq,
+    Hash,
+    strum::Display,
+    strum::EnumString,
+    strum::IntoStaticStr,
+    strum::VariantNames,
+)]
 #[strum(ascii_case_insensitive)]
 pub enum HeuristicKind {
     /// h(e) ~ U(0, 1), from the run seed.

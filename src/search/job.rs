@@ -7,12 +7,25 @@ use std::sync::Arc;
 
 use serde::{Deserialize, Serialize};
 
-use crate::problem::{DirectedElement, PrintedSet};
 use crate::motion::ExtrusionTrajectory;
+use crate::problem::{DirectedElement, PrintedSet};
 use crate::robot::Configuration;
 
 /// Search direction (paper §VI, §VII).
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize, strum::Display, strum::EnumString, strum::IntoStaticStr, strum::VariantNames)]
+#[derive(
+    Clone,
+    Copy,
+    Debug,
+    PartialEq,
+    Eq,
+    Hash,
+    Serialize,
+    Deserialize,
+    strum::Display,
+    strum::EnumString,
+    strum::IntoStaticStr,
+    strum::VariantNames,
+)]
 #[strum(serialize_all = "snake_case", ascii_case_insensitive)]
 pub enum Direction {
     /// PROGRESSION: forward from nothing printed, adding elements.
@@ -20,7 +33,6 @@ pub enum Direction {
     /// REGRESSION: backward from everything printed, removing elements.
     Regression,
 }
-
 
 /// A robot configuration that can key a memo: equal when bit-for-bit equal.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]

@@ -20,10 +20,7 @@ pub mod stats;
 pub use evaluate::{Evaluator, EvaluatorStats, Limits, StiffnessEvaluator};
 pub use executor::{run_inline, Journal, SearchCore, Termination};
 pub use heuristic::{Heuristic, HeuristicKind};
-pub use job::{
-    Direction, Extrusion, Failure, Job, Joints, Outcome, Task, TaskOutcome,
-    TransitJob,
-};
+pub use job::{Direction, Extrusion, Failure, Job, Joints, Outcome, Task, TaskOutcome, TransitJob};
 pub use plan_extrusion::{
     plan_evaluator, plan_extrusion, plan_extrusion_with, Algorithm, PlanError, PlanHooks,
     PlanProgress, PlanReport, PlanRequest,

@@ -11,7 +11,6 @@ use super::evaluate::{EvaluatorStats, Limits, StiffnessEvaluator};
 use super::executor::Journal;
 use super::executor::{run_inline, SearchCore, Termination};
 use super::heuristic::HeuristicKind;
-use crate::problem::DirectedElement;
 use super::job::{Direction, Failure, Joints};
 use super::job::{Task, TaskOutcome};
 use super::plan_search::{PlanSearch, TransitMode, TransitPhaseStats};
@@ -21,20 +20,37 @@ use super::robot_evaluator::{RobotEvaluator, RobotEvaluatorOptions, RobotEvaluat
 use super::sequence::{SearchConfig, SequenceSearch};
 use super::speculate::{replay, run_speculative, Backend, PoolStats, ReplayError};
 use super::stats::SearchStats;
-use crate::motion::{ExtrusionPlanner, TransitSettings};
 use crate::motion::Motion;
+use crate::motion::{ExtrusionPlanner, TransitSettings};
+use crate::problem::DirectedElement;
 use crate::problem::Problem;
 use crate::stiffness::{StiffnessChecker, StiffnessModel};
 
 /// The paper's three planners.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, strum::Display, strum::EnumString, strum::IntoStaticStr, strum::VariantNames)]
+#[derive(
+    Clone,
+    Copy,
+    Debug,
+    PartialEq,
+    Eq,
+    Hash,
+    Serialize,
+    strum::Display,
+    strum::EnumString,
+    strum::IntoStaticStr,
+    strum::VariantNames,
+)]
 #[serde(rename_all = "snake_case")]
 #[strum(ascii_case_insensitive)]
 pub enum Algorithm {
     #[strum(serialize = "progression")]
     Progression,
     /// PROGRESSION with FORWARDCHECK (Alg. 3).
-    #[strum(to_string = "forwardcheck", serialize = "forward-check", serialize = "forward_check")]
+    #[strum(
+        to_string = "forwardcheck",
+        serialize = "forward-check",
+        serialize = "forward_check"
+    )]
     ForwardCheck,
     #[strum(serialize = "regression")]
     Regression,

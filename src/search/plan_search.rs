@@ -10,12 +10,23 @@ use std::sync::Arc;
 use super::executor::SearchCore;
 use super::job::{Direction, Extrusion, Joints, Task, TaskOutcome, TransitJob};
 use super::sequence::{SearchStatus, SequenceSearch, StateId};
-use crate::problem::PrintedSet;
 use crate::motion::{Motion, MotionKind};
+use crate::problem::PrintedSet;
 use crate::robot::Configuration;
 
 /// When transits are planned.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, strum::Display, strum::EnumString, strum::IntoStaticStr, strum::VariantNames)]
+#[derive(
+    Clone,
+    Copy,
+    Debug,
+    PartialEq,
+    Eq,
+    serde::Serialize,
+    strum::Display,
+    strum::EnumString,
+    strum::IntoStaticStr,
+    strum::VariantNames,
+)]
 #[serde(rename_all = "snake_case")]
 #[strum(serialize_all = "snake_case", ascii_case_insensitive)]
 pub enum TransitMode {

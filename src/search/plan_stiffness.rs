@@ -8,10 +8,10 @@ use std::time::{Duration, Instant};
 use super::evaluate::{EvaluatorStats, Limits, StiffnessEvaluator};
 use super::executor::{run_inline, Termination};
 use super::heuristic::{Heuristic, HeuristicKind};
-use crate::problem::DirectedElement;
-use super::job::{Direction};
+use super::job::Direction;
 use super::sequence::{SearchConfig, SequenceSearch};
 use super::stats::SearchStats;
+use crate::problem::DirectedElement;
 use crate::problem::Problem;
 use crate::stiffness::{StiffnessChecker, StiffnessModel, StiffnessReport};
 

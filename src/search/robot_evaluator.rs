@@ -10,10 +10,10 @@ use std::time::Instant;
 use serde::Serialize;
 
 use super::evaluate::{Evaluator, StiffnessEvaluator, Verdict};
-use crate::problem::DirectedElement;
 use super::job::{Direction, Extrusion, Failure, Job, Outcome, TransitJob};
-use crate::problem::PrintedSet;
 use crate::motion::{plan_motion, ExtrusionPlanner, ExtrusionTrajectory, TransitSettings};
+use crate::problem::DirectedElement;
+use crate::problem::PrintedSet;
 use crate::robot::Configuration;
 
 /// Counters and time per phase of one evaluator (one thread or process).

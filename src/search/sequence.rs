@@ -5,10 +5,10 @@
 
 use std::collections::HashMap;
 
-use crate::problem::DirectedElement;
 use super::job::{Direction, Extrusion, Failure, Job, Joints, Outcome};
 use super::open_list::{OpenList, SearchNode};
 use super::stats::SearchStats;
+use crate::problem::DirectedElement;
 use crate::problem::PrintedSet;
 use crate::problem::Problem;
 

@@ -346,7 +346,11 @@ mod tests {
 
     fn search(p: &Problem) -> SequenceSearch {
         let h = Heuristic::euclidean(p);
-        SequenceSearch::new(p, &h.values, SearchConfig::stiffness_only(Direction::Regression))
+        SequenceSearch::new(
+            p,
+            &h.values,
+            SearchConfig::stiffness_only(Direction::Regression),
+        )
     }
 
     fn reference(p: &Problem) -> Vec<DirectedElement> {
@@ -372,7 +376,14 @@ mod tests {
         // `start` could refuse, it stayed "running" and the loop spun to
         // the deadline.
         for fail in [vec![0], vec![0, 1], vec![3, 7]] {
-            let mut fake = Fake::new(&p, 4, Script { fail_starts: fail.clone(), ..Script::default() });
+            let mut fake = Fake::new(
+                &p,
+                4,
+                Script {
+                    fail_starts: fail.clone(),
+                    ..Script::default()
+                },
+            );
             let (t, _, s) = drive(&p, &mut fake);
             assert_eq!(t, Termination::Solved, "failed starts {fail:?}");
             assert_eq!(s.solution().unwrap(), reference(&p));
@@ -382,7 +393,14 @@ mod tests {
     #[test]
     fn lost_tasks_are_reissued_and_change_nothing() {
         let p = problem();
-        let mut fake = Fake::new(&p, 3, Script { lose_at_waits: vec![0, 2, 5, 6], ..Script::default() });
+        let mut fake = Fake::new(
+            &p,
+            3,
+            Script {
+                lose_at_waits: vec![0, 2, 5, 6],
+                ..Script::default()
+            },
+        );
         let (t, stats, s) = drive(&p, &mut fake);
         assert_eq!(t, Termination::Solved);
         assert!(stats.reissued >= 1, "{stats:?}");
@@ -393,7 +411,14 @@ mod tests {
     fn the_only_evaluator_dying_with_the_needed_task_is_recovered() {
         let p = problem();
         // One evaluator: every task it holds is the needed one.
-        let mut fake = Fake::new(&p, 1, Script { lose_at_waits: vec![0, 1, 4], ..Script::default() });
+        let mut fake = Fake::new(
+            &p,
+            1,
+            Script {
+                lose_at_waits: vec![0, 1, 4],
+                ..Script::default()
+            },
+        );
         let (t, _, s) = drive(&p, &mut fake);
         assert_eq!(t, Termination::Solved);
         assert_eq!(s.solution().unwrap(), reference(&p));
@@ -402,7 +427,14 @@ mod tests {
     #[test]
     fn an_interrupt_ends_the_run_and_keeps_what_was_consumed() {
         let p = problem();
-        let mut fake = Fake::new(&p, 2, Script { interrupt_at_wait: Some(6), ..Script::default() });
+        let mut fake = Fake::new(
+            &p,
+            2,
+            Script {
+                interrupt_at_wait: Some(6),
+                ..Script::default()
+            },
+        );
         let (t, stats, s) = drive(&p, &mut fake);
         assert_eq!(t, Termination::Interrupted);
         assert!(stats.consumed > 0 && s.stats().evaluated == stats.consumed);
@@ -411,7 +443,14 @@ mod tests {
     #[test]
     fn a_deadline_ends_a_run_whose_evaluators_never_answer() {
         let p = problem();
-        let mut fake = Fake::new(&p, 2, Script { stalled: true, ..Script::default() });
+        let mut fake = Fake::new(
+            &p,
+            2,
+            Script {
+                stalled: true,
+                ..Script::default()
+            },
+        );
         let mut s = search(&p);
         let t0 = Instant::now();
         let limits = Limits::with_timeout(Some(Duration::from_millis(300)));

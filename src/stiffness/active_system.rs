@@ -123,8 +123,8 @@ impl ActiveSystem {
         }
         // Rows stay sorted: the renumbering keeps the global order.
         let lower = SymbolicSparseColMat::new_checked(n, n, col_ptr, None, row_idx);
-        let plan = (n > 0)
-            .then(|| SupernodalPlan::new(structure.restrict(&local_of, ABSENT, n), &lower));
+        let plan =
+            (n > 0).then(|| SupernodalPlan::new(structure.restrict(&local_of, ABSENT, n), &lower));
         ActiveSystem {
             scratch: plan.as_ref().map_or(StackReq::EMPTY, |p| p.scratch()),
             local_of,

@@ -219,7 +219,12 @@ impl StiffnessChecker {
             return system;
         }
         self.stats.systems_built += 1;
-        let system = Arc::new(ActiveSystem::new(&m.node_dofs, &m.lower, &m.structure, &self.node_active));
+        let system = Arc::new(ActiveSystem::new(
+            &m.node_dofs,
+            &m.lower,
+            &m.structure,
+            &self.node_active,
+        ));
         if self.system_cache > 0 {
             if self.systems.len() >= self.system_cache {
                 self.systems.remove(0);

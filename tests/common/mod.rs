@@ -11,7 +11,10 @@ use std::process::{Command, Output};
 /// with `--workspace`, as the README's test command does.
 pub fn filament_exe() -> std::path::PathBuf {
     let me = std::env::current_exe().expect("test executable");
-    let profile_dir = me.parent().and_then(|d| d.parent()).expect("target/<profile>");
+    let profile_dir = me
+        .parent()
+        .and_then(|d| d.parent())
+        .expect("target/<profile>");
     let exe = profile_dir.join(format!("filament{}", std::env::consts::EXE_SUFFIX));
     assert!(
         exe.exists(),

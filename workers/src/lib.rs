@@ -224,7 +224,9 @@ fn serve(
                 ToWorker::Setup(setup) => {
                     // Only a setup addressed to this worker, in the session
                     // its header names, starts the service.
-                    if loaded.is_some() || received.worker != id || received.session != setup.session
+                    if loaded.is_some()
+                        || received.worker != id
+                        || received.session != setup.session
                     {
                         continue;
                     }

@@ -1,8 +1,8 @@
 use std::path::PathBuf;
 
 use filament::motion::{RobotSpec, TransitSettings};
-use filament::protocol::{ProblemSource, Setup};
 use filament::problem::PrintedSet;
+use filament::protocol::{ProblemSource, Setup};
 use filament::search::{Direction, Job, Outcome, Task, TaskOutcome};
 
 fn setup(problem: &str, sha256: &str) -> Setup {

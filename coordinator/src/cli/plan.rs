@@ -12,8 +12,8 @@ use filament::plan::{EngineStats, PlanFile, PlanSettings};
 use filament::problem::LoadedProblem;
 use filament::protocol::{Bounds, Setup};
 use filament::search::{
-    plan_extrusion_with, Algorithm, HeuristicKind, Journal, PlanError, PlanHooks,
-    PlanReport, PlanRequest, SequenceError, Task, TaskOutcome, Termination, TransitMode,
+    plan_extrusion_with, Algorithm, HeuristicKind, Journal, PlanError, PlanHooks, PlanReport,
+    PlanRequest, SequenceError, Task, TaskOutcome, Termination, TransitMode,
 };
 use filament::stiffness::DEFAULT_TOLERANCE_M;
 use filament::Named;
@@ -220,7 +220,11 @@ fn prepare(a: &PlanArgs, distributed: bool) -> anyhow::Result<Prepared> {
             );
             (Some(w), records, false)
         }
-        (None, Some(path)) => (Some(CheckpointWriter::create(path, &header)?), Vec::new(), false),
+        (None, Some(path)) => (
+            Some(CheckpointWriter::create(path, &header)?),
+            Vec::new(),
+            false,
+        ),
         (None, None) if distributed => (
             Some(CheckpointWriter::create(&default_checkpoint, &header)?),
             Vec::new(),
@@ -358,16 +362,22 @@ fn finish(
             c.display()
         );
     }
-    Ok(ExitCode::from(if report.termination == Termination::Interrupted {
-        EXIT_INTERRUPTED
-    } else {
-        EXIT_NO_RESULT
-    }))
+    Ok(ExitCode::from(
+        if report.termination == Termination::Interrupted {
+            EXIT_INTERRUPTED
+        } else {
+            EXIT_NO_RESULT
+        },
+    ))
 }
 
 /// A run name unique on this machine.
 fn unique_run_name() -> String {
-    format!("filament-{}-{:08x}", std::process::id(), rand::random::<u32>())
+    format!(
+        "filament-{}-{:08x}",
+        std::process::id(),
+        rand::random::<u32>()
+    )
 }
 
 fn file_stem(loaded: &LoadedProblem, a: &PlanArgs) -> String {

@@ -6,13 +6,13 @@ use anyhow::Context;
 use clap::Args;
 use serde_json::{json, Value};
 
-use filament::Named;
 use filament::search::{
     plan_stiffness, Direction, HeuristicKind, SequenceError, SequenceReport, SequenceRequest,
     Termination,
 };
 use filament::sequence_file::{check_sequence, SequenceEntry, SEQUENCE_FORMAT};
 use filament::stiffness::{checker_for, DEFAULT_TOLERANCE_M};
+use filament::Named;
 
 use super::{load_problem, write_file, LoadedProblem, EXIT_NO_RESULT};
 

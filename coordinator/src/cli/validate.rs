@@ -9,10 +9,10 @@ use anyhow::Context;
 use clap::Args;
 use serde_json::json;
 
-use filament::Named;
 use filament::plan::{validate_plan, PlanFile, ValidationSettings, PLAN_FORMAT};
 use filament::problem::generate::default_problem;
 use filament::robot::Robot;
+use filament::Named;
 
 use super::{load_problem, write_file, LoadedProblem, EXIT_NO_RESULT};
 
@@ -51,7 +51,11 @@ pub struct ValidateArgs {
     json: bool,
 }
 
-fn plan_problem(plan: &PlanFile, file: &str, explicit: Option<&Path>) -> anyhow::Result<LoadedProblem> {
+fn plan_problem(
+    plan: &PlanFile,
+    file: &str,
+    explicit: Option<&Path>,
+) -> anyhow::Result<LoadedProblem> {
     let loaded = match (explicit, &plan.problem.path) {
         (Some(p), _) => load_problem(Some(p))?,
         (None, Some(p)) if Path::new(p).exists() => load_problem(Some(Path::new(p)))?,

@@ -82,4 +82,3 @@ impl SuiteArgs {
         Ok(files)
     }
 }
-

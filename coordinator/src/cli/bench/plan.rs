@@ -11,7 +11,6 @@ use std::time::Duration;
 
 use clap::Args;
 
-use filament::Named;
 use filament::motion::TransitSettings;
 use filament::plan::{validate_plan, PlanFile, PlanSettings, ValidationSettings};
 use filament::search::{
@@ -19,6 +18,7 @@ use filament::search::{
     SequenceError, SequenceRequest, Termination, TransitMode,
 };
 use filament::stiffness::DEFAULT_TOLERANCE_M;
+use filament::Named;
 
 use super::SuiteArgs;
 use crate::cli::robot_args::RobotArgs;
@@ -200,11 +200,8 @@ pub fn run(a: BenchPlanArgs) -> anyhow::Result<ExitCode> {
                                 row.transit_failures =
                                     r.search.transit_failures + r.transit_phase.transit_failures;
                                 row.transit_seconds = r.evaluator.transit_seconds;
-                                let settings = PlanSettings::new(
-                                    &req,
-                                    &a.robot.spec(),
-                                    Some(a.suite.timeout),
-                                );
+                                let settings =
+                                    PlanSettings::new(&req, &a.robot.spec(), Some(a.suite.timeout));
                                 let file = PlanFile::new(
                                     &loaded.reference,
                                     &robot,

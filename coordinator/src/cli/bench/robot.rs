@@ -12,8 +12,8 @@ use serde_json::json;
 
 use filament::geometry::Obstacle;
 use filament::motion::{plan_motion, TransitSettings};
-use filament::robot::{Configuration, Robot, DOF};
 use filament::problem::PrintedSet;
+use filament::robot::{Configuration, Robot, DOF};
 
 use super::median;
 use crate::cli::load_problem;

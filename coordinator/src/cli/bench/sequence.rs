@@ -7,14 +7,13 @@ use std::time::{Duration, Instant};
 
 use clap::Args;
 
-use filament::Named;
 use filament::problem::read_problem_file;
 use filament::search::{
-    plan_stiffness, Direction, HeuristicKind,
-    SequenceError, SequenceRequest, Termination,
+    plan_stiffness, Direction, HeuristicKind, SequenceError, SequenceRequest, Termination,
 };
 use filament::sequence_file::{check_sequence, SequenceEntry};
 use filament::stiffness::DEFAULT_TOLERANCE_M;
+use filament::Named;
 
 use super::SuiteArgs;
 use crate::cli::{write_file, EXIT_NO_RESULT};

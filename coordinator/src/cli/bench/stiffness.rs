@@ -9,8 +9,9 @@ use std::time::{Duration, Instant};
 use clap::Args;
 
 use filament::problem::PrintedSet;
-use filament::search::{Evaluator, Job, Outcome, 
-    plan_stiffness, run_inline, Direction, Heuristic, HeuristicKind, Limits, SearchConfig, SequenceRequest, SequenceSearch, StiffnessEvaluator,
+use filament::search::{
+    plan_stiffness, run_inline, Direction, Evaluator, Heuristic, HeuristicKind, Job, Limits,
+    Outcome, SearchConfig, SequenceRequest, SequenceSearch, StiffnessEvaluator,
 };
 use filament::stiffness::{StiffnessChecker, StiffnessModel, DEFAULT_TOLERANCE_M};
 
@@ -42,7 +43,11 @@ struct Recording {
 
 impl Evaluator for Recording {
     fn evaluate(&mut self, job: &Job) -> Outcome {
-        if self.inner.choose_direction(&job.printed_before, job.element).is_some() {
+        if self
+            .inner
+            .choose_direction(&job.printed_before, job.element)
+            .is_some()
+        {
             let set = job.checked_set();
             if self.seen.insert(set.clone()) {
                 self.trace.push(set.iter().collect());
@@ -243,4 +248,3 @@ pub fn run(a: BenchStiffnessArgs) -> anyhow::Result<ExitCode> {
     }
     Ok(ExitCode::SUCCESS)
 }
-

@@ -10,9 +10,9 @@ use std::process::{Command, ExitCode, Stdio};
 use clap::Args;
 use serde_json::Value;
 
-use filament::Named;
 use filament::search::{Algorithm, HeuristicKind};
 use filament::sequence_file::sha256_hex;
+use filament::Named;
 
 use super::SuiteArgs;
 use crate::cli::EXIT_NO_RESULT;
