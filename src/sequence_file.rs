@@ -4,9 +4,9 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::problem::DirectedElement;
 use crate::problem::Problem;
 pub use crate::problem::{sha256_hex, ProblemRef};
+use crate::problem::{DirectedElement, PrintedNodes};
 use crate::stiffness::StiffnessChecker;
 
 pub const SEQUENCE_FORMAT: &str = "filament-sequence/1";
@@ -103,7 +103,7 @@ pub fn check_sequence(
     let m = problem.elements.len();
     let mut out = Vec::new();
     let mut first_at = vec![None; m];
-    let mut node_printed: Vec<bool> = problem.nodes.iter().map(|n| n.is_grounded).collect();
+    let mut printed_nodes = PrintedNodes::new(problem);
     let mut printed: Vec<usize> = Vec::with_capacity(m);
     for (i, s) in sequence.iter().enumerate() {
         if s.element >= m {
@@ -132,15 +132,14 @@ pub fn check_sequence(
             continue;
         }
         first_at[s.element] = Some(i);
-        if !node_printed[s.from] {
+        if !printed_nodes.contains(s.from) {
             out.push(Violation::StartNotPrinted {
                 index: i,
                 element: s.element,
                 from: s.from,
             });
         }
-        node_printed[a] = true;
-        node_printed[b] = true;
+        printed_nodes.add(s.element);
         printed.push(s.element);
         let r = checker.check(&printed);
         match r.failure {

@@ -9,7 +9,7 @@ use std::time::Duration;
 use filament::problem::generate::{dome, lattice_tower};
 use filament::problem::DirectedElement;
 use filament::problem::{Element, Material, Problem};
-use filament::search::open_list::OpenList;
+use filament::search::core::open_list::OpenList;
 use filament::search::{
     plan_stiffness, run_inline, Direction, Evaluator, Failure, HeuristicKind, Job, Limits, Outcome,
     SearchConfig, SequenceError, SequenceRequest, SequenceSearch, StiffnessEvaluator, Termination,

@@ -4,6 +4,7 @@
 
 mod error;
 pub mod generate;
+mod printed_nodes;
 mod printed_set;
 mod reader;
 mod source;
@@ -11,6 +12,7 @@ pub mod validate;
 mod writer;
 
 pub use error::ProblemError;
+pub use printed_nodes::PrintedNodes;
 pub use printed_set::PrintedSet;
 pub use reader::{read_problem_file, read_problem_str};
 pub use source::{load_problem, sha256_hex, LoadedProblem, ProblemRef};

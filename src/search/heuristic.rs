@@ -6,7 +6,10 @@ use std::collections::BinaryHeap;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-use crate::problem::Problem;
+use crate::problem::{DirectedElement, Problem};
+use crate::search::core::{Direction, SearchConfig, SequenceSearch};
+use crate::search::evaluators::StiffnessEvaluator;
+use crate::search::executors::{run_inline, Limits, Termination};
 
 /// Which tiebreaker orders the successors of a state.
 #[derive(
@@ -143,4 +146,40 @@ pub fn ground_distances_m(problem: &Problem) -> Vec<f64> {
         }
     }
     dist
+}
+
+/// h(e) for every element; StiffPlan runs its stiffness-only search with
+/// `evaluator` (`Err`: how that search ended without a plan).
+pub fn build_heuristic(
+    problem: &Problem,
+    kind: HeuristicKind,
+    seed: u64,
+    evaluator: &mut StiffnessEvaluator,
+    limits: &Limits,
+) -> Result<Heuristic, Termination> {
+    Ok(match kind {
+        HeuristicKind::Random => Heuristic::random(problem, seed),
+        HeuristicKind::EuclideanDist => Heuristic::euclidean(problem),
+        HeuristicKind::GraphDist => Heuristic::graph(problem),
+        HeuristicKind::StiffPlan => {
+            let order = stiff_plan(problem, evaluator, limits)?;
+            let order: Vec<usize> = order.iter().map(|d| d.element).collect();
+            Heuristic::from_sequence(problem.elements.len(), &order)
+        }
+    })
+}
+
+/// The StiffPlan heuristic's plan: PROGRESSION with EuclideanDist, stiffness only.
+pub fn stiff_plan(
+    problem: &Problem,
+    evaluator: &mut StiffnessEvaluator,
+    limits: &Limits,
+) -> Result<Vec<DirectedElement>, Termination> {
+    let h = Heuristic::euclidean(problem);
+    let config = SearchConfig::stiffness_only(Direction::Progression);
+    let mut search = SequenceSearch::new(problem, &h.values, config);
+    match run_inline(&mut search, evaluator, limits, &mut |_| {}, None) {
+        Termination::Solved => Ok(search.solution().expect("solved")),
+        other => Err(other),
+    }
 }

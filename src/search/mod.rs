@@ -1,34 +1,38 @@
-//! The search core (paper §V–VII): open list with keys ⟨i, r, h⟩,
-//! persistence, deferred evaluation, PROGRESSION and REGRESSION, the four
-//! heuristics, and PLANSTIFFNESS. Sans-IO: the search hands out [`Job`]s
-//! and takes back [`Outcome`]s; executors decide where jobs run.
+//! Search (paper §V–VII), in the parts a reader of the paper looks for:
+//!
+//! - [`core`]: the sans-IO search state machine, its open list ⟨i, r, h⟩
+//!   with persistence and deferred evaluation, jobs and outcomes;
+//! - [`heuristic`]: the four tiebreakers (Random, EuclideanDist,
+//!   GraphDist, StiffPlan);
+//! - [`evaluators`]: what turns a job into an outcome (STIFF only, or with
+//!   the robot: SAMPLEEXTRUSION, PLANMOTION, FORWARDCHECK);
+//! - [`executors`]: where jobs run (inline, a thread pool, any
+//!   [`Backend`] such as worker processes), with speculation;
+//! - [`planners`]: PLANSTIFFNESS and PROGRESSION / FORWARDCHECK /
+//!   REGRESSION with the robot.
 
-pub mod evaluate;
-pub mod executor;
+pub mod core;
+pub mod evaluators;
+pub mod executors;
 pub mod heuristic;
-pub mod job;
-pub mod open_list;
-pub mod plan_extrusion;
-pub mod plan_search;
-pub mod plan_stiffness;
-pub mod pool;
-pub mod robot_evaluator;
-pub mod sequence;
-pub mod speculate;
-pub mod stats;
+pub mod planners;
 
-pub use evaluate::{Evaluator, EvaluatorStats, Limits, StiffnessEvaluator};
-pub use executor::{run_inline, Journal, SearchCore, Termination};
-pub use heuristic::{Heuristic, HeuristicKind};
-pub use job::{Direction, Extrusion, Failure, Job, Joints, Outcome, Task, TaskOutcome, TransitJob};
-pub use plan_extrusion::{
-    plan_evaluator, plan_extrusion, plan_extrusion_with, Algorithm, PlanError, PlanHooks,
-    PlanProgress, PlanReport, PlanRequest,
+pub use self::core::{
+    Direction, Extrusion, Failure, Job, Joints, Outcome, PlanSearch, SearchConfig, SearchCore,
+    SearchStats, SearchStatus, SequenceSearch, StateId, Task, TaskOutcome, TransitJob, TransitMode,
+    TransitPhaseStats,
 };
-pub use plan_search::{PlanSearch, TransitMode, TransitPhaseStats};
-pub use plan_stiffness::{plan_stiffness, SequenceError, SequenceReport, SequenceRequest};
-pub use pool::run_pool;
-pub use robot_evaluator::{RobotEvaluator, RobotEvaluatorOptions, RobotEvaluatorStats};
-pub use sequence::{SearchConfig, SearchStatus, SequenceSearch, StateId};
-pub use speculate::{replay, run_speculative, Backend, BackendEvent, PoolStats, ReplayError};
-pub use stats::SearchStats;
+pub use evaluators::{
+    Evaluator, EvaluatorStats, RobotEvaluator, RobotEvaluatorOptions, RobotEvaluatorStats,
+    StiffnessEvaluator,
+};
+pub use executors::{
+    replay, run_inline, run_pool, run_speculative, Backend, BackendEvent, Journal, Limits,
+    PoolStats, ReplayError, Termination,
+};
+pub use heuristic::{Heuristic, HeuristicKind};
+pub use planners::{
+    plan_evaluator, plan_extrusion, plan_extrusion_with, plan_stiffness, Algorithm, PlanError,
+    PlanHooks, PlanProgress, PlanReport, PlanRequest, SequenceError, SequenceReport,
+    SequenceRequest,
+};

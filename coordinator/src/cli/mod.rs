@@ -131,3 +131,13 @@ pub fn parse_indices(text: &str, source: &str, element_count: usize) -> anyhow::
     }
     Ok(out)
 }
+
+/// clap's parser for lengths, tolerances and durations: a positive finite
+/// number (a bad one is a usage error, exit 2, naming the option).
+pub fn positive(text: &str) -> Result<f64, String> {
+    match text.parse::<f64>() {
+        Ok(x) if x > 0.0 && x.is_finite() => Ok(x),
+        Ok(_) => Err(format!("must be a positive number, got {text}")),
+        Err(_) => Err(format!("`{text}` is not a number")),
+    }
+}

@@ -49,7 +49,7 @@ pub struct PlanArgs {
     #[arg(long)]
     pub run: Option<String>,
     /// A worker silent for this many seconds is given up (its jobs re-issued).
-    #[arg(long, default_value_t = 5.0)]
+    #[arg(long, default_value_t = 5.0, value_parser = super::positive)]
     pub heartbeat_timeout: f64,
     /// Record every consumed outcome here, so `--resume` can continue the
     /// run (default with --workers: the plan file's name with `.checkpoint`;
@@ -66,14 +66,14 @@ pub struct PlanArgs {
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
     /// Give up after this many seconds (writes the partial result).
-    #[arg(long)]
+    #[arg(long, value_parser = super::positive)]
     pub timeout: Option<f64>,
     /// lazy: transits after the sequence is found (the reference's default);
     /// eager: during the search, inside each expansion.
     #[arg(long, default_value = "lazy")]
     pub transit: TransitMode,
     /// Max nodal translation in metres.
-    #[arg(long, default_value_t = DEFAULT_TOLERANCE_M)]
+    #[arg(long, default_value_t = DEFAULT_TOLERANCE_M, value_parser = super::positive)]
     pub tolerance: f64,
     /// Plan file to write (default: NAME.plan.json in the current directory).
     #[arg(long, short)]
@@ -146,18 +146,6 @@ pub fn run(a: PlanArgs, coordinator: bool) -> anyhow::Result<ExitCode> {
 }
 
 fn check_args(a: &PlanArgs, coordinator: bool) -> anyhow::Result<()> {
-    if !(a.tolerance > 0.0) {
-        anyhow::bail!(
-            "--tolerance: must be a positive number of metres, got {}",
-            a.tolerance
-        );
-    }
-    if a.timeout.is_some_and(|t| !(t > 0.0) || !t.is_finite()) {
-        anyhow::bail!("--timeout: must be a positive number of seconds");
-    }
-    if !(a.heartbeat_timeout > 0.0 && a.heartbeat_timeout.is_finite()) {
-        anyhow::bail!("--heartbeat-timeout: must be a positive number of seconds");
-    }
     if coordinator && a.run.is_none() {
         anyhow::bail!("coordinator: give the run a name with --run NAME, so workers can join it with `filament worker --run NAME`");
     }

@@ -29,10 +29,10 @@ pub struct SequenceArgs {
     #[arg(long, default_value_t = 0)]
     seed: u64,
     /// Give up after this many seconds (writes the partial result).
-    #[arg(long)]
+    #[arg(long, value_parser = super::positive)]
     timeout: Option<f64>,
     /// Max nodal translation in metres.
-    #[arg(long, default_value_t = DEFAULT_TOLERANCE_M)]
+    #[arg(long, default_value_t = DEFAULT_TOLERANCE_M, value_parser = super::positive)]
     tolerance: f64,
     /// Write the sequence JSON here instead of standard output.
     #[arg(long, short)]
@@ -82,15 +82,6 @@ fn source_name(a: &SequenceArgs) -> String {
 }
 
 pub fn run(a: SequenceArgs) -> anyhow::Result<ExitCode> {
-    if !(a.tolerance > 0.0) {
-        anyhow::bail!(
-            "--tolerance: must be a positive number of metres, got {}",
-            a.tolerance
-        );
-    }
-    if a.timeout.is_some_and(|t| !(t > 0.0) || !t.is_finite()) {
-        anyhow::bail!("--timeout: must be a positive number of seconds");
-    }
     let loaded = load_problem(a.problem.as_deref())?;
     let req = SequenceRequest {
         direction: a.algorithm,
@@ -157,7 +148,7 @@ pub fn run(a: SequenceArgs) -> anyhow::Result<ExitCode> {
 pub struct CheckArgs {
     problem: PathBuf,
     sequence: PathBuf,
-    #[arg(long, default_value_t = DEFAULT_TOLERANCE_M)]
+    #[arg(long, default_value_t = DEFAULT_TOLERANCE_M, value_parser = super::positive)]
     tolerance: f64,
     #[arg(long)]
     json: bool,

@@ -20,7 +20,7 @@ pub struct StiffnessArgs {
     #[arg(long)]
     elements_file: Option<PathBuf>,
     /// Max nodal translation in metres.
-    #[arg(long, default_value_t = DEFAULT_TOLERANCE_M)]
+    #[arg(long, default_value_t = DEFAULT_TOLERANCE_M, value_parser = super::positive)]
     tolerance: f64,
     /// Print one JSON object instead of text.
     #[arg(long)]
@@ -28,12 +28,6 @@ pub struct StiffnessArgs {
 }
 
 pub fn run(a: StiffnessArgs) -> anyhow::Result<ExitCode> {
-    if !(a.tolerance > 0.0) {
-        anyhow::bail!(
-            "--tolerance: must be a positive number of metres, got {}",
-            a.tolerance
-        );
-    }
     let loaded = load_problem(Some(&a.problem))?;
     let p = &loaded.problem;
     let m = p.elements.len();

@@ -45,7 +45,7 @@ pub struct ValidateArgs {
     srdf: Option<PathBuf>,
     /// Collision re-check step: no robot point moves more than this per
     /// joint between two checked configurations (millimetres).
-    #[arg(long, default_value_t = ValidationSettings::default().max_step_m * 1e3)]
+    #[arg(long, default_value_t = ValidationSettings::default().max_step_m * 1e3, value_parser = super::positive)]
     step_mm: f64,
     #[arg(long)]
     json: bool,
@@ -88,9 +88,6 @@ fn plan_robot(plan: &PlanFile, a: &ValidateArgs) -> anyhow::Result<Robot> {
 }
 
 pub fn validate(a: ValidateArgs) -> anyhow::Result<ExitCode> {
-    if !(a.step_mm > 0.0 && a.step_mm.is_finite()) {
-        anyhow::bail!("--step-mm: must be a positive number of millimetres");
-    }
     let file = a.plan.display().to_string();
     let plan = read_plan(&a.plan)?;
     let loaded = plan_problem(&plan, &file, a.problem.as_deref())?;

@@ -14,7 +14,7 @@ pub struct WorkerArgs {
     #[arg(long)]
     run: String,
     /// Give up if no coordinator answers within this many seconds.
-    #[arg(long, default_value_t = 600.0)]
+    #[arg(long, default_value_t = 600.0, value_parser = super::positive)]
     join_timeout: f64,
     /// No log lines on stderr (errors still are).
     #[arg(long, short)]
@@ -22,10 +22,6 @@ pub struct WorkerArgs {
 }
 
 pub fn run(a: WorkerArgs) -> anyhow::Result<ExitCode> {
-    if !(a.join_timeout > 0.0 && a.join_timeout.is_finite()) {
-        eprintln!("error: --join-timeout: must be a positive number of seconds");
-        return Ok(ExitCode::from(2));
-    }
     let opts = filament_worker::WorkerOptions {
         run: a.run,
         join_timeout: Duration::from_secs_f64(a.join_timeout),

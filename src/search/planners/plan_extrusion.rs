@@ -7,23 +7,25 @@ use std::time::{Duration, Instant};
 
 use serde::Serialize;
 
-use super::evaluate::{EvaluatorStats, Limits, StiffnessEvaluator};
-use super::executor::Journal;
-use super::executor::{run_inline, SearchCore, Termination};
-use super::heuristic::HeuristicKind;
-use super::job::{Direction, Failure, Joints};
-use super::job::{Task, TaskOutcome};
-use super::plan_search::{PlanSearch, TransitMode, TransitPhaseStats};
-use super::plan_stiffness::{build_heuristic, SequenceError};
-use super::pool::run_pool;
-use super::robot_evaluator::{RobotEvaluator, RobotEvaluatorOptions, RobotEvaluatorStats};
-use super::sequence::{SearchConfig, SequenceSearch};
-use super::speculate::{replay, run_speculative, Backend, PoolStats, ReplayError};
-use super::stats::SearchStats;
+use super::driver::Driver;
+use super::plan_stiffness::SequenceError;
 use crate::motion::Motion;
 use crate::motion::{ExtrusionPlanner, TransitSettings};
 use crate::problem::DirectedElement;
 use crate::problem::Problem;
+use crate::search::core::job::{Direction, Failure, Joints};
+use crate::search::core::job::{Task, TaskOutcome};
+use crate::search::core::sequence::{SearchConfig, SequenceSearch};
+use crate::search::core::stats::SearchStats;
+use crate::search::core::transits::{PlanSearch, TransitMode, TransitPhaseStats};
+use crate::search::core::{SearchCore, SearchStatus};
+use crate::search::evaluators::{EvaluatorStats, StiffnessEvaluator};
+use crate::search::evaluators::{RobotEvaluator, RobotEvaluatorOptions, RobotEvaluatorStats};
+use crate::search::executors::run_pool;
+use crate::search::executors::Journal;
+use crate::search::executors::{replay, run_speculative, Backend, PoolStats, ReplayError};
+use crate::search::executors::{run_inline, Termination};
+use crate::search::heuristic::HeuristicKind;
 use crate::stiffness::{StiffnessChecker, StiffnessModel};
 
 /// The paper's three planners.
@@ -193,18 +195,7 @@ pub fn plan_extrusion_with(
     progress: &mut dyn FnMut(&PlanProgress),
     hooks: PlanHooks<'_>,
 ) -> Result<PlanReport, PlanError> {
-    let t0 = Instant::now();
-    let limits = Limits {
-        deadline: req.timeout.map(|t| t0 + t),
-        max_evaluations: req.max_evaluations,
-    };
-    let model = Arc::new(StiffnessModel::new(problem));
-    let checker = || StiffnessChecker::new(model.clone()).with_tolerance(req.tolerance_m);
-    let all: Vec<usize> = (0..problem.elements.len()).collect();
-    let complete = checker().check(&all);
-    if !complete.stiff {
-        return Err(SequenceError::CompleteStructureNotStiff(complete).into());
-    }
+    let mut d = Driver::start(problem, req.tolerance_m, req.timeout, req.max_evaluations)?;
     let t_reach = Instant::now();
     let unreachable = planner.unreachable_elements(REACH_ATTEMPT, req.seed);
     let reach_seconds = t_reach.elapsed().as_secs_f64();
@@ -216,16 +207,8 @@ pub fn plan_extrusion_with(
                 .collect(),
         ));
     }
-    let th = Instant::now();
-    let mut heuristic_evaluator = StiffnessEvaluator::new(problem, checker());
-    let heuristic = build_heuristic(
-        problem,
-        req.heuristic,
-        req.seed,
-        &mut heuristic_evaluator,
-        &limits,
-    )?;
-    let heuristic_seconds = th.elapsed().as_secs_f64();
+    let heuristic = d.heuristic(problem, req.heuristic, req.seed)?;
+    let (t0, limits, model) = (d.t0, d.limits, d.model.clone());
 
     let initial = planner.checker().robot().initial_configuration;
     let config = SearchConfig {
@@ -287,16 +270,14 @@ pub fn plan_extrusion_with(
         }
     };
     let mut evaluator = RobotEvaluatorStats::default();
-    let mut stiffness = heuristic_evaluator.stats().clone();
+    let mut stiffness = d.evaluator.stats().clone();
     for ev in &evaluators {
         evaluator.add(ev.stats());
         stiffness.add(ev.stiffness_stats());
     }
     let inner = search.inner();
     let (complete, sequence, motions) = match (search.status(), search.motions()) {
-        (super::SearchStatus::Solved, Some(motions)) => {
-            (true, inner.solution().expect("solved"), motions)
-        }
+        (SearchStatus::Solved, Some(motions)) => (true, inner.solution().expect("solved"), motions),
         _ => (false, inner.best_partial(), search.partial_motions()),
     };
     let blocking = if complete {
@@ -324,7 +305,7 @@ pub fn plan_extrusion_with(
         stiffness,
         pool,
         seconds: t0.elapsed().as_secs_f64(),
-        heuristic_seconds,
+        heuristic_seconds: d.heuristic_seconds,
         reach_seconds,
         blocking,
     })

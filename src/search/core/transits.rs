@@ -7,9 +7,9 @@
 
 use std::sync::Arc;
 
-use super::executor::SearchCore;
 use super::job::{Direction, Extrusion, Joints, Task, TaskOutcome, TransitJob};
 use super::sequence::{SearchStatus, SequenceSearch, StateId};
+use super::SearchCore;
 use crate::motion::{Motion, MotionKind};
 use crate::problem::PrintedSet;
 use crate::robot::Configuration;

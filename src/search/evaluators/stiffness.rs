@@ -1,34 +1,12 @@
-//! Evaluators turn a [`Job`] into an [`Outcome`]. They own the expensive
-//! per-problem structures (FEA model, later the collision model) and are
-//! built once per process or thread.
+//! PLANSTIFFNESS's evaluator: connectivity and STIFF(G, P), memoised on P.
 
 use std::collections::HashMap;
-use std::time::{Duration, Instant};
+use std::time::Instant;
 
-use std::sync::Arc;
-
-use super::job::{Extrusion, Failure, Job, Outcome, Task, TaskOutcome, TransitJob};
-use crate::problem::{DirectedElement, PrintedSet, Problem};
-use crate::robot::Configuration;
+use super::Evaluator;
+use crate::problem::{DirectedElement, PrintedNodes, PrintedSet, Problem};
+use crate::search::core::job::{Extrusion, Failure, Job, Outcome};
 use crate::stiffness::{NotStiff, StiffnessChecker};
-
-/// Evaluates search jobs. Outcomes must depend only on the problem, the
-/// job and the run seed, so that any executor gives the same plan.
-pub trait Evaluator {
-    fn evaluate(&mut self, job: &Job) -> Outcome;
-
-    /// PLANMOTION for a lazy transit; an evaluator without a robot has none.
-    fn plan_transit(&mut self, _job: &TransitJob) -> Option<Arc<Vec<Configuration>>> {
-        None
-    }
-
-    fn run(&mut self, task: &Task) -> TaskOutcome {
-        match task {
-            Task::Expand(j) => TaskOutcome::Expand(self.evaluate(j)),
-            Task::Transit(t) => TaskOutcome::Transit(self.plan_transit(t)),
-        }
-    }
-}
 
 /// Counters of an evaluator, for the run's statistics.
 #[derive(Clone, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -54,10 +32,8 @@ impl EvaluatorStats {
 /// (the paper's stiffness-only search, Fig. 7 left). Deterministic.
 pub struct StiffnessEvaluator {
     checker: StiffnessChecker,
-    element_nodes: Vec<[usize; 2]>,
-    grounded: Vec<bool>,
     node_z: Vec<f64>,
-    node_printed: Vec<bool>,
+    printed_nodes: PrintedNodes,
     scratch: Vec<usize>,
     cache: HashMap<PrintedSet, Verdict>,
     stats: EvaluatorStats,
@@ -70,10 +46,8 @@ impl StiffnessEvaluator {
     pub fn new(problem: &Problem, checker: StiffnessChecker) -> Self {
         StiffnessEvaluator {
             checker,
-            element_nodes: problem.elements.iter().map(|e| e.nodes).collect(),
-            grounded: problem.nodes.iter().map(|n| n.is_grounded).collect(),
             node_z: problem.nodes.iter().map(|n| n.position_m[2]).collect(),
-            node_printed: vec![false; problem.nodes.len()],
+            printed_nodes: PrintedNodes::new(problem),
             scratch: Vec::new(),
             cache: HashMap::new(),
             stats: EvaluatorStats::default(),
@@ -118,14 +92,9 @@ impl StiffnessEvaluator {
         printed_before: &PrintedSet,
         e: usize,
     ) -> Option<DirectedElement> {
-        self.node_printed.fill(false);
-        for p in printed_before.iter() {
-            for n in self.element_nodes[p] {
-                self.node_printed[n] = true;
-            }
-        }
-        let [a, b] = self.element_nodes[e];
-        let ok = |n: usize| self.grounded[n] || self.node_printed[n];
+        self.printed_nodes.set(printed_before);
+        let [a, b] = self.printed_nodes.ends(e);
+        let ok = |n: usize| self.printed_nodes.contains(n);
         let from = match (ok(a), ok(b)) {
             (false, false) => return None,
             (true, false) => a,
@@ -166,20 +135,4 @@ pub enum Verdict {
     Stiff,
     NotStiff,
     Disconnected,
-}
-
-/// Time limit and evaluation budget for an executor run.
-#[derive(Clone, Copy, Debug, Default)]
-pub struct Limits {
-    pub deadline: Option<Instant>,
-    pub max_evaluations: Option<u64>,
-}
-
-impl Limits {
-    pub fn with_timeout(timeout: Option<Duration>) -> Self {
-        Limits {
-            deadline: timeout.map(|t| Instant::now() + t),
-            max_evaluations: None,
-        }
-    }
 }

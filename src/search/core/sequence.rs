@@ -5,12 +5,13 @@
 
 use std::collections::HashMap;
 
-use super::job::{Direction, Extrusion, Failure, Job, Joints, Outcome};
+use super::job::{Direction, Extrusion, Failure, Job, Joints, Outcome, Task, TaskOutcome};
 use super::open_list::{OpenList, SearchNode};
 use super::stats::SearchStats;
+use super::SearchCore;
 use crate::problem::DirectedElement;
-use crate::problem::PrintedSet;
 use crate::problem::Problem;
+use crate::problem::{PrintedNodes, PrintedSet};
 
 /// Index of a state in the search's arena.
 pub type StateId = u32;
@@ -68,7 +69,6 @@ struct State {
 pub struct SequenceSearch {
     config: SearchConfig,
     element_nodes: Vec<[usize; 2]>,
-    grounded: Vec<bool>,
     /// h(e), negated for REGRESSION.
     priority: Vec<f64>,
     states: Vec<State>,
@@ -80,7 +80,8 @@ pub struct SequenceSearch {
     goal: Option<StateId>,
     best: StateId,
     stats: SearchStats,
-    node_degree: Vec<u32>,
+    /// N_P of the printed set being expanded (scratch).
+    printed_nodes: PrintedNodes,
     /// The last failure of each element, for messages.
     last_failure: HashMap<usize, Failure>,
 }
@@ -101,7 +102,6 @@ impl SequenceSearch {
         let root_robot_at = config.root_robot_at;
         let mut s = SequenceSearch {
             element_nodes: problem.elements.iter().map(|e| e.nodes).collect(),
-            grounded: problem.nodes.iter().map(|n| n.is_grounded).collect(),
             priority: h.iter().map(|v| sign * v).collect(),
             states: Vec::new(),
             visited: HashMap::new(),
@@ -112,7 +112,7 @@ impl SequenceSearch {
             goal: None,
             best: 0,
             stats: SearchStats::default(),
-            node_degree: vec![0; problem.nodes.len()],
+            printed_nodes: PrintedNodes::new(problem),
             last_failure: HashMap::new(),
             config,
         };
@@ -415,17 +415,12 @@ impl SequenceSearch {
     /// Elements that may come next from `printed` under the connectivity
     /// rule: a directed element ⟨n, n'⟩ needs n grounded or printed.
     fn candidates(&mut self, printed: &PrintedSet) -> Vec<usize> {
-        self.node_degree.fill(0);
-        for e in printed.iter() {
-            for n in self.element_nodes[e] {
-                self.node_degree[n] += 1;
-            }
-        }
+        self.printed_nodes.set(printed);
         let mut candidates = Vec::new();
         match self.config.direction {
             Direction::Progression => {
                 for (e, &[a, b]) in self.element_nodes.iter().enumerate() {
-                    let touches = |n: usize| self.grounded[n] || self.node_degree[n] > 0;
+                    let touches = |n: usize| self.printed_nodes.contains(n);
                     if !printed.contains(e) && (touches(a) || touches(b)) {
                         candidates.push(e);
                     }
@@ -435,7 +430,7 @@ impl SequenceSearch {
                 for e in printed.iter() {
                     let [a, b] = self.element_nodes[e];
                     // Without e, one of its ends must still be printed or grounded.
-                    let touches = |n: usize| self.grounded[n] || self.node_degree[n] > 1;
+                    let touches = |n: usize| self.printed_nodes.contains_without_one(n);
                     if touches(a) || touches(b) {
                         candidates.push(e);
                     }
@@ -545,5 +540,41 @@ impl SequenceSearch {
             chain.push(job.clone());
         }
         chain
+    }
+}
+
+impl SearchCore for SequenceSearch {
+    fn next_task(&mut self) -> Option<Task> {
+        self.next_job().map(Task::Expand)
+    }
+
+    fn complete_task(&mut self, outcome: TaskOutcome) {
+        match outcome {
+            TaskOutcome::Expand(o) => self.complete(o),
+            TaskOutcome::Transit(_) => debug_assert!(false, "a sequence search plans no transits"),
+        }
+    }
+
+    fn predict_tasks(
+        &mut self,
+        known: &dyn Fn(&Task) -> Option<TaskOutcome>,
+        limit: usize,
+    ) -> Vec<Task> {
+        let known = |j: &super::Job| match known(&Task::Expand(j.clone())) {
+            Some(TaskOutcome::Expand(o)) => Some(o),
+            _ => None,
+        };
+        self.predict(&known, limit)
+            .into_iter()
+            .map(Task::Expand)
+            .collect()
+    }
+
+    fn status(&self) -> SearchStatus {
+        SequenceSearch::status(self)
+    }
+
+    fn evaluated(&self) -> u64 {
+        self.stats().evaluated
     }
 }

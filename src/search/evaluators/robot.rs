@@ -9,12 +9,12 @@ use std::time::Instant;
 
 use serde::Serialize;
 
-use super::evaluate::{Evaluator, StiffnessEvaluator, Verdict};
-use super::job::{Direction, Extrusion, Failure, Job, Outcome, TransitJob};
 use crate::motion::{plan_motion, ExtrusionPlanner, ExtrusionTrajectory, TransitSettings};
 use crate::problem::DirectedElement;
 use crate::problem::PrintedSet;
 use crate::robot::Configuration;
+use crate::search::core::job::{Direction, Extrusion, Failure, Job, Outcome, TransitJob};
+use crate::search::evaluators::{Evaluator, StiffnessEvaluator, Verdict};
 
 /// Counters and time per phase of one evaluator (one thread or process).
 #[derive(Clone, Debug, Default, PartialEq, Serialize, serde::Deserialize)]
@@ -97,7 +97,7 @@ impl RobotEvaluator {
         &self.stats
     }
 
-    pub fn stiffness_stats(&self) -> &super::evaluate::EvaluatorStats {
+    pub fn stiffness_stats(&self) -> &crate::search::evaluators::EvaluatorStats {
         self.stiffness.stats()
     }
 

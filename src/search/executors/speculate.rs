@@ -12,11 +12,11 @@ use std::time::{Duration, Instant};
 
 use serde::Serialize;
 
-use super::evaluate::Limits;
-use super::executor::{
+use crate::search::core::job::{Task, TaskOutcome};
+use crate::search::executors::Limits;
+use crate::search::executors::{
     consume, final_termination, limit_reached, Journal, SearchCore, Termination,
 };
-use super::job::{Task, TaskOutcome};
 
 /// What happened at the evaluators.
 #[derive(Debug)]
@@ -256,11 +256,11 @@ mod tests {
     //! ever comes back.
     use super::*;
     use crate::problem::{generate::lattice_tower, DirectedElement, Problem};
-    use crate::search::evaluate::{Evaluator, StiffnessEvaluator};
-    use crate::search::executor::run_inline;
+    use crate::search::core::job::Direction;
+    use crate::search::core::sequence::{SearchConfig, SequenceSearch};
+    use crate::search::evaluators::{Evaluator, StiffnessEvaluator};
+    use crate::search::executors::run_inline;
     use crate::search::heuristic::Heuristic;
-    use crate::search::job::Direction;
-    use crate::search::sequence::{SearchConfig, SequenceSearch};
     use crate::stiffness::checker_for;
 
     #[derive(Default)]

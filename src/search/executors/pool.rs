@@ -5,11 +5,12 @@
 use std::sync::mpsc;
 use std::time::Instant;
 
-use super::evaluate::{Evaluator, Limits};
-use super::executor::Journal;
-use super::executor::{SearchCore, Termination};
-use super::job::{Task, TaskOutcome};
-use super::speculate::{run_speculative, Backend, BackendEvent, PoolStats};
+use crate::search::core::job::{Task, TaskOutcome};
+use crate::search::evaluators::Evaluator;
+use crate::search::executors::Journal;
+use crate::search::executors::Limits;
+use crate::search::executors::{run_speculative, Backend, BackendEvent, PoolStats};
+use crate::search::executors::{SearchCore, Termination};
 
 struct ThreadBackend {
     /// Indices of the threads waiting for a task.
