@@ -10,12 +10,11 @@ use std::sync::{mpsc, Arc};
 use std::time::{Duration, Instant};
 
 use filament::motion::ExtrusionTrajectory;
+use filament::problem::{DirectedElement, PrintedSet};
 use filament::protocol::{
     validate_outcome, validate_task, Bounds, ToCoordinator, ToWorker, WorkerStats,
 };
-use filament::search::{
-    DirectedElement, Direction, Extrusion, Job, Outcome, PrintedSet, Task, TaskOutcome,
-};
+use filament::search::{Direction, Extrusion, Job, Outcome, Task, TaskOutcome};
 use filament_worker::ipc::{Endpoint, Side};
 
 const ELEMENTS: usize = 909;
@@ -76,6 +75,7 @@ fn echo(run: &str) {
         {
             ep.send(
                 1,
+                0,
                 &ToCoordinator::Hello {
                     pid: std::process::id(),
                 },
@@ -85,13 +85,14 @@ fn echo(run: &str) {
         }
         let _ = ep.wait(Duration::from_millis(100));
         ep.receive::<ToWorker>(Some(1), &mut inbox).unwrap();
-        for (_, m) in inbox.drain(..) {
-            match m.unwrap() {
+        for r in inbox.drain(..) {
+            match r.body.unwrap() {
                 ToWorker::Job { id, task } => {
                     last_hello = Some(t0 + Duration::from_secs(1_000_000));
                     validate_task(&task, BOUNDS).unwrap();
                     ep.send(
                         1,
+                        0,
                         &ToCoordinator::Done {
                             id,
                             outcome: reply.clone(),
@@ -163,7 +164,7 @@ fn main() {
         ep.receive::<ToCoordinator>(None, &mut inbox).unwrap();
         if inbox
             .drain(..)
-            .any(|(_, m)| matches!(m, Ok(ToCoordinator::Hello { .. })))
+            .any(|r| matches!(r.body, Ok(ToCoordinator::Hello { .. })))
         {
             break 'hello;
         }
@@ -177,6 +178,7 @@ fn main() {
         let t0 = Instant::now();
         ep.send(
             0,
+            0,
             &ToWorker::Job {
                 id: i,
                 task: task.clone(),
@@ -189,8 +191,8 @@ fn main() {
                 panic!("the echo process ended: {status}");
             }
             ep.receive::<ToCoordinator>(None, &mut inbox).unwrap();
-            for (_, m) in inbox.drain(..) {
-                if let Ok(ToCoordinator::Done { id, outcome, .. }) = m {
+            for r in inbox.drain(..) {
+                if let Ok(ToCoordinator::Done { id, outcome, .. }) = r.body {
                     if id == i {
                         validate_outcome(&task, &outcome, BOUNDS).unwrap();
                         break 'wait;
@@ -202,7 +204,7 @@ fn main() {
             times.push(t0.elapsed().as_secs_f64() * 1e6);
         }
     }
-    ep.send(0, &ToWorker::Shutdown).unwrap();
+    ep.send(0, 0, &ToWorker::Shutdown).unwrap();
     let _ = child.wait();
     summary("iceoryx2, two processes", times);
 

@@ -187,7 +187,22 @@ pub fn validate_plan(
         return (out, summary);
     }
 
-    // Every waypoint well-formed and within the joint limits.
+    let paths = waypoint_paths(plan, &robot, &mut out);
+    summary.waypoints = paths.iter().map(Vec::len).sum();
+    check_motion_order(plan, &mut out);
+    check_continuity(&paths, &robot, settings, &mut out);
+    check_extrusion_geometry(plan, problem, &paths, &robot, settings, &mut out);
+    summary.collision_checks = check_collisions(plan, problem, &paths, robot, settings, &mut out);
+    (out, summary)
+}
+
+/// Every waypoint well-formed and within the joint limits; the paths as
+/// configurations (malformed waypoints left out).
+fn waypoint_paths(
+    plan: &PlanFile,
+    robot: &Robot,
+    out: &mut Vec<PlanViolation>,
+) -> Vec<Vec<Configuration>> {
     let mut paths: Vec<Vec<Configuration>> = Vec::with_capacity(plan.motions.len());
     for (i, motion) in plan.motions.iter().enumerate() {
         let mut path = Vec::with_capacity(motion.path.len());
@@ -215,11 +230,13 @@ pub fn validate_plan(
         if motion.path.is_empty() {
             out.push(PlanViolation::EmptyMotion { motion: i });
         }
-        summary.waypoints += path.len();
         paths.push(path);
     }
+    paths
+}
 
-    // Order: transit, then approach / extrusion / retreat / transit per element.
+/// Order: transit, then approach / extrusion / retreat / transit per element.
+fn check_motion_order(plan: &PlanFile, out: &mut Vec<PlanViolation>) {
     let mut expected = vec![(MotionKind::Transit, None)];
     for s in &plan.sequence {
         for kind in [
@@ -247,8 +264,16 @@ pub fn validate_plan(
             });
         }
     }
+}
 
-    // Continuity, start and end.
+/// Continuity between motions, and the plan starting and ending at the
+/// robot's initial configuration.
+fn check_continuity(
+    paths: &[Vec<Configuration>],
+    robot: &Robot,
+    settings: &ValidationSettings,
+    out: &mut Vec<PlanViolation>,
+) {
     let gap = |a: &Configuration, b: &Configuration| {
         (0..DOF).map(|k| (a[k] - b[k]).abs()).fold(0.0, f64::max)
     };
@@ -276,9 +301,19 @@ pub fn validate_plan(
             out.push(PlanViolation::EndNotInitial { gap_rad: g });
         }
     }
+}
 
-    // Extrusion geometry: the TCP on the element, orientation constant and
-    // in the hemisphere opposite the print direction.
+/// Extrusion geometry: the TCP on the element, orientation constant and
+/// in the hemisphere opposite the print direction.
+fn check_extrusion_geometry(
+    plan: &PlanFile,
+    problem: &Problem,
+    paths: &[Vec<Configuration>],
+    robot: &Robot,
+    settings: &ValidationSettings,
+    out: &mut Vec<PlanViolation>,
+) {
+    let m = problem.elements.len();
     let position = |n: usize| Vector3::from(problem.nodes[n].position_m);
     let direction_of = |e: usize| {
         plan.sequence
@@ -379,10 +414,20 @@ pub fn validate_plan(
             }
         }
     }
+}
 
-    // Collisions: every configuration and the motion between consecutive
-    // ones, against exactly the elements printed at that time (an element
-    // counts as printed once its extrusion motion is over).
+/// Collisions: every configuration and the motion between consecutive
+/// ones, against exactly the elements printed at that time (an element
+/// counts as printed once its extrusion motion is over). Returns the
+/// configurations checked, interpolated ones included.
+fn check_collisions(
+    plan: &PlanFile,
+    problem: &Problem,
+    paths: &[Vec<Configuration>],
+    robot: Arc<Robot>,
+    settings: &ValidationSettings,
+    out: &mut Vec<PlanViolation>,
+) -> u64 {
     let bodies = ElementBodies::new(
         problem,
         ElementBodySettings {
@@ -403,7 +448,7 @@ pub fn validate_plan(
             out.push(PlanViolation::Robot {
                 message: format!("cannot build its collision model: {e}"),
             });
-            return (out, summary);
+            return 0;
         }
     };
     let name = |c: &Contact| -> (String, String) {
@@ -415,15 +460,17 @@ pub fn validate_plan(
         };
         (link, with)
     };
+    let m = problem.elements.len();
+    let mut checks = 0u64;
     let mut printed = PrintedSet::empty(m);
     for (i, motion) in plan.motions.iter().enumerate() {
         let path = &paths[i];
         for (w, q) in path.iter().enumerate() {
             let hit = if w == 0 {
-                summary.collision_checks += 1;
+                checks += 1;
                 checker.collision(q, &printed)
             } else {
-                summary.collision_checks += checker.steps(&path[w - 1], q) as u64;
+                checks += checker.steps(&path[w - 1], q) as u64;
                 checker.segment_collision(&path[w - 1], q, &printed)
             };
             if let Some(c) = hit {
@@ -442,7 +489,7 @@ pub fn validate_plan(
             }
         }
     }
-    (out, summary)
+    checks
 }
 
 /// Distance from `p` to the segment `a`–`b`, metres.

@@ -8,6 +8,9 @@ use serde_json::{Map, Value};
 
 use super::{validate_structure, Element, Material, Problem, ProblemError};
 
+/// A node as read: point in millimetres, grounded, fixed DOFs.
+type NodePoint = ([f64; 3], bool, [bool; 6]);
+
 /// Reads and validates a problem file.
 pub fn read_problem_file(path: &Path) -> Result<Problem, ProblemError> {
     let text = std::fs::read_to_string(path).map_err(|source| ProblemError::Io {
@@ -28,6 +31,34 @@ pub fn read_problem_str(text: &str, file: &Path) -> Result<Problem, ProblemError
     let r = Walker { file };
     let obj = r.object(&root, "(top level)")?;
 
+    let (unit_scale_mm, base_origin_mm) = read_frame(&r, obj)?;
+    let material = read_material(&r, r.required(obj, "material_properties", "")?)?;
+    let node_list = r.array(r.required(obj, "node_list", "")?, "node_list")?;
+    let mut points = Vec::with_capacity(node_list.len());
+    let mut ids = Vec::with_capacity(node_list.len());
+    for (i, n) in node_list.iter().enumerate() {
+        let (id, point) = read_node(&r, n, i, unit_scale_mm)?;
+        ids.push(id);
+        points.push(point);
+    }
+    let elements = read_elements(&r, obj, &ids)?;
+    let name = obj
+        .get("model_name")
+        .and_then(|v| v.as_str())
+        .map(str::to_owned)
+        .unwrap_or_else(|| {
+            file.file_stem()
+                .map(|s| s.to_string_lossy().into_owned())
+                .unwrap_or_else(|| "problem".into())
+        });
+    let problem = Problem::from_parts(name, points, elements, material, base_origin_mm);
+    validate_structure(&problem, file)?;
+    Ok(problem)
+}
+
+/// The model's kind and the frame its points are in: the length unit (as
+/// millimetres per unit) and the base frame's origin, millimetres.
+fn read_frame(r: &Walker, obj: &Map<String, Value>) -> Result<(f64, [f64; 3]), ProblemError> {
     if let Some(t) = obj.get("model_type") {
         let t = r.string(t, "model_type")?;
         if t != "3D_frame" && t != "spatial_frame" {
@@ -74,69 +105,80 @@ pub fn read_problem_str(text: &str, file: &Path) -> Result<Problem, ProblemError
             ));
         }
     }
-    let material = read_material(&r, r.required(obj, "material_properties", "")?)?;
+    Ok((unit_scale_mm, base_origin_mm))
+}
 
-    let node_list = r.array(r.required(obj, "node_list", "")?, "node_list")?;
-    let mut points = Vec::with_capacity(node_list.len());
-    let mut ids = Vec::with_capacity(node_list.len());
-    for (i, n) in node_list.iter().enumerate() {
-        let path = format!("node_list[{i}]");
-        let n = r.object(n, &path)?;
-        let p = r.xyz(r.required(n, "point", &path)?, &format!("{path}.point"))?;
-        let grounded = match r.required(n, "is_grounded", &path)? {
-            Value::Bool(b) => *b,
-            v => {
-                let g = r.number(v, &format!("{path}.is_grounded"))?;
-                if g != 0.0 && g != 1.0 {
+/// Node `i` of `node_list`: its node_id and (point in millimetres, grounded, fixities).
+fn read_node(
+    r: &Walker,
+    n: &Value,
+    i: usize,
+    unit_scale_mm: f64,
+) -> Result<(i64, NodePoint), ProblemError> {
+    let path = format!("node_list[{i}]");
+    let n = r.object(n, &path)?;
+    let p = r.xyz(r.required(n, "point", &path)?, &format!("{path}.point"))?;
+    let grounded = match r.required(n, "is_grounded", &path)? {
+        Value::Bool(b) => *b,
+        v => {
+            let g = r.number(v, &format!("{path}.is_grounded"))?;
+            if g != 0.0 && g != 1.0 {
+                return Err(r.err(
+                    format!("{path}.is_grounded"),
+                    format!("must be 0 or 1, found {g}"),
+                ));
+            }
+            g == 1.0
+        }
+    };
+    let mut fix = [grounded; 6];
+    if let Some(f) = n.get("fixities") {
+        if !f.is_null() {
+            let fpath = format!("{path}.fixities");
+            let f = r.array(f, &fpath)?;
+            if !f.is_empty() {
+                if f.len() != 6 {
                     return Err(r.err(
-                        format!("{path}.is_grounded"),
-                        format!("must be 0 or 1, found {g}"),
+                        &fpath,
+                        format!(
+                            "expected 6 entries (u_x u_y u_z θ_x θ_y θ_z), found {}",
+                            f.len()
+                        ),
                     ));
                 }
-                g == 1.0
-            }
-        };
-        let mut fix = [grounded; 6];
-        if let Some(f) = n.get("fixities") {
-            if !f.is_null() {
-                let fpath = format!("{path}.fixities");
-                let f = r.array(f, &fpath)?;
-                if !f.is_empty() {
-                    if f.len() != 6 {
+                for (k, v) in f.iter().enumerate() {
+                    let x = r.number(v, &format!("{fpath}[{k}]"))?;
+                    if x != 0.0 && x != 1.0 {
                         return Err(r.err(
-                            &fpath,
-                            format!(
-                                "expected 6 entries (u_x u_y u_z θ_x θ_y θ_z), found {}",
-                                f.len()
-                            ),
+                            format!("{fpath}[{k}]"),
+                            format!("must be 0 or 1, found {x}"),
                         ));
                     }
-                    for (k, v) in f.iter().enumerate() {
-                        let x = r.number(v, &format!("{fpath}[{k}]"))?;
-                        if x != 0.0 && x != 1.0 {
-                            return Err(r.err(
-                                format!("{fpath}[{k}]"),
-                                format!("must be 0 or 1, found {x}"),
-                            ));
-                        }
-                        fix[k] = grounded && x == 1.0;
-                    }
+                    fix[k] = grounded && x == 1.0;
                 }
             }
         }
-        if grounded && !fix.iter().any(|&b| b) {
-            return Err(r.err(
-                format!("{path}.fixities"),
-                "a grounded node must fix at least one degree of freedom",
-            ));
-        }
-        let id = match n.get("node_id") {
-            None | Some(Value::Null) => i as i64,
-            Some(v) => r.integer(v, &format!("{path}.node_id"))?,
-        };
-        ids.push(id);
-        points.push((p.map(|v| v * unit_scale_mm), grounded, fix));
     }
+    if grounded && !fix.iter().any(|&b| b) {
+        return Err(r.err(
+            format!("{path}.fixities"),
+            "a grounded node must fix at least one degree of freedom",
+        ));
+    }
+    let id = match n.get("node_id") {
+        None | Some(Value::Null) => i as i64,
+        Some(v) => r.integer(v, &format!("{path}.node_id"))?,
+    };
+    Ok((id, (p.map(|v| v * unit_scale_mm), grounded, fix)))
+}
+
+/// `element_list`, with end nodes as positions in `node_list` (whose
+/// node_ids are `ids`).
+fn read_elements(
+    r: &Walker,
+    obj: &Map<String, Value>,
+    ids: &[i64],
+) -> Result<Vec<Element>, ProblemError> {
     // end_node_ids name node_id values; in the catalogue node_id == position.
     let mut id_to_index = std::collections::HashMap::with_capacity(ids.len());
     for (i, id) in ids.iter().enumerate() {
@@ -169,7 +211,7 @@ pub fn read_problem_str(text: &str, file: &Path) -> Result<Problem, ProblemError
                     format!("{ends_path}[{k}]"),
                     format!(
                         "node {id} does not exist ({} nodes in node_list)",
-                        node_list.len()
+                        ids.len()
                     ),
                 )
             })?;
@@ -181,18 +223,7 @@ pub fn read_problem_str(text: &str, file: &Path) -> Result<Problem, ProblemError
         elements.push(Element { nodes, layer_id });
     }
 
-    let name = obj
-        .get("model_name")
-        .and_then(|v| v.as_str())
-        .map(str::to_owned)
-        .unwrap_or_else(|| {
-            file.file_stem()
-                .map(|s| s.to_string_lossy().into_owned())
-                .unwrap_or_else(|| "problem".into())
-        });
-    let problem = Problem::from_parts(name, points, elements, material, base_origin_mm);
-    validate_structure(&problem, file)?;
-    Ok(problem)
+    Ok(elements)
 }
 
 fn read_material(r: &Walker, v: &Value) -> Result<Material, ProblemError> {

@@ -396,7 +396,7 @@ impl OutcomeVerifier {
         }
         for (node, q) in [(t.from, x0), (t.to, x1)] {
             let d = (self.robot.tcp_pose(q).translation.vector - self.nodes_m[node]).norm();
-            if !(d <= ENDPOINT_TOLERANCE_M) {
+            if d.is_nan() || d > ENDPOINT_TOLERANCE_M {
                 return Err(invalid(format!(
                     "extrusion of element {} puts the tool {:.1} mm from node {node}",
                     t.element,

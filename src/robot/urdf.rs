@@ -28,6 +28,26 @@ fn pose_of(o: &urdf_rs::Pose) -> Isometry3<f64> {
     )
 }
 
+/// The links of a URDF as a tree: names, each child's joint, and a
+/// breadth-first order from the root (parents before children).
+struct LinkGraph<'u> {
+    by_name: HashMap<&'u str, usize>,
+    /// child link → the joint that moves it
+    parent_joint: HashMap<usize, usize>,
+    /// Breadth-first from the root; `order[0]` is the root.
+    order: Vec<usize>,
+    /// URDF link index → index in `order`.
+    new_index: Vec<usize>,
+}
+
+/// The movable joints on the chain root → TCP.
+struct Chain {
+    /// URDF joint index → joint index in the chain.
+    index: HashMap<usize, usize>,
+    names: Vec<String>,
+    limits: Vec<JointLimit>,
+}
+
 pub(crate) fn read_tree(
     text: &str,
     file: &Path,
@@ -44,6 +64,27 @@ pub(crate) fn read_tree(
             reason: "it has no <link>".into(),
         });
     }
+    let g = link_graph(&urdf, file)?;
+    let tcp_old = *g.by_name.get(tcp_name).ok_or_else(|| RobotError::Urdf {
+        file: file.to_path_buf(),
+        reason: format!("it has no TCP link `{tcp_name}`"),
+    })?;
+    let chain = chain_to(&urdf, file, &g, tcp_old, tcp_name)?;
+    let links = g
+        .order
+        .iter()
+        .map(|&old| read_link(&urdf, file, mesh_dir, &g, &chain, old, tcp_name))
+        .collect::<Result<Vec<_>, _>>()?;
+    Ok(Tree {
+        name: urdf.name.clone(),
+        links,
+        joint_names: chain.names,
+        limits: chain.limits.try_into().expect("DOF limits checked"),
+        tcp_link: g.new_index[tcp_old],
+    })
+}
+
+fn link_graph<'u>(urdf: &'u urdf_rs::Robot, file: &Path) -> Result<LinkGraph<'u>, RobotError> {
     let mut by_name: HashMap<&str, usize> = HashMap::new();
     for (i, l) in urdf.links.iter().enumerate() {
         if by_name.insert(l.name.as_str(), i).is_some() {
@@ -113,16 +154,28 @@ pub(crate) fn read_tree(
     for (k, &l) in order.iter().enumerate() {
         new_index[l] = k;
     }
-    let tcp_old = *by_name.get(tcp_name).ok_or_else(|| RobotError::Urdf {
-        file: file.to_path_buf(),
-        reason: format!("it has no TCP link `{tcp_name}`"),
-    })?;
-    // Movable joints on the path root → TCP, in chain order.
+    Ok(LinkGraph {
+        by_name,
+        parent_joint,
+        order,
+        new_index,
+    })
+}
+
+/// The movable joints from the root to `tcp_old`, with their limits; the
+/// planner needs exactly [`DOF`] of them.
+fn chain_to(
+    urdf: &urdf_rs::Robot,
+    file: &Path,
+    g: &LinkGraph,
+    tcp_old: usize,
+    tcp_name: &str,
+) -> Result<Chain, RobotError> {
     let mut path = Vec::new();
     let mut l = tcp_old;
-    while let Some(&j) = parent_joint.get(&l) {
+    while let Some(&j) = g.parent_joint.get(&l) {
         path.push(j);
-        l = by_name[urdf.joints[j].parent.link.as_str()];
+        l = g.by_name[urdf.joints[j].parent.link.as_str()];
     }
     path.reverse();
     let mut chain_index: HashMap<usize, usize> = HashMap::new();
@@ -169,67 +222,74 @@ pub(crate) fn read_tree(
             file: file.to_path_buf(),
             reason: format!(
                 "the chain from `{}` to `{tcp_name}` has {} movable joints; the planner needs {DOF}",
-                urdf.links[roots[0]].name,
+                urdf.links[g.order[0]].name,
                 joint_names.len()
             ),
         });
     }
-    let mut links = Vec::with_capacity(order.len());
-    for &old in &order {
-        let ul = &urdf.links[old];
-        let parent = match parent_joint.get(&old) {
-            None => None,
-            Some(&j) => {
-                let joint = &urdf.joints[j];
-                let motion = match chain_index.get(&j) {
-                    Some(&index) => {
-                        let a = Vector3::from(joint.axis.xyz.0);
-                        let axis = Unit::try_new(a, 1e-9).ok_or_else(|| {
-                            RobotError::field(
-                                file,
-                                format!("joint `{}`", joint.name),
-                                "axis has zero length",
-                            )
-                        })?;
-                        JointMotion::Revolute { index, axis }
-                    }
-                    None if joint.joint_type == urdf_rs::JointType::Fixed => JointMotion::Fixed,
-                    None => {
-                        return Err(RobotError::field(
+    Ok(Chain {
+        index: chain_index,
+        names: joint_names,
+        limits,
+    })
+}
+
+/// URDF link `old` with its parent joint and collision geometry.
+fn read_link(
+    urdf: &urdf_rs::Robot,
+    file: &Path,
+    mesh_dir: Option<&Path>,
+    g: &LinkGraph,
+    chain: &Chain,
+    old: usize,
+    tcp_name: &str,
+) -> Result<Link, RobotError> {
+    let ul = &urdf.links[old];
+    let parent = match g.parent_joint.get(&old) {
+        None => None,
+        Some(&j) => {
+            let joint = &urdf.joints[j];
+            let motion = match chain.index.get(&j) {
+                Some(&index) => {
+                    let a = Vector3::from(joint.axis.xyz.0);
+                    let axis = Unit::try_new(a, 1e-9).ok_or_else(|| {
+                        RobotError::field(
                             file,
                             format!("joint `{}`", joint.name),
-                            format!("movable, but not on the chain to the TCP `{tcp_name}`"),
-                        ))
-                    }
-                };
-                Some(LinkParent {
-                    link: new_index[by_name[joint.parent.link.as_str()]],
-                    joint_name: joint.name.clone(),
-                    origin: pose_of(&joint.origin),
-                    motion,
-                })
-            }
-        };
-        let mut collision = Vec::new();
-        for c in &ul.collision {
-            let geometry = read_geometry(&c.geometry, file, &ul.name, mesh_dir)?;
-            collision.push(CollisionGeometry {
-                origin: pose_of(&c.origin),
-                geometry,
-            });
+                            "axis has zero length",
+                        )
+                    })?;
+                    JointMotion::Revolute { index, axis }
+                }
+                None if joint.joint_type == urdf_rs::JointType::Fixed => JointMotion::Fixed,
+                None => {
+                    return Err(RobotError::field(
+                        file,
+                        format!("joint `{}`", joint.name),
+                        format!("movable, but not on the chain to the TCP `{tcp_name}`"),
+                    ))
+                }
+            };
+            Some(LinkParent {
+                link: g.new_index[g.by_name[joint.parent.link.as_str()]],
+                joint_name: joint.name.clone(),
+                origin: pose_of(&joint.origin),
+                motion,
+            })
         }
-        links.push(Link {
-            name: ul.name.clone(),
-            parent,
-            collision,
+    };
+    let mut collision = Vec::new();
+    for c in &ul.collision {
+        let geometry = read_geometry(&c.geometry, file, &ul.name, mesh_dir)?;
+        collision.push(CollisionGeometry {
+            origin: pose_of(&c.origin),
+            geometry,
         });
     }
-    Ok(Tree {
-        name: urdf.name,
-        links,
-        joint_names,
-        limits: limits.try_into().expect("DOF limits checked above"),
-        tcp_link: new_index[tcp_old],
+    Ok(Link {
+        name: ul.name.clone(),
+        parent,
+        collision,
     })
 }
 
