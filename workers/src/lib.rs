@@ -230,9 +230,12 @@ fn serve(
                     {
                         continue;
                     }
+                    // Heartbeats go out from now on: loading a large
+                    // problem or mesh robot may take longer than the
+                    // coordinator's heartbeat timeout.
+                    session.store(setup.session, Ordering::Relaxed);
                     match load_setup(&setup) {
                         Ok(l) => {
-                            session.store(setup.session, Ordering::Relaxed);
                             loaded = Some(l);
                             ep.send(id, setup.session, &ToCoordinator::Ready)?;
                         }
