@@ -45,14 +45,46 @@ pub struct CollisionSettings {
     /// over the joint's lever (see [`CollisionChecker::resolution_rad`]).
     /// Default 2 mm: 0.0015 rad at a1 and 0.009 rad at a6 for the embedded
     /// KR6 R900 with the extruder.
+    /// Only for [`CheckMethod::Sampled`].
     pub max_step_m: f64,
+    /// How motions between configurations are checked.
+    pub method: CheckMethod,
+    /// Every body must stay at least this far from every obstacle (metres),
+    /// except the nozzle tip's bodies, which must only not touch.
+    pub clearance_m: f64,
+    /// The nozzle tip: bodies of the nozzle link lying wholly within this
+    /// distance of the TCP (metres). Default 1 cm, the length element bodies
+    /// are shortened by at each node.
+    pub tip_zone_m: f64,
 }
+
+/// How a motion between two configurations is checked.
+#[derive(
+    Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize, strum::IntoStaticStr,
+    strum::VariantNames, strum::EnumString,
+)]
+#[serde(rename_all = "kebab-case")]
+#[strum(serialize_all = "kebab-case")]
+pub enum CheckMethod {
+    /// Conservative advancement: every configuration of the motion is
+    /// proven clear, not only the checked ones.
+    ConservativeAdvancement,
+    /// Configurations at joint steps of `max_step_m` per joint lever; what
+    /// lies between them is not checked (kept for comparison).
+    Sampled,
+}
+
+/// The default required clearance (metres).
+pub const DEFAULT_CLEARANCE_M: f64 = 0.0;
 
 impl Default for CollisionSettings {
     fn default() -> Self {
         CollisionSettings {
             floor_z_m: -0.002,
             max_step_m: 0.002,
+            method: CheckMethod::ConservativeAdvancement,
+            clearance_m: DEFAULT_CLEARANCE_M,
+            tip_zone_m: 0.01,
         }
     }
 }
@@ -65,6 +97,12 @@ pub struct CollisionChecker {
     elements: Arc<ElementBodies>,
     settings: CollisionSettings,
     resolution_rad: [f64; DOF],
+    /// Per body, per joint: the bound on how far a point of it moves per radian (mm).
+    levers_mm: Vec<[f32; DOF]>,
+    /// Per body: the clearance it must keep (mm); 0 for the nozzle tip.
+    required_mm: Vec<f32>,
+    /// Per body: part of the nozzle tip.
+    tip: Vec<bool>,
 }
 
 /// The coarsest joint step ever used, for joints with a tiny lever (rad).
@@ -111,13 +149,43 @@ impl CollisionChecker {
                 MAX_RESOLUTION_RAD
             }
         });
+        let levers_mm = bodies.body_levers_mm(&robot);
+        let tip = bodies.tip_bodies(&robot, settings.tip_zone_m);
+        let required_mm = tip
+            .iter()
+            .map(|&is_tip| {
+                if is_tip {
+                    0.0
+                } else {
+                    convert::length(settings.clearance_m)
+                }
+            })
+            .collect();
         Ok(CollisionChecker {
             robot,
             bodies,
             elements,
             settings,
             resolution_rad,
+            levers_mm,
+            required_mm,
+            tip,
         })
+    }
+
+    /// Per body, per joint: how far a point of the body can move per radian (mm).
+    pub fn levers_mm(&self) -> &[[f32; DOF]] {
+        &self.levers_mm
+    }
+
+    /// Whether body `i` is part of the nozzle tip.
+    pub fn is_tip(&self, i: usize) -> bool {
+        self.tip[i]
+    }
+
+    /// The clearance body `i` must keep (mm): 0 for the nozzle tip.
+    pub fn required_mm(&self, i: usize) -> f32 {
+        self.required_mm[i]
     }
 
     pub fn robot(&self) -> &Arc<Robot> {
@@ -148,6 +216,13 @@ impl CollisionChecker {
     /// `printed`, the floor or itself; `None` when `q` is collision-free.
     /// Joint limits are not checked here.
     pub fn collision(&self, q: &Configuration, printed: &PrintedSet) -> Option<Contact> {
+        if self.settings.clearance_m > 0.0 {
+            // Touching is not enough to fail: nearer than the clearance is.
+            return self
+                .nearest(q, printed)
+                .filter(|n| n.distance_mm - n.required_mm < super::clearance::MIN_SLACK_MM)
+                .map(|n| n.contact);
+        }
         SCRATCH.with(|s| {
             let mut s = s.borrow_mut();
             let Scratch {
@@ -274,15 +349,23 @@ impl CollisionChecker {
         n
     }
 
-    /// The first collision on the straight joint-space motion `a → b`,
-    /// checked at the configured resolution, `b` included and `a` excluded
-    /// (it is the previous motion's end, already checked).
+    /// The first collision on the straight joint-space motion `a → b`:
+    /// with [`CheckMethod::ConservativeAdvancement`] anywhere on it (`a`
+    /// and `b` included, clearance enforced); with [`CheckMethod::Sampled`]
+    /// at the configured resolution, `b` included and `a` excluded (it is
+    /// the previous motion's end, already checked).
     pub fn segment_collision(
         &self,
         a: &Configuration,
         b: &Configuration,
         printed: &PrintedSet,
     ) -> Option<Contact> {
+        if self.settings.method == CheckMethod::ConservativeAdvancement {
+            return self
+                .certified_segment(a, b, printed)
+                .err()
+                .map(|(_, n)| n.contact);
+        }
         if let Some(c) = self.collision(b, printed) {
             return Some(c);
         }

@@ -6,13 +6,21 @@
 //! filament in f64 metres with nalgebra. [`convert`] is the one place where
 //! the two meet.
 
+mod clearance;
 mod collision;
 pub mod convert;
 mod element_bodies;
+mod enclosure;
+mod envelope;
 mod robot_bodies;
 mod segment_distance;
 
-pub use collision::{CollisionChecker, CollisionSettings, Contact, Obstacle};
+pub use clearance::{MotionClearance, Nearest, DISTANCE_CAP_MM, MIN_SLACK_MM};
+pub use collision::{
+    CheckMethod, CollisionChecker, CollisionSettings, Contact, Obstacle, DEFAULT_CLEARANCE_M,
+};
 pub use element_bodies::{ElementBodies, ElementBodySettings};
-pub use robot_bodies::{Body, BodyShape, RobotBodies};
+pub use enclosure::{check_enclosure, EnclosureReport, LinkEnclosure};
+pub use envelope::{enclose_hull, envelope_robot, EnvelopeSettings};
+pub use robot_bodies::{Body, BodyShape, RobotBodies, SelfPairGroup};
 pub use segment_distance::segment_segment_distance_sq;

@@ -51,6 +51,20 @@ impl Body {
         }
     }
 
+    /// Lowest world z of the body at `pose`, in millimetres, exact.
+    pub fn lowest_z(&self, pose: &Pose) -> f32 {
+        match &self.shape {
+            BodyShape::Capsule(c) => {
+                let w = c.transform_by(pose);
+                w.segment.a.z.min(w.segment.b.z) - c.radius
+            }
+            BodyShape::Shape(s) => match s.as_support_map() {
+                Some(m) => m.support_point(pose, -Vector::Z).z,
+                None => self.local_aabb.transform_by(pose).mins.z,
+            },
+        }
+    }
+
     /// Lowest world z of the body at `pose`, in millimetres; exact when it is
     /// at or below `floor_z`, a lower bound otherwise.
     pub fn min_z(&self, pose: &Pose, floor_z: f32) -> f32 {
@@ -73,6 +87,68 @@ impl Body {
     }
 }
 
+impl RobotBodies {
+    /// Which bodies form the nozzle tip: bodies of the nozzle link (see
+    /// [`Robot::nozzle_link`]) whose every point lies within `zone_m` of the
+    /// TCP. They are held to touching nothing rather than to the clearance:
+    /// at a node the tip is where the material fuses, and element bodies
+    /// are shortened by as much at every node.
+    pub fn tip_bodies(&self, robot: &Robot, zone_m: f64) -> Vec<bool> {
+        let nozzle = robot.nozzle_link();
+        let tcp = robot.tcp_in_nozzle_link().translation.vector;
+        self.bodies
+            .iter()
+            .map(|b| {
+                if b.link != nozzle {
+                    return false;
+                }
+                let c = b.local_sphere.center;
+                let centre = b.origin
+                    * nalgebra::Point3::new(c.x as f64, c.y as f64, c.z as f64)
+                        / convert::MM_PER_M;
+                (centre.coords - tcp).norm() + b.local_sphere.radius as f64 / convert::MM_PER_M
+                    <= zone_m
+            })
+            .collect()
+    }
+
+    /// For every body and actuated joint, an upper bound on the distance of
+    /// any point of the body from the joint's axis, over **all**
+    /// configurations (millimetres; 0 for joints the body does not move
+    /// with): the length of the chain of joint offsets from the joint to the
+    /// body's link, plus the body's bounding sphere centre offset and
+    /// radius. Rotations keep lengths, so this holds whatever the joints do:
+    /// turning joint k by δ moves no point of the body more than
+    /// `lever[k] · δ` (the bound conservative advancement steps by).
+    pub fn body_levers_mm(&self, robot: &Robot) -> Vec<[f32; DOF]> {
+        self.bodies
+            .iter()
+            .map(|b| {
+                let c = b.local_sphere.center;
+                let centre = b.origin
+                    * nalgebra::Point3::new(c.x as f64, c.y as f64, c.z as f64)
+                        / convert::MM_PER_M;
+                let body_reach_m =
+                    centre.coords.norm() + b.local_sphere.radius as f64 / convert::MM_PER_M;
+                let mut lever = [0.0f32; DOF];
+                // Walk from the body's link to the root; `chain_m` is the
+                // length of the joint offsets between the current link's
+                // joint frame and the body.
+                let mut chain_m = body_reach_m;
+                let mut l = b.link;
+                while let Some(p) = &robot.links[l].parent {
+                    if let JointMotion::Revolute { index, .. } = p.motion {
+                        lever[index] = lever[index].max(convert::length(chain_m));
+                    }
+                    chain_m += p.origin.translation.vector.norm();
+                    l = p.link;
+                }
+                lever
+            })
+            .collect()
+    }
+}
+
 /// Random configurations behind [`RobotBodies::joint_levers_m`].
 const LEVER_SAMPLES: usize = 500;
 
@@ -83,6 +159,23 @@ pub struct RobotBodies {
     /// Body index pairs on different links that are neither disabled in the
     /// SRDF, adjacent, nor both static.
     pub self_pairs: Vec<(usize, usize)>,
+    /// The same pairs grouped by link pair, so whole links far apart are skipped at once.
+    pub self_groups: Vec<SelfPairGroup>,
+}
+
+/// The checked body pairs between two links.
+#[derive(Clone, Debug)]
+pub struct SelfPairGroup {
+    pub links: (usize, usize),
+    pub pairs: Vec<(usize, usize)>,
+}
+
+impl SelfPairGroup {
+    /// The clearance the pair must keep (mm): the larger of the two bodies'.
+    pub fn required_mm(&self, checker: &super::CollisionChecker) -> f32 {
+        let (i, j) = self.pairs[0];
+        checker.required_mm(i).max(checker.required_mm(j))
+    }
 }
 
 impl RobotBodies {
@@ -177,7 +270,22 @@ impl RobotBodies {
                 }
             }
         }
-        Ok(RobotBodies { bodies, self_pairs })
+        let mut self_groups: Vec<SelfPairGroup> = Vec::new();
+        for &(i, j) in &self_pairs {
+            let links = (bodies[i].link, bodies[j].link);
+            match self_groups.iter_mut().find(|g| g.links == links) {
+                Some(g) => g.pairs.push((i, j)),
+                None => self_groups.push(SelfPairGroup {
+                    links,
+                    pairs: vec![(i, j)],
+                }),
+            }
+        }
+        Ok(RobotBodies {
+            bodies,
+            self_pairs,
+            self_groups,
+        })
     }
 
     /// For each actuated joint, the largest distance of any body point

@@ -7,7 +7,9 @@ use std::sync::Arc;
 use serde::{Deserialize, Serialize};
 
 use super::{ExtrusionPlanner, ExtrusionSettings};
-use crate::geometry::{CollisionChecker, CollisionSettings, ElementBodies, ElementBodySettings};
+use crate::geometry::{
+    CollisionChecker, CollisionSettings, ElementBodies, ElementBodySettings, DEFAULT_CLEARANCE_M,
+};
 use crate::problem::Problem;
 use crate::robot::Robot;
 
@@ -22,6 +24,9 @@ pub struct RobotSpec {
     pub element_diameter_mm: f64,
     /// Floor height, in millimetres.
     pub floor_z_mm: f64,
+    /// Clearance every robot body but the nozzle tip keeps from every
+    /// obstacle, in millimetres.
+    pub clearance_mm: f64,
 }
 
 impl Default for RobotSpec {
@@ -31,6 +36,7 @@ impl Default for RobotSpec {
             srdf: None,
             element_diameter_mm: 25.4 / 16.0,
             floor_z_mm: -2.0,
+            clearance_mm: DEFAULT_CLEARANCE_M * 1e3,
         }
     }
 }
@@ -65,6 +71,12 @@ impl RobotSpec {
         if !self.floor_z_mm.is_finite() {
             anyhow::bail!("--floor-z-mm: must be a number");
         }
+        if !(self.clearance_mm >= 0.0 && self.clearance_mm.is_finite()) {
+            anyhow::bail!(
+                "--clearance-mm: must be a number ≥ 0, got {}",
+                self.clearance_mm
+            );
+        }
         let robot = Arc::new(self.load_robot()?);
         let bodies = ElementBodies::new(
             problem,
@@ -75,6 +87,7 @@ impl RobotSpec {
         );
         let settings = CollisionSettings {
             floor_z_m: self.floor_z_mm * 1e-3,
+            clearance_m: self.clearance_mm * 1e-3,
             ..CollisionSettings::default()
         };
         Ok(CollisionChecker::new(robot, Arc::new(bodies), settings)?)

@@ -8,7 +8,7 @@ use std::path::Path;
 
 use super::stats::{EngineStats, PlanStats};
 use super::{Motion, MotionKind};
-use crate::geometry::ElementBodySettings;
+use crate::geometry::{CheckMethod, CollisionSettings, ElementBodySettings};
 use crate::motion::RobotSpec;
 use crate::robot::Robot;
 use crate::robot::{Configuration, DOF};
@@ -57,6 +57,10 @@ pub struct RobotRef {
     /// The URDF it was planned with; `null` for the embedded default.
     #[serde(default)]
     pub urdf: Option<String>,
+    /// SHA-256 of that URDF's bytes (of the embedded text for the default):
+    /// the collision model the plan was checked against.
+    #[serde(default)]
+    pub urdf_sha256: Option<String>,
 }
 
 /// One motion as written in the file.
@@ -109,7 +113,27 @@ pub struct PlanSettings {
     pub element_shrink_m: f64,
     /// The floor plane's height, metres.
     pub floor_z_m: f64,
+    /// Every robot body but the nozzle tip kept at least this from every
+    /// obstacle, metres (plans older than the field: 0).
+    #[serde(default)]
+    pub clearance_m: f64,
+    /// The nozzle tip: bodies of the nozzle link within this of the TCP,
+    /// metres, held to 0 clearance against the floor and the elements.
+    #[serde(default = "default_tip_zone_m")]
+    pub tip_zone_m: f64,
+    /// How motions were checked: `conservative-advancement` (every
+    /// configuration between waypoints proven clear) or `sampled` (older plans).
+    #[serde(default = "sampled")]
+    pub collision_check: CheckMethod,
     pub timeout_s: Option<f64>,
+}
+
+fn default_tip_zone_m() -> f64 {
+    CollisionSettings::default().tip_zone_m
+}
+
+fn sampled() -> CheckMethod {
+    CheckMethod::Sampled
 }
 
 /// The whole file.
@@ -141,6 +165,9 @@ impl PlanSettings {
             element_diameter_m: robot.element_diameter_mm * 1e-3,
             element_shrink_m: ElementBodySettings::default().shrink_m,
             floor_z_m: robot.floor_z_mm * 1e-3,
+            clearance_m: robot.clearance_mm * 1e-3,
+            tip_zone_m: CollisionSettings::default().tip_zone_m,
+            collision_check: CollisionSettings::default().method,
             timeout_s,
         }
     }
@@ -170,6 +197,7 @@ impl PlanFile {
                         .display()
                         .to_string()
                 }),
+                urdf_sha256: crate::robot::urdf_sha256(urdf),
             },
             settings,
             complete: r.complete,

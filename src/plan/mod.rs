@@ -11,4 +11,6 @@ pub use file::{MotionEntry, PlanFile, PlanSettings, QuaternionXyzw, RobotRef, PL
 pub use stats::{EngineStats, PlanStats, WorkerTotals};
 pub mod validate;
 
-pub use validate::{validate_plan, PlanViolation, ValidationSettings, ValidationSummary};
+pub use validate::{
+    validate_plan, ClearanceAt, PlanViolation, ValidationSettings, ValidationSummary,
+};

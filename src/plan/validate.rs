@@ -11,7 +11,8 @@ use serde::Serialize;
 use super::file::PlanFile;
 use super::MotionKind;
 use crate::geometry::{
-    CollisionChecker, CollisionSettings, Contact, ElementBodies, ElementBodySettings, Obstacle,
+    CheckMethod, CollisionChecker, CollisionSettings, Contact, ElementBodies, ElementBodySettings,
+    Nearest, Obstacle, MIN_SLACK_MM,
 };
 use crate::problem::PrintedSet;
 use crate::problem::Problem;
@@ -29,11 +30,15 @@ pub struct ValidationSettings {
     pub orientation_tolerance_rad: f64,
     /// Largest joint gap between one motion's last and the next motion's first configuration, radians.
     pub continuity_tolerance_rad: f64,
-    /// Every motion is re-checked for collisions at joint steps that move
-    /// no robot point more than this per joint (metres). Default 2 mm, the
-    /// planner's own step; a finer step also looks between the planner's
-    /// samples and can find grazing contacts there.
+    /// How motions are checked: conservative advancement proves every
+    /// configuration between two waypoints clear; `sampled` only checks
+    /// joint steps of `max_step_m` (kept to compare against).
+    pub method: CheckMethod,
+    /// The sampled check's step: no robot point moves more than this per
+    /// joint between two checked configurations (metres).
     pub max_step_m: f64,
+    /// Required clearance (metres); `None`: the one the plan records.
+    pub clearance_m: Option<f64>,
 }
 
 impl Default for ValidationSettings {
@@ -42,7 +47,9 @@ impl Default for ValidationSettings {
             tcp_tolerance_m: 1e-4,
             orientation_tolerance_rad: 1e-3,
             continuity_tolerance_rad: 1e-9,
+            method: CheckMethod::ConservativeAdvancement,
             max_step_m: 0.002,
+            clearance_m: None,
         }
     }
 }
@@ -119,6 +126,15 @@ pub enum PlanViolation {
         link: String,
         with: String,
     },
+    /// A configuration on the motion comes closer than the required clearance.
+    TooClose {
+        motion: usize,
+        waypoint: usize,
+        link: String,
+        with: String,
+        distance_mm: f64,
+        required_mm: f64,
+    },
 }
 
 impl std::fmt::Display for PlanViolation {
@@ -141,8 +157,23 @@ impl std::fmt::Display for PlanViolation {
             OrientationMismatch { motion, angle_rad } => write!(f, "motion {motion}: recorded tool orientation is {angle_rad:.2e} rad from the path's"),
             WrongHemisphere { motion, element, cos_angle } => write!(f, "motion {motion}: tool axis of element {element} points along the print direction (cos {cos_angle:.3})"),
             Collision { motion, waypoint, link, with } => write!(f, "motion {motion} waypoint {waypoint}: {link} collides with {with}"),
+            TooClose { motion, waypoint, link, with, distance_mm, required_mm } => write!(f, "motion {motion} waypoint {waypoint}: {link} comes {distance_mm:.3} mm from {with}, closer than the required {required_mm} mm"),
         }
     }
+}
+
+/// Where the robot came nearest to an obstacle.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct ClearanceAt {
+    /// Distance (mm); 60 means "at least 60" (distances are measured up to that).
+    pub distance_mm: f64,
+    pub motion: usize,
+    /// The segment ending at this waypoint (or the waypoint itself).
+    pub waypoint: usize,
+    pub link: String,
+    pub obstacle: String,
+    /// Whether the link is part of the nozzle tip (held to 0 mm, not to the clearance).
+    pub nozzle_tip: bool,
 }
 
 /// What was checked, for the report.
@@ -151,8 +182,18 @@ pub struct ValidationSummary {
     pub elements: usize,
     pub motions: usize,
     pub waypoints: usize,
-    /// Configurations checked for collision, interpolated ones included.
+    /// Configurations checked for collision (distance queries or samples).
     pub collision_checks: u64,
+    /// `conservative-advancement` or `sampled`.
+    pub method: String,
+    /// The clearance every body but the nozzle tip had to keep (mm).
+    pub required_clearance_mm: f64,
+    /// The smallest clearance of any body but the nozzle tip, and where.
+    pub min_clearance: Option<ClearanceAt>,
+    /// The same for the nozzle tip.
+    pub min_tip_clearance: Option<ClearanceAt>,
+    /// The smallest clearance per motion kind (nozzle tip excluded).
+    pub min_clearance_by_kind: std::collections::BTreeMap<String, ClearanceAt>,
 }
 
 /// Validates `plan` for `problem` and `robot`. `problem` and `robot` must be
@@ -192,7 +233,7 @@ pub fn validate_plan(
     check_motion_order(plan, &mut out);
     check_continuity(&paths, &robot, settings, &mut out);
     check_extrusion_geometry(plan, problem, &paths, &robot, settings, &mut out);
-    summary.collision_checks = check_collisions(plan, problem, &paths, robot, settings, &mut out);
+    check_collisions(plan, problem, &paths, robot, settings, &mut out, &mut summary);
     (out, summary)
 }
 
@@ -418,8 +459,8 @@ fn check_extrusion_geometry(
 
 /// Collisions: every configuration and the motion between consecutive
 /// ones, against exactly the elements printed at that time (an element
-/// counts as printed once its extrusion motion is over). Returns the
-/// configurations checked, interpolated ones included.
+/// counts as printed once its extrusion motion is over), with the
+/// clearance met and where it was smallest.
 fn check_collisions(
     plan: &PlanFile,
     problem: &Problem,
@@ -427,7 +468,8 @@ fn check_collisions(
     robot: Arc<Robot>,
     settings: &ValidationSettings,
     out: &mut Vec<PlanViolation>,
-) -> u64 {
+    summary: &mut ValidationSummary,
+) {
     let bodies = ElementBodies::new(
         problem,
         ElementBodySettings {
@@ -435,12 +477,16 @@ fn check_collisions(
             shrink_m: plan.settings.element_shrink_m,
         },
     );
+    let clearance_m = settings.clearance_m.unwrap_or(plan.settings.clearance_m);
     let checker = match CollisionChecker::new(
         robot.clone(),
         Arc::new(bodies),
         CollisionSettings {
             floor_z_m: plan.settings.floor_z_m,
             max_step_m: settings.max_step_m,
+            method: settings.method,
+            clearance_m,
+            tip_zone_m: plan.settings.tip_zone_m,
         },
     ) {
         Ok(c) => c,
@@ -448,9 +494,11 @@ fn check_collisions(
             out.push(PlanViolation::Robot {
                 message: format!("cannot build its collision model: {e}"),
             });
-            return 0;
+            return;
         }
     };
+    summary.method = settings.method.name().into();
+    summary.required_clearance_mm = clearance_m * 1e3;
     let name = |c: &Contact| -> (String, String) {
         let link = robot.links[c.link].name.clone();
         let with = match c.obstacle {
@@ -461,25 +509,55 @@ fn check_collisions(
         (link, with)
     };
     let m = problem.elements.len();
-    let mut checks = 0u64;
     let mut printed = PrintedSet::empty(m);
     for (i, motion) in plan.motions.iter().enumerate() {
         let path = &paths[i];
         for (w, q) in path.iter().enumerate() {
-            let hit = if w == 0 {
-                checks += 1;
-                checker.collision(q, &printed)
-            } else {
-                checks += checker.steps(&path[w - 1], q) as u64;
-                checker.segment_collision(&path[w - 1], q, &printed)
+            let result = match settings.method {
+                CheckMethod::Sampled => {
+                    let hit = if w == 0 {
+                        summary.collision_checks += 1;
+                        checker.collision(q, &printed)
+                    } else {
+                        summary.collision_checks += checker.steps(&path[w - 1], q) as u64;
+                        checker.segment_collision(&path[w - 1], q, &printed)
+                    };
+                    hit.map(|c| (c, None))
+                }
+                CheckMethod::ConservativeAdvancement => {
+                    let from = if w == 0 { q } else { &path[w - 1] };
+                    match checker.certified_segment(from, q, &printed) {
+                        Ok(c) => {
+                            summary.collision_checks += c.steps as u64;
+                            for (_, n) in c.nearest.iter().chain(&c.nearest_tip) {
+                                note_clearance(summary, motion.kind, i, w, n, &name);
+                            }
+                            None
+                        }
+                        Err((_, n)) => {
+                            summary.collision_checks += 1;
+                            Some((n.contact, Some(n)))
+                        }
+                    }
+                }
             };
-            if let Some(c) = hit {
+            if let Some((c, nearest)) = result {
                 let (link, with) = name(&c);
-                out.push(PlanViolation::Collision {
-                    motion: i,
-                    waypoint: w,
-                    link,
-                    with,
+                out.push(match nearest {
+                    Some(n) if n.distance_mm >= MIN_SLACK_MM => PlanViolation::TooClose {
+                        motion: i,
+                        waypoint: w,
+                        link,
+                        with,
+                        distance_mm: n.distance_mm as f64,
+                        required_mm: n.required_mm as f64,
+                    },
+                    _ => PlanViolation::Collision {
+                        motion: i,
+                        waypoint: w,
+                        link,
+                        with,
+                    },
                 });
             }
         }
@@ -489,7 +567,48 @@ fn check_collisions(
             }
         }
     }
-    checks
+}
+
+/// Keeps the smallest clearance overall, per motion kind, and of the tip.
+fn note_clearance(
+    summary: &mut ValidationSummary,
+    kind: MotionKind,
+    motion: usize,
+    waypoint: usize,
+    n: &Nearest,
+    name: &dyn Fn(&Contact) -> (String, String),
+) {
+    let nozzle_tip = n.tip;
+    let (link, obstacle) = name(&n.contact);
+    let at = ClearanceAt {
+        distance_mm: n.distance_mm as f64,
+        motion,
+        waypoint,
+        link,
+        obstacle,
+        nozzle_tip,
+    };
+    let closer = |slot: &Option<ClearanceAt>| slot.as_ref().is_none_or(|s| at.distance_mm < s.distance_mm);
+    if nozzle_tip {
+        if closer(&summary.min_tip_clearance) {
+            summary.min_tip_clearance = Some(at);
+        }
+        return;
+    }
+    if closer(&summary.min_clearance) {
+        summary.min_clearance = Some(at.clone());
+    }
+    let slot = summary.min_clearance_by_kind.entry(kind.name().to_string());
+    match slot {
+        std::collections::btree_map::Entry::Vacant(v) => {
+            v.insert(at);
+        }
+        std::collections::btree_map::Entry::Occupied(mut o) => {
+            if at.distance_mm < o.get().distance_mm {
+                o.insert(at);
+            }
+        }
+    }
 }
 
 /// Distance from `p` to the segment `a`–`b`, metres.

@@ -10,6 +10,7 @@ mod ik;
 mod kinematics;
 mod srdf;
 mod urdf;
+mod urdf_writer;
 
 use std::path::{Path, PathBuf};
 
@@ -44,6 +45,8 @@ pub const DEFAULT_TCP_LINK: &str = "eef_tcp_frame";
 pub struct JointLimit {
     pub lower_rad: f64,
     pub upper_rad: f64,
+    /// The URDF's velocity limit (rad/s); 0 when it gives none.
+    pub velocity_rad_s: f64,
 }
 
 impl JointLimit {
@@ -143,6 +146,15 @@ pub struct Robot {
 pub const DEFAULT_URDF: &str = include_str!("../../configs/filament_kr6_r900_extruder.urdf");
 /// Its SRDF: disabled self-collision pairs and the initial configuration.
 pub const DEFAULT_SRDF: &str = include_str!("../../configs/filament_kr6_r900_extruder.srdf");
+
+/// SHA-256 (hex) of a URDF file's bytes, or of the embedded default's
+/// text for `None`; `None` if the file cannot be read.
+pub fn urdf_sha256(urdf: Option<&Path>) -> Option<String> {
+    match urdf {
+        None => Some(crate::problem::sha256_hex(DEFAULT_URDF.as_bytes())),
+        Some(p) => std::fs::read(p).ok().map(|b| crate::problem::sha256_hex(&b)),
+    }
+}
 
 impl Robot {
     /// The embedded default robot (primitive collision shapes).
@@ -280,6 +292,26 @@ impl Robot {
         self.disabled_pairs
             .binary_search(&(a.min(b), a.max(b)))
             .is_ok()
+    }
+
+    /// The link that carries the nozzle: the TCP link, or its nearest
+    /// ancestor with collision shapes (the TCP frame itself has none).
+    pub fn nozzle_link(&self) -> usize {
+        let mut l = self.tcp_link;
+        while self.links[l].collision.is_empty() {
+            match &self.links[l].parent {
+                Some(p) => l = p.link,
+                None => return self.tcp_link,
+            }
+        }
+        l
+    }
+
+    /// The TCP pose in the frame of [`Robot::nozzle_link`] (fixed joints
+    /// between them, so any configuration gives the same answer).
+    pub fn tcp_in_nozzle_link(&self) -> Isometry3<f64> {
+        let poses = self.link_poses(&self.initial_configuration);
+        poses[self.nozzle_link()].inverse() * poses[self.tcp_link]
     }
 
     /// The analytic IK solver of this arm.

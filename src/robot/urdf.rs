@@ -204,6 +204,7 @@ fn chain_to(
                 limits.push(JointLimit {
                     lower_rad: lo,
                     upper_rad: hi,
+                    velocity_rad_s: joint.limit.velocity.max(0.0),
                 });
             }
             ref other => {

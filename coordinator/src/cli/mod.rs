@@ -9,6 +9,7 @@ mod logging;
 mod plan;
 mod progress;
 mod reach;
+mod robot;
 mod robot_args;
 mod sequence;
 mod stiffness;
@@ -63,6 +64,9 @@ enum Command {
     Export(validate::ExportArgs),
     /// Can the robot extrude each element with nothing / everything else printed?
     Reach(reach::ReachArgs),
+    /// Robot descriptions: fit a primitive envelope around meshes, check one encloses another.
+    #[command(subcommand)]
+    Robot(robot::RobotCommand),
     /// Benchmarks (release builds): stiffness, robot, sequence, plan, workers.
     #[command(subcommand)]
     Bench(bench::BenchCommand),
@@ -95,6 +99,7 @@ fn run(command: Command) -> anyhow::Result<ExitCode> {
         Command::Validate(a) => validate::validate(a),
         Command::Export(a) => validate::export(a),
         Command::Reach(a) => reach::run(a),
+        Command::Robot(r) => robot::run(r),
         Command::Bench(b) => bench::run(b),
     }
 }
@@ -130,6 +135,15 @@ pub fn parse_indices(text: &str, source: &str, element_count: usize) -> anyhow::
         out.push(i);
     }
     Ok(out)
+}
+
+/// clap's parser for clearances and margins: a finite number ≥ 0.
+pub fn non_negative(text: &str) -> Result<f64, String> {
+    match text.parse::<f64>() {
+        Ok(x) if x >= 0.0 && x.is_finite() => Ok(x),
+        Ok(_) => Err(format!("must be a number ≥ 0, got {text}")),
+        Err(_) => Err(format!("`{text}` is not a number")),
+    }
 }
 
 /// clap's parser for lengths, tolerances and durations: a positive finite

@@ -23,6 +23,11 @@ pub struct RobotArgs {
     /// Floor height in millimetres (the reference uses -2).
     #[arg(long, default_value_t = -2.0, allow_hyphen_values = true)]
     pub floor_z_mm: f64,
+    /// Every robot body but the nozzle tip keeps at least this from the
+    /// floor, the printed elements and the robot's other links, over every
+    /// motion (millimetres; the tip, within 10 mm of the TCP, must only not touch).
+    #[arg(long, default_value_t = filament::geometry::DEFAULT_CLEARANCE_M * 1e3, value_parser = super::non_negative, allow_hyphen_values = true)]
+    pub clearance_mm: f64,
 }
 
 impl RobotArgs {
@@ -35,6 +40,7 @@ impl RobotArgs {
             srdf: self.srdf.as_ref().map(abs),
             element_diameter_mm: self.element_diameter_mm,
             floor_z_mm: self.floor_z_mm,
+            clearance_mm: self.clearance_mm,
         }
     }
 
