@@ -15,8 +15,10 @@
 
   Each mesh's convex hull (the shape the collision model gives a mesh) is
   cut into slabs along one link axis; every slab of the hull is enclosed by
-  the smaller of a box and a cylinder, grown by 0.1 mm. The nozzle is cut
-  every 0.5 mm over its last 6 mm, so the envelope follows its taper.
+  the smallest of a box and a cylinder about a link axis, grown by 0.1 mm.
+  Along the nozzle the cuts are every 0.5 mm over the last 6 mm behind the
+  TCP, every 1 mm to 20 mm, 2.5 mm to 40 mm and 5 mm to 100 mm, so the
+  envelope follows the hotend's taper where it comes close to the bars.
   Every reference vertex lies at least 0.1 mm inside these bodies
   (`filament robot encloses`, and tests/robot_envelope.rs whenever
   ../shared is present). Nothing is exempt from the enclosure.
@@ -101,16 +103,37 @@
   </link>
   <link name="robot_tool0"/>
   <link name="eef_base_link">
-    <collision><origin xyz="-0.0610862 0.006384 0.0673286" rpy="0 0 0"/><geometry><box size="0.2355104 0.0620544 0.1338709"/></geometry></collision>
-    <collision><origin xyz="0.066569 0.006384 0.0816566" rpy="0 0 0"/><geometry><box size="0.0202 0.0620544 0.1052149"/></geometry></collision>
-    <collision><origin xyz="0.086569 0.006384 0.0915003" rpy="0 0 0"/><geometry><box size="0.0202 0.0620544 0.0855275"/></geometry></collision>
-    <collision><origin xyz="0.101569 0.0072811 0.101344" rpy="0 0 0"/><geometry><box size="0.0102 0.0515928 0.0658401"/></geometry></collision>
-    <collision><origin xyz="0.109069 0.0077727 0.1062659" rpy="0 0 0"/><geometry><box size="0.0052 0.0458588 0.0559964"/></geometry></collision>
-    <collision><origin xyz="0.114069 0.0080186 0.1087268" rpy="0 0 0"/><geometry><box size="0.0052 0.0429919 0.0510745"/></geometry></collision>
-    <collision><origin xyz="0.118069 0.0081434 0.1103008" rpy="0 0 0"/><geometry><box size="0.0032 0.039367 0.0443788"/></geometry></collision>
-    <collision><origin xyz="0.121069 0.0080641 0.1101149" rpy="0 0 0"/><geometry><box size="0.0032 0.0362263 0.0381007"/></geometry></collision>
-    <collision><origin xyz="0.123569 0.0079848 0.1099289" rpy="0 0 0"/><geometry><box size="0.0022 0.0330855 0.0318226"/></geometry></collision>
-    <collision><origin xyz="0.125569 0.007932 0.109805" rpy="0 1.570796326795 0"/><geometry><cylinder radius="0.0163305" length="0.0022"/></geometry></collision>
+    <collision><origin xyz="-0.0710862 0.006384 0.0673286" rpy="0 0 0"/><geometry><box size="0.2155104 0.0620544 0.1338709"/></geometry></collision>
+    <collision><origin xyz="0.039069 0.006384 0.0718129" rpy="0 0 0"/><geometry><box size="0.0052 0.0620544 0.1249023"/></geometry></collision>
+    <collision><origin xyz="0.044069 0.006384 0.0742738" rpy="0 0 0"/><geometry><box size="0.0052 0.0620544 0.1199805"/></geometry></collision>
+    <collision><origin xyz="0.049069 0.006384 0.0767347" rpy="0 0 0"/><geometry><box size="0.0052 0.0620544 0.1150586"/></geometry></collision>
+    <collision><origin xyz="0.054069 0.006384 0.0791957" rpy="0 0 0"/><geometry><box size="0.0052 0.0620544 0.1101368"/></geometry></collision>
+    <collision><origin xyz="0.059069 0.006384 0.0816566" rpy="0 0 0"/><geometry><box size="0.0052 0.0620544 0.1052149"/></geometry></collision>
+    <collision><origin xyz="0.064069 0.006384 0.0841175" rpy="0 0 0"/><geometry><box size="0.0052 0.0620544 0.1002931"/></geometry></collision>
+    <collision><origin xyz="0.069069 0.006384 0.0865784" rpy="0 0 0"/><geometry><box size="0.0052 0.0620544 0.0953712"/></geometry></collision>
+    <collision><origin xyz="0.074069 0.006384 0.0890394" rpy="0 0 0"/><geometry><box size="0.0052 0.0620544 0.0904494"/></geometry></collision>
+    <collision><origin xyz="0.079069 0.006384 0.0915003" rpy="0 0 0"/><geometry><box size="0.0052 0.0620544 0.0855275"/></geometry></collision>
+    <collision><origin xyz="0.084069 0.0065436 0.0939612" rpy="0 0 0"/><geometry><box size="0.0052 0.0601937 0.0806056"/></geometry></collision>
+    <collision><origin xyz="0.089069 0.0067894 0.0964222" rpy="0 0 0"/><geometry><box size="0.0052 0.0573267 0.0756838"/></geometry></collision>
+    <collision><origin xyz="0.094069 0.0070352 0.0988831" rpy="0 0 0"/><geometry><box size="0.0052 0.0544598 0.0707619"/></geometry></collision>
+    <collision><origin xyz="0.097819 0.0072811 0.101344" rpy="0 0 0"/><geometry><box size="0.0027 0.0515928 0.0658401"/></geometry></collision>
+    <collision><origin xyz="0.100319 0.007404 0.1025745" rpy="0 0 0"/><geometry><box size="0.0027 0.0501593 0.0633791"/></geometry></collision>
+    <collision><origin xyz="0.102819 0.0075269 0.1038049" rpy="0 0 0"/><geometry><box size="0.0027 0.0487258 0.0609182"/></geometry></collision>
+    <collision><origin xyz="0.105319 0.0076498 0.1050354" rpy="0 0 0"/><geometry><box size="0.0027 0.0472923 0.0584573"/></geometry></collision>
+    <collision><origin xyz="0.107819 0.0077727 0.1062659" rpy="0 0 0"/><geometry><box size="0.0027 0.0458588 0.0559964"/></geometry></collision>
+    <collision><origin xyz="0.110319 0.0078956 0.1074963" rpy="0 0 0"/><geometry><box size="0.0027 0.0444254 0.0535354"/></geometry></collision>
+    <collision><origin xyz="0.112819 0.0080186 0.1087268" rpy="0 0 0"/><geometry><box size="0.0027 0.0429919 0.0510745"/></geometry></collision>
+    <collision><origin xyz="0.115319 0.0081415 0.1099573" rpy="0 0 0"/><geometry><box size="0.0027 0.0415584 0.0486136"/></geometry></collision>
+    <collision><origin xyz="0.117069 0.0081434 0.1103008" rpy="0 0 0"/><geometry><box size="0.0012 0.039367 0.0443788"/></geometry></collision>
+    <collision><origin xyz="0.118069 0.008117 0.1102388" rpy="0 0 0"/><geometry><box size="0.0012 0.0383201 0.0422861"/></geometry></collision>
+    <collision><origin xyz="0.119069 0.0080905 0.1101768" rpy="0 0 0"/><geometry><box size="0.0012 0.0372732 0.0401934"/></geometry></collision>
+    <collision><origin xyz="0.120069 0.0080641 0.1101149" rpy="0 0 0"/><geometry><box size="0.0012 0.0362263 0.0381007"/></geometry></collision>
+    <collision><origin xyz="0.121069 0.0080377 0.1100529" rpy="0 0 0"/><geometry><box size="0.0012 0.0351793 0.036008"/></geometry></collision>
+    <collision><origin xyz="0.122069 0.0080112 0.1099909" rpy="0 0 0"/><geometry><box size="0.0012 0.0341324 0.0339153"/></geometry></collision>
+    <collision><origin xyz="0.123069 0.0079848 0.1099289" rpy="0 0 0"/><geometry><box size="0.0012 0.0330855 0.0318226"/></geometry></collision>
+    <collision><origin xyz="0.124069 0.0079584 0.109867" rpy="0 0 0"/><geometry><box size="0.0012 0.0320386 0.0297299"/></geometry></collision>
+    <collision><origin xyz="0.125069 0.007932 0.109805" rpy="0 1.570796326795 0"/><geometry><cylinder radius="0.0163305" length="0.0012"/></geometry></collision>
+    <collision><origin xyz="0.126069 0.0079055 0.109743" rpy="0 1.570796326795 0"/><geometry><cylinder radius="0.0151287" length="0.0012"/></geometry></collision>
     <collision><origin xyz="0.127069 0.0078791 0.109681" rpy="0 1.570796326795 0"/><geometry><cylinder radius="0.0144603" length="0.0012"/></geometry></collision>
     <collision><origin xyz="0.128069 0.0079162 0.109619" rpy="0 1.570796326795 0"/><geometry><cylinder radius="0.013439" length="0.0012"/></geometry></collision>
     <collision><origin xyz="0.129069 0.0079974 0.1095571" rpy="0 1.570796326795 0"/><geometry><cylinder radius="0.0120908" length="0.0012"/></geometry></collision>

@@ -3,7 +3,7 @@
 use std::sync::Arc;
 
 use filament::geometry::{
-    convert, BodyShape, CollisionChecker, CollisionSettings, ElementBodies, ElementBodySettings,
+    convert, BodyShape, CheckMethod, CollisionChecker, CollisionSettings, ElementBodies, ElementBodySettings,
     Obstacle,
 };
 use filament::motion::{
@@ -418,4 +418,189 @@ fn swept_checks_move_no_point_more_than_the_step() {
             assert!(moved <= step * 1.0001, "joint {j}: {moved} m > {step} m");
         }
     }
+}
+
+/// A checker that checks motions only at the sampled joint steps of `max_step_m`.
+fn sampled_checker(problem: &Problem, max_step_m: f64, floor_z_m: f64) -> CollisionChecker {
+    let robot = Arc::new(Robot::default_robot().unwrap());
+    let bodies = Arc::new(ElementBodies::new(problem, ElementBodySettings::default()));
+    let settings = CollisionSettings {
+        method: CheckMethod::Sampled,
+        max_step_m,
+        floor_z_m,
+        ..CollisionSettings::default()
+    };
+    CollisionChecker::new(robot, bodies, settings).unwrap()
+}
+
+#[test]
+fn body_levers_bound_how_far_any_body_moves() {
+    // Conservative advancement rests on this: turning joint k by δ moves no
+    // point of body β more than lever[β][k]·δ. Check the bounding-sphere
+    // centres (and the sphere's far side) by FK over random configurations.
+    let problem = filament::problem::generate::lattice_tower(1, 60.0, 40.0);
+    let c = checker(&problem, -0.002);
+    let robot = c.robot().clone();
+    let levers = c.levers_mm();
+    let mut rng = ChaCha8Rng::seed_from_u64(11);
+    let centre_of = |q: &Configuration, i: usize| {
+        let b = &c.bodies().bodies[i];
+        let pose = convert::pose(&(robot.link_poses(q)[b.link] * b.origin));
+        b.bounding_sphere(&pose).0
+    };
+    for _ in 0..100 {
+        let mut q: Configuration = [0.0; 6];
+        for (v, l) in q.iter_mut().zip(&robot.limits) {
+            *v = rng.random_range(l.lower_rad..=l.upper_rad);
+        }
+        for i in 0..c.bodies().bodies.len() {
+            let p0 = centre_of(&q, i);
+            for k in 0..6 {
+                let delta = 0.01;
+                let mut q1 = q;
+                q1[k] += delta;
+                let moved = (centre_of(&q1, i) - p0).length();
+                let bound = levers[i][k] * delta as f32;
+                assert!(moved <= bound * 1.001 + 1e-3, "body {i} joint {k}: {moved} mm > {bound} mm");
+            }
+        }
+    }
+}
+
+#[test]
+fn a_bar_between_two_samples_is_caught() {
+    // The arm sweeps past a bar; checking only the two ends (a step longer
+    // than the sweep) misses it, conservative advancement does not.
+    let (problem, a, b) = bar_across_the_sweep();
+    let printed = PrintedSet::full(1);
+    let coarse = sampled_checker(&problem, 5.0, -0.002);
+    assert_eq!(coarse.steps(&a, &b), 1, "the whole sweep is one step");
+    assert_eq!(coarse.segment_collision(&a, &b, &printed), None, "the gap hides the bar");
+    let certified = checker(&problem, -0.002);
+    let (t, n) = certified
+        .certified_segment(&a, &b, &printed)
+        .expect_err("the bar is in the way");
+    assert_eq!(n.contact.obstacle, Obstacle::Element(0));
+    assert!(t > 0.0 && t < 1.0, "between the ends: t = {t}");
+    // The bar away from the sweep: the motion is certified, with its clearance.
+    let far = bars(&[([-600.0, 0.0, 0.0], [-600.0, 0.0, 300.0])]);
+    let free = checker(&far, -0.002)
+        .certified_segment(&a, &b, &PrintedSet::full(1))
+        .expect("nothing in the way");
+    assert!(free.steps >= 2, "{free:?}");
+}
+
+#[test]
+fn a_self_collision_between_two_samples_is_caught() {
+    // Look (deterministically) for a short motion whose ends are free but
+    // whose middle folds the arm into itself.
+    let problem = bars(&[([-600.0, 0.0, 0.0], [-600.0, 0.0, 100.0])]);
+    let c = checker(&problem, -1.0);
+    let coarse = sampled_checker(&problem, 5.0, -1.0);
+    let robot = c.robot().clone();
+    let empty = PrintedSet::empty(1);
+    let mut rng = ChaCha8Rng::seed_from_u64(3);
+    let mut found = 0;
+    for _ in 0..20_000 {
+        let mut a: Configuration = [0.0; 6];
+        for (v, l) in a.iter_mut().zip(&robot.limits) {
+            *v = rng.random_range(l.lower_rad..=l.upper_rad);
+        }
+        let mut mid = a;
+        mid[2] += 0.3;
+        let mut b = a;
+        b[2] += 0.6;
+        if !robot.within_limits(&b) || c.collision(&a, &empty).is_some() || c.collision(&b, &empty).is_some() {
+            continue;
+        }
+        let Some(hit) = c.collision(&mid, &empty) else { continue };
+        if !matches!(hit.obstacle, Obstacle::Link(_)) {
+            continue;
+        }
+        assert_eq!(coarse.segment_collision(&a, &b, &empty), None, "ends only");
+        let (_, n) = c.certified_segment(&a, &b, &empty).expect_err("folds into itself");
+        assert!(matches!(n.contact.obstacle, Obstacle::Link(_)), "{n:?}");
+        found += 1;
+        if found == 5 {
+            break;
+        }
+    }
+    assert_eq!(found, 5, "the search found too few folding motions");
+}
+
+#[test]
+fn clearance_of_a_sphere_from_a_bar_and_the_floor_is_analytic() {
+    // A robot whose only body is a 10 mm sphere at the TCP; a bar whose axis
+    // passes 50 mm from it: clearance 50 − 10 − 0.79375 mm. The floor: TCP
+    // height − 10 mm − floor height.
+    let urdf = filament::robot::DEFAULT_URDF;
+    let mut text = String::new();
+    let mut skip = false;
+    for line in urdf.lines() {
+        if line.contains("<collision>") && line.contains("</collision>") {
+            continue;
+        }
+        if line.trim_start().starts_with("<collision") {
+            skip = true;
+        }
+        if !skip {
+            text.push_str(line);
+            text.push('\n');
+        }
+        if line.contains("</collision>") {
+            skip = false;
+        }
+    }
+    let text = text.replace(
+        "<link name=\"eef_tcp_frame\"/>",
+        "<link name=\"eef_tcp_frame\"><collision><origin xyz=\"0 0 0\" rpy=\"0 0 0\"/><geometry><sphere radius=\"0.01\"/></geometry></collision></link>",
+    );
+    let robot = Robot::from_urdf_str(
+        &text,
+        std::path::Path::new("test:sphere.urdf"),
+        None,
+        Some((filament::robot::DEFAULT_SRDF, std::path::Path::new("test:sphere.srdf"))),
+        "eef_tcp_frame",
+    )
+    .unwrap();
+    let q0 = robot.initial_configuration;
+    let tcp = robot.tcp_pose(&q0).translation.vector * 1e3;
+    // A vertical bar 50 mm beside the TCP in y, tall enough that its
+    // shortened body spans the TCP's height (the lowest node is at z = 0).
+    let problem = bars(&[([tcp.x, tcp.y + 50.0, 0.0], [tcp.x, tcp.y + 50.0, 2.0 * tcp.z])]);
+    let bodies = Arc::new(ElementBodies::new(&problem, ElementBodySettings::default()));
+    let make = |clearance_m: f64| {
+        CollisionChecker::new(
+            Arc::new(robot.clone()),
+            bodies.clone(),
+            CollisionSettings {
+                floor_z_m: -0.002,
+                clearance_m,
+                tip_zone_m: 0.0,
+                ..CollisionSettings::default()
+            },
+        )
+        .unwrap()
+    };
+    let c = make(0.0);
+    let bar_radius_mm = 25.4 / 32.0;
+    let n = c.nearest(&q0, &PrintedSet::full(1)).unwrap();
+    assert_eq!(n.contact.obstacle, Obstacle::Element(0));
+    let expected = 50.0 - 10.0 - bar_radius_mm;
+    assert!((n.distance_mm as f64 - expected).abs() < 1e-3, "{} vs {expected}", n.distance_mm);
+    let n = c.nearest(&q0, &PrintedSet::empty(1)).unwrap();
+    assert_eq!(n.contact.obstacle, Obstacle::Floor);
+    let floor = tcp.z - 10.0 + 2.0;
+    assert!(
+        (n.distance_mm as f64 - floor.min(60.0)).abs() < 1e-2,
+        "{} vs {floor}",
+        n.distance_mm
+    );
+    // The clearance is a requirement: just under it passes, just over it fails.
+    let printed = PrintedSet::full(1);
+    assert_eq!(make((expected - 0.1) * 1e-3).collision(&q0, &printed), None);
+    assert_eq!(
+        make((expected + 0.1) * 1e-3).collision(&q0, &printed).map(|c| c.obstacle),
+        Some(Obstacle::Element(0))
+    );
 }

@@ -32,9 +32,6 @@ pub const DISTANCE_CAP_MM: f32 = 60.0;
 /// advancement would otherwise creep towards a grazing obstacle forever.
 pub const MIN_SLACK_MM: f32 = 0.01;
 
-/// More steps than this on one motion is treated as a contact (a motion
-/// that grazes an obstacle along its whole length).
-const MAX_STEPS: usize = 20_000;
 
 /// The nearest obstacle of one robot link at one configuration.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -81,12 +78,14 @@ thread_local! {
 /// What a certified motion found.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct MotionClearance {
-    /// The smallest distance met by any body but the nozzle tip, with where
-    /// it was: the motion parameter `t`.
+    /// The smallest distance measured for any body but the nozzle tip, with
+    /// where: the position along the path in waypoints (segment k runs from
+    /// k − 1 to k). Every configuration between measurements is at least
+    /// the required clearance away; this is the nearest that was measured.
     pub nearest: Option<(f64, Nearest)>,
     /// The same for the nozzle tip.
     pub nearest_tip: Option<(f64, Nearest)>,
-    /// Configurations at which distances were taken.
+    /// Configurations at which distances were taken (some bodies or all).
     pub steps: usize,
 }
 
@@ -98,7 +97,7 @@ fn as_shape(s: &BodyShape) -> &dyn Shape {
 }
 
 /// Distance (mm) between two bodies at their poses; 0 if they overlap.
-fn body_body_mm(a: &Body, pa: &Pose, b: &Body, pb: &Pose) -> f32 {
+pub(super) fn body_body_mm(a: &Body, pa: &Pose, b: &Body, pb: &Pose) -> f32 {
     if let (BodyShape::Capsule(ca), BodyShape::Capsule(cb)) = (&a.shape, &b.shape) {
         let (wa, wb) = (ca.transform_by(pa), cb.transform_by(pb));
         let d = segment_segment_distance_sq(wa.segment.a, wa.segment.b, wb.segment.a, wb.segment.b)
@@ -111,7 +110,7 @@ fn body_body_mm(a: &Body, pa: &Pose, b: &Body, pb: &Pose) -> f32 {
 }
 
 /// Lower bound on the distance between the contents of two AABBs (mm).
-fn aabb_gap_mm(a: &Aabb, b: &Aabb) -> f32 {
+pub(super) fn aabb_gap_mm(a: &Aabb, b: &Aabb) -> f32 {
     let lo = (a.mins - b.maxs).max(b.mins - a.maxs).max(Vector::ZERO);
     lo.length()
 }
@@ -119,7 +118,7 @@ fn aabb_gap_mm(a: &Aabb, b: &Aabb) -> f32 {
 impl CollisionChecker {
     /// The nearest obstacle of body `i` among the floor and the printed
     /// elements (mm, capped at [`DISTANCE_CAP_MM`]).
-    fn body_nearest(&self, i: usize, pose: &Pose, aabb: &Aabb, printed: &PrintedSet) -> Nearest {
+    pub(super) fn body_nearest(&self, i: usize, pose: &Pose, aabb: &Aabb, printed: &PrintedSet) -> Nearest {
         let b = &self.bodies().bodies[i];
         let mut best = Nearest {
             contact: Contact {
@@ -302,51 +301,14 @@ impl CollisionChecker {
     }
 
     /// The first configuration on `a → b` (both included) closer to an
-    /// obstacle than the required clearance, certified by conservative
-    /// advancement: `Err` with its `t` and what it is near; `Ok` with the
-    /// smallest distance met when the whole motion is clear.
+    /// obstacle than the required clearance (see [`Self::certified_path`]).
     pub fn certified_segment(
         &self,
         a: &Configuration,
         b: &Configuration,
         printed: &PrintedSet,
     ) -> Result<MotionClearance, (f64, Nearest)> {
-        let mut dq = [0.0; DOF];
-        for k in 0..DOF {
-            dq[k] = b[k] - a[k];
-        }
-        let mut out = MotionClearance::default();
-        let mut t = 0.0f64;
-        loop {
-            let mut q = [0.0; DOF];
-            for k in 0..DOF {
-                q[k] = a[k] + dq[k] * t;
-            }
-            out.steps += 1;
-            let survey = self.survey(&q, &dq, printed);
-            if let Some(n) = survey.hit {
-                return Err((t, n));
-            }
-            for (slot, here) in [&mut out.nearest, &mut out.nearest_tip]
-                .into_iter()
-                .zip(survey.nearest)
-            {
-                if let Some(n) = here {
-                    if slot.is_none_or(|(_, m)| n.distance_mm < m.distance_mm) {
-                        *slot = Some((t, n));
-                    }
-                }
-            }
-            let step = survey.step;
-            if t >= 1.0 {
-                return Ok(out);
-            }
-            if out.steps >= MAX_STEPS {
-                let n = survey.nearest[0].or(survey.nearest[1]).expect("bodies exist");
-                return Err((t, n));
-            }
-            // Land exactly on b at the end, so it is checked too.
-            t = (t + step).min(1.0);
-        }
+        self.certified_path(&[*a, *b], printed)
+            .map_err(|(w, t, n)| (if w == 0 { 0.0 } else { t }, n))
     }
 }

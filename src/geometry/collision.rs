@@ -105,7 +105,7 @@ pub struct CollisionChecker {
     tip: Vec<bool>,
 }
 
-/// The coarsest joint step ever used, for joints with a tiny lever (rad).
+/// The joint step for joints that move no body (rad).
 const MAX_RESOLUTION_RAD: f64 = 0.05;
 
 #[derive(Default)]
@@ -144,7 +144,7 @@ impl CollisionChecker {
         let levers = bodies.joint_levers_m(&robot);
         let resolution_rad = levers.map(|l| {
             if l > 0.0 {
-                (settings.max_step_m / l).min(MAX_RESOLUTION_RAD)
+                settings.max_step_m / l
             } else {
                 MAX_RESOLUTION_RAD
             }
@@ -198,8 +198,7 @@ impl CollisionChecker {
 
     /// Joint-space step per joint at which swept motions are checked (rad):
     /// `max_step_m` over the joint's lever (the largest distance of any body
-    /// beyond it from its axis, see [`RobotBodies::joint_levers_m`]), at
-    /// most 0.05 rad.
+    /// beyond it from its axis, see [`RobotBodies::joint_levers_m`]).
     pub fn resolution_rad(&self) -> &[f64; DOF] {
         &self.resolution_rad
     }
@@ -361,6 +360,11 @@ impl CollisionChecker {
         printed: &PrintedSet,
     ) -> Option<Contact> {
         if self.settings.method == CheckMethod::ConservativeAdvancement {
+            // The cheap contact test at the end first: blocked motions are
+            // usually blocked there.
+            if let Some(c) = self.collision(b, printed) {
+                return Some(c);
+            }
             return self
                 .certified_segment(a, b, printed)
                 .err()
@@ -392,6 +396,17 @@ impl CollisionChecker {
         path: &[Configuration],
         printed: &PrintedSet,
     ) -> Option<(usize, Contact)> {
+        if self.settings.method == CheckMethod::ConservativeAdvancement {
+            for (w, q) in path.iter().enumerate() {
+                if let Some(c) = self.collision(q, printed) {
+                    return Some((w, c));
+                }
+            }
+            return self
+                .certified_path(path, printed)
+                .err()
+                .map(|(w, _, n)| (w, n.contact));
+        }
         let first = path.first()?;
         if let Some(c) = self.collision(first, printed) {
             return Some((0, c));

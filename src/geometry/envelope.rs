@@ -35,7 +35,7 @@ pub struct EnvelopeSettings {
 impl Default for EnvelopeSettings {
     fn default() -> Self {
         EnvelopeSettings {
-            margin_m: 0.0005,
+            margin_m: 0.0001,
             max_bodies_per_mesh: 12,
             split_gain: 0.95,
             min_slab_m: 0.004,
@@ -45,10 +45,16 @@ impl Default for EnvelopeSettings {
 }
 
 /// Cuts behind the TCP (metres): every 0.5 mm over the nozzle's last 6 mm,
-/// where its taper decides which nodes it reaches, coarser behind.
-const TIP_CUTS_M: [f64; 25] = [
-    0.0005, 0.001, 0.0015, 0.002, 0.0025, 0.003, 0.0035, 0.004, 0.0045, 0.005, 0.0055, 0.006,
-    0.007, 0.008, 0.009, 0.010, 0.012, 0.014, 0.017, 0.020, 0.025, 0.030, 0.040, 0.060, 0.080,
+/// where its taper decides which nodes it reaches, every 1 mm to 20 mm,
+/// 2.5 mm to 40 mm and 5 mm to 100 mm, where the hotend widens as a cone
+/// that the structure's nearby bars pass close to.
+const TIP_CUTS_M: [f64; 46] = [
+    0.0005, 0.0010, 0.0015, 0.0020, 0.0025, 0.0030, 0.0035, 0.0040,
+    0.0045, 0.0050, 0.0055, 0.0060, 0.0070, 0.0080, 0.0090, 0.0100,
+    0.0110, 0.0120, 0.0130, 0.0140, 0.0150, 0.0160, 0.0170, 0.0180,
+    0.0190, 0.0200, 0.0225, 0.0250, 0.0275, 0.0300, 0.0325, 0.0350,
+    0.0375, 0.0400, 0.0450, 0.0500, 0.0550, 0.0600, 0.0650, 0.0700,
+    0.0750, 0.0800, 0.0850, 0.0900, 0.0950, 0.1000,
 ];
 
 /// Where a slab may be split, as a share of its thickness.

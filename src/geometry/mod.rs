@@ -6,6 +6,7 @@
 //! filament in f64 metres with nalgebra. [`convert`] is the one place where
 //! the two meet.
 
+mod certifier;
 mod clearance;
 mod collision;
 pub mod convert;
@@ -15,6 +16,7 @@ mod envelope;
 mod robot_bodies;
 mod segment_distance;
 
+pub use certifier::Certifier;
 pub use clearance::{MotionClearance, Nearest, DISTANCE_CAP_MM, MIN_SLACK_MM};
 pub use collision::{
     CheckMethod, CollisionChecker, CollisionSettings, Contact, Obstacle, DEFAULT_CLEARANCE_M,

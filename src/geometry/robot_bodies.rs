@@ -104,8 +104,8 @@ impl RobotBodies {
                 }
                 let c = b.local_sphere.center;
                 let centre = b.origin
-                    * nalgebra::Point3::new(c.x as f64, c.y as f64, c.z as f64)
-                        / convert::MM_PER_M;
+                    * (nalgebra::Point3::new(c.x as f64, c.y as f64, c.z as f64)
+                        / convert::MM_PER_M);
                 (centre.coords - tcp).norm() + b.local_sphere.radius as f64 / convert::MM_PER_M
                     <= zone_m
             })
@@ -126,8 +126,8 @@ impl RobotBodies {
             .map(|b| {
                 let c = b.local_sphere.center;
                 let centre = b.origin
-                    * nalgebra::Point3::new(c.x as f64, c.y as f64, c.z as f64)
-                        / convert::MM_PER_M;
+                    * (nalgebra::Point3::new(c.x as f64, c.y as f64, c.z as f64)
+                        / convert::MM_PER_M);
                 let body_reach_m =
                     centre.coords.norm() + b.local_sphere.radius as f64 / convert::MM_PER_M;
                 let mut lever = [0.0f32; DOF];

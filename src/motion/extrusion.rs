@@ -11,7 +11,7 @@ use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
 
 use super::max_joint_gap_rad;
-use crate::geometry::{CollisionChecker, Contact, Obstacle};
+use crate::geometry::{CheckMethod, CollisionChecker, Contact, Obstacle};
 use crate::problem::PrintedSet;
 use crate::problem::Problem;
 use crate::robot::Configuration;
@@ -342,13 +342,18 @@ impl ExtrusionPlanner {
         after: &PrintedSet,
     ) -> Branch {
         let robot = self.checker.robot();
+        let certify = self.checker.settings().method == CheckMethod::ConservativeAdvancement;
+        // Every waypoint first, with the cheap contact test: most branches
+        // fail there. Only a branch that passes is then proven clear
+        // between its waypoints (or, sampled, checked at the joint steps).
         if let Some(c) = self.checker.collision(q0, printed) {
             return Branch::Collision(c);
         }
         let mut path = Vec::with_capacity(poses.len());
         path.push(*q0);
         for (j, pose) in poses.iter().enumerate().skip(1) {
-            let obstacles = if j > retreat_start { after } else { printed };
+            // From the end node on the element is complete: among `after`.
+            let obstacles = if j >= retreat_start { after } else { printed };
             let prev = *path.last().expect("non-empty");
             let Some(q) = robot.ik().closest(pose, &robot.limits, &prev) else {
                 return Branch::Unreachable;
@@ -356,16 +361,24 @@ impl ExtrusionPlanner {
             if max_joint_gap_rad(&q, &prev) > self.settings.max_joint_step_rad {
                 return Branch::Discontinuous;
             }
-            if let Some(c) = self.checker.segment_collision(&prev, &q, obstacles) {
+            if let Some(c) = self.checker.collision(&q, obstacles) {
                 return Branch::Collision(c);
             }
-            // At the end node the element is complete: the retreat starts among `after`.
-            if j == retreat_start {
-                if let Some(c) = self.checker.collision(&q, after) {
+            if !certify {
+                let between = if j > retreat_start { after } else { printed };
+                if let Some(c) = self.checker.segment_collision(&prev, &q, between) {
                     return Branch::Collision(c);
                 }
             }
             path.push(q);
+        }
+        if certify {
+            let (to_end, retreat) = (&path[..=retreat_start], &path[retreat_start..]);
+            for (part, obstacles) in [(to_end, printed), (retreat, after)] {
+                if let Err((_, _, n)) = self.checker.certified_path(part, obstacles) {
+                    return Branch::Collision(n.contact);
+                }
+            }
         }
         Branch::Found(path)
     }

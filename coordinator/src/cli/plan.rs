@@ -130,7 +130,8 @@ pub fn run(a: PlanArgs, coordinator: bool) -> anyhow::Result<ExitCode> {
     let report = match result {
         Ok(r) => r,
         Err(e @ PlanError::Sequence(SequenceError::CompleteStructureNotStiff(_)))
-        | Err(e @ PlanError::Unreachable(_)) => anyhow::bail!("{}: {e}", p.source),
+        | Err(e @ PlanError::Unreachable(_))
+        | Err(e @ PlanError::InitialConfiguration { .. }) => anyhow::bail!("{}: {e}", p.source),
         Err(e @ PlanError::Resume(_)) => anyhow::bail!(
             "{}: {e}",
             a.resume

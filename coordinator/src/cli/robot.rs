@@ -26,7 +26,7 @@ pub struct EnvelopeArgs {
     #[arg(long)]
     srdf: Option<PathBuf>,
     /// Every body is grown by this beyond the mesh hull (millimetres, ≥ 0).
-    #[arg(long, default_value_t = EnvelopeSettings::default().margin_m * 1e3)]
+    #[arg(long, default_value_t = EnvelopeSettings::default().margin_m * 1e3, allow_hyphen_values = true)]
     margin_mm: f64,
     /// At most this many bodies per mesh (≥ 1).
     #[arg(long, default_value_t = EnvelopeSettings::default().max_bodies_per_mesh)]
@@ -44,7 +44,7 @@ pub struct EnclosesArgs {
     #[arg(long)]
     model: Option<PathBuf>,
     /// Vertices of the nozzle link within this distance of the TCP need not be enclosed (millimetres, ≥ 0).
-    #[arg(long, default_value_t = 0.0)]
+    #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
     exempt_tip_mm: f64,
     #[arg(long)]
     json: bool,

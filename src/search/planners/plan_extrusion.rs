@@ -135,6 +135,10 @@ pub enum PlanError {
         .0.iter().take(10).map(|(e, why)| format!("element {e}: {why}")).collect::<Vec<_>>().join("; ")
     )]
     Unreachable(Vec<(usize, String)>),
+    /// The robot's initial configuration (where every plan starts and
+    /// ends) does not keep the required clearance: no plan can.
+    #[error("the robot's initial configuration breaks the required clearance of {clearance_mm} mm ({what}), so no plan can keep it; lower --clearance-mm")]
+    InitialConfiguration { clearance_mm: f64, what: String },
 }
 
 /// SAMPLEEXTRUSION attempt of the up-front reachability check: a generous
@@ -196,6 +200,25 @@ pub fn plan_extrusion_with(
     hooks: PlanHooks<'_>,
 ) -> Result<PlanReport, PlanError> {
     let mut d = Driver::start(problem, req.tolerance_m, req.timeout, req.max_evaluations)?;
+    let checker = planner.checker();
+    let q0 = checker.robot().initial_configuration;
+    let empty = crate::problem::PrintedSet::empty(problem.elements.len());
+    if checker.collision(&q0, &empty).is_some() {
+        let n = checker.nearest(&q0, &empty).expect("the robot has bodies");
+        let robot = checker.robot();
+        let with = match n.contact.obstacle {
+            crate::geometry::Obstacle::Floor => "the floor".to_string(),
+            crate::geometry::Obstacle::Element(e) => format!("element {e}"),
+            crate::geometry::Obstacle::Link(l) => format!("link {}", robot.links[l].name),
+        };
+        return Err(PlanError::InitialConfiguration {
+            clearance_mm: checker.settings().clearance_m * 1e3,
+            what: format!(
+                "{} is {:.3} mm from {with}",
+                robot.links[n.contact.link].name, n.distance_mm
+            ),
+        });
+    }
     let t_reach = Instant::now();
     let unreachable = planner.unreachable_elements(REACH_ATTEMPT, req.seed);
     let reach_seconds = t_reach.elapsed().as_secs_f64();

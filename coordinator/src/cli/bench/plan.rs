@@ -179,7 +179,8 @@ pub fn run(a: BenchPlanArgs) -> anyhow::Result<ExitCode> {
                             Err(PlanError::Sequence(SequenceError::StiffPlanUnavailable(_))) => {
                                 row.result = "no_stiff_plan";
                             }
-                            Err(PlanError::Unreachable(_)) => {
+                            Err(PlanError::Unreachable(_))
+                            | Err(PlanError::InitialConfiguration { .. }) => {
                                 row.result = "unreachable";
                             }
                             Err(PlanError::Resume(_)) => {

@@ -1,0 +1,273 @@
+//! CERTIFYPATH: conservative advancement along a piecewise-linear joint
+//! path, body by body.
+//!
+//! Every body (and every checked pair of links) carries a budget: how much
+//! closer it may come to its nearest obstacle before the required
+//! clearance is at risk, measured at some configuration. Moving along a
+//! segment at `t`-rate `V` (the lever bound of [`super::RobotBodies::body_levers_mm`])
+//! spends `V · Δt` of it. The path advances to where the first budget runs
+//! out; there only the bodies whose budgets are (nearly) spent are measured
+//! again. A body far from everything is measured once for many segments,
+//! the nozzle near the structure often; every configuration of the path is
+//! covered, between waypoints too.
+
+use nalgebra::Isometry3;
+use parry3d::bounding_volume::{Aabb, BoundingVolume};
+use parry3d::math::Pose;
+
+use super::clearance::{aabb_gap_mm, body_body_mm, MotionClearance, Nearest, DISTANCE_CAP_MM, MIN_SLACK_MM};
+use super::collision::{CollisionChecker, Contact, Obstacle};
+use super::convert;
+use crate::problem::PrintedSet;
+use crate::robot::{Configuration, DOF};
+
+/// More measurement rounds than this on one path is treated as a contact
+/// (a motion that grazes an obstacle along its whole length).
+const MAX_ROUNDS: usize = 200_000;
+
+/// A budget this small (or a share this small of what it was measured
+/// at) is renewed at the next round, so nearly spent budgets are renewed
+/// together rather than one round each.
+const RENEW_SHARE: f32 = 0.25;
+
+/// Where a path stands: the configuration reached and every budget.
+pub struct Certifier<'a> {
+    checker: &'a CollisionChecker,
+    printed: &'a PrintedSet,
+    q: Configuration,
+    /// Per body: slack left (mm) and the slack it was measured with.
+    budget: Vec<(f32, f32)>,
+    /// Per self-pair group: the same.
+    group_budget: Vec<(f32, f32)>,
+    links: Vec<Isometry3<f64>>,
+    /// What was met: nearest obstacles, and measurement rounds in `steps`.
+    pub clearance: MotionClearance,
+    /// Waypoints reached (the start is 0).
+    waypoint: usize,
+}
+
+impl<'a> Certifier<'a> {
+    /// Starts a path at `q0` among `printed`: `Err` with what is too near if
+    /// `q0` itself breaks the clearance.
+    pub fn start(
+        checker: &'a CollisionChecker,
+        q0: &Configuration,
+        printed: &'a PrintedSet,
+    ) -> Result<Self, Nearest> {
+        let n_bodies = checker.bodies().bodies.len();
+        let n_groups = checker.bodies().self_groups.len();
+        let mut c = Certifier {
+            checker,
+            printed,
+            q: *q0,
+            budget: vec![(0.0, 0.0); n_bodies],
+            group_budget: vec![(0.0, 0.0); n_groups],
+            links: Vec::new(),
+            clearance: MotionClearance::default(),
+            waypoint: 0,
+        };
+        c.measure(0.0, true)?;
+        Ok(c)
+    }
+
+    /// The configuration reached.
+    pub fn at(&self) -> &Configuration {
+        &self.q
+    }
+
+    /// Goes on among another printed set (the element just extruded is now
+    /// an obstacle): everything is measured again at the current configuration.
+    pub fn switch_printed(&mut self, printed: &'a PrintedSet) -> Result<(), Nearest> {
+        self.printed = printed;
+        let t = if self.waypoint == 0 { 0.0 } else { 1.0 };
+        self.measure(t, true)
+    }
+
+    /// Advances along the straight joint-space segment to `b`: `Err` with
+    /// the motion parameter and what is too near where the clearance breaks.
+    pub fn advance(&mut self, b: &Configuration) -> Result<(), (f64, Nearest)> {
+        let a = self.q;
+        let mut dq = [0.0; DOF];
+        for k in 0..DOF {
+            dq[k] = b[k] - a[k];
+        }
+        let levers = self.checker.levers_mm();
+        let rates: Vec<f32> = levers
+            .iter()
+            .map(|l| (0..DOF).map(|k| l[k] * dq[k].abs() as f32).sum())
+            .collect();
+        let bodies = &self.checker.bodies().bodies;
+        let mut link_rates = vec![0.0f32; self.checker.robot().links.len()];
+        for (i, body) in bodies.iter().enumerate() {
+            link_rates[body.link] = link_rates[body.link].max(rates[i]);
+        }
+        let group_rates: Vec<f32> = self
+            .checker
+            .bodies()
+            .self_groups
+            .iter()
+            .map(|g| link_rates[g.links.0] + link_rates[g.links.1])
+            .collect();
+        self.waypoint += 1;
+        let mut t = 0.0f64;
+        loop {
+            // How far (in t) until the first budget is spent.
+            let mut step = 1.0 - t;
+            for (&(left, _), &r) in self.budget.iter().zip(&rates) {
+                if r > 0.0 {
+                    step = step.min(left as f64 / r as f64);
+                }
+            }
+            for (&(left, _), &r) in self.group_budget.iter().zip(&group_rates) {
+                if r > 0.0 {
+                    step = step.min(left as f64 / r as f64);
+                }
+            }
+            let step = step.max(0.0);
+            for (b, &r) in self.budget.iter_mut().zip(&rates) {
+                b.0 -= (r as f64 * step) as f32;
+            }
+            for (b, &r) in self.group_budget.iter_mut().zip(&group_rates) {
+                b.0 -= (r as f64 * step) as f32;
+            }
+            t += step;
+            let done = t >= 1.0 - 1e-12;
+            for k in 0..DOF {
+                self.q[k] = if done { b[k] } else { a[k] + dq[k] * t };
+            }
+            if done {
+                return Ok(());
+            }
+            if self.clearance.steps >= MAX_ROUNDS {
+                let n = self.clearance.nearest.or(self.clearance.nearest_tip);
+                return Err((t, n.expect("something was measured").1));
+            }
+            self.measure(t, false).map_err(|n| (t, n))?;
+        }
+    }
+
+    /// Measures, at the current configuration, every body and self-pair
+    /// group whose budget is nearly spent (all of them with `all`).
+    fn measure(&mut self, t: f64, all: bool) -> Result<(), Nearest> {
+        let checker = self.checker;
+        self.clearance.steps += 1;
+        checker.robot().link_poses_into(&self.q, &mut self.links);
+        let bodies = &checker.bodies().bodies;
+        let renew = |b: &(f32, f32)| all || b.0 <= 1e-6 || b.0 <= RENEW_SHARE * b.1;
+        let pose_of = |i: usize, links: &[Isometry3<f64>]| -> (Pose, Aabb) {
+            let pose = convert::pose(&(links[bodies[i].link] * bodies[i].origin));
+            (pose, bodies[i].aabb(&pose))
+        };
+        let at = (self.waypoint, t);
+        for i in 0..bodies.len() {
+            if !renew(&self.budget[i]) {
+                continue;
+            }
+            let (pose, aabb) = pose_of(i, &self.links);
+            let n = checker.body_nearest(i, &pose, &aabb, self.printed);
+            let slack = n.distance_mm - n.required_mm - MIN_SLACK_MM;
+            if slack < 0.0 {
+                return Err(n);
+            }
+            self.budget[i] = (slack, slack);
+            self.note(at, n);
+        }
+        let groups = &checker.bodies().self_groups;
+        if !groups.iter().enumerate().any(|(g, _)| renew(&self.group_budget[g])) {
+            return Ok(());
+        }
+        // Poses and bounds of every body, for the groups.
+        let (poses, aabbs): (Vec<Pose>, Vec<Aabb>) =
+            (0..bodies.len()).map(|i| pose_of(i, &self.links)).unzip();
+        let mut link_aabbs: Vec<Option<Aabb>> = vec![None; checker.robot().links.len()];
+        for (i, b) in bodies.iter().enumerate() {
+            let slot = &mut link_aabbs[b.link];
+            *slot = Some(match slot {
+                Some(x) => x.merged(&aabbs[i]),
+                None => aabbs[i],
+            });
+        }
+        for (g, group) in groups.iter().enumerate() {
+            if !renew(&self.group_budget[g]) {
+                continue;
+            }
+            let required = group.required_mm(checker);
+            let (la, lb) = group.links;
+            let (Some(a), Some(b)) = (&link_aabbs[la], &link_aabbs[lb]) else {
+                continue;
+            };
+            let mut lowest = aabb_gap_mm(a, b).min(DISTANCE_CAP_MM);
+            if lowest < DISTANCE_CAP_MM {
+                lowest = DISTANCE_CAP_MM;
+                let mut nearest: Option<Nearest> = None;
+                for &(i, j) in &group.pairs {
+                    let gap = aabb_gap_mm(&aabbs[i], &aabbs[j]);
+                    if gap >= lowest {
+                        continue;
+                    }
+                    let d = body_body_mm(&bodies[i], &poses[i], &bodies[j], &poses[j]);
+                    if d < lowest {
+                        lowest = d;
+                        nearest = Some(Nearest {
+                            contact: Contact {
+                                link: bodies[i].link,
+                                obstacle: Obstacle::Link(bodies[j].link),
+                            },
+                            distance_mm: d,
+                            required_mm: required,
+                            tip: false,
+                        });
+                    }
+                }
+                if let Some(n) = nearest {
+                    if n.distance_mm - required < MIN_SLACK_MM {
+                        return Err(n);
+                    }
+                    self.note(at, n);
+                }
+            }
+            let slack = lowest - required - MIN_SLACK_MM;
+            self.group_budget[g] = (slack, slack);
+        }
+        Ok(())
+    }
+
+    /// Keeps the nearest obstacle met (of the bodies held to the clearance,
+    /// and of the tip), with the waypoint and `t` where it was.
+    fn note(&mut self, (waypoint, t): (usize, f64), n: Nearest) {
+        if n.distance_mm >= DISTANCE_CAP_MM {
+            return;
+        }
+        let slot = if n.tip {
+            &mut self.clearance.nearest_tip
+        } else {
+            &mut self.clearance.nearest
+        };
+        // Position along the path in waypoints: segment k runs from k − 1 to k.
+        let position = if waypoint == 0 { 0.0 } else { waypoint as f64 - 1.0 + t };
+        if slot.is_none_or(|(_, m)| n.distance_mm < m.distance_mm) {
+            *slot = Some((position, n));
+        }
+    }
+}
+
+impl CollisionChecker {
+    /// CERTIFYPATH over `path` among `printed`: `Ok` with the nearest
+    /// obstacles met when every configuration on it keeps the clearance;
+    /// `Err` with the segment's end waypoint, the parameter on it and what
+    /// is too near.
+    pub fn certified_path(
+        &self,
+        path: &[Configuration],
+        printed: &PrintedSet,
+    ) -> Result<MotionClearance, (usize, f64, Nearest)> {
+        let Some(first) = path.first() else {
+            return Ok(MotionClearance::default());
+        };
+        let mut c = Certifier::start(self, first, printed).map_err(|n| (0, 0.0, n))?;
+        for (w, q) in path.iter().enumerate().skip(1) {
+            c.advance(q).map_err(|(t, n)| (w, t, n))?;
+        }
+        Ok(c.clearance)
+    }
+}
