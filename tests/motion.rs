@@ -3,8 +3,8 @@
 use std::sync::Arc;
 
 use filament::geometry::{
-    convert, BodyShape, CheckMethod, CollisionChecker, CollisionSettings, ElementBodies, ElementBodySettings,
-    Obstacle,
+    convert, BodyShape, CheckMethod, CollisionChecker, CollisionSettings, ElementBodies,
+    ElementBodySettings, Obstacle,
 };
 use filament::motion::{
     max_joint_gap_rad, plan_motion, ExtrusionFailure, ExtrusionPlanner, ExtrusionSettings,
@@ -461,7 +461,10 @@ fn body_levers_bound_how_far_any_body_moves() {
                 q1[k] += delta;
                 let moved = (centre_of(&q1, i) - p0).length();
                 let bound = levers[i][k] * delta as f32;
-                assert!(moved <= bound * 1.001 + 1e-3, "body {i} joint {k}: {moved} mm > {bound} mm");
+                assert!(
+                    moved <= bound * 1.001 + 1e-3,
+                    "body {i} joint {k}: {moved} mm > {bound} mm"
+                );
             }
         }
     }
@@ -475,7 +478,11 @@ fn a_bar_between_two_samples_is_caught() {
     let printed = PrintedSet::full(1);
     let coarse = sampled_checker(&problem, 5.0, -0.002);
     assert_eq!(coarse.steps(&a, &b), 1, "the whole sweep is one step");
-    assert_eq!(coarse.segment_collision(&a, &b, &printed), None, "the gap hides the bar");
+    assert_eq!(
+        coarse.segment_collision(&a, &b, &printed),
+        None,
+        "the gap hides the bar"
+    );
     let certified = checker(&problem, -0.002);
     let (t, n) = certified
         .certified_segment(&a, &b, &printed)
@@ -510,15 +517,22 @@ fn a_self_collision_between_two_samples_is_caught() {
         mid[2] += 0.3;
         let mut b = a;
         b[2] += 0.6;
-        if !robot.within_limits(&b) || c.collision(&a, &empty).is_some() || c.collision(&b, &empty).is_some() {
+        if !robot.within_limits(&b)
+            || c.collision(&a, &empty).is_some()
+            || c.collision(&b, &empty).is_some()
+        {
             continue;
         }
-        let Some(hit) = c.collision(&mid, &empty) else { continue };
+        let Some(hit) = c.collision(&mid, &empty) else {
+            continue;
+        };
         if !matches!(hit.obstacle, Obstacle::Link(_)) {
             continue;
         }
         assert_eq!(coarse.segment_collision(&a, &b, &empty), None, "ends only");
-        let (_, n) = c.certified_segment(&a, &b, &empty).expect_err("folds into itself");
+        let (_, n) = c
+            .certified_segment(&a, &b, &empty)
+            .expect_err("folds into itself");
         assert!(matches!(n.contact.obstacle, Obstacle::Link(_)), "{n:?}");
         found += 1;
         if found == 5 {
@@ -559,7 +573,10 @@ fn clearance_of_a_sphere_from_a_bar_and_the_floor_is_analytic() {
         &text,
         std::path::Path::new("test:sphere.urdf"),
         None,
-        Some((filament::robot::DEFAULT_SRDF, std::path::Path::new("test:sphere.srdf"))),
+        Some((
+            filament::robot::DEFAULT_SRDF,
+            std::path::Path::new("test:sphere.srdf"),
+        )),
         "eef_tcp_frame",
     )
     .unwrap();
@@ -567,7 +584,10 @@ fn clearance_of_a_sphere_from_a_bar_and_the_floor_is_analytic() {
     let tcp = robot.tcp_pose(&q0).translation.vector * 1e3;
     // A vertical bar 50 mm beside the TCP in y, tall enough that its
     // shortened body spans the TCP's height (the lowest node is at z = 0).
-    let problem = bars(&[([tcp.x, tcp.y + 50.0, 0.0], [tcp.x, tcp.y + 50.0, 2.0 * tcp.z])]);
+    let problem = bars(&[(
+        [tcp.x, tcp.y + 50.0, 0.0],
+        [tcp.x, tcp.y + 50.0, 2.0 * tcp.z],
+    )]);
     let bodies = Arc::new(ElementBodies::new(&problem, ElementBodySettings::default()));
     let make = |clearance_m: f64| {
         CollisionChecker::new(
@@ -587,7 +607,11 @@ fn clearance_of_a_sphere_from_a_bar_and_the_floor_is_analytic() {
     let n = c.nearest(&q0, &PrintedSet::full(1)).unwrap();
     assert_eq!(n.contact.obstacle, Obstacle::Element(0));
     let expected = 50.0 - 10.0 - bar_radius_mm;
-    assert!((n.distance_mm as f64 - expected).abs() < 1e-3, "{} vs {expected}", n.distance_mm);
+    assert!(
+        (n.distance_mm as f64 - expected).abs() < 1e-3,
+        "{} vs {expected}",
+        n.distance_mm
+    );
     let n = c.nearest(&q0, &PrintedSet::empty(1)).unwrap();
     assert_eq!(n.contact.obstacle, Obstacle::Floor);
     let floor = tcp.z - 10.0 + 2.0;
@@ -600,7 +624,9 @@ fn clearance_of_a_sphere_from_a_bar_and_the_floor_is_analytic() {
     let printed = PrintedSet::full(1);
     assert_eq!(make((expected - 0.1) * 1e-3).collision(&q0, &printed), None);
     assert_eq!(
-        make((expected + 0.1) * 1e-3).collision(&q0, &printed).map(|c| c.obstacle),
+        make((expected + 0.1) * 1e-3)
+            .collision(&q0, &printed)
+            .map(|c| c.obstacle),
         Some(Obstacle::Element(0))
     );
 }

@@ -6,6 +6,7 @@ use std::path::{Path, PathBuf};
 use std::process::Output;
 use std::sync::{Arc, OnceLock};
 
+use filament::geometry::CheckMethod;
 use filament::plan::{validate_plan, PlanFile, PlanViolation, ValidationSettings};
 use filament::problem::{read_problem_file, Problem};
 use filament::robot::Robot;
@@ -522,4 +523,109 @@ fn a_structure_out_of_reach_is_refused_before_searching() {
         "{err}"
     );
     assert!(!err.contains("panicked"));
+}
+
+#[test]
+fn validator_reports_the_clearance_and_enforces_a_required_one() {
+    let Some((problem, plan)) = four_frame_plan() else {
+        return;
+    };
+    assert_eq!(
+        plan.settings.collision_check,
+        CheckMethod::ConservativeAdvancement
+    );
+    assert_eq!(plan.settings.clearance_m, 0.0);
+    assert!(plan.robot.urdf_sha256.is_some(), "the plan names its model");
+    let robot = Arc::new(Robot::default_robot().unwrap());
+    let (found, summary) =
+        validate_plan(plan, problem, robot.clone(), &ValidationSettings::default());
+    assert!(found.is_empty(), "{found:#?}");
+    assert_eq!(summary.method, "conservative-advancement");
+    let min = summary.min_clearance.clone().expect("a minimum clearance");
+    assert!(min.distance_mm > 0.0 && min.distance_mm < 60.0, "{min:?}");
+    assert!(
+        summary.min_clearance_by_kind.contains_key("extrusion"),
+        "{summary:?}"
+    );
+    for c in summary.min_clearance_by_kind.values() {
+        assert!(c.distance_mm >= min.distance_mm);
+    }
+    // Requiring more than the plan keeps: the place is named.
+    let strict = ValidationSettings {
+        clearance_m: Some((min.distance_mm + 1.0) * 1e-3),
+        ..ValidationSettings::default()
+    };
+    let (found, _) = validate_plan(plan, problem, robot.clone(), &strict);
+    assert!(
+        found
+            .iter()
+            .any(|v| matches!(v, PlanViolation::TooClose { required_mm, .. } if *required_mm > min.distance_mm)),
+        "{found:#?}"
+    );
+    // Requiring less passes.
+    let lax = ValidationSettings {
+        clearance_m: Some(min.distance_mm * 0.5 * 1e-3),
+        ..ValidationSettings::default()
+    };
+    assert!(validate_plan(plan, problem, robot, &lax).0.is_empty());
+}
+
+#[test]
+fn clearance_settings_are_checked_and_recorded() {
+    let Some(problem) = catalogue("four-frame.json") else {
+        return;
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("c.plan.json");
+    let p = problem.to_str().unwrap();
+    let o = filament(&[
+        "plan",
+        p,
+        "-q",
+        "--clearance-mm",
+        "-1",
+        "-o",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("--clearance-mm"), "{}", stderr(&o));
+    let o = filament(&[
+        "plan",
+        p,
+        "-q",
+        "--clearance-mm",
+        "500",
+        "-o",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(
+        stderr(&o).contains("initial configuration") && stderr(&o).contains("--clearance-mm"),
+        "{}",
+        stderr(&o)
+    );
+    assert!(!out.exists(), "nothing written");
+    let (o, v) = plan(&problem, &out, &["--clearance-mm", "1", "--threads", "1"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_eq!(v["settings"]["clearance_m"], 0.001);
+    assert_eq!(v["settings"]["collision_check"], "conservative-advancement");
+    let o = filament(&["validate", out.to_str().unwrap()]);
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert!(o.status.success(), "{text}");
+    assert!(text.contains("clearance (required 1 mm)"), "{text}");
+    // Validated against another model: said plainly.
+    if let Some(mesh) = catalogue("../../robots/kuka_kr6_r900/urdf/kuka_kr6_r900_extrusion.urdf") {
+        let o = filament(&[
+            "validate",
+            out.to_str().unwrap(),
+            "--robot",
+            mesh.to_str().unwrap(),
+        ]);
+        assert!(
+            stderr(&o).contains("another model than the planner used"),
+            "{}",
+            stderr(&o)
+        );
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stdout));
+    }
 }

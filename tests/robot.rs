@@ -70,11 +70,21 @@ fn both_descriptions_have_the_same_forward_kinematics() {
         let q = random_configuration(&a, &mut rng);
         let pa = a.link_poses(&q);
         let pb = b.link_poses(&q);
+        // The simple reference has no material feeder: compare the links both have.
         for (i, link) in a.links.iter().enumerate() {
-            let j = b.link_index(&link.name).expect("same links");
+            let Some(j) = b.link_index(&link.name) else {
+                assert!(
+                    link.name.starts_with("material_feeder") || link.name == "base_link",
+                    "{} missing",
+                    link.name
+                );
+                continue;
+            };
             let (dt, dr) = pose_gap(&pa[i], &pb[j]);
             assert!(
-                dt < 1e-12 && dr < 1e-12,
+                // The default is written by `robot envelope` with angles to
+                // 1e-12 rad; rpy near pitch π/2 round-trips to ~5e-12.
+                dt < 1e-12 && dr < 1e-10,
                 "{} differs by {dt} m {dr} rad",
                 link.name
             );
@@ -134,6 +144,13 @@ fn unreachable_pose_has_no_solution() {
         .is_none());
 }
 
+/// The first `<geometry><box …/></geometry>` of a URDF text.
+fn first_box_geometry(urdf: &str) -> String {
+    let start = urdf.find("<geometry><box size=").expect("a box");
+    let end = start + urdf[start..].find("</geometry>").unwrap() + "</geometry>".len();
+    urdf[start..end].to_string()
+}
+
 fn load_str(urdf: &str) -> Result<Robot, RobotError> {
     Robot::from_urdf_str(urdf, Path::new("bad.urdf"), None, None, "eef_tcp_frame")
 }
@@ -141,6 +158,9 @@ fn load_str(urdf: &str) -> Result<Robot, RobotError> {
 #[test]
 fn bad_urdfs_are_errors_naming_the_problem() {
     let good = filament::robot::DEFAULT_URDF;
+    let first_box = first_box_geometry(good);
+    // The box's first size made negative.
+    let negative_box = first_box.replacen("<box size=\"", "<box size=\"-", 1);
     let cases: Vec<(String, &str)> = vec![
         ("<robot name=\"x\"><link".to_string(), "not a valid URDF"),
         (good.replace("eef_tcp_frame", "nozzle"), "no TCP link"),
@@ -152,10 +172,10 @@ fn bad_urdfs_are_errors_naming_the_problem() {
             good.replace("<axis xyz=\"0 1 0\"/>\n    <limit lower=\"-2.09439510239\" upper=\"2.72271363311\"", "<axis xyz=\"0 0 1\"/>\n    <limit lower=\"-2.09439510239\" upper=\"2.72271363311\""),
             "OPW",
         ),
-        (good.replace("<box size=\"0.3284 0.2148 0.2608\"/>", "<box size=\"0.3284 -1 0.2608\"/>"), "positive"),
+        (good.replacen(&first_box, &negative_box, 1), "positive"),
         (good.replace("lower=\"-1.57\" upper=\"1.57\"", "lower=\"1.57\" upper=\"-1.57\""), "lower < upper"),
         (
-            good.replace("<geometry><box size=\"0.2428 0.276 0.2693\"/></geometry>", "<geometry><mesh filename=\"x.stl\"/></geometry>"),
+            good.replacen(&first_box, "<geometry><mesh filename=\"x.stl\"/></geometry>", 1),
             "mesh",
         ),
     ];
@@ -169,9 +189,11 @@ fn bad_urdfs_are_errors_naming_the_problem() {
 #[test]
 fn missing_mesh_file_is_reported() {
     let dir = tempfile::tempdir().unwrap();
-    let text = filament::robot::DEFAULT_URDF.replace(
-        "<geometry><box size=\"0.2428 0.276 0.2693\"/></geometry>",
+    let good = filament::robot::DEFAULT_URDF;
+    let text = good.replacen(
+        &first_box_geometry(good),
         "<geometry><mesh filename=\"meshes/link_1.stl\"/></geometry>",
+        1,
     );
     let path = dir.path().join("r.urdf");
     std::fs::write(&path, text).unwrap();

@@ -26,9 +26,17 @@ fn the_default_robot_encloses_every_reference_mesh_vertex() {
     let reference = Robot::from_urdf_file(&urdf, None).unwrap();
     let model = Robot::default_robot().unwrap();
     let report = check_enclosure(&model, &reference, 0.0);
-    assert!(report.missing_links.is_empty(), "{:?}", report.missing_links);
+    assert!(
+        report.missing_links.is_empty(),
+        "{:?}",
+        report.missing_links
+    );
     // Every reference link with a mesh, the feeder and the hotend included.
-    for name in ["robot_link_2", "material_feeder_material_feeder", "eef_base_link"] {
+    for name in [
+        "robot_link_2",
+        "material_feeder_material_feeder",
+        "eef_base_link",
+    ] {
         let l = report.links.iter().find(|l| l.link == name).expect(name);
         assert!(l.vertices > 50, "{name}: {} vertices", l.vertices);
         assert_eq!(l.exempt, 0, "nothing is exempt");
@@ -58,7 +66,11 @@ fn a_description_with_a_body_too_small_is_not_an_envelope() {
     }
     let report = check_enclosure(&model, &reference, 0.0);
     assert!(!report.holds());
-    let l = report.links.iter().find(|l| l.link == "robot_link_2").unwrap();
+    let l = report
+        .links
+        .iter()
+        .find(|l| l.link == "robot_link_2")
+        .unwrap();
     assert!(l.min_margin_m < -0.001, "{l:?}");
     // A model without the feeder names it.
     let mut bare = Robot::default_robot().unwrap();
@@ -79,11 +91,21 @@ fn a_fitted_envelope_encloses_its_reference_and_round_trips_through_urdf() {
     let env = envelope_robot(&reference, &settings).unwrap();
     let report = check_enclosure(&env, &reference, 0.0);
     assert!(report.holds(), "{report:#?}");
-    assert!((report.min_margin_m() - 0.0002).abs() < 2e-5, "{}", report.min_margin_m());
+    assert!(
+        (report.min_margin_m() - 0.0002).abs() < 2e-5,
+        "{}",
+        report.min_margin_m()
+    );
     // Written and read back, it is the same model.
     let text = env.to_urdf_string("test").unwrap();
-    let back = Robot::from_urdf_str(&text, Path::new("test:env.urdf"), None, None, "eef_tcp_frame")
-        .unwrap();
+    let back = Robot::from_urdf_str(
+        &text,
+        Path::new("test:env.urdf"),
+        None,
+        None,
+        "eef_tcp_frame",
+    )
+    .unwrap();
     assert_eq!(back.joint_names, reference.joint_names);
     assert_eq!(back.limits, reference.limits);
     let again = check_enclosure(&back, &reference, 0.0);
@@ -119,10 +141,25 @@ fn the_cli_reports_an_enclosure_that_fails_naming_the_link() {
     assert!(out.contains("NOT ENCLOSED"), "{out}");
     assert!(out.contains("robot_link_1"), "{out}");
     let o = common::filament(&["robot", "encloses", urdf.to_str().unwrap()]);
-    assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stdout));
-    let o = common::filament(&["robot", "encloses", urdf.to_str().unwrap(), "--exempt-tip-mm", "-1"]);
+    assert_eq!(
+        o.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&o.stdout)
+    );
+    let o = common::filament(&[
+        "robot",
+        "encloses",
+        urdf.to_str().unwrap(),
+        "--exempt-tip-mm",
+        "-1",
+    ]);
     assert_eq!(o.status.code(), Some(1));
-    assert!(common::stderr(&o).contains("--exempt-tip-mm"), "{}", common::stderr(&o));
+    assert!(
+        common::stderr(&o).contains("--exempt-tip-mm"),
+        "{}",
+        common::stderr(&o)
+    );
 }
 
 #[test]

@@ -15,8 +15,10 @@ use nalgebra::Isometry3;
 use parry3d::bounding_volume::{Aabb, BoundingVolume};
 use parry3d::math::Pose;
 
-use super::clearance::{aabb_gap_mm, body_body_mm, MotionClearance, Nearest, DISTANCE_CAP_MM, MIN_SLACK_MM};
-use super::collision::{CollisionChecker, Contact, Obstacle};
+use super::clearance::{
+    aabb_gap_mm, body_body_mm, MotionClearance, Nearest, DISTANCE_CAP_MM, MIN_SLACK_MM,
+};
+use super::collision::CollisionChecker;
 use super::convert;
 use crate::problem::PrintedSet;
 use crate::robot::{Configuration, DOF};
@@ -173,7 +175,11 @@ impl<'a> Certifier<'a> {
             self.note(at, n);
         }
         let groups = &checker.bodies().self_groups;
-        if !groups.iter().enumerate().any(|(g, _)| renew(&self.group_budget[g])) {
+        if !groups
+            .iter()
+            .enumerate()
+            .any(|(g, _)| renew(&self.group_budget[g]))
+        {
             return Ok(());
         }
         // Poses and bounds of every body, for the groups.
@@ -208,15 +214,7 @@ impl<'a> Certifier<'a> {
                     let d = body_body_mm(&bodies[i], &poses[i], &bodies[j], &poses[j]);
                     if d < lowest {
                         lowest = d;
-                        nearest = Some(Nearest {
-                            contact: Contact {
-                                link: bodies[i].link,
-                                obstacle: Obstacle::Link(bodies[j].link),
-                            },
-                            distance_mm: d,
-                            required_mm: required,
-                            tip: false,
-                        });
+                        nearest = Some(Nearest::self_pair(bodies, i, j, d, required));
                     }
                 }
                 if let Some(n) = nearest {
@@ -244,7 +242,11 @@ impl<'a> Certifier<'a> {
             &mut self.clearance.nearest
         };
         // Position along the path in waypoints: segment k runs from k − 1 to k.
-        let position = if waypoint == 0 { 0.0 } else { waypoint as f64 - 1.0 + t };
+        let position = if waypoint == 0 {
+            0.0
+        } else {
+            waypoint as f64 - 1.0 + t
+        };
         if slot.is_none_or(|(_, m)| n.distance_mm < m.distance_mm) {
             *slot = Some((position, n));
         }

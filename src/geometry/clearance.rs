@@ -32,7 +32,6 @@ pub const DISTANCE_CAP_MM: f32 = 60.0;
 /// advancement would otherwise creep towards a grazing obstacle forever.
 pub const MIN_SLACK_MM: f32 = 0.01;
 
-
 /// The nearest obstacle of one robot link at one configuration.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Nearest {
@@ -47,6 +46,19 @@ pub struct Nearest {
 }
 
 impl Nearest {
+    /// Body `i`'s link `d` mm from body `j`'s link.
+    pub(super) fn self_pair(bodies: &[Body], i: usize, j: usize, d: f32, required_mm: f32) -> Self {
+        Nearest {
+            contact: Contact {
+                link: bodies[i].link,
+                obstacle: Obstacle::Link(bodies[j].link),
+            },
+            distance_mm: d,
+            required_mm,
+            tip: false,
+        }
+    }
+
     fn slack_mm(&self) -> f32 {
         self.distance_mm - self.required_mm
     }
@@ -118,7 +130,13 @@ pub(super) fn aabb_gap_mm(a: &Aabb, b: &Aabb) -> f32 {
 impl CollisionChecker {
     /// The nearest obstacle of body `i` among the floor and the printed
     /// elements (mm, capped at [`DISTANCE_CAP_MM`]).
-    pub(super) fn body_nearest(&self, i: usize, pose: &Pose, aabb: &Aabb, printed: &PrintedSet) -> Nearest {
+    pub(super) fn body_nearest(
+        &self,
+        i: usize,
+        pose: &Pose,
+        aabb: &Aabb,
+        printed: &PrintedSet,
+    ) -> Nearest {
         let b = &self.bodies().bodies[i];
         let mut best = Nearest {
             contact: Contact {
@@ -157,12 +175,18 @@ impl CollisionChecker {
             let d = match &b.shape {
                 BodyShape::Capsule(c) => {
                     let w = c.transform_by(pose);
-                    let s = segment_segment_distance_sq(w.segment.a, w.segment.b, bar.segment.a, bar.segment.b)
-                        .sqrt();
+                    let s = segment_segment_distance_sq(
+                        w.segment.a,
+                        w.segment.b,
+                        bar.segment.a,
+                        bar.segment.b,
+                    )
+                    .sqrt();
                     (s - w.radius - bar.radius).max(0.0)
                 }
                 BodyShape::Shape(s) => {
-                    let (cpose, capsule) = elements.canonical[e].as_ref().expect("leaves have bodies");
+                    let (cpose, capsule) =
+                        elements.canonical[e].as_ref().expect("leaves have bodies");
                     parry3d::query::distance(pose, s.as_ref(), cpose, capsule)
                         .map(|d| d.distance.max(0.0))
                         .unwrap_or(0.0)
@@ -260,7 +284,12 @@ impl CollisionChecker {
                     continue;
                 };
                 let required = group.required_mm(self);
-                if !matters(&out, aabb_gap_mm(a, b), required, link_rates[la] + link_rates[lb]) {
+                if !matters(
+                    &out,
+                    aabb_gap_mm(a, b),
+                    required,
+                    link_rates[la] + link_rates[lb],
+                ) {
                     continue;
                 }
                 for &(i, j) in &group.pairs {
@@ -270,15 +299,7 @@ impl CollisionChecker {
                     }
                     let d = body_body_mm(&bodies[i], &poses[i], &bodies[j], &poses[j])
                         .min(DISTANCE_CAP_MM);
-                    let n = Nearest {
-                        contact: Contact {
-                            link: bodies[i].link,
-                            obstacle: Obstacle::Link(bodies[j].link),
-                        },
-                        distance_mm: d,
-                        required_mm: required,
-                        tip: false,
-                    };
+                    let n = Nearest::self_pair(bodies, i, j, d, required);
                     if take(&mut out, n, rate) {
                         return out;
                     }

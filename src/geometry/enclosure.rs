@@ -172,7 +172,13 @@ pub fn check_enclosure(model: &Robot, reference: &Robot, exempt_radius_m: f64) -
         }
         let solids: Vec<Solid> = model
             .link_index(&link.name)
-            .map(|m| model.links[m].collision.iter().filter_map(Solid::of).collect())
+            .map(|m| {
+                model.links[m]
+                    .collision
+                    .iter()
+                    .filter_map(Solid::of)
+                    .collect()
+            })
             .unwrap_or_default();
         if solids.is_empty() {
             report.missing_links.push(link.name.clone());

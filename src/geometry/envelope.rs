@@ -49,12 +49,10 @@ impl Default for EnvelopeSettings {
 /// 2.5 mm to 40 mm and 5 mm to 100 mm, where the hotend widens as a cone
 /// that the structure's nearby bars pass close to.
 const TIP_CUTS_M: [f64; 46] = [
-    0.0005, 0.0010, 0.0015, 0.0020, 0.0025, 0.0030, 0.0035, 0.0040,
-    0.0045, 0.0050, 0.0055, 0.0060, 0.0070, 0.0080, 0.0090, 0.0100,
-    0.0110, 0.0120, 0.0130, 0.0140, 0.0150, 0.0160, 0.0170, 0.0180,
-    0.0190, 0.0200, 0.0225, 0.0250, 0.0275, 0.0300, 0.0325, 0.0350,
-    0.0375, 0.0400, 0.0450, 0.0500, 0.0550, 0.0600, 0.0650, 0.0700,
-    0.0750, 0.0800, 0.0850, 0.0900, 0.0950, 0.1000,
+    0.0005, 0.0010, 0.0015, 0.0020, 0.0025, 0.0030, 0.0035, 0.0040, 0.0045, 0.0050, 0.0055, 0.0060,
+    0.0070, 0.0080, 0.0090, 0.0100, 0.0110, 0.0120, 0.0130, 0.0140, 0.0150, 0.0160, 0.0170, 0.0180,
+    0.0190, 0.0200, 0.0225, 0.0250, 0.0275, 0.0300, 0.0325, 0.0350, 0.0375, 0.0400, 0.0450, 0.0500,
+    0.0550, 0.0600, 0.0650, 0.0700, 0.0750, 0.0800, 0.0850, 0.0900, 0.0950, 0.1000,
 ];
 
 /// Where a slab may be split, as a share of its thickness.
@@ -76,7 +74,10 @@ struct Hull {
 
 impl Hull {
     fn of(points_m: &[Vector3<f64>]) -> Option<Hull> {
-        let pts: Vec<_> = points_m.iter().map(|p| convert::vector((*p).into())).collect();
+        let pts: Vec<_> = points_m
+            .iter()
+            .map(|p| convert::vector((*p).into()))
+            .collect();
         let h = ConvexPolyhedron::from_convex_hull(&pts)?;
         let points = h
             .points()

@@ -233,7 +233,15 @@ pub fn validate_plan(
     check_motion_order(plan, &mut out);
     check_continuity(&paths, &robot, settings, &mut out);
     check_extrusion_geometry(plan, problem, &paths, &robot, settings, &mut out);
-    check_collisions(plan, problem, &paths, robot, settings, &mut out, &mut summary);
+    check_collisions(
+        plan,
+        problem,
+        &paths,
+        robot,
+        settings,
+        &mut out,
+        &mut summary,
+    );
     (out, summary)
 }
 
@@ -588,7 +596,8 @@ fn note_clearance(
         obstacle,
         nozzle_tip,
     };
-    let closer = |slot: &Option<ClearanceAt>| slot.as_ref().is_none_or(|s| at.distance_mm < s.distance_mm);
+    let closer =
+        |slot: &Option<ClearanceAt>| slot.as_ref().is_none_or(|s| at.distance_mm < s.distance_mm);
     if nozzle_tip {
         if closer(&summary.min_tip_clearance) {
             summary.min_tip_clearance = Some(at);

@@ -20,7 +20,7 @@ use crate::search::{Algorithm, EvaluatorStats, Joints, PlanRequest};
 use crate::search::{Direction, Job, Outcome, RobotEvaluatorStats, Task, TaskOutcome, TransitJob};
 
 /// Bumped whenever a message changes shape; peers with another version refuse each other.
-pub const PROTOCOL_VERSION: u16 = 2;
+pub const PROTOCOL_VERSION: u16 = 3;
 
 /// Largest encoded message accepted, in bytes (a long transit path is
 /// ~100 KB; anything near this is corrupt).

@@ -142,7 +142,7 @@ pub struct Robot {
     ik: OpwSolver,
 }
 
-/// The project's own KUKA KR6 R900 + extruder description (primitive collision shapes).
+/// The project's own KUKA KR6 R900 + extruder description (boxes and cylinders enclosing the reference meshes, see `filament robot envelope`).
 pub const DEFAULT_URDF: &str = include_str!("../../configs/filament_kr6_r900_extruder.urdf");
 /// Its SRDF: disabled self-collision pairs and the initial configuration.
 pub const DEFAULT_SRDF: &str = include_str!("../../configs/filament_kr6_r900_extruder.srdf");
@@ -152,12 +152,14 @@ pub const DEFAULT_SRDF: &str = include_str!("../../configs/filament_kr6_r900_ext
 pub fn urdf_sha256(urdf: Option<&Path>) -> Option<String> {
     match urdf {
         None => Some(crate::problem::sha256_hex(DEFAULT_URDF.as_bytes())),
-        Some(p) => std::fs::read(p).ok().map(|b| crate::problem::sha256_hex(&b)),
+        Some(p) => std::fs::read(p)
+            .ok()
+            .map(|b| crate::problem::sha256_hex(&b)),
     }
 }
 
 impl Robot {
-    /// The embedded default robot (primitive collision shapes).
+    /// The embedded default robot (boxes and cylinders enclosing the reference meshes).
     pub fn default_robot() -> Result<Robot, RobotError> {
         Robot::from_urdf_str(
             DEFAULT_URDF,

@@ -13,7 +13,11 @@ fn origin_attrs(o: &Isometry3<f64>) -> String {
     let angle = |v: f64| {
         let s = format!("{:.12}", v);
         let s = s.trim_end_matches('0').trim_end_matches('.');
-        if s == "-0" { "0".to_string() } else { s.to_string() }
+        if s == "-0" {
+            "0".to_string()
+        } else {
+            s.to_string()
+        }
     };
     format!(
         "xyz=\"{} {} {}\" rpy=\"{} {} {}\"",
@@ -42,7 +46,11 @@ impl Robot {
     /// primitives (`None` if a link still has a mesh), `header` as a comment.
     pub fn to_urdf_string(&self, header: &str) -> Option<String> {
         let mut s = String::new();
-        let _ = writeln!(s, "<?xml version=\"1.0\"?>\n<!--\n{}\n-->", header.trim_end());
+        let _ = writeln!(
+            s,
+            "<?xml version=\"1.0\"?>\n<!--\n{}\n-->",
+            header.trim_end()
+        );
         let _ = writeln!(s, "<robot name=\"{}\">", self.name);
         for link in &self.links {
             if link.collision.is_empty() {

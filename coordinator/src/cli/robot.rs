@@ -95,7 +95,10 @@ fn envelope(a: EnvelopeArgs) -> anyhow::Result<ExitCode> {
 
 fn encloses(a: EnclosesArgs) -> anyhow::Result<ExitCode> {
     if !(a.exempt_tip_mm >= 0.0 && a.exempt_tip_mm.is_finite()) {
-        anyhow::bail!("--exempt-tip-mm: must be a number ≥ 0, got {}", a.exempt_tip_mm);
+        anyhow::bail!(
+            "--exempt-tip-mm: must be a number ≥ 0, got {}",
+            a.exempt_tip_mm
+        );
     }
     let reference = Robot::from_urdf_file(&a.reference, None)?;
     let model = match &a.model {

@@ -89,21 +89,30 @@ fn plan_problem(
 }
 
 fn parse_method(text: &str) -> Result<CheckMethod, String> {
-    text.parse().map_err(|_| {
-        format!("`{text}` is not a check method (conservative-advancement, sampled)")
-    })
+    text.parse()
+        .map_err(|_| format!("`{text}` is not a check method (conservative-advancement, sampled)"))
 }
 
 /// The robot to validate with, and a note when it is not the model the
 /// planner checked the plan against.
 fn plan_robot(plan: &PlanFile, a: &ValidateArgs) -> anyhow::Result<(Robot, Option<String>)> {
     let (robot, urdf) = match (&a.robot, &plan.robot.urdf) {
-        (Some(p), _) => (Robot::from_urdf_file(p, a.srdf.as_deref())?, Some(p.clone())),
-        (None, Some(p)) => (Robot::from_urdf_file(Path::new(p), None)?, Some(PathBuf::from(p))),
+        (Some(p), _) => (
+            Robot::from_urdf_file(p, a.srdf.as_deref())?,
+            Some(p.clone()),
+        ),
+        (None, Some(p)) => (
+            Robot::from_urdf_file(Path::new(p), None)?,
+            Some(PathBuf::from(p)),
+        ),
         (None, None) => (Robot::default_robot()?, None),
     };
     let sha = filament::robot::urdf_sha256(urdf.as_deref());
-    let planned_with = plan.robot.urdf.as_deref().unwrap_or("the embedded default robot");
+    let planned_with = plan
+        .robot
+        .urdf
+        .as_deref()
+        .unwrap_or("the embedded default robot");
     let note = match (&plan.robot.urdf_sha256, &sha) {
         (Some(planned), Some(now)) if planned != now => Some(format!(
             "note: checking against {} (SHA-256 {}), another model than the planner used ({planned_with}, SHA-256 {})",
