@@ -15,9 +15,7 @@ use nalgebra::Isometry3;
 use parry3d::bounding_volume::{Aabb, BoundingVolume};
 use parry3d::math::Pose;
 
-use super::clearance::{
-    aabb_gap_mm, body_body_mm, MotionClearance, Nearest, DISTANCE_CAP_MM, MIN_SLACK_MM,
-};
+use super::clearance::{aabb_gap_mm, body_body_mm, MotionClearance, Nearest, DISTANCE_CAP_MM};
 use super::collision::CollisionChecker;
 use super::convert;
 use crate::problem::PrintedSet;
@@ -167,7 +165,7 @@ impl<'a> Certifier<'a> {
             }
             let (pose, aabb) = pose_of(i, &self.links);
             let n = checker.body_nearest(i, &pose, &aabb, self.printed);
-            let slack = n.distance_mm - n.required_mm - MIN_SLACK_MM;
+            let slack = n.distance_mm - n.required_mm - checker.settings().min_slack_mm;
             if slack < 0.0 {
                 return Err(n);
             }
@@ -218,13 +216,13 @@ impl<'a> Certifier<'a> {
                     }
                 }
                 if let Some(n) = nearest {
-                    if n.distance_mm - required < MIN_SLACK_MM {
+                    if n.distance_mm - required < checker.settings().min_slack_mm {
                         return Err(n);
                     }
                     self.note(at, n);
                 }
             }
-            let slack = lowest - required - MIN_SLACK_MM;
+            let slack = lowest - required - checker.settings().min_slack_mm;
             self.group_budget[g] = (slack, slack);
         }
         Ok(())

@@ -30,7 +30,14 @@ pub const DISTANCE_CAP_MM: f32 = 60.0;
 
 /// A body's slack below this is a contact (millimetres): conservative
 /// advancement would otherwise creep towards a grazing obstacle forever.
+/// This is the validator's threshold.
 pub const MIN_SLACK_MM: f32 = 0.01;
+
+/// The planner's threshold (millimetres), larger than the validator's by
+/// more than GJK's error on millimetre distances, so that a motion the
+/// planner proved clear is never measured as touching by the validator at
+/// another configuration.
+pub const PLANNER_MIN_SLACK_MM: f32 = 0.05;
 
 /// The nearest obstacle of one robot link at one configuration.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -237,7 +244,7 @@ impl CollisionChecker {
             // Folds one measurement in; true when it breaks the clearance.
             let take = |out: &mut Survey, n: Nearest, rate: f32| -> bool {
                 let slack = n.slack_mm();
-                if slack < MIN_SLACK_MM {
+                if slack < self.settings().min_slack_mm {
                     out.hit = Some(n);
                     return true;
                 }
@@ -276,7 +283,7 @@ impl CollisionChecker {
                 }
                 let nearer = out.nearest[0].is_none_or(|m| lower < m.distance_mm);
                 let limits = rate > 0.0 && ((lower - required) as f64) < out.step * rate as f64;
-                nearer || limits || lower - required < MIN_SLACK_MM
+                nearer || limits || lower - required < self.settings().min_slack_mm
             };
             for group in &self.bodies().self_groups {
                 let (la, lb) = group.links;

@@ -10,6 +10,7 @@ use parry3d::bounding_volume::{Aabb, BoundingVolume};
 use parry3d::math::Pose;
 use parry3d::shape::Capsule;
 
+use super::clearance::PLANNER_MIN_SLACK_MM;
 use super::convert;
 use super::element_bodies::ElementBodies;
 use super::robot_bodies::{BodyShape, RobotBodies};
@@ -56,6 +57,10 @@ pub struct CollisionSettings {
     /// distance of the TCP (metres). Default 1 cm, the length element bodies
     /// are shortened by at each node.
     pub tip_zone_m: f64,
+    /// A slack (distance minus the required clearance) below this is a
+    /// contact, millimetres: [`PLANNER_MIN_SLACK_MM`] when planning,
+    /// [`super::MIN_SLACK_MM`] when validating.
+    pub min_slack_mm: f32,
 }
 
 /// How a motion between two configurations is checked.
@@ -93,6 +98,7 @@ impl Default for CollisionSettings {
             method: CheckMethod::ConservativeAdvancement,
             clearance_m: DEFAULT_CLEARANCE_M,
             tip_zone_m: 0.01,
+            min_slack_mm: PLANNER_MIN_SLACK_MM,
         }
     }
 }
@@ -227,7 +233,7 @@ impl CollisionChecker {
             // Touching is not enough to fail: nearer than the clearance is.
             return self
                 .nearest(q, printed)
-                .filter(|n| n.distance_mm - n.required_mm < super::clearance::MIN_SLACK_MM)
+                .filter(|n| n.distance_mm - n.required_mm < self.settings.min_slack_mm)
                 .map(|n| n.contact);
         }
         SCRATCH.with(|s| {

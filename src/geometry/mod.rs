@@ -17,7 +17,9 @@ mod robot_bodies;
 mod segment_distance;
 
 pub use certifier::Certifier;
-pub use clearance::{MotionClearance, Nearest, DISTANCE_CAP_MM, MIN_SLACK_MM};
+pub use clearance::{
+    MotionClearance, Nearest, DISTANCE_CAP_MM, MIN_SLACK_MM, PLANNER_MIN_SLACK_MM,
+};
 pub use collision::{
     CheckMethod, CollisionChecker, CollisionSettings, Contact, Obstacle, DEFAULT_CLEARANCE_M,
 };

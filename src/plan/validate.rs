@@ -495,6 +495,7 @@ fn check_collisions(
             method: settings.method,
             clearance_m,
             tip_zone_m: plan.settings.tip_zone_m,
+            min_slack_mm: MIN_SLACK_MM,
         },
     ) {
         Ok(c) => c,
