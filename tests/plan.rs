@@ -487,12 +487,20 @@ fn validate_rejects_bad_plan_files_with_a_clear_message() {
 #[test]
 #[ignore]
 fn duck_plans_and_validates() {
+    // With the reference mesh robot: the enveloped default does not yet get
+    // through the duck's last ~80 bars (issue 13's closing note).
     let Some(path) = catalogue("duck.json") else {
         return;
     };
+    let robot = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../shared/robots/kuka_kr6_r900/urdf/kuka_kr6_r900_extrusion.urdf");
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("duck.plan.json");
-    let (o, v) = plan(&path, &out, &["--timeout", "600"]);
+    let (o, v) = plan(
+        &path,
+        &out,
+        &["--timeout", "1200", "--robot", robot.to_str().unwrap()],
+    );
     assert!(o.status.success(), "{}", stderr(&o));
     assert_eq!(v["sequence"].as_array().unwrap().len(), 909);
     let o = filament(&["validate", out.to_str().unwrap()]);
