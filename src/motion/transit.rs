@@ -1,6 +1,7 @@
 //! PLANMOTION(q, q', P; i): RRT-Connect in joint space, then shortcut
-//! smoothing. Edges are checked at the collision model's per-joint
-//! resolution against P, the floor and the robot itself.
+//! smoothing. Every edge is checked by the collision model's motion check
+//! (proven clear by conservative advancement by default) against P, the
+//! floor and the robot itself.
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
