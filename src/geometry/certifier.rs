@@ -40,6 +40,11 @@ pub struct Certifier<'a> {
     /// Per self-pair group: the same.
     group_budget: Vec<(f32, f32)>,
     links: Vec<Isometry3<f64>>,
+    /// How fast (mm per unit of the segment's parameter) each body, link
+    /// and group closes in on the current segment; kept to reuse.
+    rates: Vec<f32>,
+    link_rates: Vec<f32>,
+    group_rates: Vec<f32>,
     /// What was met: nearest obstacles, and measurement rounds in `steps`.
     pub clearance: MotionClearance,
     /// Waypoints reached (the start is 0).
@@ -63,24 +68,14 @@ impl<'a> Certifier<'a> {
             budget: vec![(0.0, 0.0); n_bodies],
             group_budget: vec![(0.0, 0.0); n_groups],
             links: Vec::new(),
+            rates: Vec::with_capacity(n_bodies),
+            link_rates: Vec::new(),
+            group_rates: Vec::with_capacity(n_groups),
             clearance: MotionClearance::default(),
             waypoint: 0,
         };
         c.measure(0.0, true)?;
         Ok(c)
-    }
-
-    /// The configuration reached.
-    pub fn at(&self) -> &Configuration {
-        &self.q
-    }
-
-    /// Goes on among another printed set (the element just extruded is now
-    /// an obstacle): everything is measured again at the current configuration.
-    pub fn switch_printed(&mut self, printed: &'a PrintedSet) -> Result<(), Nearest> {
-        self.printed = printed;
-        let t = if self.waypoint == 0 { 0.0 } else { 1.0 };
-        self.measure(t, true)
     }
 
     /// Advances along the straight joint-space segment to `b`: `Err` with
@@ -91,43 +86,67 @@ impl<'a> Certifier<'a> {
         for k in 0..DOF {
             dq[k] = b[k] - a[k];
         }
-        let levers = self.checker.levers_mm();
-        let rates: Vec<f32> = levers
-            .iter()
-            .map(|l| (0..DOF).map(|k| l[k] * dq[k].abs() as f32).sum())
-            .collect();
-        let bodies = &self.checker.bodies().bodies;
-        let mut link_rates = vec![0.0f32; self.checker.robot().links.len()];
-        for (i, body) in bodies.iter().enumerate() {
-            link_rates[body.link] = link_rates[body.link].max(rates[i]);
+        // The rate buffers are taken out while the segment runs (it measures,
+        // which borrows the certifier) and put back after.
+        let checker = self.checker;
+        let mut rates = std::mem::take(&mut self.rates);
+        let mut link_rates = std::mem::take(&mut self.link_rates);
+        let mut group_rates = std::mem::take(&mut self.group_rates);
+        rates.clear();
+        rates.extend(
+            checker
+                .levers_mm()
+                .iter()
+                .map(|l| (0..DOF).map(|k| l[k] * dq[k].abs() as f32).sum::<f32>()),
+        );
+        link_rates.clear();
+        link_rates.resize(checker.robot().links.len(), 0.0);
+        for (body, &r) in checker.bodies().bodies.iter().zip(&rates) {
+            link_rates[body.link] = link_rates[body.link].max(r);
         }
-        let group_rates: Vec<f32> = self
-            .checker
-            .bodies()
-            .self_groups
-            .iter()
-            .map(|g| link_rates[g.links.0] + link_rates[g.links.1])
-            .collect();
+        group_rates.clear();
+        group_rates.extend(
+            checker
+                .bodies()
+                .self_groups
+                .iter()
+                .map(|g| link_rates[g.links.0] + link_rates[g.links.1]),
+        );
         self.waypoint += 1;
+        let result = self.run_segment(&a, b, &dq, &rates, &group_rates);
+        (self.rates, self.link_rates, self.group_rates) = (rates, link_rates, group_rates);
+        result
+    }
+
+    /// Steps from `a` (t = 0) to `b` (t = 1) until a budget runs out,
+    /// measuring again where one does.
+    fn run_segment(
+        &mut self,
+        a: &Configuration,
+        b: &Configuration,
+        dq: &[f64; DOF],
+        rates: &[f32],
+        group_rates: &[f32],
+    ) -> Result<(), (f64, Nearest)> {
         let mut t = 0.0f64;
         loop {
             // How far (in t) until the first budget is spent.
             let mut step = 1.0 - t;
-            for (&(left, _), &r) in self.budget.iter().zip(&rates) {
+            for (&(left, _), &r) in self.budget.iter().zip(rates) {
                 if r > 0.0 {
                     step = step.min(left as f64 / r as f64);
                 }
             }
-            for (&(left, _), &r) in self.group_budget.iter().zip(&group_rates) {
+            for (&(left, _), &r) in self.group_budget.iter().zip(group_rates) {
                 if r > 0.0 {
                     step = step.min(left as f64 / r as f64);
                 }
             }
             let step = step.max(0.0);
-            for (b, &r) in self.budget.iter_mut().zip(&rates) {
+            for (b, &r) in self.budget.iter_mut().zip(rates) {
                 b.0 -= (r as f64 * step) as f32;
             }
-            for (b, &r) in self.group_budget.iter_mut().zip(&group_rates) {
+            for (b, &r) in self.group_budget.iter_mut().zip(group_rates) {
                 b.0 -= (r as f64 * step) as f32;
             }
             t += step;
@@ -231,9 +250,6 @@ impl<'a> Certifier<'a> {
     /// Keeps the nearest obstacle met (of the bodies held to the clearance,
     /// and of the tip), with the waypoint and `t` where it was.
     fn note(&mut self, (waypoint, t): (usize, f64), n: Nearest) {
-        if n.distance_mm >= DISTANCE_CAP_MM {
-            return;
-        }
         let slot = if n.tip {
             &mut self.clearance.nearest_tip
         } else {

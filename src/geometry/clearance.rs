@@ -1,28 +1,23 @@
-//! CLEARANCE and certified motions: distances from every robot body to the
-//! floor, the printed elements and the robot's other links, and
-//! conservative advancement along a straight joint-space motion.
-//!
-//! Along `a → b`, a point of body `β` moves at most
-//! `Σ_k lever[β][k] · |b_k − a_k|` per unit of the motion parameter `t`
-//! ([`super::RobotBodies::body_levers_mm`]). If `β` is `d` from the nearest
-//! obstacle at `t`, it cannot reach it (or come closer than the required
-//! clearance `c`) before `t + (d − c) / that rate`; for a pair of robot
-//! bodies both move, so their rates add. Stepping by the smallest such
-//! bound from `t = 0` to `t = 1` leaves no gap between checked
-//! configurations: every configuration of the motion is at least `c` from
-//! every obstacle, not only the sampled ones.
+//! CLEARANCE: how far each robot body is from the floor, the printed
+//! elements and the robot's other links (parry distance queries in
+//! millimetres, capped at [`DISTANCE_CAP_MM`]), and what a proven motion
+//! found. The proof itself, conservative advancement, is
+//! [`super::certifier`]: along `a → b` a point of body `β` moves at most
+//! `Σ_k lever[β][k] · |b_k − a_k|` per unit of the motion parameter, so a
+//! body `d` from its nearest obstacle cannot come closer than the required
+//! clearance `c` before `(d − c)` of that is spent.
 
-use nalgebra::Isometry3;
 use parry3d::bounding_volume::{Aabb, BoundingVolume};
 use parry3d::math::{Pose, Vector};
 use parry3d::shape::Shape;
 
+use super::certifier::Certifier;
 use super::collision::{CollisionChecker, Contact, Obstacle};
 use super::convert;
 use super::robot_bodies::{Body, BodyShape};
 use super::segment_distance::segment_segment_distance_sq;
 use crate::problem::PrintedSet;
-use crate::robot::{Configuration, DOF};
+use crate::robot::Configuration;
 
 /// Obstacles farther than this from a body are not measured exactly
 /// (millimetres): the body is known to be at least this far from them.
@@ -69,29 +64,6 @@ impl Nearest {
     fn slack_mm(&self) -> f32 {
         self.distance_mm - self.required_mm
     }
-}
-
-/// One configuration's distances: the contact that breaks the clearance,
-/// or how far the motion may safely go and the nearest obstacles (of the
-/// bodies held to the clearance, and of the nozzle tip).
-struct Survey {
-    hit: Option<Nearest>,
-    step: f64,
-    nearest: [Option<Nearest>; 2],
-}
-
-#[derive(Default)]
-struct Scratch {
-    links: Vec<Isometry3<f64>>,
-    poses: Vec<Pose>,
-    aabbs: Vec<Aabb>,
-    rates: Vec<f32>,
-    link_aabbs: Vec<Option<Aabb>>,
-    link_rates: Vec<f32>,
-}
-
-thread_local! {
-    static SCRATCH: std::cell::RefCell<Scratch> = std::cell::RefCell::new(Scratch::default());
 }
 
 /// What a certified motion found.
@@ -208,124 +180,18 @@ impl CollisionChecker {
         best
     }
 
-    /// Every body's nearest obstacle and every checked self pair's distance
-    /// at `q`, moving along `dq`: the contact that breaks the clearance, or
-    /// the largest safe step in `t` and the nearest obstacles. Self pairs
-    /// are measured link pair by link pair, and skipped when their AABBs
-    /// are far enough apart that they can neither limit the step nor be
-    /// the nearest obstacle.
-    fn survey(&self, q: &Configuration, dq: &[f64; DOF], printed: &PrintedSet) -> Survey {
-        SCRATCH.with(|s| {
-            let mut s = s.borrow_mut();
-            let Scratch {
-                links,
-                poses,
-                aabbs,
-                rates,
-                link_aabbs,
-                link_rates,
-            } = &mut *s;
-            self.robot().link_poses_into(q, links);
-            let bodies = &self.bodies().bodies;
-            poses.clear();
-            aabbs.clear();
-            rates.clear();
-            for (b, lever) in bodies.iter().zip(self.levers_mm()) {
-                let pose = convert::pose(&(links[b.link] * b.origin));
-                aabbs.push(b.aabb(&pose));
-                poses.push(pose);
-                rates.push((0..DOF).map(|k| lever[k] * dq[k].abs() as f32).sum::<f32>());
-            }
-            let mut out = Survey {
-                hit: None,
-                step: f64::INFINITY,
-                nearest: [None, None],
-            };
-            // Folds one measurement in; true when it breaks the clearance.
-            let take = |out: &mut Survey, n: Nearest, rate: f32| -> bool {
-                let slack = n.slack_mm();
-                if slack < self.settings().min_slack_mm {
-                    out.hit = Some(n);
-                    return true;
-                }
-                if rate > 0.0 {
-                    out.step = out.step.min(slack as f64 / rate as f64);
-                }
-                let slot = &mut out.nearest[n.tip as usize];
-                if slot.is_none_or(|m| n.distance_mm < m.distance_mm) {
-                    *slot = Some(n);
-                }
-                false
-            };
-            for i in 0..bodies.len() {
-                let n = self.body_nearest(i, &poses[i], &aabbs[i], printed);
-                if take(&mut out, n, rates[i]) {
-                    return out;
-                }
-            }
-            // Link bounds for the self pairs.
-            link_aabbs.clear();
-            link_aabbs.resize(self.robot().links.len(), None);
-            link_rates.clear();
-            link_rates.resize(self.robot().links.len(), 0.0);
-            for (i, b) in bodies.iter().enumerate() {
-                let slot = &mut link_aabbs[b.link];
-                *slot = Some(match slot {
-                    Some(x) => x.merged(&aabbs[i]),
-                    None => aabbs[i],
-                });
-                link_rates[b.link] = link_rates[b.link].max(rates[i]);
-            }
-            // Whether a gap of at least `lower` can matter.
-            let matters = |out: &Survey, lower: f32, required: f32, rate: f32| -> bool {
-                if lower >= DISTANCE_CAP_MM {
-                    return false;
-                }
-                let nearer = out.nearest[0].is_none_or(|m| lower < m.distance_mm);
-                let limits = rate > 0.0 && ((lower - required) as f64) < out.step * rate as f64;
-                nearer || limits || lower - required < self.settings().min_slack_mm
-            };
-            for group in &self.bodies().self_groups {
-                let (la, lb) = group.links;
-                let (Some(a), Some(b)) = (&link_aabbs[la], &link_aabbs[lb]) else {
-                    continue;
-                };
-                let required = group.required_mm(self);
-                if !matters(
-                    &out,
-                    aabb_gap_mm(a, b),
-                    required,
-                    link_rates[la] + link_rates[lb],
-                ) {
-                    continue;
-                }
-                for &(i, j) in &group.pairs {
-                    let rate = rates[i] + rates[j];
-                    if !matters(&out, aabb_gap_mm(&aabbs[i], &aabbs[j]), required, rate) {
-                        continue;
-                    }
-                    let d = body_body_mm(&bodies[i], &poses[i], &bodies[j], &poses[j])
-                        .min(DISTANCE_CAP_MM);
-                    let n = Nearest::self_pair(bodies, i, j, d, required);
-                    if take(&mut out, n, rate) {
-                        return out;
-                    }
-                }
-            }
-            out
-        })
-    }
-
-    /// The nearest obstacle of the whole robot at `q` (the smallest slack
-    /// over bodies and self pairs).
+    /// The nearest obstacle of the whole robot at `q`: the one with the
+    /// smallest slack over bodies and self pairs (distances at least
+    /// [`DISTANCE_CAP_MM`] read as that).
     pub fn nearest(&self, q: &Configuration, printed: &PrintedSet) -> Option<Nearest> {
-        let s = self.survey(q, &[0.0; DOF], printed);
-        s.hit.or_else(|| {
-            s.nearest
+        match Certifier::start(self, q, printed) {
+            Err(n) => Some(n),
+            Ok(c) => [c.clearance.nearest, c.clearance.nearest_tip]
                 .into_iter()
                 .flatten()
-                .min_by(|a, b| a.slack_mm().total_cmp(&b.slack_mm()))
-        })
+                .map(|(_, n)| n)
+                .min_by(|a, b| a.slack_mm().total_cmp(&b.slack_mm())),
+        }
     }
 
     /// The first configuration on `a → b` (both included) closer to an

@@ -207,13 +207,10 @@ pub fn enclose_hull(
         .into_iter()
         .filter_map(|axis| {
             let mut cuts = vec![lo[axis], hi[axis]];
-            if let Some((k, tcp, sign)) = tool_axis {
-                for d in s.tip_cuts_m {
-                    let c = tcp - sign * d;
-                    if k == axis && c > lo[k] && c < hi[k] {
-                        cuts.push(c);
-                    }
-                }
+            // With a tool axis it is the only candidate.
+            if let Some((_, tcp, sign)) = tool_axis {
+                let inside = |c: &f64| *c > lo[axis] && *c < hi[axis];
+                cuts.extend(s.tip_cuts_m.iter().map(|d| tcp - sign * d).filter(inside));
             }
             split_slabs(&hull, axis, cuts, s)
         })

@@ -51,6 +51,16 @@ impl Body {
         }
     }
 
+    /// The bounding sphere in the link frame: centre and radius, metres.
+    pub fn sphere_in_link_m(&self) -> (nalgebra::Point3<f64>, f64) {
+        let c = self.local_sphere.center;
+        let local = nalgebra::Point3::new(c.x as f64, c.y as f64, c.z as f64) / convert::MM_PER_M;
+        (
+            self.origin * local,
+            self.local_sphere.radius as f64 / convert::MM_PER_M,
+        )
+    }
+
     /// Lowest world z of the body at `pose`, in millimetres, exact.
     pub fn lowest_z(&self, pose: &Pose) -> f32 {
         match &self.shape {
@@ -102,12 +112,8 @@ impl RobotBodies {
                 if b.link != nozzle {
                     return false;
                 }
-                let c = b.local_sphere.center;
-                let centre = b.origin
-                    * (nalgebra::Point3::new(c.x as f64, c.y as f64, c.z as f64)
-                        / convert::MM_PER_M);
-                (centre.coords - tcp).norm() + b.local_sphere.radius as f64 / convert::MM_PER_M
-                    <= zone_m
+                let (centre, radius_m) = b.sphere_in_link_m();
+                (centre.coords - tcp).norm() + radius_m <= zone_m
             })
             .collect()
     }
@@ -124,12 +130,8 @@ impl RobotBodies {
         self.bodies
             .iter()
             .map(|b| {
-                let c = b.local_sphere.center;
-                let centre = b.origin
-                    * (nalgebra::Point3::new(c.x as f64, c.y as f64, c.z as f64)
-                        / convert::MM_PER_M);
-                let body_reach_m =
-                    centre.coords.norm() + b.local_sphere.radius as f64 / convert::MM_PER_M;
+                let (centre, radius_m) = b.sphere_in_link_m();
+                let body_reach_m = centre.coords.norm() + radius_m;
                 let mut lever = [0.0f32; DOF];
                 // Walk from the body's link to the root; `chain_m` is the
                 // length of the joint offsets between the current link's
@@ -325,10 +327,9 @@ impl RobotBodies {
                     .iter()
                     .filter(|b| robot.is_descendant(b.link, l))
                 {
-                    let c = b.local_sphere.center;
-                    let local = nalgebra::Point3::new(c.x as f64, c.y as f64, c.z as f64) * 1e-3;
-                    let p = (links[b.link] * b.origin * local).coords - origin;
-                    let d = p.cross(&u).norm() + b.local_sphere.radius as f64 * 1e-3;
+                    let (centre, radius_m) = b.sphere_in_link_m();
+                    let p = (links[b.link] * centre).coords - origin;
+                    let d = p.cross(&u).norm() + radius_m;
                     lever[index] = lever[index].max(d);
                 }
             }

@@ -47,8 +47,7 @@ impl RobotSpec {
         self.urdf
             .as_deref()
             .map(|p| {
-                std::fs::read(p)
-                    .map(|bytes| crate::problem::sha256_hex(&bytes))
+                crate::robot::urdf_sha256(Some(p))
                     .map_err(|e| anyhow::anyhow!("{}: cannot read: {e}", p.display()))
             })
             .transpose()

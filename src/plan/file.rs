@@ -197,7 +197,7 @@ impl PlanFile {
                         .display()
                         .to_string()
                 }),
-                urdf_sha256: crate::robot::urdf_sha256(urdf),
+                urdf_sha256: crate::robot::urdf_sha256(urdf).ok(),
             },
             settings,
             complete: r.complete,

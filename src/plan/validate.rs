@@ -11,8 +11,8 @@ use serde::Serialize;
 use super::file::PlanFile;
 use super::MotionKind;
 use crate::geometry::{
-    CheckMethod, CollisionChecker, CollisionSettings, Contact, ElementBodies, ElementBodySettings,
-    Nearest, Obstacle, MIN_SLACK_MM,
+    Certifier, CheckMethod, CollisionChecker, CollisionSettings, Contact, ElementBodies,
+    ElementBodySettings, Nearest, Obstacle, MIN_SLACK_MM,
 };
 use crate::problem::PrintedSet;
 use crate::problem::Problem;
@@ -521,9 +521,12 @@ fn check_collisions(
     let mut printed = PrintedSet::empty(m);
     for (i, motion) in plan.motions.iter().enumerate() {
         let path = &paths[i];
-        for (w, q) in path.iter().enumerate() {
-            let result = match settings.method {
-                CheckMethod::Sampled => {
+        // Where the motion breaks the clearance: waypoint (or the segment
+        // ending there), what, and how near when measured.
+        let mut hits: Vec<(usize, Contact, Option<Nearest>)> = Vec::new();
+        match settings.method {
+            CheckMethod::Sampled => {
+                for (w, q) in path.iter().enumerate() {
                     let hit = if w == 0 {
                         summary.collision_checks += 1;
                         checker.collision(q, &printed)
@@ -531,44 +534,73 @@ fn check_collisions(
                         summary.collision_checks += checker.steps(&path[w - 1], q) as u64;
                         checker.segment_collision(&path[w - 1], q, &printed)
                     };
-                    hit.map(|c| (c, None))
-                }
-                CheckMethod::ConservativeAdvancement => {
-                    let from = if w == 0 { q } else { &path[w - 1] };
-                    match checker.certified_segment(from, q, &printed) {
-                        Ok(c) => {
-                            summary.collision_checks += c.steps as u64;
-                            for (_, n) in c.nearest.iter().chain(&c.nearest_tip) {
-                                note_clearance(summary, motion.kind, i, w, n, &name);
-                            }
-                            None
-                        }
-                        Err((_, n)) => {
-                            summary.collision_checks += 1;
-                            Some((n.contact, Some(n)))
-                        }
+                    if let Some(c) = hit {
+                        hits.push((w, c, None));
                     }
                 }
-            };
-            if let Some((c, nearest)) = result {
-                let (link, with) = name(&c);
-                out.push(match nearest {
-                    Some(n) if n.distance_mm >= MIN_SLACK_MM => PlanViolation::TooClose {
-                        motion: i,
-                        waypoint: w,
-                        link,
-                        with,
-                        distance_mm: n.distance_mm as f64,
-                        required_mm: n.required_mm as f64,
-                    },
-                    _ => PlanViolation::Collision {
-                        motion: i,
-                        waypoint: w,
-                        link,
-                        with,
-                    },
-                });
             }
+            CheckMethod::ConservativeAdvancement => {
+                // One proof along the motion, its budgets carried from
+                // waypoint to waypoint; after a contact it starts again from
+                // the waypoint before the next segment, so every segment is
+                // still checked.
+                let mut fold = |start: usize, c: Certifier| {
+                    summary.collision_checks += c.clearance.steps as u64;
+                    for (position, n) in c.clearance.nearest.iter().chain(&c.clearance.nearest_tip)
+                    {
+                        let waypoint = start + position.ceil() as usize;
+                        note_clearance(summary, motion.kind, i, waypoint, n, &name);
+                    }
+                };
+                let mut proof: Option<(usize, Certifier)> = None;
+                for (w, q) in path.iter().enumerate() {
+                    let step = if let Some((_, c)) = proof.as_mut() {
+                        c.advance(q).map_err(|(_, n)| n)
+                    } else {
+                        let from = w.saturating_sub(1);
+                        match Certifier::start(&checker, &path[from], &printed) {
+                            Err(n) => Err(n),
+                            Ok(mut c) => {
+                                let r = if w == 0 {
+                                    Ok(())
+                                } else {
+                                    c.advance(q).map_err(|(_, n)| n)
+                                };
+                                proof = Some((from, c));
+                                r
+                            }
+                        }
+                    };
+                    if let Err(n) = step {
+                        if let Some((start, c)) = proof.take() {
+                            fold(start, c);
+                        }
+                        hits.push((w, n.contact, Some(n)));
+                    }
+                }
+                if let Some((start, c)) = proof.take() {
+                    fold(start, c);
+                }
+            }
+        }
+        for (w, c, nearest) in hits {
+            let (link, with) = name(&c);
+            out.push(match nearest {
+                Some(n) if n.distance_mm >= MIN_SLACK_MM => PlanViolation::TooClose {
+                    motion: i,
+                    waypoint: w,
+                    link,
+                    with,
+                    distance_mm: n.distance_mm as f64,
+                    required_mm: n.required_mm as f64,
+                },
+                _ => PlanViolation::Collision {
+                    motion: i,
+                    waypoint: w,
+                    link,
+                    with,
+                },
+            });
         }
         if motion.kind == MotionKind::Extrusion {
             if let Some(e) = motion.element.filter(|&e| e < m) {

@@ -148,13 +148,11 @@ pub const DEFAULT_URDF: &str = include_str!("../../configs/filament_kr6_r900_ext
 pub const DEFAULT_SRDF: &str = include_str!("../../configs/filament_kr6_r900_extruder.srdf");
 
 /// SHA-256 (hex) of a URDF file's bytes, or of the embedded default's
-/// text for `None`; `None` if the file cannot be read.
-pub fn urdf_sha256(urdf: Option<&Path>) -> Option<String> {
+/// text for `None`.
+pub fn urdf_sha256(urdf: Option<&Path>) -> std::io::Result<String> {
     match urdf {
-        None => Some(crate::problem::sha256_hex(DEFAULT_URDF.as_bytes())),
-        Some(p) => std::fs::read(p)
-            .ok()
-            .map(|b| crate::problem::sha256_hex(&b)),
+        None => Ok(crate::problem::sha256_hex(DEFAULT_URDF.as_bytes())),
+        Some(p) => std::fs::read(p).map(|b| crate::problem::sha256_hex(&b)),
     }
 }
 

@@ -107,7 +107,7 @@ fn plan_robot(plan: &PlanFile, a: &ValidateArgs) -> anyhow::Result<(Robot, Optio
         ),
         (None, None) => (Robot::default_robot()?, None),
     };
-    let sha = filament::robot::urdf_sha256(urdf.as_deref());
+    let sha = filament::robot::urdf_sha256(urdf.as_deref()).ok();
     let planned_with = plan
         .robot
         .urdf
