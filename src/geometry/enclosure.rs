@@ -3,11 +3,8 @@
 //! the union of the model's shapes of the link with the same name.
 
 use nalgebra::{Point3, Vector3};
-use parry3d::query::PointQuery;
-use parry3d::shape::ConvexPolyhedron;
 use serde::Serialize;
 
-use super::convert;
 use crate::robot::{CollisionGeometry, Geometry, Robot};
 
 /// How far inside one link's model shapes the reference's vertices lie.
@@ -54,16 +51,14 @@ impl EnclosureReport {
 /// A model shape that can say how deep a point lies inside it.
 enum Solid {
     Analytic(CollisionGeometry),
-    Hull(nalgebra::Isometry3<f64>, ConvexPolyhedron),
+    /// The hull's face planes (outward unit normal, offset; metres).
+    Hull(nalgebra::Isometry3<f64>, Vec<(Vector3<f64>, f64)>),
 }
 
 impl Solid {
     fn of(c: &CollisionGeometry) -> Option<Solid> {
         Some(match &c.geometry {
-            Geometry::ConvexHull { points_m, .. } => {
-                let pts: Vec<_> = points_m.iter().map(|p| convert::vector(*p)).collect();
-                Solid::Hull(c.origin, ConvexPolyhedron::from_convex_hull(&pts)?)
-            }
+            Geometry::ConvexHull { points_m, .. } => Solid::Hull(c.origin, face_planes(points_m)?),
             _ => Solid::Analytic(c.clone()),
         })
     }
@@ -94,13 +89,24 @@ impl Solid {
                     Geometry::ConvexHull { .. } => unreachable!("hulls are Solid::Hull"),
                 }
             }
-            Solid::Hull(origin, hull) => {
-                let l = origin.inverse_transform_point(p);
-                let d = hull.distance_to_local_point(convert::vector(l.coords.into()), false);
-                -(d as f64) / convert::MM_PER_M
+            // Exact inside (the nearest face plane); outside, the farthest
+            // plane is a lower bound of the distance.
+            Solid::Hull(origin, planes) => {
+                let l = origin.inverse_transform_point(p).coords;
+                planes
+                    .iter()
+                    .map(|(n, h)| h - n.dot(&l))
+                    .fold(f64::INFINITY, f64::min)
             }
         }
     }
+}
+
+/// The face planes of the convex hull of `points_m` (outward unit normal
+/// and offset, metres), from the f64 hull: depths are exact.
+fn face_planes(points_m: &[[f64; 3]]) -> Option<Vec<(Vector3<f64>, f64)>> {
+    let pts: Vec<Vector3<f64>> = points_m.iter().map(|p| Vector3::from(*p)).collect();
+    Some(super::convex_hull::convex_hull(&pts)?.planes())
 }
 
 /// Points that stand for a reference shape: a mesh's vertices, a box's

@@ -10,9 +10,11 @@ mod certifier;
 mod clearance;
 mod collision;
 pub mod convert;
+pub mod convex_hull;
 mod element_bodies;
 mod enclosure;
 mod envelope;
+pub mod kdop;
 mod robot_bodies;
 mod segment_distance;
 
@@ -25,6 +27,6 @@ pub use collision::{
 };
 pub use element_bodies::{ElementBodies, ElementBodySettings};
 pub use enclosure::{check_enclosure, EnclosureReport, LinkEnclosure};
-pub use envelope::{enclose_hull, envelope_robot, EnvelopeSettings};
+pub use envelope::{enclose_hull, envelope_robot, EnvelopeSettings, KdopFit, POLYTOPE_DIR};
 pub use robot_bodies::{Body, BodyShape, RobotBodies, SelfPairGroup};
 pub use segment_distance::segment_segment_distance_sq;

@@ -180,6 +180,22 @@ impl SelfPairGroup {
     }
 }
 
+/// The collision shape of a mesh: its convex hull, computed in f64 so that
+/// every extreme vertex is kept (parry3d's f32 hull drops some of a flat,
+/// wide set's, shrinking the body), with parry3d's own hull of the kept
+/// vertices as the fallback where parry3d refuses that triangulation.
+fn collision_hull(points_m: &[[f64; 3]]) -> Option<ConvexPolyhedron> {
+    let pts: Vec<Vector3<f64>> = points_m.iter().map(|p| Vector3::from(*p)).collect();
+    let hull = super::convex_hull::convex_hull(&pts)?;
+    let mm: Vec<Vector> = hull
+        .vertices
+        .iter()
+        .map(|p| convert::vector((*p).into()))
+        .collect();
+    ConvexPolyhedron::from_convex_mesh(mm.clone(), &hull.triangles)
+        .or_else(|| ConvexPolyhedron::from_convex_hull(&mm))
+}
+
 impl RobotBodies {
     pub fn new(robot: &Robot) -> Result<Self, RobotError> {
         let mut is_static = vec![false; robot.links.len()];
@@ -228,14 +244,10 @@ impl RobotBodies {
                         BodyShape::Capsule(Capsule::new_y(0.0, convert::length(*radius_m))),
                     ),
                     Geometry::ConvexHull { mesh, points_m } => {
-                        let pts: Vec<Vector> =
-                            points_m.iter().map(|p| convert::vector(*p)).collect();
-                        let hull = ConvexPolyhedron::from_convex_hull(&pts).ok_or_else(|| {
-                            RobotError::Mesh {
-                                file: robot.source.clone(),
-                                mesh: mesh.clone(),
-                                reason: "its vertices do not span a volume (no convex hull)".into(),
-                            }
+                        let hull = collision_hull(points_m).ok_or_else(|| RobotError::Mesh {
+                            file: robot.source.clone(),
+                            mesh: mesh.clone(),
+                            reason: "its vertices do not span a volume (no convex hull)".into(),
                         })?;
                         (c.origin, BodyShape::Shape(SharedShape::new(hull)))
                     }
