@@ -499,8 +499,9 @@ fn a_bar_between_two_samples_is_caught() {
 
 #[test]
 fn a_self_collision_between_two_samples_is_caught() {
-    // Look (deterministically) for a short motion whose ends are free but
-    // whose middle folds the arm into itself.
+    // Build (deterministically) motions whose ends are free but whose middle
+    // folds the arm into itself: from a configuration in self-collision,
+    // move one joint each way until the arm is free again.
     let problem = bars(&[([-600.0, 0.0, 0.0], [-600.0, 0.0, 100.0])]);
     let c = checker(&problem, -1.0);
     let coarse = sampled_checker(&problem, 5.0, -1.0);
@@ -508,20 +509,23 @@ fn a_self_collision_between_two_samples_is_caught() {
     let empty = PrintedSet::empty(1);
     let mut rng = ChaCha8Rng::seed_from_u64(3);
     let mut found = 0;
-    for _ in 0..20_000 {
-        let mut a: Configuration = [0.0; 6];
-        for (v, l) in a.iter_mut().zip(&robot.limits) {
-            *v = rng.random_range(l.lower_rad..=l.upper_rad);
+    let free_along = |q: &Configuration, joint: usize, dir: f64| -> Option<Configuration> {
+        let mut p = *q;
+        for _ in 0..50 {
+            p[joint] += dir * 0.02;
+            if !robot.within_limits(&p) {
+                return None;
+            }
+            if c.collision(&p, &empty).is_none() {
+                return Some(p);
+            }
         }
-        let mut mid = a;
-        mid[2] += 0.3;
-        let mut b = a;
-        b[2] += 0.6;
-        if !robot.within_limits(&b)
-            || c.collision(&a, &empty).is_some()
-            || c.collision(&b, &empty).is_some()
-        {
-            continue;
+        None
+    };
+    for _ in 0..20_000 {
+        let mut mid: Configuration = [0.0; 6];
+        for (v, l) in mid.iter_mut().zip(&robot.limits) {
+            *v = rng.random_range(l.lower_rad..=l.upper_rad);
         }
         let Some(hit) = c.collision(&mid, &empty) else {
             continue;
@@ -529,6 +533,11 @@ fn a_self_collision_between_two_samples_is_caught() {
         if !matches!(hit.obstacle, Obstacle::Link(_)) {
             continue;
         }
+        let joint = rng.random_range(0..6);
+        let (Some(a), Some(b)) = (free_along(&mid, joint, -1.0), free_along(&mid, joint, 1.0))
+        else {
+            continue;
+        };
         assert_eq!(coarse.segment_collision(&a, &b, &empty), None, "ends only");
         let (_, n) = c
             .certified_segment(&a, &b, &empty)

@@ -2,7 +2,7 @@
 
 use std::path::{Path, PathBuf};
 
-use filament::robot::{Configuration, Robot, RobotError, DOF};
+use filament::robot::{Configuration, MeshSource, Robot, RobotError, DOF};
 use nalgebra::Isometry3;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -144,23 +144,26 @@ fn unreachable_pose_has_no_solution() {
         .is_none());
 }
 
-/// The first `<geometry><box …/></geometry>` of a URDF text.
-fn first_box_geometry(urdf: &str) -> String {
-    let start = urdf.find("<geometry><box size=").expect("a box");
+/// The first `<geometry>…</geometry>` of a URDF text.
+fn first_geometry(urdf: &str) -> String {
+    let start = urdf.find("<geometry>").expect("a geometry");
     let end = start + urdf[start..].find("</geometry>").unwrap() + "</geometry>".len();
     urdf[start..end].to_string()
 }
 
+/// The default's meshes (its K-DOPs), for URDF texts derived from it.
+const EMBEDDED: MeshSource = MeshSource::Embedded(filament::robot::DEFAULT_MESHES);
+
 fn load_str(urdf: &str) -> Result<Robot, RobotError> {
-    Robot::from_urdf_str(urdf, Path::new("bad.urdf"), None, None, "eef_tcp_frame")
+    Robot::from_urdf_parts(urdf, Path::new("bad.urdf"), EMBEDDED, None, "eef_tcp_frame")
 }
 
 #[test]
 fn bad_urdfs_are_errors_naming_the_problem() {
     let good = filament::robot::DEFAULT_URDF;
-    let first_box = first_box_geometry(good);
-    // The box's first size made negative.
-    let negative_box = first_box.replacen("<box size=\"", "<box size=\"-", 1);
+    let first_box = first_geometry(good);
+    // A box with a negative size in its place.
+    let negative_box = "<geometry><box size=\"-0.1 0.1 0.1\"/></geometry>";
     let cases: Vec<(String, &str)> = vec![
         ("<robot name=\"x\"><link".to_string(), "not a valid URDF"),
         (good.replace("eef_tcp_frame", "nozzle"), "no TCP link"),
@@ -172,7 +175,7 @@ fn bad_urdfs_are_errors_naming_the_problem() {
             good.replace("<axis xyz=\"0 1 0\"/>\n    <limit lower=\"-2.09439510239\" upper=\"2.72271363311\"", "<axis xyz=\"0 0 1\"/>\n    <limit lower=\"-2.09439510239\" upper=\"2.72271363311\""),
             "OPW",
         ),
-        (good.replacen(&first_box, &negative_box, 1), "positive"),
+        (good.replacen(&first_box, negative_box, 1), "positive"),
         (good.replace("lower=\"-1.57\" upper=\"1.57\"", "lower=\"1.57\" upper=\"-1.57\""), "lower < upper"),
         (
             good.replacen(&first_box, "<geometry><mesh filename=\"x.stl\"/></geometry>", 1),
@@ -191,7 +194,7 @@ fn missing_mesh_file_is_reported() {
     let dir = tempfile::tempdir().unwrap();
     let good = filament::robot::DEFAULT_URDF;
     let text = good.replacen(
-        &first_box_geometry(good),
+        &first_geometry(good),
         "<geometry><mesh filename=\"meshes/link_1.stl\"/></geometry>",
         1,
     );
@@ -212,10 +215,10 @@ fn srdf_initial_state_and_errors() {
         "<joint name=\"robot_joint_a2\" value=\"-0.7853981633974483\"/>",
         "<joint name=\"robot_joint_a2\" value=\"-0.5\"/>",
     );
-    let r = Robot::from_urdf_str(
+    let r = Robot::from_urdf_parts(
         urdf,
         label,
-        None,
+        EMBEDDED,
         Some((&srdf, Path::new("r.srdf"))),
         "eef_tcp_frame",
     )
@@ -232,10 +235,10 @@ fn srdf_initial_state_and_errors() {
         (malformed, "SRDF"),
         (out_of_limits.as_str(), "outside the limits"),
     ] {
-        let err = Robot::from_urdf_str(
+        let err = Robot::from_urdf_parts(
             urdf,
             label,
-            None,
+            EMBEDDED,
             Some((text, Path::new("r.srdf"))),
             "eef_tcp_frame",
         )

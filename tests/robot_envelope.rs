@@ -20,6 +20,38 @@ fn reference_urdf() -> Option<PathBuf> {
     }
 }
 
+/// Scales every body about its centre (its vertices' mean, or its origin).
+fn shrink(bodies: &mut [filament::robot::CollisionGeometry], factor: f64) {
+    for c in bodies {
+        match &mut c.geometry {
+            Geometry::ConvexHull { points_m, .. } => {
+                let n = points_m.len() as f64;
+                let centre = points_m.iter().fold([0.0; 3], |a, p| {
+                    [a[0] + p[0] / n, a[1] + p[1] / n, a[2] + p[2] / n]
+                });
+                for p in points_m.iter_mut() {
+                    for k in 0..3 {
+                        p[k] = centre[k] + (p[k] - centre[k]) * factor;
+                    }
+                }
+            }
+            Geometry::Box { half_extents_m } => {
+                for h in half_extents_m.iter_mut() {
+                    *h *= factor;
+                }
+            }
+            Geometry::Cylinder {
+                radius_m,
+                half_length_m,
+            } => {
+                *radius_m *= factor;
+                *half_length_m *= factor;
+            }
+            _ => {}
+        }
+    }
+}
+
 #[test]
 fn the_default_robot_encloses_every_reference_mesh_vertex() {
     let Some(urdf) = reference_urdf() else { return };
@@ -50,20 +82,9 @@ fn a_description_with_a_body_too_small_is_not_an_envelope() {
     let Some(urdf) = reference_urdf() else { return };
     let reference = Robot::from_urdf_file(&urdf, None).unwrap();
     let mut model = Robot::default_robot().unwrap();
-    // Shrink the upper arm's largest box by 5 mm a side.
+    // Shrink the upper arm's bodies by a tenth about their centres.
     let l2 = model.link_index("robot_link_2").unwrap();
-    let biggest = model.links[l2]
-        .collision
-        .iter_mut()
-        .filter_map(|c| match &mut c.geometry {
-            Geometry::Box { half_extents_m } => Some(half_extents_m),
-            _ => None,
-        })
-        .max_by(|a, b| (a[0] * a[1] * a[2]).total_cmp(&(b[0] * b[1] * b[2])))
-        .expect("a box");
-    for h in biggest.iter_mut() {
-        *h -= 0.005;
-    }
+    shrink(&mut model.links[l2].collision, 0.9);
     let report = check_enclosure(&model, &reference, 0.0);
     assert!(!report.holds());
     let l = report
@@ -96,16 +117,19 @@ fn a_fitted_envelope_encloses_its_reference_and_round_trips_through_urdf() {
         "{}",
         report.min_margin_m()
     );
-    // Written and read back, it is the same model.
-    let text = env.to_urdf_string("test").unwrap();
-    let back = Robot::from_urdf_str(
-        &text,
-        Path::new("test:env.urdf"),
-        None,
-        None,
-        "eef_tcp_frame",
-    )
-    .unwrap();
+    // Written and read back (the URDF with its K-DOPs' STL files beside
+    // it), it is the same model.
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("env.urdf");
+    std::fs::write(&path, env.to_urdf_string("test")).unwrap();
+    let files = env.hull_stl_files().unwrap();
+    assert!(files.len() > 10, "{} K-DOPs", files.len());
+    for (name, bytes) in &files {
+        let p = dir.path().join(name);
+        std::fs::create_dir_all(p.parent().unwrap()).unwrap();
+        std::fs::write(p, bytes).unwrap();
+    }
+    let back = Robot::from_urdf_file(&path, None).unwrap();
     assert_eq!(back.joint_names, reference.joint_names);
     assert_eq!(back.limits, reference.limits);
     let again = check_enclosure(&back, &reference, 0.0);
@@ -117,18 +141,17 @@ fn the_cli_reports_an_enclosure_that_fails_naming_the_link() {
     let Some(urdf) = reference_urdf() else { return };
     let dir = tempfile::tempdir().unwrap();
     let slim = dir.path().join("slim.urdf");
-    // The default with every box 20 mm thinner.
+    // The default with every body a tenth smaller.
     let mut robot = Robot::default_robot().unwrap();
     for l in &mut robot.links {
-        for c in &mut l.collision {
-            if let Geometry::Box { half_extents_m } = &mut c.geometry {
-                for h in half_extents_m.iter_mut() {
-                    *h = (*h - 0.01).max(0.001);
-                }
-            }
-        }
+        shrink(&mut l.collision, 0.9);
     }
-    std::fs::write(&slim, robot.to_urdf_string("slim").unwrap()).unwrap();
+    std::fs::write(&slim, robot.to_urdf_string("slim")).unwrap();
+    for (name, bytes) in robot.hull_stl_files().unwrap() {
+        let p = dir.path().join(name);
+        std::fs::create_dir_all(p.parent().unwrap()).unwrap();
+        std::fs::write(p, bytes).unwrap();
+    }
     let o = common::filament(&[
         "robot",
         "encloses",
@@ -168,7 +191,15 @@ fn the_default_robot_is_what_robot_envelope_writes_for_the_reference() {
     let Some(urdf) = reference_urdf() else { return };
     let reference = Robot::from_urdf_file(&urdf, None).unwrap();
     let env = envelope_robot(&reference, &EnvelopeSettings::default()).unwrap();
-    let written = env.to_urdf_string("x").unwrap();
+    let written = env.to_urdf_string("x");
     let body = |t: &str| t[t.find("<robot name").unwrap()..].to_string();
     assert_eq!(body(&written), body(filament::robot::DEFAULT_URDF));
+    let mut files = env.hull_stl_files().unwrap();
+    files.sort();
+    let embedded = filament::robot::DEFAULT_MESHES;
+    assert_eq!(files.len(), embedded.len());
+    for ((name, bytes), (e_name, e_bytes)) in files.iter().zip(embedded) {
+        assert_eq!(name, e_name);
+        assert!(bytes == e_bytes, "{name} differs from configs/{name}");
+    }
 }

@@ -1,18 +1,23 @@
 //! ENVELOPE: primitive shapes that enclose a robot's collision meshes.
 //!
 //! Each mesh's convex hull (the shape the collision model uses for a mesh)
-//! is cut into slabs along the link axis it is longest on; every slab of the
-//! hull gets the smaller of an axis-aligned box and a cylinder about that
-//! axis around it, grown by a margin. The union of the slabs' bodies holds
-//! the whole hull, so a plan that is clear of the envelope is clear of the
-//! mesh model. Slabs are split where that removes the most volume, and the
-//! TCP's link is cut finely near the TCP along the tool axis, where the
-//! nozzle's taper decides which nodes can be reached.
+//! is cut into slabs along the link axis that gives the least volume; every
+//! slab of the hull gets the smaller of an axis-aligned box and a cylinder
+//! about that axis around it, grown by a margin. The union of the slabs'
+//! bodies holds the whole hull, so a plan that is clear of the envelope is
+//! clear of the mesh model. Slabs are split where that removes the most
+//! volume.
+//!
+//! The TCP's link (the hotend) is cut along the tool axis, finely near the
+//! TCP, and each slab is enclosed by a K-DOP whose planes lean with the
+//! nozzle's taper (see [`super::kdop`]): the hotend's hull widens as a cone
+//! of about 55° half-angle, which stacked cylinders follow only with a
+//! millimetre or more of excess per slab, and the excess is what decides
+//! which bars the nozzle can reach between.
 
 use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
-use parry3d::shape::ConvexPolyhedron;
 
-use super::convert;
+use super::kdop;
 use crate::robot::{CollisionGeometry, Geometry, Robot, RobotError};
 
 /// How finely the envelope follows the meshes.
@@ -30,7 +35,41 @@ pub struct EnvelopeSettings {
     /// Cuts along the tool axis at these distances behind the TCP (metres),
     /// for the mesh of the TCP's link.
     pub tip_cuts_m: &'static [f64],
+    /// The TCP link's slabs as K-DOPs (`None`: boxes and cylinders).
+    pub tip_kdop: Option<KdopFit>,
+    /// The other links' slabs as K-DOPs about the slab axis (`None`: boxes
+    /// and cylinders).
+    pub link_kdop: Option<KdopFit>,
 }
+
+/// The plane directions of the TCP link's K-DOPs: `azimuths` around the
+/// tool axis at each tilt, and the two slab planes.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct KdopFit {
+    pub azimuths: usize,
+    /// Tilts toward the tool axis (radians; positive leans toward the tip).
+    pub tilts_rad: &'static [f64],
+}
+
+/// 12 azimuths at 0° and ±45°: 38 planes.
+const LINK_KDOP: KdopFit = KdopFit {
+    azimuths: 12,
+    tilts_rad: &[
+        -std::f64::consts::FRAC_PI_4,
+        0.0,
+        std::f64::consts::FRAC_PI_4,
+    ],
+};
+
+/// 12 azimuths at 0° and ±45°: 38 planes (16 azimuths gain nothing on the duck).
+const TIP_KDOP: KdopFit = KdopFit {
+    azimuths: 12,
+    tilts_rad: &[
+        -std::f64::consts::FRAC_PI_4,
+        0.0,
+        std::f64::consts::FRAC_PI_4,
+    ],
+};
 
 impl Default for EnvelopeSettings {
     fn default() -> Self {
@@ -40,25 +79,38 @@ impl Default for EnvelopeSettings {
             split_gain: 0.95,
             min_slab_m: 0.004,
             tip_cuts_m: &TIP_CUTS_M,
+            tip_kdop: Some(TIP_KDOP),
+            link_kdop: Some(LINK_KDOP),
         }
     }
 }
 
-/// Cuts behind the TCP (metres): every 0.5 mm over the nozzle's last 6 mm,
-/// where its taper decides which nodes it reaches, every 1 mm to 20 mm,
-/// 2.5 mm to 40 mm and 5 mm to 100 mm, where the hotend widens as a cone
-/// that the structure's nearby bars pass close to.
-const TIP_CUTS_M: [f64; 46] = [
-    0.0005, 0.0010, 0.0015, 0.0020, 0.0025, 0.0030, 0.0035, 0.0040, 0.0045, 0.0050, 0.0055, 0.0060,
-    0.0070, 0.0080, 0.0090, 0.0100, 0.0110, 0.0120, 0.0130, 0.0140, 0.0150, 0.0160, 0.0170, 0.0180,
-    0.0190, 0.0200, 0.0225, 0.0250, 0.0275, 0.0300, 0.0325, 0.0350, 0.0375, 0.0400, 0.0450, 0.0500,
-    0.0550, 0.0600, 0.0650, 0.0700, 0.0750, 0.0800, 0.0850, 0.0900, 0.0950, 0.1000,
+/// Cuts behind the TCP (metres): every 0.5 mm over the nozzle's last 2 mm,
+/// where its taper decides which nodes it reaches, then 1 mm, 2 mm, … to
+/// 20 mm in 100 mm behind it. The K-DOPs' tilted planes follow the taper
+/// within each slab, so finer cuts buy little: on the duck, 47 slabs let
+/// 85 of its first 300 bars be extruded with everything else printed, these
+/// 20 let 83, at half the cost per collision check.
+const TIP_CUTS_M: [f64; 20] = [
+    0.0005, 0.0010, 0.0015, 0.0020, 0.0030, 0.0040, 0.0050, 0.0060, 0.0080, 0.0100, 0.0120, 0.0150,
+    0.0200, 0.0250, 0.0300, 0.0400, 0.0500, 0.0600, 0.0800, 0.1000,
 ];
+
+/// The folder, beside the URDF, of the K-DOP bodies' STL files.
+pub const POLYTOPE_DIR: &str = "meshes";
 
 /// Where a slab may be split, as a share of its thickness.
 const SPLIT_AT: [f64; 7] = [0.125, 0.25, 0.375, 0.5, 0.625, 0.75, 0.875];
 
-/// A slab of a hull: `[lo, hi]` along `axis` of the link frame.
+/// How a slab is enclosed.
+enum Fit {
+    /// The least-volume box (link axes) or cylinder about a link axis.
+    Primitive,
+    /// A K-DOP with these plane normals.
+    Kdop(Vec<Vector3<f64>>),
+}
+
+/// A slab of a hull: `lo ≤ p·dir ≤ hi`.
 struct Slab {
     lo: f64,
     hi: f64,
@@ -74,42 +126,33 @@ struct Hull {
 
 impl Hull {
     fn of(points_m: &[Vector3<f64>]) -> Option<Hull> {
-        let pts: Vec<_> = points_m
-            .iter()
-            .map(|p| convert::vector((*p).into()))
-            .collect();
-        let h = ConvexPolyhedron::from_convex_hull(&pts)?;
-        let points = h
-            .points()
-            .iter()
-            .map(|p| Vector3::new(p.x as f64, p.y as f64, p.z as f64) / convert::MM_PER_M)
-            .collect();
-        let edges = h
-            .edges()
-            .iter()
-            .map(|e| [e.vertices[0] as usize, e.vertices[1] as usize])
-            .collect();
-        Some(Hull { points, edges })
+        let h = super::convex_hull::convex_hull(points_m)?;
+        let edges = h.edges();
+        Some(Hull {
+            points: h.vertices,
+            edges,
+        })
     }
 
-    /// The vertices of the hull cut to `lo ≤ p[axis] ≤ hi`: hull vertices
-    /// inside, and where the hull's edges cross the two planes.
-    fn slab_points(&self, axis: usize, lo: f64, hi: f64) -> Vec<Vector3<f64>> {
+    /// The vertices of the hull cut to `lo ≤ p·dir ≤ hi` (`dir` a unit
+    /// vector): hull vertices inside, and where the hull's edges cross the
+    /// two planes.
+    fn slab_points(&self, dir: &Vector3<f64>, lo: f64, hi: f64) -> Vec<Vector3<f64>> {
         let mut out: Vec<Vector3<f64>> = self
             .points
             .iter()
-            .filter(|p| p[axis] >= lo && p[axis] <= hi)
+            .filter(|p| (lo..=hi).contains(&p.dot(dir)))
             .copied()
             .collect();
         for &[a, b] in &self.edges {
             let (pa, pb) = (self.points[a], self.points[b]);
             for plane in [lo, hi] {
-                let (da, db) = (pa[axis] - plane, pb[axis] - plane);
+                let (da, db) = (pa.dot(dir) - plane, pb.dot(dir) - plane);
                 if (da < 0.0 && db > 0.0) || (da > 0.0 && db < 0.0) {
                     let t = da / (da - db);
-                    let mut p = pa + (pb - pa) * t;
-                    p[axis] = plane;
-                    out.push(p);
+                    let p = pa + (pb - pa) * t;
+                    // Exactly on the plane, against round-off.
+                    out.push(p - dir * (p.dot(dir) - plane));
                 }
             }
         }
@@ -120,7 +163,7 @@ impl Hull {
 /// The least-volume body holding `points` (link frame): their box, or a
 /// cylinder about one of the link axes, grown by `margin`; with the volume.
 /// `None` without points.
-fn enclosing_body(points: &[Vector3<f64>], margin: f64) -> Option<(CollisionGeometry, f64)> {
+fn enclosing_primitive(points: &[Vector3<f64>], margin: f64) -> Option<(CollisionGeometry, f64)> {
     let first = points.first()?;
     let (mut lo, mut hi) = (*first, *first);
     for p in points {
@@ -168,9 +211,26 @@ fn enclosing_body(points: &[Vector3<f64>], margin: f64) -> Option<(CollisionGeom
     Some(best)
 }
 
-fn slab(hull: &Hull, axis: usize, lo: f64, hi: f64, margin: f64) -> Option<Slab> {
-    let pts = hull.slab_points(axis, lo, hi);
-    enclosing_body(&pts, margin).map(|(body, volume)| Slab {
+fn slab(hull: &Hull, dir: &Vector3<f64>, lo: f64, hi: f64, margin: f64, fit: &Fit) -> Option<Slab> {
+    let pts = hull.slab_points(dir, lo, hi);
+    let (body, volume) = match fit {
+        Fit::Primitive => enclosing_primitive(&pts, margin)?,
+        Fit::Kdop(dirs) => {
+            let k = kdop::enclosing_kdop(&pts, dirs, margin)?;
+            (
+                CollisionGeometry {
+                    origin: Isometry3::identity(),
+                    geometry: Geometry::ConvexHull {
+                        // Named by [`envelope_robot`].
+                        mesh: String::new(),
+                        points_m: k.vertices_m.iter().map(|v| (*v).into()).collect(),
+                    },
+                },
+                k.volume_m3,
+            )
+        }
+    };
+    Some(Slab {
         lo,
         hi,
         body,
@@ -179,40 +239,62 @@ fn slab(hull: &Hull, axis: usize, lo: f64, hi: f64, margin: f64) -> Option<Slab>
 }
 
 /// Bodies enclosing the convex hull of `points_m` (link frame, metres).
-/// `tip`: the TCP as (position, tool axis) in the link frame, when this is
-/// the TCP's link. `None` if the points span no volume.
+/// `tip`: the TCP as (position, unit tool axis) in the link frame, when this
+/// is the TCP's link. `None` if the points span no volume.
 pub fn enclose_hull(
     points_m: &[Vector3<f64>],
     tip: Option<(Vector3<f64>, Vector3<f64>)>,
     s: &EnvelopeSettings,
 ) -> Option<Vec<CollisionGeometry>> {
     let hull = Hull::of(points_m)?;
-    let (mut lo, mut hi) = (Vector3::repeat(f64::MAX), Vector3::repeat(f64::MIN));
-    for p in &hull.points {
-        lo = lo.inf(p);
-        hi = hi.sup(p);
-    }
-    // Along the tool axis when it is a link axis (cut near the TCP), else
-    // along whichever link axis gives the least volume.
-    let tool_axis = tip.and_then(|(tcp, z)| {
-        (0..3)
-            .find(|&k| z[k].abs() > 0.999)
-            .map(|k| (k, tcp[k], z[k].signum()))
-    });
-    let candidates: Vec<usize> = match tool_axis {
-        Some((k, _, _)) => vec![k],
-        None => vec![0, 1, 2],
+    let extent = |dir: &Vector3<f64>| {
+        hull.points
+            .iter()
+            .map(|p| p.dot(dir))
+            .fold((f64::MAX, f64::MIN), |(lo, hi), x| (lo.min(x), hi.max(x)))
     };
-    candidates
-        .into_iter()
+    // The TCP's link: along the tool axis, cut near the TCP; as K-DOPs the
+    // axis may be any direction, as primitives it must be a link axis.
+    if let Some((tcp, z)) = tip {
+        let fit = match s.tip_kdop {
+            Some(k) => Some(Fit::Kdop(kdop::directions_about(
+                z,
+                k.azimuths,
+                k.tilts_rad,
+            )?)),
+            None => (0..3).any(|k| z[k].abs() > 0.999).then_some(Fit::Primitive),
+        };
+        if let Some(fit) = fit {
+            let dir = match fit {
+                Fit::Kdop(_) => z,
+                Fit::Primitive => {
+                    let k = (0..3).find(|&k| z[k].abs() > 0.999)?;
+                    Vector3::ith(k, 1.0)
+                }
+            };
+            let (lo, hi) = extent(&dir);
+            let at_tcp = tcp.dot(&dir);
+            let sign = z.dot(&dir).signum();
+            let mut cuts = vec![lo, hi];
+            cuts.extend(
+                s.tip_cuts_m
+                    .iter()
+                    .map(|d| at_tcp - sign * d)
+                    .filter(|c| *c > lo && *c < hi),
+            );
+            return split_slabs(&hull, &dir, cuts, s, &fit)
+                .map(|slabs| slabs.into_iter().map(|s| s.body).collect());
+        }
+    }
+    (0..3)
         .filter_map(|axis| {
-            let mut cuts = vec![lo[axis], hi[axis]];
-            // With a tool axis it is the only candidate.
-            if let Some((_, tcp, sign)) = tool_axis {
-                let inside = |c: &f64| *c > lo[axis] && *c < hi[axis];
-                cuts.extend(s.tip_cuts_m.iter().map(|d| tcp - sign * d).filter(inside));
-            }
-            split_slabs(&hull, axis, cuts, s)
+            let dir = Vector3::ith(axis, 1.0);
+            let (lo, hi) = extent(&dir);
+            let fit = match s.link_kdop {
+                Some(k) => Fit::Kdop(kdop::directions_about(dir, k.azimuths, k.tilts_rad)?),
+                None => Fit::Primitive,
+            };
+            split_slabs(&hull, &dir, vec![lo, hi], s, &fit)
         })
         .min_by(|a, b| total_volume(a).total_cmp(&total_volume(b)))
         .map(|slabs| slabs.into_iter().map(|s| s.body).collect())
@@ -222,19 +304,20 @@ fn total_volume(slabs: &[Slab]) -> f64 {
     slabs.iter().map(|s| s.volume).sum()
 }
 
-/// Slabs between `cuts` along `axis`, then split where that removes the
+/// Slabs between `cuts` along `dir`, then split where that removes the
 /// most volume, up to the body budget.
 fn split_slabs(
     hull: &Hull,
-    axis: usize,
+    dir: &Vector3<f64>,
     mut cuts: Vec<f64>,
     s: &EnvelopeSettings,
+    fit: &Fit,
 ) -> Option<Vec<Slab>> {
     cuts.sort_by(f64::total_cmp);
     cuts.dedup();
     let mut slabs: Vec<Slab> = cuts
         .windows(2)
-        .filter_map(|w| slab(hull, axis, w[0], w[1], s.margin_m))
+        .filter_map(|w| slab(hull, dir, w[0], w[1], s.margin_m, fit))
         .collect();
     if slabs.is_empty() {
         return None;
@@ -250,8 +333,8 @@ fn split_slabs(
                     continue;
                 }
                 let (Some(a), Some(b)) = (
-                    slab(hull, axis, sl.lo, cut, s.margin_m),
-                    slab(hull, axis, cut, sl.hi, s.margin_m),
+                    slab(hull, dir, sl.lo, cut, s.margin_m, fit),
+                    slab(hull, dir, cut, sl.hi, s.margin_m, fit),
                 ) else {
                     continue;
                 };
@@ -297,6 +380,25 @@ pub fn envelope_robot(reference: &Robot, s: &EnvelopeSettings) -> Result<Robot, 
                     shapes.extend(bodies);
                 }
                 _ => shapes.push(c.clone()),
+            }
+        }
+        // K-DOPs are written as STL files beside the URDF: named, and with
+        // their vertices as such a file gives them back.
+        let mut n = 0;
+        for c in &mut shapes {
+            if let Geometry::ConvexHull { mesh, points_m } = &mut c.geometry {
+                if mesh.is_empty() {
+                    *mesh = format!("{POLYTOPE_DIR}/{}_{n:02}.stl", link.name);
+                    n += 1;
+                    let bytes = crate::robot::stl::hull_stl(points_m);
+                    *points_m = bytes
+                        .and_then(|b| crate::robot::stl::stl_points(&b).ok())
+                        .ok_or_else(|| RobotError::Mesh {
+                            file: reference.source.clone(),
+                            mesh: mesh.clone(),
+                            reason: "its envelope spans no volume".into(),
+                        })?;
+                }
             }
         }
         out.links[li].collision = shapes;

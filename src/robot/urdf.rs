@@ -6,7 +6,8 @@ use std::path::{Path, PathBuf};
 use nalgebra::{Isometry3, Translation3, Unit, UnitQuaternion, Vector3};
 
 use super::{
-    CollisionGeometry, Geometry, JointLimit, JointMotion, Link, LinkParent, RobotError, DOF,
+    CollisionGeometry, Geometry, JointLimit, JointMotion, Link, LinkParent, MeshSource, RobotError,
+    DOF,
 };
 
 /// The parts of a URDF the planner uses.
@@ -51,7 +52,7 @@ struct Chain {
 pub(crate) fn read_tree(
     text: &str,
     file: &Path,
-    mesh_dir: Option<&Path>,
+    meshes: MeshSource,
     tcp_name: &str,
 ) -> Result<Tree, RobotError> {
     let urdf = urdf_rs::read_from_string(text).map_err(|e| RobotError::Urdf {
@@ -73,7 +74,7 @@ pub(crate) fn read_tree(
     let links = g
         .order
         .iter()
-        .map(|&old| read_link(&urdf, file, mesh_dir, &g, &chain, old, tcp_name))
+        .map(|&old| read_link(&urdf, file, meshes, &g, &chain, old, tcp_name))
         .collect::<Result<Vec<_>, _>>()?;
     Ok(Tree {
         name: urdf.name.clone(),
@@ -239,7 +240,7 @@ fn chain_to(
 fn read_link(
     urdf: &urdf_rs::Robot,
     file: &Path,
-    mesh_dir: Option<&Path>,
+    meshes: MeshSource,
     g: &LinkGraph,
     chain: &Chain,
     old: usize,
@@ -281,7 +282,7 @@ fn read_link(
     };
     let mut collision = Vec::new();
     for c in &ul.collision {
-        let geometry = read_geometry(&c.geometry, file, &ul.name, mesh_dir)?;
+        let geometry = read_geometry(&c.geometry, file, &ul.name, meshes)?;
         collision.push(CollisionGeometry {
             origin: pose_of(&c.origin),
             geometry,
@@ -310,7 +311,7 @@ fn read_geometry(
     g: &urdf_rs::Geometry,
     file: &Path,
     link: &str,
-    mesh_dir: Option<&Path>,
+    meshes: MeshSource,
 ) -> Result<Geometry, RobotError> {
     Ok(match g {
         urdf_rs::Geometry::Box { size } => {
@@ -339,8 +340,7 @@ fn read_geometry(
             for s in scale {
                 positive(s, file, link, "mesh scale")?;
             }
-            let path = resolve_mesh(filename, file, mesh_dir)?;
-            let points_m = read_stl_points(&path, filename, file)?
+            let points_m = read_mesh_points(filename, file, meshes)?
                 .into_iter()
                 .map(|p| [p[0] * scale[0], p[1] * scale[1], p[2] * scale[2]])
                 .collect();
@@ -352,21 +352,48 @@ fn read_geometry(
     })
 }
 
-/// Resolves a mesh reference: a path relative to the URDF's directory,
-/// `file://…`, or `package://NAME/…` (NAME looked up among the directory's
-/// ancestors).
-fn resolve_mesh(
+/// The vertices of a mesh reference: an embedded file by its name, or a
+/// file (see [`resolve_mesh`]).
+fn read_mesh_points(
     filename: &str,
     file: &Path,
-    mesh_dir: Option<&Path>,
-) -> Result<PathBuf, RobotError> {
+    meshes: MeshSource,
+) -> Result<Vec<[f64; 3]>, RobotError> {
     let err = |reason: String| RobotError::Mesh {
         file: file.to_path_buf(),
         mesh: filename.to_string(),
         reason,
     };
-    let dir =
-        mesh_dir.ok_or_else(|| err("meshes are not allowed in an embedded description".into()))?;
+    let is_stl = |p: &Path| {
+        p.extension()
+            .and_then(|e| e.to_str())
+            .is_some_and(|e| e.eq_ignore_ascii_case("stl"))
+    };
+    if !is_stl(Path::new(filename)) {
+        return Err(err("only STL collision meshes are supported".into()));
+    }
+    match meshes {
+        MeshSource::None => Err(err("meshes are not allowed here".into())),
+        MeshSource::Embedded(files) => {
+            let (_, bytes) = files
+                .iter()
+                .find(|(name, _)| *name == filename)
+                .ok_or_else(|| err("not among the embedded meshes".into()))?;
+            super::stl::stl_points(bytes).map_err(err)
+        }
+        MeshSource::Dir(dir) => {
+            let path = resolve_mesh(filename, dir).map_err(err)?;
+            let bytes =
+                std::fs::read(&path).map_err(|e| err(format!("{}: {e}", path.display())))?;
+            super::stl::stl_points(&bytes).map_err(|r| err(format!("{}: {r}", path.display())))
+        }
+    }
+}
+
+/// Resolves a mesh reference: a path relative to the URDF's directory
+/// `dir`, `file://…`, or `package://NAME/…` (NAME looked up among the
+/// directory's ancestors).
+fn resolve_mesh(filename: &str, dir: &Path) -> Result<PathBuf, String> {
     let path = if let Some(rest) = filename.strip_prefix("file://") {
         PathBuf::from(rest)
     } else if let Some(rest) = filename.strip_prefix("package://") {
@@ -375,47 +402,17 @@ fn resolve_mesh(
             .ancestors()
             .find(|a| a.file_name().is_some_and(|n| n == package))
             .ok_or_else(|| {
-                err(format!(
+                format!(
                     "package `{package}` is not a directory above {}",
                     dir.display()
-                ))
+                )
             })?;
         root.join(inner)
     } else {
         dir.join(filename)
     };
     if !path.is_file() {
-        return Err(err(format!("{} does not exist", path.display())));
+        return Err(format!("{} does not exist", path.display()));
     }
     Ok(path)
-}
-
-fn read_stl_points(path: &Path, mesh: &str, file: &Path) -> Result<Vec<[f64; 3]>, RobotError> {
-    let err = |reason: String| RobotError::Mesh {
-        file: file.to_path_buf(),
-        mesh: mesh.to_string(),
-        reason,
-    };
-    let is_stl = path
-        .extension()
-        .and_then(|e| e.to_str())
-        .is_some_and(|e| e.eq_ignore_ascii_case("stl"));
-    if !is_stl {
-        return Err(err("only STL collision meshes are supported".into()));
-    }
-    let mut f = std::fs::File::open(path).map_err(|e| err(format!("{}: {e}", path.display())))?;
-    let mesh_data = stl_io::read_stl(&mut f)
-        .map_err(|e| err(format!("{}: not a readable STL: {e}", path.display())))?;
-    let points: Vec<[f64; 3]> = mesh_data
-        .vertices
-        .iter()
-        .map(|v| [v.0[0] as f64, v.0[1] as f64, v.0[2] as f64])
-        .collect();
-    if points.len() < 4 || points.iter().any(|p| p.iter().any(|c| !c.is_finite())) {
-        return Err(err(format!(
-            "{}: fewer than 4 finite vertices",
-            path.display()
-        )));
-    }
-    Ok(points)
 }

@@ -43,8 +43,9 @@ fn m(v: f64) -> String {
 
 impl Robot {
     /// URDF text of this robot: kinematics as loaded, collision shapes as
-    /// primitives (`None` if a link still has a mesh), `header` as a comment.
-    pub fn to_urdf_string(&self, header: &str) -> Option<String> {
+    /// primitives and meshes by the names they were loaded with (see
+    /// [`Robot::hull_stl_files`]), `header` as a comment.
+    pub fn to_urdf_string(&self, header: &str) -> String {
         let mut s = String::new();
         let _ = writeln!(
             s,
@@ -85,7 +86,9 @@ impl Robot {
                     Geometry::Sphere { radius_m } => {
                         format!("<sphere radius=\"{}\"/>", m(*radius_m))
                     }
-                    Geometry::ConvexHull { .. } => return None,
+                    Geometry::ConvexHull { mesh, .. } => {
+                        format!("<mesh filename=\"{mesh}\"/>")
+                    }
                 };
                 let _ = writeln!(
                     s,
@@ -127,6 +130,21 @@ impl Robot {
             }
         }
         s.push_str("</robot>\n");
-        Some(s)
+        s
+    }
+
+    /// Every convex hull shape as (its mesh name, a binary STL of its hull
+    /// in metres), in link order: written beside the URDF under those names,
+    /// they load back as the same shapes. `None` if one spans no volume.
+    pub fn hull_stl_files(&self) -> Option<Vec<(String, Vec<u8>)>> {
+        let mut out = Vec::new();
+        for link in &self.links {
+            for c in &link.collision {
+                if let Geometry::ConvexHull { mesh, points_m } = &c.geometry {
+                    out.push((mesh.clone(), super::stl::hull_stl(points_m)?));
+                }
+            }
+        }
+        Some(out)
     }
 }

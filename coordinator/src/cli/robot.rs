@@ -4,6 +4,7 @@
 use std::path::PathBuf;
 use std::process::ExitCode;
 
+use anyhow::Context;
 use clap::{Args, Subcommand};
 
 use filament::geometry::{check_enclosure, envelope_robot, EnclosureReport, EnvelopeSettings};
@@ -13,7 +14,7 @@ use super::{write_file, EXIT_NO_RESULT};
 
 #[derive(Subcommand, Debug)]
 pub enum RobotCommand {
-    /// Write a URDF whose primitive shapes enclose every collision mesh of REFERENCE.
+    /// Write a URDF (and its K-DOP bodies as STL files) whose shapes enclose every collision mesh of REFERENCE.
     Envelope(EnvelopeArgs),
     /// Check that MODEL (default: the embedded robot) encloses every collision vertex of REFERENCE.
     Encloses(EnclosesArgs),
@@ -31,7 +32,8 @@ pub struct EnvelopeArgs {
     /// At most this many bodies per mesh (≥ 1).
     #[arg(long, default_value_t = EnvelopeSettings::default().max_bodies_per_mesh)]
     max_bodies: usize,
-    /// Output URDF (default: standard output).
+    /// Output URDF; the K-DOP bodies go beside it under `meshes/` (standard
+    /// output only for an envelope without them).
     #[arg(long, short)]
     out: Option<PathBuf>,
 }
@@ -73,17 +75,34 @@ fn envelope(a: EnvelopeArgs) -> anyhow::Result<ExitCode> {
     let model = envelope_robot(&reference, &settings)?;
     let report = check_enclosure(&model, &reference, 0.0);
     let header = format!(
-        "  Written by `filament robot envelope` from {} : every collision mesh's\n  convex hull, cut into slabs, each slab enclosed by a box or cylinder grown by\n  {} mm. Kinematics as in the reference. All lengths in metres, angles in radians.\n  Smallest margin of a reference vertex inside it: {:.3} mm.",
+        "  Written by `filament robot envelope` from {} : every collision mesh's\n  convex hull, cut into slabs, each slab enclosed by a K-DOP (meshes/*.stl, the\n  planes of fixed directions pushed out to the hull) or a box or cylinder, grown\n  by {} mm. Kinematics as in the reference. All lengths in metres, angles in\n  radians. Smallest margin of a reference vertex inside it: {:.3} mm.",
         a.reference.display(),
         a.margin_mm,
         report.min_margin_m() * 1e3
     );
-    let text = model
-        .to_urdf_string(&header)
-        .ok_or_else(|| anyhow::anyhow!("the envelope still has a mesh"))?;
+    let text = model.to_urdf_string(&header);
+    let files = model
+        .hull_stl_files()
+        .ok_or_else(|| anyhow::anyhow!("an envelope body spans no volume"))?;
     match &a.out {
-        Some(p) => write_file(p, &text)?,
-        None => print!("{text}"),
+        Some(p) => {
+            write_file(p, &text)?;
+            let dir = p.parent().unwrap_or(std::path::Path::new("."));
+            for (name, bytes) in &files {
+                let path = dir.join(name);
+                if let Some(parent) = path.parent() {
+                    std::fs::create_dir_all(parent)
+                        .with_context(|| format!("{}: cannot create", parent.display()))?;
+                }
+                std::fs::write(&path, bytes)
+                    .with_context(|| format!("{}: cannot write", path.display()))?;
+            }
+        }
+        None if files.is_empty() => print!("{text}"),
+        None => anyhow::bail!(
+            "--out: the envelope has {} K-DOP bodies, written as STL files beside the URDF; give the URDF's path",
+            files.len()
+        ),
     }
     let bodies: usize = model.links.iter().map(|l| l.collision.len()).sum();
     eprintln!(

@@ -11,7 +11,7 @@ use filament::robot::Robot;
 #[derive(Args, Debug, Clone)]
 pub struct RobotArgs {
     /// Robot URDF (default: the embedded KUKA KR6 R900 + extruder with
-    /// boxes and cylinders enclosing the reference meshes). Meshes resolve relative to the file.
+    /// K-DOPs enclosing the reference meshes). Meshes resolve relative to the file.
     #[arg(long)]
     pub robot: Option<PathBuf>,
     /// SRDF with disabled collision pairs (default: found beside the URDF).
