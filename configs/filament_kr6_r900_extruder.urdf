@@ -31,7 +31,6 @@
   <link name="material_feeder_mount_point"/>
   <link name="robot_link_5">
     <collision><origin xyz="0 0 0" rpy="0 0 0"/><geometry><mesh filename="meshes/robot_link_5_00.stl"/></geometry></collision>
-    <collision><origin xyz="0 0 0" rpy="0 0 0"/><geometry><mesh filename="meshes/robot_link_5_01.stl"/></geometry></collision>
   </link>
   <link name="material_feeder_material_feeder">
     <collision><origin xyz="0 0 0" rpy="0 0 0"/><geometry><mesh filename="meshes/material_feeder_material_feeder_00.stl"/></geometry></collision>

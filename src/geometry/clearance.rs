@@ -9,7 +9,8 @@
 
 use parry3d::bounding_volume::{Aabb, BoundingVolume};
 use parry3d::math::{Pose, Vector};
-use parry3d::shape::Shape;
+use parry3d::query::details::distance_support_map_support_map;
+use parry3d::shape::Capsule;
 
 use super::certifier::Certifier;
 use super::collision::{CollisionChecker, Contact, Obstacle};
@@ -80,11 +81,13 @@ pub struct MotionClearance {
     pub steps: usize,
 }
 
-fn as_shape(s: &BodyShape) -> &dyn Shape {
-    match s {
-        BodyShape::Capsule(c) => c,
-        BodyShape::Shape(s) => s.as_ref(),
-    }
+/// The first, near search around a body (mm).
+const NEAR_SEARCH_MM: f32 = 8.0;
+
+thread_local! {
+    /// Elements near a body with a lower bound on their distance (mm).
+    static CANDIDATES: std::cell::RefCell<Vec<(f32, usize)>> =
+        const { std::cell::RefCell::new(Vec::new()) };
 }
 
 /// Distance (mm) between two bodies at their poses; 0 if they overlap.
@@ -95,9 +98,16 @@ pub(super) fn body_body_mm(a: &Body, pa: &Pose, b: &Body, pb: &Pose) -> f32 {
             .sqrt();
         return (d - wa.radius - wb.radius).max(0.0);
     }
-    parry3d::query::distance(pa, as_shape(&a.shape), pb, as_shape(&b.shape))
-        .map(|d| d.distance.max(0.0))
-        .unwrap_or(0.0)
+    distance_support_map_support_map(&pa.inv_mul(pb), a.support_map(), b.support_map()).max(0.0)
+}
+
+/// Distance (mm) from a body at `pose` to an element's capsule in its
+/// canonical frame `cpose`; 0 if they touch. GJK runs against the capsule's
+/// axis and the radius is taken off after: against the round capsule
+/// itself it converges slowly.
+pub(super) fn body_bar_mm(b: &Body, pose: &Pose, cpose: &Pose, bar: &Capsule) -> f32 {
+    let d = distance_support_map_support_map(&pose.inv_mul(cpose), b.support_map(), &bar.segment);
+    (d - bar.radius).max(0.0)
 }
 
 /// Lower bound on the distance between the contents of two AABBs (mm).
@@ -138,45 +148,68 @@ impl CollisionChecker {
         }
         let elements = self.elements();
         let (centre, radius) = b.bounding_sphere(pose);
-        let search = aabb.loosened(best.distance_mm);
-        elements.any_overlapping(&search, |e| {
-            if !printed.contains(e) {
-                return false;
+        // Near the structure the nearest bar is usually within a few
+        // millimetres: search that close first, and the whole cap only if
+        // nothing is (a bar outside the loosened bounds is farther away).
+        for reach in [NEAR_SEARCH_MM, DISTANCE_CAP_MM] {
+            if best.distance_mm <= NEAR_SEARCH_MM && reach > NEAR_SEARCH_MM {
+                break;
             }
-            let bar = elements.capsules[e].as_ref().expect("leaves have bodies");
-            let lower = segment_segment_distance_sq(centre, centre, bar.segment.a, bar.segment.b)
-                .sqrt()
-                - radius
-                - bar.radius;
-            if lower >= best.distance_mm {
-                return false;
-            }
-            let d = match &b.shape {
-                BodyShape::Capsule(c) => {
-                    let w = c.transform_by(pose);
-                    let s = segment_segment_distance_sq(
-                        w.segment.a,
-                        w.segment.b,
-                        bar.segment.a,
-                        bar.segment.b,
-                    )
-                    .sqrt();
-                    (s - w.radius - bar.radius).max(0.0)
+            let limit = reach.min(best.distance_mm);
+            let search = aabb.loosened(limit);
+            CANDIDATES.with(|c| {
+                let mut candidates = c.borrow_mut();
+                candidates.clear();
+                elements.any_overlapping(&search, |e| {
+                    if printed.contains(e) {
+                        let bar = elements.capsules[e].as_ref().expect("leaves have bodies");
+                        let lower = segment_segment_distance_sq(
+                            centre,
+                            centre,
+                            bar.segment.a,
+                            bar.segment.b,
+                        )
+                        .sqrt()
+                            - radius
+                            - bar.radius;
+                        if lower < limit {
+                            candidates.push((lower, e));
+                        }
+                    }
+                    false
+                });
+                // Nearest bound first: the first exact distances prune the rest.
+                candidates.sort_unstable_by(|a, b| a.0.total_cmp(&b.0));
+                for &(lower, e) in candidates.iter() {
+                    if lower >= best.distance_mm {
+                        break;
+                    }
+                    let bar = elements.capsules[e].as_ref().expect("leaves have bodies");
+                    let d = match &b.shape {
+                        BodyShape::Capsule(c) => {
+                            let w = c.transform_by(pose);
+                            let s = segment_segment_distance_sq(
+                                w.segment.a,
+                                w.segment.b,
+                                bar.segment.a,
+                                bar.segment.b,
+                            )
+                            .sqrt();
+                            (s - w.radius - bar.radius).max(0.0)
+                        }
+                        BodyShape::Shape(_) => {
+                            let (cpose, capsule) =
+                                elements.canonical[e].as_ref().expect("leaves have bodies");
+                            body_bar_mm(b, pose, cpose, capsule)
+                        }
+                    };
+                    if d < best.distance_mm {
+                        best.distance_mm = d;
+                        best.contact.obstacle = Obstacle::Element(e);
+                    }
                 }
-                BodyShape::Shape(s) => {
-                    let (cpose, capsule) =
-                        elements.canonical[e].as_ref().expect("leaves have bodies");
-                    parry3d::query::distance(pose, s.as_ref(), cpose, capsule)
-                        .map(|d| d.distance.max(0.0))
-                        .unwrap_or(0.0)
-                }
-            };
-            if d < best.distance_mm {
-                best.distance_mm = d;
-                best.contact.obstacle = Obstacle::Element(e);
-            }
-            false
-        });
+            });
+        }
         best
     }
 

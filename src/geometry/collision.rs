@@ -8,12 +8,13 @@ use std::sync::Arc;
 use nalgebra::Isometry3;
 use parry3d::bounding_volume::{Aabb, BoundingVolume};
 use parry3d::math::Pose;
+use parry3d::query::details::intersection_test_support_map_support_map;
 use parry3d::shape::Capsule;
 
 use super::clearance::PLANNER_MIN_SLACK_MM;
 use super::convert;
 use super::element_bodies::ElementBodies;
-use super::robot_bodies::{BodyShape, RobotBodies};
+use super::robot_bodies::{Body, BodyShape, RobotBodies};
 use super::segment_distance::segment_segment_distance_sq;
 use crate::problem::PrintedSet;
 use crate::robot::{Configuration, Robot, RobotError, DOF};
@@ -131,6 +132,8 @@ struct Scratch {
 
 thread_local! {
     static SCRATCH: RefCell<Scratch> = RefCell::new(Scratch::default());
+    /// The printed elements near one link.
+    static NEAR_ELEMENTS: RefCell<Vec<usize>> = const { RefCell::new(Vec::new()) };
 }
 
 /// Whether a world-frame capsule and a body capsule at `pose` overlap.
@@ -280,18 +283,11 @@ impl CollisionChecker {
                 (BodyShape::Capsule(ca), BodyShape::Capsule(cb)) => {
                     capsules_touch(ca, &poses[i], &cb.transform_by(&poses[j]))
                 }
-                _ => {
-                    let sa: &dyn parry3d::shape::Shape = match &a.shape {
-                        BodyShape::Capsule(c) => c,
-                        BodyShape::Shape(s) => s.as_ref(),
-                    };
-                    let sb: &dyn parry3d::shape::Shape = match &b.shape {
-                        BodyShape::Capsule(c) => c,
-                        BodyShape::Shape(s) => s.as_ref(),
-                    };
-                    parry3d::query::intersection_test(&poses[i], sa, &poses[j], sb)
-                        .is_ok_and(|r| r.intersecting)
-                }
+                _ => intersection_test_support_map_support_map(
+                    &poses[i].inv_mul(&poses[j]),
+                    a.support_map(),
+                    b.support_map(),
+                ),
             };
             if hit {
                 return Some(Contact {
@@ -303,51 +299,78 @@ impl CollisionChecker {
         if printed.is_empty() {
             return None;
         }
-        for ((b, pose), aabb) in bodies.iter().zip(poses).zip(aabbs) {
-            let mut hit_element = None;
-            let (centre, radius) = b.bounding_sphere(pose);
-            self.elements.any_overlapping(aabb, |e| {
-                if !printed.contains(e) {
-                    return false;
-                }
-                let bar = self.elements.capsules[e]
-                    .as_ref()
-                    .expect("leaves have bodies");
-                let reach = radius + bar.radius;
-                if segment_segment_distance_sq(centre, centre, bar.segment.a, bar.segment.b)
-                    > reach * reach
-                {
-                    return false;
-                }
-                let hit = match &b.shape {
-                    BodyShape::Capsule(c) => capsules_touch(
-                        c,
-                        pose,
-                        self.elements.capsules[e]
-                            .as_ref()
-                            .expect("leaves have bodies"),
-                    ),
-                    BodyShape::Shape(s) => {
-                        let (cpose, capsule) = self.elements.canonical[e]
-                            .as_ref()
-                            .expect("leaves have bodies");
-                        parry3d::query::intersection_test(pose, s.as_ref(), cpose, capsule)
-                            .is_ok_and(|r| r.intersecting)
+        // One BVH query per link (its bodies' bounds merged), then each body
+        // against the printed bars found: a hotend of 21 bodies walks the
+        // tree once, not 21 times.
+        NEAR_ELEMENTS.with(|near| {
+            let mut near = near.borrow_mut();
+            let mut start = 0;
+            while start < bodies.len() {
+                let link = bodies[start].link;
+                let end = start
+                    + bodies[start..]
+                        .iter()
+                        .take_while(|b| b.link == link)
+                        .count();
+                let group = start..end;
+                start = end;
+                let bound = aabbs[group.clone()]
+                    .iter()
+                    .fold(aabbs[group.start], |m, a| m.merged(a));
+                near.clear();
+                self.elements.any_overlapping(&bound, |e| {
+                    if printed.contains(e) {
+                        near.push(e);
                     }
-                };
-                if hit {
-                    hit_element = Some(e);
-                }
-                hit
-            });
-            if let Some(e) = hit_element {
-                return Some(Contact {
-                    link: b.link,
-                    obstacle: Obstacle::Element(e),
+                    false
                 });
+                for i in group {
+                    if near.is_empty() {
+                        break;
+                    }
+                    let (b, pose) = (&bodies[i], &poses[i]);
+                    if let Some(e) = self.body_touches(b, pose, &aabbs[i], &near) {
+                        return Some(Contact {
+                            link: b.link,
+                            obstacle: Obstacle::Element(e),
+                        });
+                    }
+                }
             }
-        }
-        None
+            None
+        })
+    }
+
+    /// The first of the bars `near` that body `b` at `pose` (bounds `aabb`) touches.
+    fn body_touches(&self, b: &Body, pose: &Pose, aabb: &Aabb, near: &[usize]) -> Option<usize> {
+        let (centre, radius) = b.bounding_sphere(pose);
+        near.iter().copied().find(|&e| {
+            let bar = self.elements.capsules[e]
+                .as_ref()
+                .expect("leaves have bodies");
+            if !super::element_bodies::capsule_aabb(bar).intersects(aabb) {
+                return false;
+            }
+            let reach = radius + bar.radius;
+            if segment_segment_distance_sq(centre, centre, bar.segment.a, bar.segment.b)
+                > reach * reach
+            {
+                return false;
+            }
+            match &b.shape {
+                BodyShape::Capsule(c) => capsules_touch(c, pose, bar),
+                BodyShape::Shape(_) => {
+                    let (cpose, capsule) = self.elements.canonical[e]
+                        .as_ref()
+                        .expect("leaves have bodies");
+                    intersection_test_support_map_support_map(
+                        &pose.inv_mul(cpose),
+                        b.support_map(),
+                        capsule,
+                    )
+                }
+            }
+        })
     }
 
     /// Number of equal joint-space steps from `a` to `b` at the configured resolution.
@@ -384,6 +407,18 @@ impl CollisionChecker {
                 .err()
                 .map(|(_, n)| n.contact);
         }
+        self.sampled_segment_collision(a, b, printed)
+    }
+
+    /// The first collision found on `a → b` at the sampled resolution
+    /// (`b` included, `a` excluded), whatever the method: a quick test that
+    /// can miss what lies between samples, for search that a proof follows.
+    pub fn sampled_segment_collision(
+        &self,
+        a: &Configuration,
+        b: &Configuration,
+        printed: &PrintedSet,
+    ) -> Option<Contact> {
         if let Some(c) = self.collision(b, printed) {
             return Some(c);
         }

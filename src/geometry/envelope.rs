@@ -51,6 +51,21 @@ pub struct KdopFit {
     pub tilts_rad: &'static [f64],
 }
 
+/// A K-DOP with tilted planes is kept only if it takes at most this share
+/// of the volume of the one without: thin slabs gain little from them and
+/// triple their vertices.
+const KDOP_VOLUME_SLACK: f64 = 1.03;
+
+impl KdopFit {
+    /// The untilted set (azimuths at 0° only), then the full set.
+    fn direction_sets(&self, axis: Vector3<f64>) -> Option<Vec<Vec<Vector3<f64>>>> {
+        Some(vec![
+            kdop::directions_about(axis, self.azimuths, &[0.0])?,
+            kdop::directions_about(axis, self.azimuths, self.tilts_rad)?,
+        ])
+    }
+}
+
 /// 12 azimuths at 0° and ±45°: 38 planes.
 const LINK_KDOP: KdopFit = KdopFit {
     azimuths: 12,
@@ -106,8 +121,10 @@ const SPLIT_AT: [f64; 7] = [0.125, 0.25, 0.375, 0.5, 0.625, 0.75, 0.875];
 enum Fit {
     /// The least-volume box (link axes) or cylinder about a link axis.
     Primitive,
-    /// A K-DOP with these plane normals.
-    Kdop(Vec<Vector3<f64>>),
+    /// A K-DOP with one of these sets of plane normals (fewest planes
+    /// first): the first whose volume is within [`KDOP_VOLUME_SLACK`] of
+    /// the tightest, since every vertex costs in every support query.
+    Kdop(Vec<Vec<Vector3<f64>>>),
 }
 
 /// A slab of a hull: `lo ≤ p·dir ≤ hi`.
@@ -215,8 +232,15 @@ fn slab(hull: &Hull, dir: &Vector3<f64>, lo: f64, hi: f64, margin: f64, fit: &Fi
     let pts = hull.slab_points(dir, lo, hi);
     let (body, volume) = match fit {
         Fit::Primitive => enclosing_primitive(&pts, margin)?,
-        Fit::Kdop(dirs) => {
-            let k = kdop::enclosing_kdop(&pts, dirs, margin)?;
+        Fit::Kdop(sets) => {
+            let fits: Vec<kdop::Kdop> = sets
+                .iter()
+                .filter_map(|dirs| kdop::enclosing_kdop(&pts, dirs, margin))
+                .collect();
+            let tightest = fits.iter().map(|k| k.volume_m3).fold(f64::MAX, f64::min);
+            let k = fits
+                .into_iter()
+                .find(|k| k.volume_m3 <= tightest * KDOP_VOLUME_SLACK)?;
             (
                 CollisionGeometry {
                     origin: Isometry3::identity(),
@@ -257,11 +281,7 @@ pub fn enclose_hull(
     // axis may be any direction, as primitives it must be a link axis.
     if let Some((tcp, z)) = tip {
         let fit = match s.tip_kdop {
-            Some(k) => Some(Fit::Kdop(kdop::directions_about(
-                z,
-                k.azimuths,
-                k.tilts_rad,
-            )?)),
+            Some(k) => Some(Fit::Kdop(k.direction_sets(z)?)),
             None => (0..3).any(|k| z[k].abs() > 0.999).then_some(Fit::Primitive),
         };
         if let Some(fit) = fit {
@@ -291,7 +311,7 @@ pub fn enclose_hull(
             let dir = Vector3::ith(axis, 1.0);
             let (lo, hi) = extent(&dir);
             let fit = match s.link_kdop {
-                Some(k) => Fit::Kdop(kdop::directions_about(dir, k.azimuths, k.tilts_rad)?),
+                Some(k) => Fit::Kdop(k.direction_sets(dir)?),
                 None => Fit::Primitive,
             };
             split_slabs(&hull, &dir, vec![lo, hi], s, &fit)

@@ -5,9 +5,10 @@ use std::f64::consts::FRAC_PI_2;
 
 use nalgebra::{Isometry3, UnitQuaternion, Vector3};
 use parry3d::math::{Pose, Vector};
-use parry3d::shape::{Capsule, ConvexPolyhedron, Cuboid, Cylinder, SharedShape};
+use parry3d::shape::{Capsule, ConvexPolyhedron, Cuboid, Cylinder, SharedShape, SupportMap};
 
 use super::convert;
+use super::polytope::Polytope;
 use crate::robot::{Geometry, JointMotion, Robot, RobotError, DOF};
 
 /// A shape in its body frame. Capsules (and spheres, as capsules with a
@@ -34,9 +35,24 @@ pub struct Body {
     /// A sphere around the shape in the body frame (mm): a cheap rejection
     /// test before GJK against long diagonal bars, whose AABBs are loose.
     local_sphere: parry3d::bounding_volume::BoundingSphere,
+    /// For a convex hull: its vertices laid out for fast support queries.
+    polytope: Option<Polytope>,
 }
 
 impl Body {
+    /// The body's support function (body frame, mm), for GJK.
+    pub fn support_map(&self) -> &dyn SupportMap {
+        if let Some(p) = &self.polytope {
+            return p;
+        }
+        match &self.shape {
+            BodyShape::Capsule(c) => c,
+            BodyShape::Shape(s) => s
+                .as_support_map()
+                .expect("robot bodies are boxes, cylinders, capsules or hulls"),
+        }
+    }
+
     /// Centre (world, mm) and radius (mm) of the bounding sphere at `pose`.
     pub fn bounding_sphere(&self, pose: &Pose) -> (Vector, f32) {
         (pose * self.local_sphere.center, self.local_sphere.radius)
@@ -68,10 +84,7 @@ impl Body {
                 let w = c.transform_by(pose);
                 w.segment.a.z.min(w.segment.b.z) - c.radius
             }
-            BodyShape::Shape(s) => match s.as_support_map() {
-                Some(m) => m.support_point(pose, -Vector::Z).z,
-                None => self.local_aabb.transform_by(pose).mins.z,
-            },
+            BodyShape::Shape(_) => self.support_map().support_point(pose, -Vector::Z).z,
         }
     }
 
@@ -83,15 +96,12 @@ impl Body {
                 let w = c.transform_by(pose);
                 w.segment.a.z.min(w.segment.b.z) - c.radius
             }
-            BodyShape::Shape(s) => {
+            BodyShape::Shape(_) => {
                 let bound = self.local_aabb.transform_by(pose).mins.z;
                 if bound > floor_z {
                     return bound;
                 }
-                match s.as_support_map() {
-                    Some(m) => m.support_point(pose, -Vector::Z).z,
-                    None => bound,
-                }
+                self.support_map().support_point(pose, -Vector::Z).z
             }
         }
     }
@@ -262,6 +272,12 @@ impl RobotBodies {
                     }
                     BodyShape::Shape(s) => s.compute_local_bounding_sphere(),
                 };
+                let polytope = match &shape {
+                    BodyShape::Shape(s) => s
+                        .as_convex_polyhedron()
+                        .and_then(|h| Polytope::new(h.points())),
+                    BodyShape::Capsule(_) => None,
+                };
                 bodies.push(Body {
                     link: li,
                     origin,
@@ -269,6 +285,7 @@ impl RobotBodies {
                     is_static: is_static[li],
                     local_aabb,
                     local_sphere,
+                    polytope,
                 });
             }
         }

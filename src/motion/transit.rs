@@ -8,7 +8,7 @@ use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
 
 use super::max_joint_gap_rad;
-use crate::geometry::{CollisionChecker, Contact};
+use crate::geometry::{CheckMethod, CollisionChecker, Contact};
 use crate::problem::PrintedSet;
 use crate::robot::{Configuration, DOF};
 
@@ -39,6 +39,11 @@ pub struct TransitStats {
     pub iterations: usize,
     pub tree_nodes: usize,
     pub shortcuts: usize,
+    /// The straight joint-space motion was proven clear: no search.
+    pub direct: bool,
+    /// RRT-Connect searched with quick edge checks and the path was proven
+    /// after (else each edge was proven as it was added).
+    pub proven_after: bool,
 }
 
 /// Why PLANMOTION found nothing.
@@ -102,6 +107,27 @@ enum Extend {
     Trapped,
 }
 
+/// How RRT-Connect checks its edges: `Quick` at the sampled resolution
+/// (the path found is proven after), `Proven` each edge as it is added.
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum EdgeCheck {
+    Quick,
+    Proven,
+}
+
+fn edge_blocked(
+    check: EdgeCheck,
+    checker: &CollisionChecker,
+    a: &Configuration,
+    b: &Configuration,
+    printed: &PrintedSet,
+) -> bool {
+    match check {
+        EdgeCheck::Quick => checker.sampled_segment_collision(a, b, printed).is_some(),
+        EdgeCheck::Proven => checker.segment_collision(a, b, printed).is_some(),
+    }
+}
+
 /// One RRT extension of `tree` toward `target`, at most `step` per joint.
 fn extend(
     tree: &mut Tree,
@@ -109,6 +135,7 @@ fn extend(
     step: f64,
     checker: &CollisionChecker,
     printed: &PrintedSet,
+    check: EdgeCheck,
 ) -> Extend {
     let near = tree.nearest(target);
     let from = tree.nodes[near];
@@ -123,7 +150,7 @@ fn extend(
         }
         (q, false)
     };
-    if checker.segment_collision(&from, &q, printed).is_some() {
+    if edge_blocked(check, checker, &from, &q, printed) {
         return Extend::Trapped;
     }
     tree.nodes.push(q);
@@ -159,16 +186,76 @@ pub fn plan_motion(
         return (Err(TransitFailure::GoalInvalid(None)), stats);
     }
     if checker.segment_collision(start, goal, printed).is_none() {
+        stats.direct = true;
         return (Ok(vec![*start, *goal]), stats);
     }
     if let Some(c) = checker.collision(goal, printed) {
         return (Err(TransitFailure::GoalInvalid(Some(c))), stats);
     }
+    let budget = settings.iterations_per_attempt * (attempt as usize + 1);
+    // Searching with quick edge checks and proving the one path found costs
+    // a fraction of proving every edge tried; if the proof fails (something
+    // lies between samples), search again proving each edge.
+    let quick = checker.settings().method == CheckMethod::ConservativeAdvancement;
+    if quick {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let mut quick_stats = TransitStats::default();
+        match rrt_connect(
+            checker,
+            start,
+            goal,
+            printed,
+            budget,
+            settings,
+            &mut rng,
+            EdgeCheck::Quick,
+            &mut quick_stats,
+        ) {
+            Some(path) if checker.path_collision(&path, printed).is_none() => {
+                quick_stats.proven_after = true;
+                return (Ok(path), quick_stats);
+            }
+            Some(_) => stats.iterations += quick_stats.iterations,
+            // The quick checks let more through than proofs: a search with
+            // them that finds nothing would find nothing proving either.
+            None => return (Err(TransitFailure::Exhausted), quick_stats),
+        }
+    }
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    match rrt_connect(
+        checker,
+        start,
+        goal,
+        printed,
+        budget,
+        settings,
+        &mut rng,
+        EdgeCheck::Proven,
+        &mut stats,
+    ) {
+        Some(path) => (Ok(path), stats),
+        None => (Err(TransitFailure::Exhausted), stats),
+    }
+}
+
+/// RRT-Connect from `start` to `goal` with `budget` iterations, then
+/// shortcuts; edges checked as `check` says.
+#[allow(clippy::too_many_arguments)]
+fn rrt_connect(
+    checker: &CollisionChecker,
+    start: &Configuration,
+    goal: &Configuration,
+    printed: &PrintedSet,
+    budget: usize,
+    settings: &TransitSettings,
+    rng: &mut ChaCha8Rng,
+    check: EdgeCheck,
+    stats: &mut TransitStats,
+) -> Option<Vec<Configuration>> {
+    let robot = checker.robot();
     let mut a = Tree::new(*start);
     let mut b = Tree::new(*goal);
     let mut a_is_start = true;
-    let budget = settings.iterations_per_attempt * (attempt as usize + 1);
     let step = settings.extend_step_rad;
     for _ in 0..budget {
         stats.iterations += 1;
@@ -176,7 +263,7 @@ pub fn plan_motion(
         for (v, l) in sample.iter_mut().zip(&robot.limits) {
             *v = rng.random_range(l.lower_rad..=l.upper_rad);
         }
-        let new = match extend(&mut a, &sample, step, checker, printed) {
+        let new = match extend(&mut a, &sample, step, checker, printed, check) {
             Extend::Trapped => None,
             Extend::Reached(i) | Extend::Advanced(i) => Some(i),
         };
@@ -184,7 +271,7 @@ pub fn plan_motion(
             let target = a.nodes[i];
             // CONNECT: extend b toward the new node until reached or trapped.
             loop {
-                match extend(&mut b, &target, step, checker, printed) {
+                match extend(&mut b, &target, step, checker, printed, check) {
                     Extend::Advanced(_) => continue,
                     Extend::Trapped => break,
                     Extend::Reached(j) => {
@@ -196,15 +283,15 @@ pub fn plan_motion(
                             from_a.reverse();
                         }
                         stats.tree_nodes = a.nodes.len() + b.nodes.len();
-                        let path = smooth(
+                        return Some(smooth(
                             from_a,
                             checker,
                             printed,
                             settings.smoothing_iterations,
-                            &mut rng,
-                            &mut stats,
-                        );
-                        return (Ok(path), stats);
+                            rng,
+                            stats,
+                            check,
+                        ));
                     }
                 }
             }
@@ -213,7 +300,7 @@ pub fn plan_motion(
         a_is_start = !a_is_start;
     }
     stats.tree_nodes = a.nodes.len() + b.nodes.len();
-    (Err(TransitFailure::Exhausted), stats)
+    None
 }
 
 /// Random shortcuts: replace the stretch between two waypoints by a
@@ -225,6 +312,7 @@ fn smooth(
     iterations: usize,
     rng: &mut ChaCha8Rng,
     stats: &mut TransitStats,
+    check: EdgeCheck,
 ) -> Vec<Configuration> {
     // Shortcuts already found blocked on the current path are not checked
     // again (a 3-waypoint path has just one candidate).
@@ -239,10 +327,7 @@ fn smooth(
         if blocked.contains(&(i, j)) {
             continue;
         }
-        if checker
-            .segment_collision(&path[i], &path[j], printed)
-            .is_none()
-        {
+        if !edge_blocked(check, checker, &path[i], &path[j], printed) {
             path.drain(i + 1..j);
             stats.shortcuts += 1;
             blocked.clear();
