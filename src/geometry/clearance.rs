@@ -148,6 +148,7 @@ impl CollisionChecker {
         }
         let elements = self.elements();
         let (centre, radius) = b.bounding_sphere(pose);
+        let inverse = pose.inverse();
         // Near the structure the nearest bar is usually within a few
         // millimetres: search that close first, and the whole cap only if
         // nothing is (a bar outside the loosened bounds is farther away).
@@ -172,6 +173,16 @@ impl CollisionChecker {
                         .sqrt()
                             - radius
                             - bar.radius;
+                        // The polytope's face planes bound it far tighter
+                        // than its sphere.
+                        let lower = match &b.polytope {
+                            Some(p) if lower < limit => lower.max(p.plane_gap_mm(
+                                inverse * bar.segment.a,
+                                inverse * bar.segment.b,
+                                bar.radius,
+                            )),
+                            _ => lower,
+                        };
                         if lower < limit {
                             candidates.push((lower, e));
                         }

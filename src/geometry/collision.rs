@@ -344,6 +344,7 @@ impl CollisionChecker {
     /// The first of the bars `near` that body `b` at `pose` (bounds `aabb`) touches.
     fn body_touches(&self, b: &Body, pose: &Pose, aabb: &Aabb, near: &[usize]) -> Option<usize> {
         let (centre, radius) = b.bounding_sphere(pose);
+        let inverse = pose.inverse();
         near.iter().copied().find(|&e| {
             let bar = self.elements.capsules[e]
                 .as_ref()
@@ -356,6 +357,12 @@ impl CollisionChecker {
                 > reach * reach
             {
                 return false;
+            }
+            if let Some(p) = &b.polytope {
+                let (a, z) = (inverse * bar.segment.a, inverse * bar.segment.b);
+                if p.plane_gap_mm(a, z, bar.radius) > 0.0 {
+                    return false;
+                }
             }
             match &b.shape {
                 BodyShape::Capsule(c) => capsules_touch(c, pose, bar),

@@ -15,7 +15,7 @@ mod element_bodies;
 mod enclosure;
 mod envelope;
 pub mod kdop;
-mod polytope;
+pub mod polytope;
 mod robot_bodies;
 mod segment_distance;
 

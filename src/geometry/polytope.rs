@@ -18,6 +18,9 @@ pub struct Polytope {
     xs: Vec<[f32; LANES]>,
     ys: Vec<[f32; LANES]>,
     zs: Vec<[f32; LANES]>,
+    /// Face planes (outward unit normal, offset at the farthest vertex):
+    /// a bar beyond one of them is clear without GJK.
+    planes: Vec<(Vector, f32)>,
 }
 
 impl Polytope {
@@ -36,8 +39,45 @@ impl Polytope {
             xs: lanes(&|v| v.x),
             ys: lanes(&|v| v.y),
             zs: lanes(&|v| v.z),
+            planes: face_planes(vertices_mm),
         })
     }
+
+    /// A lower bound on the distance (mm) to the capsule with axis `a`–`b`
+    /// (this polytope's frame) and `radius`: the farthest any face plane
+    /// puts the capsule beyond it; ≤ 0 if none separates them.
+    pub fn plane_gap_mm(&self, a: Vector, b: Vector, radius: f32) -> f32 {
+        self.planes
+            .iter()
+            .map(|(n, h)| n.dot(a).min(n.dot(b)) - h - radius)
+            .fold(f32::NEG_INFINITY, f32::max)
+    }
+}
+
+/// The distinct face planes of the hull of `vertices_mm`, each offset to
+/// the farthest vertex so that it bounds the polytope whatever round-off
+/// did to its normal; none if the hull is flat.
+fn face_planes(vertices_mm: &[Vector]) -> Vec<(Vector, f32)> {
+    let pts: Vec<nalgebra::Vector3<f64>> = vertices_mm
+        .iter()
+        .map(|v| nalgebra::Vector3::new(v.x as f64, v.y as f64, v.z as f64))
+        .collect();
+    let Some(hull) = super::convex_hull::convex_hull(&pts) else {
+        return Vec::new();
+    };
+    let mut planes: Vec<(Vector, f32)> = Vec::new();
+    for (n, _) in hull.planes() {
+        let n32 = Vector::new(n.x as f32, n.y as f32, n.z as f32);
+        if planes.iter().any(|(m, _)| m.dot(n32) > 1.0 - 1e-6) {
+            continue;
+        }
+        let h = vertices_mm
+            .iter()
+            .map(|v| n32.dot(*v))
+            .fold(f32::NEG_INFINITY, f32::max);
+        planes.push((n32, h));
+    }
+    planes
 }
 
 impl SupportMap for Polytope {
@@ -88,5 +128,40 @@ mod tests {
             assert!((ours.dot(dir) - theirs.dot(dir)).abs() < 1e-4, "{dir:?}");
         }
         assert!(Polytope::new(&[]).is_none());
+    }
+
+    #[test]
+    fn the_plane_gap_never_exceeds_the_distance_and_separates_far_bars() {
+        let pts: Vec<Vector> = (0..40)
+            .map(|i| {
+                let a = i as f32 * 0.9;
+                Vector::new(25.0 * a.cos(), 15.0 * a.sin(), (i % 7) as f32 * 2.0)
+            })
+            .collect();
+        let hull = ConvexPolyhedron::from_convex_hull(&pts).unwrap();
+        let p = Polytope::new(hull.points()).unwrap();
+        let mut separated = 0;
+        for k in 0..300 {
+            let t = k as f32 * 0.61;
+            let a = Vector::new(
+                60.0 * t.cos(),
+                60.0 * (t * 1.3).sin(),
+                40.0 * (t * 0.7).cos(),
+            );
+            let b = a + Vector::new(20.0 * (t * 2.1).sin(), -30.0, 10.0);
+            let r = 0.8;
+            let segment = parry3d::shape::Segment::new(a, b);
+            let d = parry3d::query::details::distance_support_map_support_map(
+                &parry3d::math::Pose::IDENTITY,
+                &p,
+                &segment,
+            ) - r;
+            let gap = p.plane_gap_mm(a, b, r);
+            assert!(gap <= d.max(0.0) + 1e-3, "gap {gap} > distance {d}");
+            if gap > 0.0 {
+                separated += 1;
+            }
+        }
+        assert!(separated > 100, "{separated} of 300 far bars separated");
     }
 }

@@ -36,7 +36,7 @@ pub struct Body {
     /// test before GJK against long diagonal bars, whose AABBs are loose.
     local_sphere: parry3d::bounding_volume::BoundingSphere,
     /// For a convex hull: its vertices laid out for fast support queries.
-    polytope: Option<Polytope>,
+    pub polytope: Option<Polytope>,
 }
 
 impl Body {
