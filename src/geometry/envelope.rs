@@ -66,18 +66,9 @@ impl KdopFit {
     }
 }
 
-/// 12 azimuths at 0° and ±45°: 38 planes.
-const LINK_KDOP: KdopFit = KdopFit {
-    azimuths: 12,
-    tilts_rad: &[
-        -std::f64::consts::FRAC_PI_4,
-        0.0,
-        std::f64::consts::FRAC_PI_4,
-    ],
-};
-
-/// 12 azimuths at 0° and ±45°: 38 planes (16 azimuths gain nothing on the duck).
-const TIP_KDOP: KdopFit = KdopFit {
+/// 12 azimuths at 0° and ±45°: 38 planes, for every link (16 azimuths on
+/// the hotend gain nothing on the duck).
+const KDOP: KdopFit = KdopFit {
     azimuths: 12,
     tilts_rad: &[
         -std::f64::consts::FRAC_PI_4,
@@ -94,8 +85,8 @@ impl Default for EnvelopeSettings {
             split_gain: 0.95,
             min_slab_m: 0.004,
             tip_cuts_m: &TIP_CUTS_M,
-            tip_kdop: Some(TIP_KDOP),
-            link_kdop: Some(LINK_KDOP),
+            tip_kdop: Some(KDOP),
+            link_kdop: Some(KDOP),
         }
     }
 }

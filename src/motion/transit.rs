@@ -196,21 +196,15 @@ pub fn plan_motion(
     // Searching with quick edge checks and proving the one path found costs
     // a fraction of proving every edge tried; if the proof fails (something
     // lies between samples), search again proving each edge.
-    let quick = checker.settings().method == CheckMethod::ConservativeAdvancement;
-    if quick {
+    let search = |check: EdgeCheck, stats: &mut TransitStats| {
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        rrt_connect(
+            checker, start, goal, printed, budget, settings, &mut rng, check, stats,
+        )
+    };
+    if checker.settings().method == CheckMethod::ConservativeAdvancement {
         let mut quick_stats = TransitStats::default();
-        match rrt_connect(
-            checker,
-            start,
-            goal,
-            printed,
-            budget,
-            settings,
-            &mut rng,
-            EdgeCheck::Quick,
-            &mut quick_stats,
-        ) {
+        match search(EdgeCheck::Quick, &mut quick_stats) {
             Some(path) if checker.path_collision(&path, printed).is_none() => {
                 quick_stats.proven_after = true;
                 return (Ok(path), quick_stats);
@@ -221,18 +215,7 @@ pub fn plan_motion(
             None => return (Err(TransitFailure::Exhausted), quick_stats),
         }
     }
-    let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    match rrt_connect(
-        checker,
-        start,
-        goal,
-        printed,
-        budget,
-        settings,
-        &mut rng,
-        EdgeCheck::Proven,
-        &mut stats,
-    ) {
+    match search(EdgeCheck::Proven, &mut stats) {
         Some(path) => (Ok(path), stats),
         None => (Err(TransitFailure::Exhausted), stats),
     }
