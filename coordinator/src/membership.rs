@@ -70,7 +70,17 @@ struct Job {
     id: u64,
     task: Task,
     sent: Instant,
+    /// Heartbeats sent well after the job that say the worker holds
+    /// another (or none): [`LOST_AFTER_HEARTBEATS`] of them and it is sent again.
+    not_held: u32,
 }
+
+/// A job is sent again when this many heartbeats, each sent later than
+/// [`LOST_GRACE`] after the job, say the worker does not hold it: the
+/// message never reached the worker (a transport that drops a message to
+/// a full queue), and waiting longer would wait forever.
+const LOST_AFTER_HEARTBEATS: u32 = 2;
+const LOST_GRACE: Duration = Duration::from_secs(1);
 
 struct Worker {
     pid: u32,
@@ -247,6 +257,7 @@ impl Membership {
                 id,
                 task,
                 sent: now,
+                not_held: 0,
             });
         }
     }
@@ -327,9 +338,38 @@ impl Membership {
             }
             ToCoordinator::Refused { reason } => self.refused(from, reason),
             ToCoordinator::Done { id, outcome, stats } => self.done(now, from, id, outcome, stats),
-            ToCoordinator::Heartbeat => {}
+            ToCoordinator::Heartbeat { job } => self.heartbeat(now, from, job),
             ToCoordinator::Bye => self.drop_worker(from, "left"),
         }
+    }
+
+    /// A heartbeat saying the worker holds `held` (0: nothing). A job it
+    /// should hold but does not, heartbeat after heartbeat, never arrived:
+    /// it is sent again, under the same id.
+    fn heartbeat(&mut self, now: Instant, from: u64, held: u64) {
+        let w = self.workers.get_mut(&from).expect("checked above");
+        let Some(job) = w.busy.as_mut() else {
+            return;
+        };
+        if held == job.id || now.duration_since(job.sent) < LOST_GRACE {
+            job.not_held = 0;
+            return;
+        }
+        job.not_held += 1;
+        if job.not_held < LOST_AFTER_HEARTBEATS {
+            return;
+        }
+        job.not_held = 0;
+        job.sent = now;
+        let (id, task) = (job.id, job.task.clone());
+        self.stats.jobs_resent += 1;
+        self.actions.push(Action::Send {
+            to: from,
+            msg: ToWorker::Job { id, task },
+        });
+        self.warn(format!(
+            "worker {from:016x} never received job {id}; sent again"
+        ));
     }
 
     fn refused(&mut self, from: u64, reason: String) {
@@ -626,7 +666,7 @@ mod tests {
         // The other one keeps sending heartbeats.
         let idle = if busy == 7 { 8 } else { 7 };
         let later = t0 + HEARTBEAT + Duration::from_secs(1);
-        msg(&mut m, later, idle, SESSION, ToCoordinator::Heartbeat);
+        msg(&mut m, later, idle, SESSION, ToCoordinator::Heartbeat { job: 0 });
         m.handle(later, Input::Tick);
         assert!(matches!(events(&mut m).as_slice(), [BackendEvent::Lost(t)] if *t == task(1)));
         assert_eq!(m.connected(), 1);
@@ -641,6 +681,35 @@ mod tests {
         }
         m.restarted(slot, 44);
         assert_eq!(m.finish().workers_respawned, 1);
+    }
+
+    #[test]
+    fn a_job_the_worker_never_received_is_sent_again_once_its_heartbeats_say_so() {
+        let (mut m, t0) = (membership(), Instant::now());
+        join(&mut m, t0, 7, 42);
+        let (_, id) = give(&mut m, t0, &task(1));
+        m.take_actions();
+        let beat = |m: &mut Membership, at: Instant, job: u64| {
+            msg(m, at, 7, SESSION, ToCoordinator::Heartbeat { job });
+            m.take_actions()
+        };
+        // Holding it, or too soon after sending to tell: nothing happens.
+        assert!(beat(&mut m, t0 + LOST_GRACE * 3, id).is_empty());
+        assert!(beat(&mut m, t0, 0).is_empty());
+        assert!(beat(&mut m, t0 + LOST_GRACE / 2, 0).is_empty());
+        // Heartbeat after heartbeat without it: the same job, same id, again.
+        let later = t0 + LOST_GRACE * 2;
+        assert!(beat(&mut m, later, 0).is_empty(), "one heartbeat is not enough");
+        let resent = beat(&mut m, later, 0);
+        assert!(
+            matches!(resent.as_slice(), [Action::Send { to: 7, msg: ToWorker::Job { id: j, task: t } }, Action::Warn(_)] if *j == id && *t == task(1)),
+            "{resent:?}"
+        );
+        assert_eq!(m.in_flight(), 1);
+        assert_eq!(m.finish().jobs_resent, 1);
+        // Its answer is delivered as usual.
+        msg(&mut m, later, 7, SESSION, answer(id));
+        assert!(matches!(events(&mut m).as_slice(), [BackendEvent::Done(t, _)] if *t == task(1)));
     }
 
     #[test]

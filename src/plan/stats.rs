@@ -77,6 +77,9 @@ pub struct EngineStats {
     pub jobs_sent: u64,
     /// Jobs sent again because their worker was lost.
     pub jobs_reissued: u64,
+    /// Jobs sent again to the same worker because its heartbeats said it
+    /// never received them.
+    pub jobs_resent: u64,
     /// Messages dropped because they failed to decode or validate, or did
     /// not answer what this coordinator asked.
     pub malformed_messages: u64,

@@ -20,7 +20,7 @@ use crate::search::{Algorithm, EvaluatorStats, Joints, PlanRequest};
 use crate::search::{Direction, Job, Outcome, RobotEvaluatorStats, Task, TaskOutcome, TransitJob};
 
 /// Bumped whenever a message changes shape; peers with another version refuse each other.
-pub const PROTOCOL_VERSION: u16 = 3;
+pub const PROTOCOL_VERSION: u16 = 4;
 
 /// Largest encoded message accepted, in bytes (a long transit path is
 /// ~100 KB; anything near this is corrupt).
@@ -122,8 +122,10 @@ pub enum ToCoordinator {
         outcome: TaskOutcome,
         stats: WorkerStats,
     },
-    /// Sent periodically from a separate thread while the worker lives.
-    Heartbeat,
+    /// Sent periodically from a separate thread while the worker lives,
+    /// with the job it is evaluating (0: none). A coordinator that waits for
+    /// a job the worker does not hold learns that the job never arrived.
+    Heartbeat { job: u64 },
     /// The worker leaves (Ctrl-C, or shutdown).
     Bye,
 }

@@ -130,8 +130,11 @@ pub fn run_worker(opts: &WorkerOptions) -> anyhow::Result<ExitCode> {
     let stop = Arc::new(AtomicBool::new(false));
     // The session of the coordinator this worker serves (0 until its setup).
     let session = Arc::new(AtomicU64::new(0));
+    // The job being evaluated (0: none), told in every heartbeat.
+    let holding = Arc::new(AtomicU64::new(0));
     let heartbeat = {
         let (stop, session, run) = (stop.clone(), session.clone(), opts.run.clone());
+        let holding = holding.clone();
         std::thread::spawn(move || -> anyhow::Result<()> {
             let mut hb = Endpoint::open(&run, Side::Worker)?;
             let mut sink = Vec::new();
@@ -141,7 +144,8 @@ pub fn run_worker(opts: &WorkerOptions) -> anyhow::Result<ExitCode> {
                 sink.clear();
                 let s = session.load(Ordering::Relaxed);
                 if s != 0 {
-                    hb.send(id, s, &ToCoordinator::Heartbeat)?;
+                    let job = holding.load(Ordering::Relaxed);
+                    hb.send(id, s, &ToCoordinator::Heartbeat { job })?;
                 }
                 std::thread::sleep(HEARTBEAT_INTERVAL);
             }
@@ -149,7 +153,7 @@ pub fn run_worker(opts: &WorkerOptions) -> anyhow::Result<ExitCode> {
         })
     };
 
-    let result = serve(&mut ep, id, &session, opts, &log, die_after);
+    let result = serve(&mut ep, id, &session, &holding, opts, &log, die_after);
     stop.store(true, Ordering::Relaxed);
     let _ = heartbeat.join();
     let _ = ep.send(id, session.load(Ordering::Relaxed), &ToCoordinator::Bye);
@@ -160,6 +164,7 @@ fn serve(
     ep: &mut Endpoint,
     id: u64,
     session: &AtomicU64,
+    holding: &AtomicU64,
     opts: &WorkerOptions,
     log: &dyn Fn(&str),
     die_after: Option<u64>,
@@ -167,6 +172,7 @@ fn serve(
     let mut loaded: Option<LoadedSetup> = None;
     let mut stats = WorkerStats::default();
     let mut inbox = Vec::new();
+    let mut pending = Vec::new();
     let started = Instant::now();
     let mut last_hello = None::<Instant>;
     let mut last_liveness = Instant::now();
@@ -189,7 +195,8 @@ fn serve(
             )?;
             last_hello = Some(Instant::now());
         }
-        if ep.wait(Duration::from_millis(100)).is_err() {
+        // Messages read while answering the last job are served at once.
+        if inbox.is_empty() && ep.wait(Duration::from_millis(100)).is_err() {
             log("interrupted");
             return Ok(ExitCode::SUCCESS);
         }
@@ -261,6 +268,7 @@ fn serve(
                         log(&format!("dropped job {job}: {e}"));
                         continue;
                     }
+                    holding.store(job, Ordering::Relaxed);
                     let t0 = Instant::now();
                     let outcome = l.evaluator.run(&task);
                     stats.jobs += 1;
@@ -272,6 +280,11 @@ fn serve(
                         // Dies without a word, as under kill -9.
                         std::process::abort();
                     }
+                    // Empty the queue before answering: the coordinator sends
+                    // the next job at once, and while this one ran the
+                    // queue filled with jobs for other workers; one that
+                    // finds it full is dropped.
+                    ep.receive::<ToWorker>(Some(id), &mut pending)?;
                     ep.send(
                         id,
                         l.setup.session,
@@ -281,6 +294,7 @@ fn serve(
                             stats: stats.clone(),
                         },
                     )?;
+                    holding.store(0, Ordering::Relaxed);
                 }
                 ToWorker::Shutdown => {
                     log(&format!("shut down after {} jobs", stats.jobs));
@@ -288,5 +302,6 @@ fn serve(
                 }
             }
         }
+        inbox.append(&mut pending);
     }
 }
