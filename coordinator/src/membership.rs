@@ -666,7 +666,13 @@ mod tests {
         // The other one keeps sending heartbeats.
         let idle = if busy == 7 { 8 } else { 7 };
         let later = t0 + HEARTBEAT + Duration::from_secs(1);
-        msg(&mut m, later, idle, SESSION, ToCoordinator::Heartbeat { job: 0 });
+        msg(
+            &mut m,
+            later,
+            idle,
+            SESSION,
+            ToCoordinator::Heartbeat { job: 0 },
+        );
         m.handle(later, Input::Tick);
         assert!(matches!(events(&mut m).as_slice(), [BackendEvent::Lost(t)] if *t == task(1)));
         assert_eq!(m.connected(), 1);
@@ -699,7 +705,10 @@ mod tests {
         assert!(beat(&mut m, t0 + LOST_GRACE / 2, 0).is_empty());
         // Heartbeat after heartbeat without it: the same job, same id, again.
         let later = t0 + LOST_GRACE * 2;
-        assert!(beat(&mut m, later, 0).is_empty(), "one heartbeat is not enough");
+        assert!(
+            beat(&mut m, later, 0).is_empty(),
+            "one heartbeat is not enough"
+        );
         let resent = beat(&mut m, later, 0);
         assert!(
             matches!(resent.as_slice(), [Action::Send { to: 7, msg: ToWorker::Job { id: j, task: t } }, Action::Warn(_)] if *j == id && *t == task(1)),

@@ -210,6 +210,7 @@ impl<'a> Certifier<'a> {
                 None => aabbs[i],
             });
         }
+        let mut pairs: Vec<(f32, usize, usize)> = Vec::new();
         for (g, group) in groups.iter().enumerate() {
             if !renew(&self.group_budget[g]) {
                 continue;
@@ -219,14 +220,23 @@ impl<'a> Certifier<'a> {
             let (Some(a), Some(b)) = (&link_aabbs[la], &link_aabbs[lb]) else {
                 continue;
             };
-            let mut lowest = aabb_gap_mm(a, b).min(DISTANCE_CAP_MM);
-            if lowest < DISTANCE_CAP_MM {
+            // Links whose bounds are far apart are at least that far apart:
+            // the gap, uncapped, is the budget, and no distance is measured.
+            let gap = aabb_gap_mm(a, b);
+            let mut lowest = gap;
+            if gap < DISTANCE_CAP_MM {
                 lowest = DISTANCE_CAP_MM;
                 let mut nearest: Option<Nearest> = None;
-                for &(i, j) in &group.pairs {
+                // Nearest bounds first: the first distances prune the rest.
+                pairs.clear();
+                pairs.extend(group.pairs.iter().filter_map(|&(i, j)| {
                     let gap = aabb_gap_mm(&aabbs[i], &aabbs[j]);
+                    (gap < DISTANCE_CAP_MM).then_some((gap, i, j))
+                }));
+                pairs.sort_unstable_by(|a, b| a.0.total_cmp(&b.0));
+                for &(gap, i, j) in pairs.iter() {
                     if gap >= lowest {
-                        continue;
+                        break;
                     }
                     let d = body_body_mm(&bodies[i], &poses[i], &bodies[j], &poses[j]);
                     if d < lowest {

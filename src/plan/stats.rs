@@ -28,6 +28,11 @@ pub struct PlanStats {
     pub stiffness_cache_hits: u64,
     pub extrusion_samples: u64,
     pub transits_planned: u64,
+    /// How the transits were found (see `RobotEvaluatorStats`).
+    pub transits_direct: u64,
+    pub transits_proven_after: u64,
+    pub transits_fallback: u64,
+    pub transits_failed: u64,
     pub forward_check_cache_hits: u64,
     /// Summed over evaluator threads: with speculation these include work
     /// the search never consumed.
@@ -133,6 +138,10 @@ impl PlanStats {
             stiffness_cache_hits: r.stiffness.stiffness_cache_hits,
             extrusion_samples: r.evaluator.extrusion_samples,
             transits_planned: r.evaluator.transits,
+            transits_direct: r.evaluator.transits_direct,
+            transits_proven_after: r.evaluator.transits_proven_after,
+            transits_fallback: r.evaluator.transits_fallback,
+            transits_failed: r.evaluator.transits_failed,
             forward_check_cache_hits: r.evaluator.forward_check_cache_hits,
             phase_seconds: PhaseSeconds {
                 reach_check: r.reach_seconds,

@@ -24,6 +24,17 @@ pub struct RobotEvaluatorStats {
     pub extrusion_seconds: f64,
     pub transits: u64,
     pub transit_seconds: f64,
+    /// Of the transits: the straight joint motion proven clear (no search);
+    /// found by RRT-Connect with quick checks and proven after; found only
+    /// by the fallback that proves every edge; not found.
+    #[serde(default)]
+    pub transits_direct: u64,
+    #[serde(default)]
+    pub transits_proven_after: u64,
+    #[serde(default)]
+    pub transits_fallback: u64,
+    #[serde(default)]
+    pub transits_failed: u64,
     /// FORWARDCHECK calls (one per expansion that reached it).
     pub forward_checks: u64,
     /// Elements the forward checks looked at.
@@ -41,6 +52,10 @@ impl RobotEvaluatorStats {
         self.extrusion_seconds += s.extrusion_seconds;
         self.transits += s.transits;
         self.transit_seconds += s.transit_seconds;
+        self.transits_direct += s.transits_direct;
+        self.transits_proven_after += s.transits_proven_after;
+        self.transits_fallback += s.transits_fallback;
+        self.transits_failed += s.transits_failed;
         self.forward_checks += s.forward_checks;
         self.forward_check_elements += s.forward_check_elements;
         self.forward_check_cache_hits += s.forward_check_cache_hits;
@@ -194,7 +209,7 @@ impl RobotEvaluator {
         seed: u64,
     ) -> Option<Arc<Vec<Configuration>>> {
         let t = Instant::now();
-        let (path, _) = plan_motion(
+        let (path, stats) = plan_motion(
             self.planner.checker(),
             start,
             goal,
@@ -205,6 +220,13 @@ impl RobotEvaluator {
         );
         self.stats.transits += 1;
         self.stats.transit_seconds += t.elapsed().as_secs_f64();
+        let counter = match (&path, stats.direct, stats.proven_after) {
+            (Err(_), ..) => &mut self.stats.transits_failed,
+            (Ok(_), true, _) => &mut self.stats.transits_direct,
+            (Ok(_), _, true) => &mut self.stats.transits_proven_after,
+            (Ok(_), ..) => &mut self.stats.transits_fallback,
+        };
+        *counter += 1;
         path.ok().map(Arc::new)
     }
 }
