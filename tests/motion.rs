@@ -471,6 +471,77 @@ fn body_levers_bound_how_far_any_body_moves() {
 }
 
 #[test]
+fn rates_measured_at_a_segment_start_bound_every_body_point_along_it() {
+    // Conservative advancement steps by these rates: no point of a body may
+    // travel farther along the segment than its rate. Points on each body's
+    // bounding sphere (fixed in the body) are followed by FK in fine steps
+    // along random segments, short and long; the rates never exceed the
+    // configuration-free levers' and are well below them on average.
+    let problem = filament::problem::generate::lattice_tower(1, 60.0, 40.0);
+    let c = checker(&problem, -0.002);
+    let robot = c.robot().clone();
+    let mut rng = ChaCha8Rng::seed_from_u64(12);
+    let (mut rates, mut sum_new, mut sum_old) = (Vec::new(), 0.0f64, 0.0f64);
+    for trial in 0..60 {
+        let span = if trial % 2 == 0 { 0.05 } else { 1.0 };
+        let mut a: Configuration = [0.0; 6];
+        let mut dq = [0.0; 6];
+        for k in 0..6 {
+            let l = &robot.limits[k];
+            a[k] = rng.random_range(l.lower_rad..=l.upper_rad);
+            dq[k] = rng.random_range(-span..=span);
+        }
+        c.body_rates_mm(&robot.link_poses(&a), &dq, &mut rates);
+        for (i, b) in c.bodies().bodies.iter().enumerate() {
+            let old: f32 = (0..6)
+                .map(|k| c.levers_mm()[i][k] * dq[k].abs() as f32)
+                .sum();
+            assert!(
+                rates[i] <= old * 1.0001 + 1e-4,
+                "body {i}: {} > {old}",
+                rates[i]
+            );
+            sum_new += rates[i] as f64;
+            sum_old += old as f64;
+            let (centre, r) = b.sphere_in_link_m();
+            let offsets = [
+                Vector3::zeros(),
+                Vector3::x() * r,
+                -Vector3::x() * r,
+                Vector3::y() * r,
+                -Vector3::y() * r,
+                Vector3::z() * r,
+                -Vector3::z() * r,
+            ];
+            let at = |t: f64, o: &Vector3<f64>| {
+                let q: Configuration = std::array::from_fn(|k| a[k] + dq[k] * t);
+                robot.link_poses(&q)[b.link] * (centre + o)
+            };
+            for o in &offsets {
+                let steps = 400;
+                let mut travelled_mm = 0.0;
+                let mut prev = at(0.0, o);
+                for s in 1..=steps {
+                    let p = at(s as f64 / steps as f64, o);
+                    travelled_mm += (p - prev).norm() * 1e3;
+                    prev = p;
+                }
+                assert!(
+                    travelled_mm <= rates[i] as f64 * 1.001 + 1e-3,
+                    "trial {trial} body {i}: {travelled_mm} mm > rate {}",
+                    rates[i]
+                );
+            }
+        }
+    }
+    eprintln!("rates / lever rates: {:.3}", sum_new / sum_old);
+    assert!(
+        sum_new < 0.95 * sum_old,
+        "tighter than the levers on average"
+    );
+}
+
+#[test]
 fn a_bar_between_two_samples_is_caught() {
     // The arm sweeps past a bar; checking only the two ends (a step longer
     // than the sweep) misses it, conservative advancement does not.

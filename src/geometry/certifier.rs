@@ -4,7 +4,8 @@
 //! Every body (and every checked pair of links) carries a budget: how much
 //! closer it may come to its nearest obstacle before the required
 //! clearance is at risk, measured at some configuration. Moving along a
-//! segment at `t`-rate `V` (the lever bound of [`super::RobotBodies::body_levers_mm`])
+//! segment at `t`-rate `V` (the lever bound of [`super::RobotBodies::body_levers_mm`],
+//! tightened where the rest of the segment starts by [`super::motion_bound`])
 //! spends `V · Δt` of it. The path advances to where the first budget runs
 //! out; there only the bodies whose budgets are (nearly) spent are measured
 //! again. A body far from everything is measured once for many segments,
@@ -86,36 +87,41 @@ impl<'a> Certifier<'a> {
         for k in 0..DOF {
             dq[k] = b[k] - a[k];
         }
-        // The rate buffers are taken out while the segment runs (it measures,
-        // which borrows the certifier) and put back after.
+        self.waypoint += 1;
         let checker = self.checker;
-        let mut rates = std::mem::take(&mut self.rates);
-        let mut link_rates = std::mem::take(&mut self.link_rates);
-        let mut group_rates = std::mem::take(&mut self.group_rates);
-        rates.clear();
-        rates.extend(
-            checker
-                .levers_mm()
-                .iter()
-                .map(|l| (0..DOF).map(|k| l[k] * dq[k].abs() as f32).sum::<f32>()),
-        );
-        link_rates.clear();
-        link_rates.resize(checker.robot().links.len(), 0.0);
-        for (body, &r) in checker.bodies().bodies.iter().zip(&rates) {
-            link_rates[body.link] = link_rates[body.link].max(r);
+        checker.robot().link_poses_into(&a, &mut self.links);
+        self.update_rates(&dq, 1.0);
+        self.run_segment(&a, b, &dq)
+    }
+
+    /// The rates of every body, link and self-pair group for the rest of
+    /// the segment (`remaining` of its parameter range) from the
+    /// configuration whose link poses are in `self.links`.
+    fn update_rates(&mut self, dq: &[f64; DOF], remaining: f64) {
+        let checker = self.checker;
+        let rest: [f64; DOF] = std::array::from_fn(|k| dq[k] * remaining);
+        checker.body_rates_mm(&self.links, &rest, &mut self.rates);
+        // Rates over the rest's own parameter, per unit of the segment's.
+        if remaining < 1.0 {
+            let scale = (1.0 / remaining) as f32 * (1.0 + 1e-6);
+            for r in &mut self.rates {
+                *r *= scale;
+            }
         }
-        group_rates.clear();
-        group_rates.extend(
+        self.link_rates.clear();
+        self.link_rates.resize(checker.robot().links.len(), 0.0);
+        for (body, &r) in checker.bodies().bodies.iter().zip(&self.rates) {
+            self.link_rates[body.link] = self.link_rates[body.link].max(r);
+        }
+        self.group_rates.clear();
+        let link_rates = &self.link_rates;
+        self.group_rates.extend(
             checker
                 .bodies()
                 .self_groups
                 .iter()
                 .map(|g| link_rates[g.links.0] + link_rates[g.links.1]),
         );
-        self.waypoint += 1;
-        let result = self.run_segment(&a, b, &dq, &rates, &group_rates);
-        (self.rates, self.link_rates, self.group_rates) = (rates, link_rates, group_rates);
-        result
     }
 
     /// Steps from `a` (t = 0) to `b` (t = 1) until a budget runs out,
@@ -125,28 +131,26 @@ impl<'a> Certifier<'a> {
         a: &Configuration,
         b: &Configuration,
         dq: &[f64; DOF],
-        rates: &[f32],
-        group_rates: &[f32],
     ) -> Result<(), (f64, Nearest)> {
         let mut t = 0.0f64;
         loop {
             // How far (in t) until the first budget is spent.
             let mut step = 1.0 - t;
-            for (&(left, _), &r) in self.budget.iter().zip(rates) {
+            for (&(left, _), &r) in self.budget.iter().zip(&self.rates) {
                 if r > 0.0 {
                     step = step.min(left as f64 / r as f64);
                 }
             }
-            for (&(left, _), &r) in self.group_budget.iter().zip(group_rates) {
+            for (&(left, _), &r) in self.group_budget.iter().zip(&self.group_rates) {
                 if r > 0.0 {
                     step = step.min(left as f64 / r as f64);
                 }
             }
             let step = step.max(0.0);
-            for (b, &r) in self.budget.iter_mut().zip(rates) {
+            for (b, &r) in self.budget.iter_mut().zip(&self.rates) {
                 b.0 -= (r as f64 * step) as f32;
             }
-            for (b, &r) in self.group_budget.iter_mut().zip(group_rates) {
+            for (b, &r) in self.group_budget.iter_mut().zip(&self.group_rates) {
                 b.0 -= (r as f64 * step) as f32;
             }
             t += step;
@@ -162,6 +166,8 @@ impl<'a> Certifier<'a> {
                 return Err((t, n.expect("something was measured").1));
             }
             self.measure(t, false).map_err(|n| (t, n))?;
+            // The drift bound shrinks with what is left of the segment.
+            self.update_rates(dq, 1.0 - t);
         }
     }
 

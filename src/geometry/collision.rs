@@ -114,6 +114,8 @@ pub struct CollisionChecker {
     resolution_rad: [f64; DOF],
     /// Per body, per joint: the bound on how far a point of it moves per radian (mm).
     levers_mm: Vec<[f32; DOF]>,
+    /// For rates measured at a segment's start (tighter than the levers).
+    joint_axes: Option<super::motion_bound::JointAxes>,
     /// Per body: the clearance it must keep (mm); 0 for the nozzle tip.
     required_mm: Vec<f32>,
     /// Per body: part of the nozzle tip.
@@ -167,6 +169,7 @@ impl CollisionChecker {
             }
         });
         let levers_mm = bodies.body_levers_mm(&robot);
+        let joint_axes = super::motion_bound::JointAxes::new(&robot, &bodies);
         let tip = bodies.tip_bodies(&robot, settings.tip_zone_m);
         let required_mm = tip
             .iter()
@@ -185,6 +188,7 @@ impl CollisionChecker {
             settings,
             resolution_rad,
             levers_mm,
+            joint_axes,
             required_mm,
             tip,
         })
@@ -193,6 +197,30 @@ impl CollisionChecker {
     /// Per body, per joint: how far a point of the body can move per radian (mm).
     pub fn levers_mm(&self) -> &[[f32; DOF]] {
         &self.levers_mm
+    }
+
+    /// Per body, how fast (mm per unit of the parameter) any of its points
+    /// can move along the straight segment from the configuration whose
+    /// link poses are `links` by `dq_rad`: the configuration-free levers,
+    /// tightened by the joint axes' positions at the start where the robot
+    /// is a serial chain (see [`super::motion_bound`]).
+    pub fn body_rates_mm(
+        &self,
+        links: &[nalgebra::Isometry3<f64>],
+        dq_rad: &[f64; DOF],
+        out: &mut Vec<f32>,
+    ) {
+        match &self.joint_axes {
+            Some(axes) => axes.body_rates_mm(links, dq_rad, &self.levers_mm, out),
+            None => {
+                out.clear();
+                out.extend(
+                    self.levers_mm
+                        .iter()
+                        .map(|l| (0..DOF).map(|k| l[k] * dq_rad[k].abs() as f32).sum::<f32>()),
+                );
+            }
+        }
     }
 
     /// Whether body `i` is part of the nozzle tip.

@@ -15,6 +15,7 @@ mod element_bodies;
 mod enclosure;
 mod envelope;
 pub mod kdop;
+mod motion_bound;
 pub mod polytope;
 mod robot_bodies;
 mod segment_distance;
