@@ -88,6 +88,14 @@ pub enum CheckMethod {
     Sampled,
 }
 
+/// How much coarser than the sampled resolution the quick test of
+/// [`CollisionChecker::quick_segment_collision`] samples: 8 mm per joint
+/// lever by default. Measured on klein_bottle and bunny_full_quad (one
+/// thread): transit time −43 % and −28 % against the sampled resolution;
+/// the proofs that then fail (a bar missed between samples) send 1.6 %
+/// and 2.5 % of transits to the proven fallback.
+pub const QUICK_STEP_FACTOR: usize = 4;
+
 /// The default required clearance (metres).
 pub const DEFAULT_CLEARANCE_M: f64 = 0.0;
 
@@ -446,20 +454,41 @@ impl CollisionChecker {
     }
 
     /// The first collision found on `a → b` at the sampled resolution
-    /// (`b` included, `a` excluded), whatever the method: a quick test that
-    /// can miss what lies between samples, for search that a proof follows.
+    /// (`b` included, `a` excluded), whatever the method.
     pub fn sampled_segment_collision(
         &self,
         a: &Configuration,
         b: &Configuration,
         printed: &PrintedSet,
     ) -> Option<Contact> {
+        self.segment_collision_in_steps(a, b, printed, self.steps(a, b))
+    }
+
+    /// The first collision found on `a → b` at [`QUICK_STEP_FACTOR`] times
+    /// the sampled resolution's spacing: a quick test that can miss what
+    /// lies between samples, for a search that a proof follows.
+    pub fn quick_segment_collision(
+        &self,
+        a: &Configuration,
+        b: &Configuration,
+        printed: &PrintedSet,
+    ) -> Option<Contact> {
+        let n = self.steps(a, b).div_ceil(QUICK_STEP_FACTOR);
+        self.segment_collision_in_steps(a, b, printed, n)
+    }
+
+    fn segment_collision_in_steps(
+        &self,
+        a: &Configuration,
+        b: &Configuration,
+        printed: &PrintedSet,
+        n: usize,
+    ) -> Option<Contact> {
         if let Some(c) = self.collision(b, printed) {
             return Some(c);
         }
         // Interior steps coarse to fine (midpoint, quarters, …): a blocked
         // motion is usually found after a few checks; a free one costs the same.
-        let n = self.steps(a, b);
         for i in coarse_to_fine(n) {
             let t = i as f64 / n as f64;
             let mut q = [0.0; DOF];

@@ -107,8 +107,9 @@ enum Extend {
     Trapped,
 }
 
-/// How RRT-Connect checks its edges: `Quick` at the sampled resolution
-/// (the path found is proven after), `Proven` each edge as it is added.
+/// How RRT-Connect checks its edges: `Quick` at a coarse sampled
+/// resolution (the path found is proven after), `Proven` each edge as it
+/// is added.
 #[derive(Clone, Copy, PartialEq, Eq)]
 enum EdgeCheck {
     Quick,
@@ -123,7 +124,7 @@ fn edge_blocked(
     printed: &PrintedSet,
 ) -> bool {
     match check {
-        EdgeCheck::Quick => checker.sampled_segment_collision(a, b, printed).is_some(),
+        EdgeCheck::Quick => checker.quick_segment_collision(a, b, printed).is_some(),
         EdgeCheck::Proven => checker.segment_collision(a, b, printed).is_some(),
     }
 }
