@@ -133,6 +133,8 @@ impl<'a> Certifier<'a> {
         dq: &[f64; DOF],
     ) -> Result<(), (f64, Nearest)> {
         let mut t = 0.0f64;
+        // What was left of the segment when the rates were computed.
+        let mut rates_for = 1.0f64;
         loop {
             // How far (in t) until the first budget is spent.
             let mut step = 1.0 - t;
@@ -166,8 +168,14 @@ impl<'a> Certifier<'a> {
                 return Err((t, n.expect("something was measured").1));
             }
             self.measure(t, false).map_err(|n| (t, n))?;
-            // The drift bound shrinks with what is left of the segment.
-            self.update_rates(dq, 1.0 - t);
+            // The rates hold for the whole rest of the segment; they are
+            // tightened (the drift bound shrinks with what is left) each
+            // time what is left has halved, not every round: computing
+            // them costs about what a round of measurements does.
+            if 1.0 - t <= 0.5 * rates_for {
+                rates_for = 1.0 - t;
+                self.update_rates(dq, rates_for);
+            }
         }
     }
 
