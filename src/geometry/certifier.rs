@@ -16,7 +16,7 @@ use nalgebra::Isometry3;
 use parry3d::bounding_volume::{Aabb, BoundingVolume};
 use parry3d::math::Pose;
 
-use super::clearance::{aabb_gap_mm, body_body_mm, MotionClearance, Nearest, DISTANCE_CAP_MM};
+use super::clearance::{aabb_gap_mm, body_body_mm, MotionClearance, Nearest, PROOF_CAP_MM};
 use super::collision::CollisionChecker;
 use super::convert;
 use crate::problem::PrintedSet;
@@ -50,6 +50,8 @@ pub struct Certifier<'a> {
     pub clearance: MotionClearance,
     /// Waypoints reached (the start is 0).
     waypoint: usize,
+    /// Distances are measured up to this (mm).
+    cap_mm: f32,
 }
 
 impl<'a> Certifier<'a> {
@@ -59,6 +61,16 @@ impl<'a> Certifier<'a> {
         checker: &'a CollisionChecker,
         q0: &Configuration,
         printed: &'a PrintedSet,
+    ) -> Result<Self, Nearest> {
+        Self::start_capped(checker, q0, printed, PROOF_CAP_MM)
+    }
+
+    /// [`Self::start`] measuring distances up to `cap_mm`.
+    pub fn start_capped(
+        checker: &'a CollisionChecker,
+        q0: &Configuration,
+        printed: &'a PrintedSet,
+        cap_mm: f32,
     ) -> Result<Self, Nearest> {
         let n_bodies = checker.bodies().bodies.len();
         let n_groups = checker.bodies().self_groups.len();
@@ -74,6 +86,7 @@ impl<'a> Certifier<'a> {
             group_rates: Vec::with_capacity(n_groups),
             clearance: MotionClearance::default(),
             waypoint: 0,
+            cap_mm,
         };
         c.measure(0.0, true)?;
         Ok(c)
@@ -197,7 +210,7 @@ impl<'a> Certifier<'a> {
                 continue;
             }
             let (pose, aabb) = pose_of(i, &self.links);
-            let n = checker.body_nearest(i, &pose, &aabb, self.printed);
+            let n = checker.body_nearest(i, &pose, &aabb, self.printed, self.cap_mm);
             let slack = n.distance_mm - n.required_mm - checker.settings().min_slack_mm;
             if slack < 0.0 {
                 return Err(n);
@@ -238,14 +251,15 @@ impl<'a> Certifier<'a> {
             // the gap, uncapped, is the budget, and no distance is measured.
             let gap = aabb_gap_mm(a, b);
             let mut lowest = gap;
-            if gap < DISTANCE_CAP_MM {
-                lowest = DISTANCE_CAP_MM;
+            let cap = self.cap_mm;
+            if gap < cap {
+                lowest = cap;
                 let mut nearest: Option<Nearest> = None;
                 // Nearest bounds first: the first distances prune the rest.
                 pairs.clear();
                 pairs.extend(group.pairs.iter().filter_map(|&(i, j)| {
                     let gap = aabb_gap_mm(&aabbs[i], &aabbs[j]);
-                    (gap < DISTANCE_CAP_MM).then_some((gap, i, j))
+                    (gap < cap).then_some((gap, i, j))
                 }));
                 pairs.sort_unstable_by(|a, b| a.0.total_cmp(&b.0));
                 for &(gap, i, j) in pairs.iter() {

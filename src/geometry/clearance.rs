@@ -24,6 +24,13 @@ use crate::robot::Configuration;
 /// (millimetres): the body is known to be at least this far from them.
 pub const DISTANCE_CAP_MM: f32 = 60.0;
 
+/// The cap of the distances conservative advancement measures (mm): a
+/// budget beyond it buys long steps only far from everything, where the
+/// search for obstacles within it costs more than the extra rounds. On
+/// klein_bottle and topopt-100, 30 mm measured 5–7 % faster than 60 mm,
+/// 15 mm no faster than 30 mm, 150 mm 25–30 % slower.
+pub const PROOF_CAP_MM: f32 = 30.0;
+
 /// A body's slack below this is a contact (millimetres): conservative
 /// advancement would otherwise creep towards a grazing obstacle forever.
 /// This is the validator's threshold.
@@ -118,13 +125,14 @@ pub(super) fn aabb_gap_mm(a: &Aabb, b: &Aabb) -> f32 {
 
 impl CollisionChecker {
     /// The nearest obstacle of body `i` among the floor and the printed
-    /// elements (mm, capped at [`DISTANCE_CAP_MM`]).
+    /// elements (mm, capped at `cap_mm`).
     pub(super) fn body_nearest(
         &self,
         i: usize,
         pose: &Pose,
         aabb: &Aabb,
         printed: &PrintedSet,
+        cap_mm: f32,
     ) -> Nearest {
         let b = &self.bodies().bodies[i];
         let mut best = Nearest {
@@ -132,7 +140,7 @@ impl CollisionChecker {
                 link: b.link,
                 obstacle: Obstacle::Floor,
             },
-            distance_mm: DISTANCE_CAP_MM,
+            distance_mm: cap_mm,
             required_mm: self.required_mm(i),
             tip: self.is_tip(i),
         };
@@ -152,7 +160,7 @@ impl CollisionChecker {
         // Near the structure the nearest bar is usually within a few
         // millimetres: search that close first, and the whole cap only if
         // nothing is (a bar outside the loosened bounds is farther away).
-        for reach in [NEAR_SEARCH_MM, DISTANCE_CAP_MM] {
+        for reach in [NEAR_SEARCH_MM.min(cap_mm), cap_mm] {
             if best.distance_mm <= NEAR_SEARCH_MM && reach > NEAR_SEARCH_MM {
                 break;
             }
@@ -228,7 +236,7 @@ impl CollisionChecker {
     /// smallest slack over bodies and self pairs (distances at least
     /// [`DISTANCE_CAP_MM`] read as that).
     pub fn nearest(&self, q: &Configuration, printed: &PrintedSet) -> Option<Nearest> {
-        match Certifier::start(self, q, printed) {
+        match Certifier::start_capped(self, q, printed, DISTANCE_CAP_MM) {
             Err(n) => Some(n),
             Ok(c) => [c.clearance.nearest, c.clearance.nearest_tip]
                 .into_iter()
