@@ -26,9 +26,10 @@ pub const DISTANCE_CAP_MM: f32 = 60.0;
 
 /// The cap of the distances conservative advancement measures (mm): a
 /// budget beyond it buys long steps only far from everything, where the
-/// search for obstacles within it costs more than the extra rounds. On
-/// klein_bottle and topopt-100, 30 mm measured 5–7 % faster than 60 mm,
-/// 15 mm no faster than 30 mm, 150 mm 25–30 % slower.
+/// search for obstacles within it costs more than the extra rounds.
+/// Against 60 mm (one thread, same plans): klein_bottle, topopt-100 and
+/// voronoi 3–8 % faster; 15 mm was no faster than 30 mm, 150 mm 25–30 %
+/// slower.
 pub const PROOF_CAP_MM: f32 = 30.0;
 
 /// A body's slack below this is a contact (millimetres): conservative
