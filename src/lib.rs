@@ -12,10 +12,12 @@ pub mod motion;
 pub mod plan;
 pub mod problem;
 pub mod protocol;
+pub mod render;
 pub mod robot;
 pub mod search;
 pub mod sequence_file;
 pub mod stiffness;
+pub mod view;
 
 pub use problem::{Problem, ProblemError};
 

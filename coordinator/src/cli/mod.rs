@@ -9,6 +9,7 @@ mod logging;
 mod plan;
 mod progress;
 mod reach;
+mod render;
 mod robot;
 mod robot_args;
 mod sequence;
@@ -62,6 +63,10 @@ enum Command {
     Validate(validate::ValidateArgs),
     /// Export a plan's joint trajectory (CSV).
     Export(validate::ExportArgs),
+    /// Draw a structure, sequence or plan as SVG or PNG (print order, a step, the deformation).
+    Render(render::RenderArgs),
+    /// Write a plan as one self-contained HTML file that plays it in 3D (works offline).
+    View(render::ViewArgs),
     /// Can the robot extrude each element with nothing / everything else printed?
     Reach(reach::ReachArgs),
     /// Robot descriptions: fit a primitive envelope around meshes, check one encloses another.
@@ -99,6 +104,8 @@ fn run(command: Command) -> anyhow::Result<ExitCode> {
         Command::Validate(a) => validate::validate(a),
         Command::Export(a) => validate::export(a),
         Command::Reach(a) => reach::run(a),
+        Command::Render(a) => render::render(a),
+        Command::View(a) => render::view(a),
         Command::Robot(r) => robot::run(r),
         Command::Bench(b) => bench::run(b),
     }

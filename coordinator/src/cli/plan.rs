@@ -1,6 +1,6 @@
 //! `filament plan`: the full planner with the robot, writing a filament-plan/1 file.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::time::Duration;
 
@@ -324,6 +324,9 @@ fn finish(
             report.search.backtracks,
             output.display()
         );
+        if !a.quiet {
+            print_next_steps(output);
+        }
         return Ok(ExitCode::SUCCESS);
     }
     let why = match report.termination {
@@ -341,6 +344,9 @@ fn finish(
         report.sequence.len(),
         output.display()
     );
+    if !a.quiet {
+        print_next_steps(output);
+    }
     for (e, f) in &report.blocking {
         eprintln!("  element {e}: {}", f.describe());
     }
@@ -358,6 +364,19 @@ fn finish(
             EXIT_NO_RESULT
         },
     ))
+}
+
+/// How to look at what was just written.
+fn print_next_steps(plan: &Path) {
+    let stem = plan
+        .to_string_lossy()
+        .trim_end_matches(".json")
+        .trim_end_matches(".plan")
+        .to_string();
+    eprintln!(
+        "  look at it: filament render {p} -o {stem}.png   (--step K, --deformation)\n  play it:    filament view {p} -o {stem}.html   (open in a browser; #step=K)\n  check it:   filament validate {p}",
+        p = plan.display()
+    );
 }
 
 /// A run name unique on this machine.

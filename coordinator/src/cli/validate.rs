@@ -60,7 +60,7 @@ pub struct ValidateArgs {
     json: bool,
 }
 
-fn plan_problem(
+pub(crate) fn plan_problem(
     plan: &PlanFile,
     file: &str,
     explicit: Option<&Path>,

@@ -82,3 +82,92 @@ impl SuiteArgs {
         Ok(files)
     }
 }
+
+/// One run of a benchmark cell, for the plots.
+pub(crate) struct RunPoint {
+    /// "regression / euclidean" (and the thread count when several).
+    pub cell: String,
+    pub elements: usize,
+    pub solved: bool,
+    pub seconds: f64,
+}
+
+/// `CSV`'s path with its extension replaced by `_SUFFIX.svg`.
+pub(crate) fn plot_path(csv: &std::path::Path, suffix: &str) -> PathBuf {
+    let stem = csv.file_stem().unwrap_or_default().to_string_lossy();
+    csv.with_file_name(format!("{stem}_{suffix}.svg"))
+}
+
+/// Writes the paper's two plots beside `csv`: success rate against time
+/// per cell (Fig. 7) and the runtime of solved runs against structure size
+/// (Fig. 8). Returns the files written.
+pub(crate) fn write_run_plots(
+    csv: &std::path::Path,
+    what: &str,
+    timeout_s: f64,
+    runs: &[RunPoint],
+) -> anyhow::Result<Vec<PathBuf>> {
+    use filament::render::plot::{success_curve, Plot, Series, Style};
+    let mut cells: Vec<&str> = Vec::new();
+    for r in runs {
+        if !cells.contains(&r.cell.as_str()) {
+            cells.push(&r.cell);
+        }
+    }
+    fn of<'a>(runs: &'a [RunPoint], c: &'a str) -> impl Iterator<Item = &'a RunPoint> {
+        runs.iter().filter(move |r| r.cell == c)
+    }
+    let success = Plot {
+        title: format!("{what}: share of runs solved within a time (timeout {timeout_s} s)"),
+        x_label: "time (s, log scale)".into(),
+        y_label: "success rate".into(),
+        log_x: true,
+        log_y: false,
+        y_range: Some((0.0, 1.0)),
+        style: Style::Steps,
+        series: cells
+            .iter()
+            .map(|c| Series {
+                label: c.to_string(),
+                points: success_curve(
+                    of(runs, c)
+                        .filter(|r| r.solved)
+                        .map(|r| r.seconds)
+                        .collect(),
+                    of(runs, c).count(),
+                    timeout_s,
+                ),
+            })
+            .collect(),
+        width_px: 900,
+        height_px: 520,
+    };
+    let runtime = Plot {
+        title: format!("{what}: runtime of solved runs against structure size"),
+        x_label: "elements (log scale)".into(),
+        y_label: "runtime (s, log scale)".into(),
+        log_x: true,
+        log_y: true,
+        y_range: None,
+        style: Style::Points,
+        series: cells
+            .iter()
+            .map(|c| Series {
+                label: c.to_string(),
+                points: of(runs, c)
+                    .filter(|r| r.solved)
+                    .map(|r| (r.elements as f64, r.seconds.max(1e-3)))
+                    .collect(),
+            })
+            .collect(),
+        width_px: 900,
+        height_px: 520,
+    };
+    let mut written = Vec::new();
+    for (plot, suffix) in [(success, "success"), (runtime, "runtime")] {
+        let path = plot_path(csv, suffix);
+        super::write_file(&path, &plot.to_svg())?;
+        written.push(path);
+    }
+    Ok(written)
+}

@@ -243,6 +243,28 @@ pub fn run(a: BenchPlanArgs) -> anyhow::Result<ExitCode> {
         }
     }
     write_csv(&a.csv, &rows)?;
+    let several = a.threads.len() > 1;
+    let points: Vec<super::RunPoint> = rows
+        .iter()
+        .filter(|r| !NO_PLAN_EXISTS.iter().any(|(x, _)| *x == r.result))
+        .map(|r| super::RunPoint {
+            cell: format!(
+                "{} / {}{}",
+                r.algorithm.name(),
+                r.heuristic.name(),
+                if several {
+                    format!(" ×{}", r.threads)
+                } else {
+                    String::new()
+                }
+            ),
+            elements: r.elements,
+            solved: r.solved() && r.violations.unwrap_or(0) == 0,
+            seconds: r.seconds,
+        })
+        .collect();
+    let plots =
+        super::write_run_plots(&a.csv, "Planning with the robot", a.suite.timeout, &points)?;
     let mut out = std::io::stdout().lock();
     print_tables(&mut out, &a, files.len(), &rows)?;
     let all_valid = rows.iter().all(|r| r.violations.unwrap_or(0) == 0);
@@ -255,6 +277,15 @@ pub fn run(a: BenchPlanArgs) -> anyhow::Result<ExitCode> {
             all_valid.to_string()
         },
         a.csv.display()
+    )?;
+    writeln!(
+        out,
+        "plots: {}",
+        plots
+            .iter()
+            .map(|p| p.display().to_string())
+            .collect::<Vec<_>>()
+            .join(", ")
     )?;
     Ok(if all_valid {
         ExitCode::SUCCESS

@@ -166,6 +166,22 @@ pub fn run(a: BenchSequenceArgs) -> anyhow::Result<ExitCode> {
         ));
     }
     write_file(&a.csv, &csv)?;
+    let points: Vec<super::RunPoint> = rows
+        .iter()
+        .filter(|r| r.result != "not_stiff_complete")
+        .map(|r| super::RunPoint {
+            cell: format!("{} / {}", r.algorithm.name(), r.heuristic.name()),
+            elements: r.elements,
+            solved: r.result == "solved" && r.valid != Some(false),
+            seconds: r.seconds,
+        })
+        .collect();
+    let plots = super::write_run_plots(
+        &a.csv,
+        "Stiffness-only sequencing",
+        a.suite.timeout,
+        &points,
+    )?;
 
     let not_stiff: std::collections::BTreeSet<&str> = rows
         .iter()
@@ -244,6 +260,15 @@ pub fn run(a: BenchSequenceArgs) -> anyhow::Result<ExitCode> {
         out,
         "every solved sequence passes check-sequence: {all_valid}; CSV: {}",
         a.csv.display()
+    )?;
+    writeln!(
+        out,
+        "plots: {}",
+        plots
+            .iter()
+            .map(|p| p.display().to_string())
+            .collect::<Vec<_>>()
+            .join(", ")
     )?;
     Ok(if all_valid {
         ExitCode::SUCCESS

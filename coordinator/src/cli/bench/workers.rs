@@ -137,15 +137,27 @@ pub fn run(a: BenchWorkersArgs) -> anyhow::Result<ExitCode> {
         "plan"
     );
     let mut all_equal = true;
+    let mut curves: Vec<filament::render::plot::Series> = Vec::new();
     // A timed-out run's speed shows in its nodes evaluated, not its time.
     for file in &files {
         for &algorithm in &a.algorithms {
             let mut base: Option<f64> = None;
             let mut first_plan: Option<String> = None;
+            let mut curve = filament::render::plot::Series {
+                label: format!(
+                    "{} {}",
+                    file.file_stem().unwrap_or_default().to_string_lossy(),
+                    algorithm.name()
+                ),
+                points: Vec::new(),
+            };
             for &n in &a.workers {
                 let r = run_one(&a, file, algorithm, n, &tmp)?;
                 let speedup = base.map_or(1.0, |b| b / r.seconds.max(1e-9));
                 base.get_or_insert(r.seconds);
+                if r.complete {
+                    curve.points.push((n as f64, speedup));
+                }
                 // Only complete plans must agree: a run that timed out stops
                 // wherever its speed took it.
                 let same =
@@ -186,14 +198,49 @@ pub fn run(a: BenchWorkersArgs) -> anyhow::Result<ExitCode> {
                     r.worker_kib
                 )?;
             }
+            curves.push(curve);
         }
     }
     let _ = std::fs::remove_dir_all(&tmp);
     eprintln!("wrote {}", a.csv.display());
+    write_scaling_plot(&a, curves)?;
     if all_equal {
         Ok(ExitCode::SUCCESS)
     } else {
         eprintln!("error: some worker counts gave different plans");
         Ok(ExitCode::from(EXIT_NO_RESULT))
     }
+}
+
+/// Speed-up against worker count for every problem and algorithm (complete
+/// runs only), with the ideal line, beside the CSV.
+fn write_scaling_plot(
+    a: &BenchWorkersArgs,
+    mut curves: Vec<filament::render::plot::Series>,
+) -> anyhow::Result<()> {
+    use filament::render::plot::{Plot, Series, Style};
+    let (lo, hi) = (
+        *a.workers.iter().min().unwrap_or(&1),
+        *a.workers.iter().max().unwrap_or(&1),
+    );
+    curves.push(Series {
+        label: "ideal".into(),
+        points: vec![(lo as f64, 1.0), (hi as f64, hi as f64 / lo as f64)],
+    });
+    let plot = Plot {
+        title: format!("Worker scaling: speed-up over {lo} worker(s)"),
+        x_label: "workers".into(),
+        y_label: "speed-up".into(),
+        log_x: false,
+        log_y: false,
+        y_range: None,
+        style: Style::Lines,
+        series: curves,
+        width_px: 900,
+        height_px: 520,
+    };
+    let path = super::plot_path(&a.csv, "scaling");
+    super::super::write_file(&path, &plot.to_svg())?;
+    eprintln!("wrote {}", path.display());
+    Ok(())
 }
