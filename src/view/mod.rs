@@ -3,7 +3,7 @@
 //! from the collision model the plan was made with, transits as the tool
 //! path. `plan.html#step=K` opens paused just after bar K is printed.
 //!
-//! The viewer is our own small WebGL program (`viewer.js`, ~600 lines)
+//! The viewer is our own small WebGL program (`viewer.js`, under 400 lines)
 //! rather than three.js: a plan needs lines, flat-shaded hulls, an orbit
 //! camera and a timeline, which is less code than a bundled 600 KB library
 //! and keeps the duck's file near 1 MB.
