@@ -17,6 +17,7 @@ pub mod robot;
 pub mod search;
 pub mod sequence_file;
 pub mod stiffness;
+pub mod trajectory;
 pub mod view;
 
 pub use problem::{Problem, ProblemError};

@@ -425,8 +425,11 @@ fn export_writes_one_csv_row_per_waypoint() {
     let text = std::fs::read_to_string(&csv).unwrap();
     let mut lines = text.lines();
     let header: Vec<&str> = lines.next().unwrap().split(',').collect();
-    assert_eq!(&header[..4], ["motion", "kind", "element", "waypoint"]);
-    assert_eq!(header.len(), 4 + 6);
+    assert_eq!(
+        &header[..5],
+        ["motion", "kind", "element", "waypoint", "time_s"]
+    );
+    assert_eq!(header.len(), 5 + 6);
     let waypoints: usize = v["motions"]
         .as_array()
         .unwrap()
@@ -438,7 +441,7 @@ fn export_writes_one_csv_row_per_waypoint() {
     // The first row is the initial configuration, value for value.
     let first: Vec<f64> = rows[0]
         .split(',')
-        .skip(4)
+        .skip(5)
         .map(|x| x.parse().unwrap())
         .collect();
     let initial: Vec<f64> =

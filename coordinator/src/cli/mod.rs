@@ -4,6 +4,7 @@
 //! result (search failed or timed out, violations found); 130 interrupted.
 
 mod bench;
+mod export;
 mod generate;
 mod logging;
 mod plan;
@@ -61,8 +62,10 @@ enum Command {
     Worker(worker::WorkerArgs),
     /// Independently re-check a plan file: sequence, stiffness, kinematics, collisions, continuity.
     Validate(validate::ValidateArgs),
-    /// Export a plan's joint trajectory (CSV).
-    Export(validate::ExportArgs),
+    /// Export a plan: the timed trajectory (CSV, ROS JointTrajectory JSON), a KUKA KRL program, its print time.
+    Export(export::ExportArgs),
+    /// Shorten a plan's transits (each proven clear against what is printed then); writes a new plan.
+    Shorten(export::ShortenArgs),
     /// Draw a structure, sequence or plan as SVG or PNG (print order, a step, the deformation).
     Render(render::RenderArgs),
     /// Write a plan as one self-contained HTML file that plays it in 3D (works offline).
@@ -102,7 +105,8 @@ fn run(command: Command) -> anyhow::Result<ExitCode> {
         Command::Coordinator(a) => plan::run(a, true),
         Command::Worker(a) => worker::run(a),
         Command::Validate(a) => validate::validate(a),
-        Command::Export(a) => validate::export(a),
+        Command::Export(a) => export::export(a),
+        Command::Shorten(a) => export::shorten(a),
         Command::Reach(a) => reach::run(a),
         Command::Render(a) => render::render(a),
         Command::View(a) => render::view(a),

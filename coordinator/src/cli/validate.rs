@@ -1,5 +1,4 @@
-//! `filament validate` and `filament export`: read a plan file, re-check it
-//! independently, or write its joint trajectory as CSV.
+//! `filament validate`: read a plan file and re-check it independently.
 
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -13,9 +12,8 @@ use filament::geometry::CheckMethod;
 use filament::plan::{validate_plan, ClearanceAt, PlanFile, ValidationSettings, PLAN_FORMAT};
 use filament::problem::generate::default_problem;
 use filament::robot::Robot;
-use filament::Named;
 
-use super::{load_problem, write_file, LoadedProblem, EXIT_NO_RESULT};
+use super::{load_problem, LoadedProblem, EXIT_NO_RESULT};
 
 /// Reads and parses a plan file, naming the file and the field on error.
 pub fn read_plan(path: &Path) -> anyhow::Result<PlanFile> {
@@ -215,40 +213,4 @@ pub fn validate(a: ValidateArgs) -> anyhow::Result<ExitCode> {
     } else {
         ExitCode::from(EXIT_NO_RESULT)
     })
-}
-
-#[derive(Args, Debug)]
-pub struct ExportArgs {
-    plan: PathBuf,
-    /// Write the whole joint trajectory as CSV (one row per waypoint).
-    #[arg(long, required = true)]
-    csv: bool,
-    /// Output file (default: standard output).
-    #[arg(long, short)]
-    output: Option<PathBuf>,
-}
-
-pub fn export(a: ExportArgs) -> anyhow::Result<ExitCode> {
-    let plan = read_plan(&a.plan)?;
-    let mut text = String::from("motion,kind,element,waypoint");
-    for j in &plan.robot.joints {
-        text.push(',');
-        text.push_str(j);
-    }
-    text.push('\n');
-    for (i, m) in plan.motions.iter().enumerate() {
-        for (w, q) in m.path.iter().enumerate() {
-            let element = m.element.map(|e| e.to_string()).unwrap_or_default();
-            text.push_str(&format!("{i},{},{element},{w}", m.kind.name()));
-            for v in q {
-                text.push_str(&format!(",{v}"));
-            }
-            text.push('\n');
-        }
-    }
-    match &a.output {
-        Some(p) => write_file(p, &text)?,
-        None => print!("{text}"),
-    }
-    Ok(ExitCode::SUCCESS)
 }
