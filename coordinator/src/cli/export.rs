@@ -455,8 +455,9 @@ pub fn shorten(a: ShortenArgs) -> anyhow::Result<ExitCode> {
     let after = timed(&plan, &paths, &robot, &settings, &file)?.print_time();
     write_file(&a.output, &serde_json::to_string(&plan)?)?;
     eprintln!(
-        "{}: {} of {} transits shortened ({} → {} waypoints, {} segments proven), transit time {:.1} s → {:.1} s, {} → {} ({:.1} s) → {}",
+        "{}: {} bars wrist-flipped, {} of {} transits changed ({} → {} waypoints, {} segments proven), transit time {:.1} s → {:.1} s, {} → {} ({:.1} s) → {}",
         loaded.problem.name,
+        report.bars_flipped,
         report.shortened,
         report.transits,
         report.waypoints_before,

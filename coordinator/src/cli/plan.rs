@@ -374,7 +374,7 @@ fn print_next_steps(plan: &Path) {
         .trim_end_matches(".plan")
         .to_string();
     eprintln!(
-        "  look at it: filament render {p} -o {stem}.png   (--step K, --deformation)\n  play it:    filament view {p} -o {stem}.html   (open in a browser; #step=K)\n  check it:   filament validate {p}",
+        "  look at it: filament render {p} -o {stem}.png   (--step K, --deformation)\n  play it:    filament view {p} -o {stem}.html   (open in a browser; #step=K)\n  check it:   filament validate {p}\n  run it:     filament export {p} --krl {stem}_krl   (KUKA KRL; --csv, --trajectory-json; print time)",
         p = plan.display()
     );
 }
