@@ -131,21 +131,31 @@ pub struct ExportArgs {
 }
 
 /// The robot a plan was made with (or `explicit`), failing when it is
-/// missing.
+/// missing; the second value says whether its SHA-256 is the one the plan
+/// records.
 pub(crate) fn plan_robot(
     plan: &PlanFile,
     file: &str,
     explicit: Option<&Path>,
     srdf: Option<&Path>,
-) -> anyhow::Result<Robot> {
-    Ok(match (explicit, &plan.robot.urdf) {
-        (Some(p), _) => Robot::from_urdf_file(p, srdf)?,
-        (None, Some(p)) if Path::new(p).exists() => Robot::from_urdf_file(Path::new(p), None)?,
+) -> anyhow::Result<(Robot, bool)> {
+    let (robot, urdf) = match (explicit, &plan.robot.urdf) {
+        (Some(p), _) => (Robot::from_urdf_file(p, srdf)?, Some(p.to_path_buf())),
+        (None, Some(p)) if Path::new(p).exists() => (
+            Robot::from_urdf_file(Path::new(p), None)?,
+            Some(PathBuf::from(p)),
+        ),
         (None, Some(p)) => anyhow::bail!(
             "{file}: field `robot.urdf`: {p} does not exist; pass the robot with --robot"
         ),
-        (None, None) => Robot::default_robot()?,
-    })
+        (None, None) => (Robot::default_robot()?, None),
+    };
+    let now = filament::robot::urdf_sha256(urdf.as_deref()).ok();
+    let same = match (&plan.robot.urdf_sha256, &now) {
+        (Some(planned), Some(now)) => planned == now,
+        _ => true,
+    };
+    Ok((robot, same))
 }
 
 /// The plan's motions as configurations, naming the first bad waypoint.
@@ -220,7 +230,13 @@ pub fn export(a: ExportArgs) -> anyhow::Result<ExitCode> {
             "{file}: field `complete`: the plan is partial (its run failed); a robot must not run part of a plan, so nothing is exported"
         );
     }
-    let robot = plan_robot(&plan, &file, a.robot.as_deref(), a.srdf.as_deref())?;
+    let (robot, same) = plan_robot(&plan, &file, a.robot.as_deref(), a.srdf.as_deref())?;
+    if !same {
+        eprintln!(
+            "note: {} is another robot model than the plan was made with (its SHA-256 differs from `robot.urdf_sha256`); axis values are the plan's, tool and timing from this model",
+            robot.source.display()
+        );
+    }
     if robot.joint_names != plan.robot.joints {
         anyhow::bail!(
             "{file}: field `robot.joints`: {:?}, but {} has {:?}",
@@ -402,7 +418,14 @@ pub fn shorten(a: ShortenArgs) -> anyhow::Result<ExitCode> {
         );
     }
     let loaded = plan_problem(&plan, &file, a.problem.as_deref())?;
-    let robot = Arc::new(plan_robot(&plan, &file, None, None)?);
+    let (robot, same) = plan_robot(&plan, &file, None, None)?;
+    if !same {
+        anyhow::bail!(
+            "{file}: field `robot.urdf_sha256`: the plan was made with another robot model than {} is now; shortening proves motions against the model the plan records",
+            robot.source.display()
+        );
+    }
+    let robot = Arc::new(robot);
     let settings = a.speed.timing(&robot)?;
     let paths = configurations(&plan, &file)?;
     let before = timed(&plan, &paths, &robot, &settings, &file)?.print_time();
