@@ -35,6 +35,8 @@ pub const DEFAULT_TCP_ACCEL_MM_S2: f64 = 200.0;
 /// URDF gives no acceleration limits: each joint's is taken as its velocity
 /// limit reached in this time.
 pub const DEFAULT_ACCEL_TIME_S: f64 = 0.5;
+/// Share of every joint limit used unless told otherwise.
+pub const DEFAULT_SPEED_SCALE: f64 = 0.5;
 /// The spacing of a transit's samples.
 pub const TRANSIT_SAMPLE_S: f64 = 0.02;
 
@@ -119,6 +121,22 @@ pub struct PrintTime {
     pub approach_retreat_s: f64,
     /// The longest transit: its motion index and duration.
     pub longest_transit: Option<(usize, f64)>,
+}
+
+impl TimingSettings {
+    /// The documented defaults (print 5 mm/s, approach 20 mm/s, TCP 200
+    /// mm/s², half of every joint limit, accelerations in 0.5 s); `None`
+    /// when a joint has no velocity limit.
+    pub fn defaults(robot: &Robot) -> Option<TimingSettings> {
+        Some(TimingSettings {
+            limits: JointLimits::from_robot(robot, DEFAULT_ACCEL_TIME_S)?
+                .scaled(DEFAULT_SPEED_SCALE),
+            print_speed_m_s: DEFAULT_PRINT_SPEED_MM_S * 1e-3,
+            approach_speed_m_s: DEFAULT_APPROACH_SPEED_MM_S * 1e-3,
+            tcp_accel_m_s2: DEFAULT_TCP_ACCEL_MM_S2 * 1e-3,
+            transit_sample_s: TRANSIT_SAMPLE_S,
+        })
+    }
 }
 
 /// A motion the timing cannot handle.
@@ -422,6 +440,26 @@ impl TimedPlan {
             }
         }
         p
+    }
+
+    /// When each waypoint of motion `m` (of `waypoints` waypoints) is
+    /// reached; a repeated waypoint when its first copy was.
+    pub fn waypoint_times(&self, m: usize, waypoints: usize) -> Vec<f64> {
+        let tm = &self.motions[m];
+        let samples = &self.samples[tm.samples.clone()];
+        let mut at = tm.start_s;
+        let mut next = 0;
+        (0..waypoints)
+            .map(|w| {
+                while next < samples.len() && samples[next].waypoint.is_none_or(|sw| sw <= w) {
+                    if samples[next].waypoint == Some(w) {
+                        at = samples[next].time_s;
+                    }
+                    next += 1;
+                }
+                at
+            })
+            .collect()
     }
 
     /// Joint velocity at each sample (rad/s): the mean of the velocities of

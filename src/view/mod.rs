@@ -15,6 +15,7 @@ use crate::geometry::convex_hull::convex_hull;
 use crate::plan::{MotionKind, PlanFile};
 use crate::problem::Problem;
 use crate::robot::{Geometry, JointMotion, Robot, DOF};
+use crate::trajectory::{time_plan, MotionPath, TimingSettings};
 
 const TEMPLATE: &str = include_str!("viewer.html");
 const SCRIPT: &str = include_str!("viewer.js");
@@ -119,6 +120,9 @@ fn viewer_data(
             hi[k] = lo[k] + 1e-9;
         }
     }
+    // When each waypoint is reached at the default speeds (print time), as
+    // steps in milliseconds; `None` if the robot has no velocity limits.
+    let times = print_times(plan, robot);
     let mut path = Vec::new();
     let mut counts = Vec::with_capacity(plan.motions.len());
     for motion in &plan.motions {
@@ -192,8 +196,44 @@ fn viewer_data(
             "waypoints": counts,
         },
         "path": base64(&path),
+        "time_steps_ms": times.as_ref().map(|t| base64(&t.0)),
+        "print_time_s": times.as_ref().map(|t| t.1),
         "robot": {"name": robot.name, "links": links, "tcp": robot.tcp_link},
     }))
+}
+
+/// Per waypoint, the milliseconds since the previous one (u16 LE; the
+/// first of the plan 0), and the total print time (s), at the default
+/// speeds of [`TimingSettings::defaults`].
+fn print_times(plan: &PlanFile, robot: &Robot) -> Option<(Vec<u8>, f64)> {
+    let settings = TimingSettings::defaults(robot)?;
+    let paths: Vec<Vec<crate::robot::Configuration>> = plan
+        .motions
+        .iter()
+        .map(|m| m.configurations())
+        .collect::<Option<_>>()?;
+    let motions: Vec<MotionPath> = plan
+        .motions
+        .iter()
+        .zip(&paths)
+        .map(|(m, p)| MotionPath {
+            kind: m.kind,
+            element: m.element,
+            path: p,
+        })
+        .collect();
+    let timed = time_plan(&motions, robot, &settings).ok()?;
+    let mut out = Vec::new();
+    let mut last_ms = 0.0f64;
+    for (i, m) in plan.motions.iter().enumerate() {
+        for t in timed.waypoint_times(i, m.path.len()) {
+            let ms = (t * 1e3).round();
+            let step = (ms - last_ms).clamp(0.0, 65535.0);
+            out.extend_from_slice(&(step as u16).to_le_bytes());
+            last_ms += step;
+        }
+    }
+    Some((out, timed.print_time().total_s))
 }
 
 /// The link's collision shapes as flat triangles (x, y, z f32 per corner,

@@ -69,8 +69,8 @@
     return [(a[0] + (b[0] - a[0]) * f) / 255, (a[1] + (b[1] - a[1]) * f) / 255, (a[2] + (b[2] - a[2]) * f) / 255];
   }
   function clock(s) {
-    var m = Math.floor(s / 60), r = Math.floor(s - 60 * m);
-    return m + ':' + (r < 10 ? '0' : '') + r;
+    var h = Math.floor(s / 3600), m = Math.floor((s - 3600 * h) / 60), r = Math.floor(s - 3600 * h - 60 * m);
+    return (h > 0 ? h + ':' + (m < 10 ? '0' : '') : '') + m + ':' + (r < 10 ? '0' : '') + r;
   }
 
   function main() {
@@ -129,6 +129,20 @@
       if (kinds[m] === 2) { extrusionEnds.push(t); barOrder.push(melem[m]); barFrom.push(fromOf[melem[m]]); }
     }
     mFirst[M] = idx;
+    // Real print times (default speeds) replace the playback model when the
+    // page carries them.
+    var real = !!D.time_steps_ms;
+    if (real) {
+      var steps = b64(D.time_steps_ms), sv = new DataView(steps.buffer), acc = 0;
+      for (var w3 = 0; w3 < W; w3++) { acc += sv.getUint16(2 * w3, true) / 1000; wTime[w3] = acc; }
+      extrusionEnds = [];
+      for (var m3 = 0; m3 < M; m3++) {
+        mStart[m3] = wTime[mFirst[m3]];
+        mEnd[m3] = wTime[Math.max(mFirst[m3], mFirst[m3 + 1] - 1)];
+        if (kinds[m3] === 2) extrusionEnds.push(mEnd[m3]);
+      }
+      t = M > 0 ? mEnd[M - 1] : 0;
+    }
     var T = t, nBars = D.elements.length / 2;
 
     // ---- GL ----
@@ -337,7 +351,7 @@
       nowEl.appendChild(badge);
       var what = m < 0 ? '' : label.slice(KIND[kind].length).replace(/^ · /, '');
       nowEl.appendChild(document.createTextNode((what ? what + ' · ' : '') + 'printed ' + k + ' / ' + nBars + ' bars · motion ' + (m + 1) + ' / ' + M));
-      clockEl.textContent = 'playback ' + clock(simT) + ' / ' + clock(T);
+      clockEl.textContent = (real ? 'print time ' : 'playback ') + clock(simT) + ' / ' + clock(T);
       scrub.value = String(T > 0 ? Math.round(simT / T * 100000) : 0);
       root.dataset.step = String(k); root.dataset.motion = String(m); root.dataset.kind = m < 0 ? '' : KIND[kind];
       dirty = false;

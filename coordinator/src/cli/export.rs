@@ -17,7 +17,7 @@ use filament::robot::{Configuration, Robot};
 use filament::trajectory::krl::{krl_name, DEFAULT_MODULE_LINES};
 use filament::trajectory::timing::{
     DEFAULT_ACCEL_TIME_S, DEFAULT_APPROACH_SPEED_MM_S, DEFAULT_PRINT_SPEED_MM_S,
-    DEFAULT_TCP_ACCEL_MM_S2, TRANSIT_SAMPLE_S,
+    DEFAULT_SPEED_SCALE, DEFAULT_TCP_ACCEL_MM_S2, TRANSIT_SAMPLE_S,
 };
 use filament::trajectory::{
     check_krl_syntax, shorten_transits, time_plan, write_krl, JointLimits, KrlMotion, KrlSettings,
@@ -44,7 +44,7 @@ pub struct SpeedArgs {
     pub tcp_accel_mm_s2: f64,
     /// Share of each joint's velocity and acceleration limit used, (0, 1];
     /// also the KRL's $VEL_AXIS/$ACC_AXIS percentage.
-    #[arg(long, default_value_t = 0.5, allow_hyphen_values = true)]
+    #[arg(long, default_value_t = DEFAULT_SPEED_SCALE, allow_hyphen_values = true)]
     pub speed_scale: f64,
     /// The URDF has no acceleration limits: each joint's is its velocity
     /// limit reached in this many seconds.
@@ -343,18 +343,9 @@ fn waypoint_csv(plan: &PlanFile, timed: &TimedPlan) -> String {
         text.push_str(j);
     }
     text.push('\n');
-    for (i, (m, tm)) in plan.motions.iter().zip(&timed.motions).enumerate() {
-        let samples = &timed.samples[tm.samples.clone()];
-        let mut at = tm.start_s;
-        let mut next = 0;
-        for (w, q) in m.path.iter().enumerate() {
-            // A repeated waypoint is reached when its first copy was.
-            while next < samples.len() && samples[next].waypoint.is_none_or(|sw| sw <= w) {
-                if samples[next].waypoint == Some(w) {
-                    at = samples[next].time_s;
-                }
-                next += 1;
-            }
+    for (i, m) in plan.motions.iter().enumerate() {
+        let times = timed.waypoint_times(i, m.path.len());
+        for (w, (q, at)) in m.path.iter().zip(times).enumerate() {
             let element = m.element.map(|e| e.to_string()).unwrap_or_default();
             text.push_str(&format!("{i},{},{element},{w},{at:.6}", m.kind.name()));
             for v in q {
