@@ -369,9 +369,11 @@ fn joint_trajectory(plan: &PlanFile, timed: &TimedPlan) -> serde_json::Value {
         }
         last_t = s.time_s;
         let sec = s.time_s.floor();
+        // 1e-7 rad (and rad/s) is far below any controller's resolution.
+        let round = |v: &[f64; 6]| v.map(|x| (x * 1e7).round() / 1e7);
         points.push(json!({
-            "positions": s.q,
-            "velocities": vel,
+            "positions": round(&s.q),
+            "velocities": round(vel),
             "time_from_start": {"sec": sec as i64, "nanosec": ((s.time_s - sec) * 1e9).round().min(999_999_999.0) as u64},
         }));
     }
