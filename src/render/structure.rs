@@ -15,7 +15,7 @@ pub enum Colouring {
     /// in colour by their print index, the rest as light grey ghosts.
     PrintOrder { order: Vec<usize>, printed: usize },
     /// No order known: by the file's `layer_id` where every element has
-    /// one, else in one colour.
+    /// one and there are several, else in one colour.
     Plain,
     /// The printed elements coloured by the mean translation of their two
     /// nodes (the rest ghosted).
@@ -52,7 +52,7 @@ pub struct Drawing {
 const TITLE_PX: f64 = 22.0;
 const SUBTITLE_PX: f64 = 15.0;
 const MARGIN_PX: f64 = 24.0;
-const LEGEND_PX: f64 = 110.0;
+const LEGEND_PX: f64 = 150.0;
 const GHOST: &str = "#d4d4d4";
 const PLAIN: &str = "#3a3a3a";
 
@@ -107,8 +107,9 @@ impl Drawing {
             Colouring::Plain => {
                 let layers: Option<Vec<i64>> =
                     problem.elements.iter().map(|e| e.layer_id).collect();
-                match layers {
-                    Some(l) if !l.is_empty() => {
+                // One layer (or none) says nothing: one colour then.
+                match layers.filter(|l| l.iter().min() < l.iter().max()) {
+                    Some(l) => {
                         let (lo, hi) = (*l.iter().min().unwrap(), *l.iter().max().unwrap());
                         for (e, layer) in l.iter().enumerate() {
                             let t = (layer - lo) as f64 / (hi - lo).max(1) as f64;
@@ -221,13 +222,20 @@ impl Drawing {
         s.push_str("</g>");
         if let Colouring::Deformation(d) = &self.colouring {
             let ([x, y], _) = camera.project(positions[d.worst_node]);
+            // The label goes on the side of the node with more room.
+            let right_half = x > area[0] + area[2] / 2.0;
+            let (tx, anchor) = if right_half {
+                (x - t * 2.6, "end")
+            } else {
+                (x + t * 2.6, "start")
+            };
             let _ = write!(
                 s,
-                r##"<g id="worst-node" data-node="{}" data-translation-m="{:e}"><circle cx="{x:.2}" cy="{y:.2}" r="{:.1}" fill="none" stroke="#d62728" stroke-width="2.5"/><text x="{:.1}" y="{:.1}" font-size="14" font-weight="bold" fill="#d62728" stroke="#ffffff" stroke-width="3" paint-order="stroke">node {}: {} (tolerance {})</text></g>"##,
+                r##"<g id="worst-node" data-node="{}" data-translation-m="{:e}"><circle cx="{x:.2}" cy="{y:.2}" r="{:.1}" fill="none" stroke="#d62728" stroke-width="2.5"/><text x="{:.1}" y="{:.1}" text-anchor="{anchor}" font-size="14" font-weight="bold" fill="#d62728" stroke="#ffffff" stroke-width="3" paint-order="stroke">node {}: {} (tolerance {})</text></g>"##,
                 d.worst_node,
                 d.worst_m,
                 t * 2.2,
-                x + t * 2.6,
+                tx,
                 y - t * 1.2,
                 d.worst_node,
                 format_mm(d.worst_m),

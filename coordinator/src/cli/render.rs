@@ -245,7 +245,10 @@ pub fn render(a: RenderArgs) -> anyhow::Result<ExitCode> {
                 Colouring::Plain,
                 format!(
                     "{view_name} view · {}",
-                    if problem.elements.iter().all(|e| e.layer_id.is_some()) {
+                    if problem.elements.iter().all(|e| e.layer_id.is_some())
+                        && problem.elements.iter().map(|e| e.layer_id).min()
+                            < problem.elements.iter().map(|e| e.layer_id).max()
+                    {
                         "bars by layer (no print order given)"
                     } else {
                         "no print order given"
