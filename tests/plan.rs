@@ -640,3 +640,80 @@ fn clearance_settings_are_checked_and_recorded() {
         assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stdout));
     }
 }
+
+#[test]
+fn explain_says_what_blocks_a_stuck_run() {
+    let dir = tempfile::tempdir().unwrap();
+    let problem = write_tower(dir.path(), 3);
+    let out = dir.path().join("stuck.plan.json");
+    // Stopped after a few evaluations: a partial plan with a deepest state.
+    let (o, v) = plan(
+        Path::new(&problem),
+        &out,
+        &["--threads", "1", "--max-evaluations", "8"],
+    );
+    assert_eq!(o.status.code(), Some(3), "{}", stderr(&o));
+    assert_eq!(v["complete"], Value::Bool(false));
+    assert!(
+        stderr(&o).contains("filament explain"),
+        "the failure points to explain: {}",
+        stderr(&o)
+    );
+    let o = filament(&[
+        "explain",
+        out.to_str().unwrap(),
+        "--orientations",
+        "40",
+        "--elements",
+        "5",
+        "--json",
+        "--render",
+        dir.path().join("why.svg").to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let r: Value = serde_json::from_slice(&o.stdout).unwrap();
+    let decided: Vec<u64> = v["sequence"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|s| s["element"].as_u64().unwrap())
+        .collect();
+    let stuck = r["stuck"].as_array().unwrap();
+    assert_eq!(stuck.len(), 5);
+    for s in stuck {
+        let e = s["element"].as_u64().unwrap();
+        assert!(
+            !decided.contains(&e),
+            "a stuck element is one not yet decided"
+        );
+        assert_eq!(s["orientations"], 40);
+        // Every colliding branch hits something; a regression state's obstacles
+        // are the bars still standing (printed before), never the decided ones.
+        for c in s["first_contacts"].as_array().unwrap() {
+            if let Some(x) = c["obstacle"].as_str().unwrap().strip_prefix("element ") {
+                let x: u64 = x.parse().unwrap();
+                assert!(
+                    !decided.contains(&x) && x != e,
+                    "element {x} blocks {e} but is not standing then"
+                );
+            }
+        }
+        let counted = s["left_workspace"].as_u64().unwrap()
+            + s["discontinuous"].as_u64().unwrap()
+            + s["first_contacts"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .map(|c| c["branches"].as_u64().unwrap())
+                .sum::<u64>();
+        assert!(counted <= s["branches"].as_u64().unwrap());
+    }
+    let svg = std::fs::read_to_string(dir.path().join("why.svg")).unwrap();
+    assert!(svg.contains("stuck (5)") && svg.contains("why regression got stuck"));
+    // A complete plan has nothing to explain.
+    let done = dir.path().join("done.plan.json");
+    let (o, _) = plan(Path::new(&problem), &done, &["--threads", "1"]);
+    assert!(o.status.success());
+    let o = filament(&["explain", done.to_str().unwrap()]);
+    assert!(o.status.success() && String::from_utf8_lossy(&o.stdout).contains("complete"));
+}

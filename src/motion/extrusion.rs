@@ -103,6 +103,21 @@ pub struct ExtrusionStats {
     pub collisions: usize,
 }
 
+/// What a sweep of tool orientations for one element ran into.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct ExtrusionDiagnosis {
+    pub orientations: usize,
+    /// Orientations with at least one collision-free, continuous branch.
+    pub free_orientations: usize,
+    pub no_ik: usize,
+    pub branches: usize,
+    pub unreachable: usize,
+    pub discontinuous: usize,
+    /// The first contact of each colliding branch (link and obstacle), with
+    /// how many branches hit it first; most frequent first.
+    pub first_contacts: Vec<(Contact, usize)>,
+}
+
 /// Why SAMPLEEXTRUSION found nothing.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum ExtrusionFailure {
@@ -311,6 +326,65 @@ impl ExtrusionPlanner {
             }),
             stats,
         )
+    }
+
+    /// Why `element` cannot be extruded with `printed` standing: every one
+    /// of `orientations` sampled tool orientations and each IK branch, what
+    /// it ran into first. A diagnosis for users (`filament explain`), not a
+    /// search step: it neither stops at the first success nor counts
+    /// budgets the way SAMPLEEXTRUSION does.
+    pub fn diagnose_extrusion(
+        &self,
+        element: usize,
+        starts: &[usize],
+        printed: &PrintedSet,
+        orientations: usize,
+        seed: u64,
+    ) -> ExtrusionDiagnosis {
+        let mut d = ExtrusionDiagnosis::default();
+        let [a, b] = self.element_nodes[element];
+        let robot = self.checker.robot();
+        let after = printed.with(element);
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let mut solutions = Vec::new();
+        for _ in 0..if starts.is_empty() { 0 } else { orientations } {
+            let from = starts[rng.random_range(0..starts.len())];
+            let (p1, p2) = (
+                self.positions[from],
+                self.positions[if from == a { b } else { a }],
+            );
+            let Some(dir) = (p2 - p1).try_normalize(1e-12) else {
+                break;
+            };
+            d.orientations += 1;
+            let orientation = sample_orientation(&dir, &mut rng);
+            let poses = self.waypoints(p1, p2, &orientation);
+            robot
+                .ik()
+                .solve(&poses.all[0], &robot.limits, &mut solutions);
+            if solutions.is_empty() {
+                d.no_ik += 1;
+            }
+            let retreat_start = poses.approach_len + poses.extrusion_len - 2;
+            let mut free_here = false;
+            for q0 in &solutions {
+                d.branches += 1;
+                match self.follow(q0, &poses.all, retreat_start, printed, &after) {
+                    Branch::Found(_) => free_here = true,
+                    Branch::Unreachable => d.unreachable += 1,
+                    Branch::Discontinuous => d.discontinuous += 1,
+                    Branch::Collision(c) => {
+                        match d.first_contacts.iter_mut().find(|(k, _)| *k == c) {
+                            Some((_, n)) => *n += 1,
+                            None => d.first_contacts.push((c, 1)),
+                        }
+                    }
+                }
+            }
+            d.free_orientations += free_here as usize;
+        }
+        d.first_contacts.sort_by(|x, y| y.1.cmp(&x.1));
+        d
     }
 
     /// The first collision of an extrusion trajectory: approach and

@@ -9,8 +9,8 @@ mod robot_spec;
 mod transit;
 
 pub use extrusion::{
-    ExtrusionFailure, ExtrusionPlanner, ExtrusionSample, ExtrusionSettings, ExtrusionStats,
-    ExtrusionTrajectory,
+    ExtrusionDiagnosis, ExtrusionFailure, ExtrusionPlanner, ExtrusionSample, ExtrusionSettings,
+    ExtrusionStats, ExtrusionTrajectory,
 };
 pub use path::{Motion, MotionKind};
 pub use robot_spec::RobotSpec;

@@ -8,4 +8,4 @@ pub mod plot;
 pub mod structure;
 
 pub use camera::{Camera, View};
-pub use structure::{Colouring, Deformation, Drawing};
+pub use structure::{Colouring, Deformation, Drawing, Group};

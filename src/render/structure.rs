@@ -20,6 +20,17 @@ pub enum Colouring {
     /// The printed elements coloured by the mean translation of their two
     /// nodes (the rest ghosted).
     Deformation(Deformation),
+    /// Named groups of elements in fixed colours (later groups drawn over
+    /// earlier ones), the rest ghosted: what blocked a failed search.
+    Groups(Vec<Group>),
+}
+
+/// Elements drawn in one colour, named in the legend.
+#[derive(Clone, Debug)]
+pub struct Group {
+    pub label: String,
+    pub colour: [u8; 3],
+    pub elements: Vec<usize>,
 }
 
 /// The displacement of a printed set under self-weight.
@@ -120,6 +131,7 @@ impl Drawing {
                     _ => style.iter_mut().for_each(|s| s.0 = PLAIN.into()),
                 }
             }
+            Colouring::Groups(_) => {}
             Colouring::Deformation(d) => {
                 let max = d.worst_m.max(1e-15);
                 for (i, &e) in d.printed.iter().enumerate() {
@@ -135,6 +147,15 @@ impl Drawing {
                     format_mm(d.worst_m),
                     (d.tolerance_m <= d.worst_m).then_some(d.tolerance_m / max),
                 ));
+            }
+        }
+        let mut key: Vec<(String, [u8; 3], usize)> = Vec::new();
+        if let Colouring::Groups(groups) = &self.colouring {
+            for group in groups {
+                for &e in &group.elements {
+                    style[e] = (hex(group.colour), None);
+                }
+                key.push((group.label.clone(), group.colour, group.elements.len()));
             }
         }
         let mut bars: Vec<Bar> = problem
@@ -240,6 +261,18 @@ impl Drawing {
                 d.worst_node,
                 format_mm(d.worst_m),
                 format_mm(d.tolerance_m)
+            );
+        }
+        for (k, (label, colour, n)) in key.iter().enumerate() {
+            let (x, y) = (w - MARGIN_PX - LEGEND_PX - 60.0, top + 18.0 * k as f64);
+            let _ = write!(
+                s,
+                r##"<g class="key"><rect x="{x:.1}" y="{:.1}" width="14" height="6" fill="{}"/><text x="{:.1}" y="{:.1}" font-size="12" fill="#333">{} ({n})</text></g>"##,
+                y + 4.0,
+                hex(*colour),
+                x + 20.0,
+                y + 11.0,
+                escape_text(label)
             );
         }
         if let Some((label, lo, hi, tick)) = legend {

@@ -4,6 +4,7 @@
 //! result (search failed or timed out, violations found); 130 interrupted.
 
 mod bench;
+mod explain;
 mod export;
 mod generate;
 mod logging;
@@ -66,6 +67,8 @@ enum Command {
     Export(export::ExportArgs),
     /// Shorten a plan's transits (each proven clear against what is printed then); writes a new plan.
     Shorten(export::ShortenArgs),
+    /// Why a failed run got stuck: stiffness, reach and which printed bars block the bars it could not add.
+    Explain(explain::ExplainArgs),
     /// Draw a structure, sequence or plan as SVG or PNG (print order, a step, the deformation).
     Render(render::RenderArgs),
     /// Write a plan as one self-contained HTML file that plays it in 3D (works offline).
@@ -109,6 +112,7 @@ fn run(command: Command) -> anyhow::Result<ExitCode> {
         Command::Shorten(a) => export::shorten(a),
         Command::Reach(a) => reach::run(a),
         Command::Render(a) => render::render(a),
+        Command::Explain(a) => explain::explain(a),
         Command::View(a) => render::view(a),
         Command::Robot(r) => robot::run(r),
         Command::Bench(b) => bench::run(b),

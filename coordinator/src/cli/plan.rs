@@ -344,12 +344,14 @@ fn finish(
         report.sequence.len(),
         output.display()
     );
-    if !a.quiet {
-        print_next_steps(output);
-    }
     for (e, f) in &report.blocking {
         eprintln!("  element {e}: {}", f.describe());
     }
+    eprintln!(
+        "  why: filament explain {} --render {}   (stiffness, reach and the printed bars that block)",
+        output.display(),
+        output.to_string_lossy().trim_end_matches(".json").trim_end_matches(".plan").to_string() + "_explain.png"
+    );
     if let Some(c) = &checkpoint_path {
         eprintln!(
             "  checkpoint: {} (continue with the same command and `--resume {}`)",
