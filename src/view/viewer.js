@@ -240,9 +240,12 @@
     });
 
     // ---- camera ----
-    var cam = { target: [(structLo[0] + structHi[0]) / 2, (structLo[1] + structHi[1]) / 2, (structLo[2] + structHi[2]) / 2], dist: 2.3 * size, yaw: -1.0, pitch: 0.42 };
+    // Aim near the structure (what a user looks at) with the robot in view:
+    // the target 30 % of the way to the scene's centre, far enough for both.
+    var structSize = Math.max(structHi[0] - structLo[0], structHi[1] - structLo[1], structHi[2] - structLo[2], 0.05);
     var centre = [(lo[0] + hi[0]) / 2, (lo[1] + hi[1]) / 2, (lo[2] + hi[2]) / 2];
-    cam.target = [(cam.target[0] + centre[0]) / 2, (cam.target[1] + centre[1]) / 2, (cam.target[2] + centre[2]) / 2];
+    var sc = [(structLo[0] + structHi[0]) / 2, (structLo[1] + structHi[1]) / 2, (structLo[2] + structHi[2]) / 2];
+    var cam = { target: sc.map(function (v, k) { return v + 0.3 * (centre[k] - v); }), dist: Math.max(2.5 * structSize, 1.5 * size), yaw: -1.0, pitch: 0.42 };
     function eye() {
       return [cam.target[0] + cam.dist * Math.cos(cam.pitch) * Math.cos(cam.yaw), cam.target[1] + cam.dist * Math.cos(cam.pitch) * Math.sin(cam.yaw), cam.target[2] + cam.dist * Math.sin(cam.pitch)];
     }
