@@ -19,6 +19,7 @@
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
+use rayon::prelude::*;
 
 use super::timing::{segment_duration_s, JointLimits};
 use crate::geometry::{CheckMethod, CollisionChecker};
@@ -83,69 +84,40 @@ pub fn shorten_transits(
     }
     let original: Vec<Vec<Configuration>> = motions.iter().map(|m| m.path.clone()).collect();
     report.bars_flipped = flip_wrists(motions, checker, element_count, limits);
+    // The printed set at each transit, then every transit on its own
+    // (independent, so in parallel; each has its own seed).
     let mut printed = PrintedSet::empty(element_count);
-    for (i, m) in motions.iter_mut().enumerate() {
+    let mut jobs: Vec<(usize, PrintedSet)> = Vec::new();
+    for (i, m) in motions.iter().enumerate() {
         if m.kind == MotionKind::Extrusion {
             if let Some(e) = m.element {
                 printed.insert(e);
             }
-            continue;
+        } else if m.kind == MotionKind::Transit && m.path.len() >= 2 {
+            jobs.push((i, printed.clone()));
         }
-        if m.kind != MotionKind::Transit || m.path.len() < 2 {
-            continue;
-        }
-        let before = path_time(&m.path, limits);
-        let mut checks = 0usize;
-        let mut clear = |a: &Configuration, b: &Configuration| {
-            checks += 1;
-            checker.segment_collision(a, b, &printed).is_none()
-        };
-        let path = &m.path;
-        let (start, goal) = (path[0], *path.last().unwrap());
-        let mut best: Vec<Configuration> = if path.len() > 2 && clear(&start, &goal) {
-            vec![start, goal]
-        } else {
-            // Greedy: from each kept waypoint, the farthest one reachable.
-            let mut out = vec![start];
-            let mut at = 0;
-            while at + 1 < path.len() {
-                let mut next = at + 1;
-                for j in (at + 2..path.len()).rev() {
-                    if clear(&path[at], &path[j]) {
-                        next = j;
-                        break;
-                    }
-                }
-                out.push(path[next]);
-                at = next;
-            }
-            out
-        };
-        let mut rng =
-            ChaCha8Rng::seed_from_u64(seed ^ (i as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15));
-        for _ in 0..random_shortcuts {
-            if best.len() < 3 {
-                break;
-            }
-            // Two points on different segments, joined straight.
-            let s1 = rng.random_range(0..best.len() - 2);
-            let s2 = rng.random_range(s1 + 1..best.len() - 1);
-            let (t1, t2): (f64, f64) = (rng.random(), rng.random());
-            let p1 = lerp(&best[s1], &best[s1 + 1], t1);
-            let p2 = lerp(&best[s2], &best[s2 + 1], t2);
-            let mut candidate = best[..=s1].to_vec();
-            candidate.push(p1);
-            candidate.push(p2);
-            candidate.extend_from_slice(&best[s2 + 1..]);
-            candidate.dedup_by(|a, b| crate::motion::max_joint_gap_rad(a, b) == 0.0);
-            if path_time(&candidate, limits) + 1e-9 < path_time(&best, limits) && clear(&p1, &p2) {
-                best = candidate;
-            }
-        }
+    }
+    let results: Vec<(usize, Vec<Configuration>, usize)> = jobs
+        .par_iter()
+        .map(|(i, set)| {
+            let (path, checks) = shorten_one(
+                &motions[*i].path,
+                checker,
+                set,
+                limits,
+                random_shortcuts,
+                seed ^ (*i as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15),
+            );
+            (*i, path, checks)
+        })
+        .collect();
+    for (i, path, checks) in results {
         report.segments_checked += checks;
-        let after = path_time(&best, limits);
-        if after + 1e-12 < before || best.len() < m.path.len() {
-            m.path = best;
+        motions[i].path = path;
+    }
+    for (i, m) in motions.iter().enumerate() {
+        if m.kind != MotionKind::Transit {
+            continue;
         }
         if m.path != original[i] {
             report.shortened += 1;
@@ -154,6 +126,73 @@ pub fn shorten_transits(
         report.joint_time_after_s += path_time(&m.path, limits);
     }
     Some(report)
+}
+
+/// One transit shortened: the direct move, else greedy farthest jumps,
+/// then random shortcuts; each segment proven clear among `printed`.
+/// Returns the path (the original if nothing was faster) and the number of
+/// segments checked.
+fn shorten_one(
+    path: &[Configuration],
+    checker: &CollisionChecker,
+    printed: &PrintedSet,
+    limits: &JointLimits,
+    random_shortcuts: usize,
+    seed: u64,
+) -> (Vec<Configuration>, usize) {
+    let before = path_time(path, limits);
+    let mut checks = 0usize;
+    let mut clear = |a: &Configuration, b: &Configuration| {
+        checks += 1;
+        checker.segment_collision(a, b, printed).is_none()
+    };
+    let path = path;
+    let (start, goal) = (path[0], *path.last().unwrap());
+    let mut best: Vec<Configuration> = if path.len() > 2 && clear(&start, &goal) {
+        vec![start, goal]
+    } else {
+        // Greedy: from each kept waypoint, the farthest one reachable.
+        let mut out = vec![start];
+        let mut at = 0;
+        while at + 1 < path.len() {
+            let mut next = at + 1;
+            for j in (at + 2..path.len()).rev() {
+                if clear(&path[at], &path[j]) {
+                    next = j;
+                    break;
+                }
+            }
+            out.push(path[next]);
+            at = next;
+        }
+        out
+    };
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    for _ in 0..random_shortcuts {
+        if best.len() < 3 {
+            break;
+        }
+        // Two points on different segments, joined straight.
+        let s1 = rng.random_range(0..best.len() - 2);
+        let s2 = rng.random_range(s1 + 1..best.len() - 1);
+        let (t1, t2): (f64, f64) = (rng.random(), rng.random());
+        let p1 = lerp(&best[s1], &best[s1 + 1], t1);
+        let p2 = lerp(&best[s2], &best[s2 + 1], t2);
+        let mut candidate = best[..=s1].to_vec();
+        candidate.push(p1);
+        candidate.push(p2);
+        candidate.extend_from_slice(&best[s2 + 1..]);
+        candidate.dedup_by(|a, b| crate::motion::max_joint_gap_rad(a, b) == 0.0);
+        if path_time(&candidate, limits) + 1e-9 < path_time(&best, limits) && clear(&p1, &p2) {
+            best = candidate;
+        }
+    }
+    let after = path_time(&best, limits);
+    if after + 1e-12 < before || best.len() < path.len() {
+        (best, checks)
+    } else {
+        (path.to_vec(), checks)
+    }
 }
 
 /// The same flange pose with the wrist flipped, within the limits; `None`
@@ -270,6 +309,7 @@ fn flip_wrists(
     }
     // Variants per bar: 0 the plan's, 1 the flip where proven clear.
     let flips: Vec<Option<[Vec<Configuration>; 3]>> = (0..bars)
+        .into_par_iter()
         .map(|j| {
             flipped_block(
                 [
@@ -319,22 +359,36 @@ fn flip_wrists(
         };
     let start = motions[0].path[0];
     let end = *motions[n - 1].path.last().unwrap();
-    // cost[v], and per bar the chosen predecessor.
-    let mut cost: Vec<f64> = (0..variants(0))
-        .map(|v| transit_cost(0, start, ends(0, v).0, v == 0).0)
+    // Transit t joins bar t−1's end variant a (or the start) to bar t's
+    // start variant b (or the end); every pair's cost, in parallel.
+    let na = |t: usize| if t == 0 { 1 } else { variants(t - 1) };
+    let nb = |t: usize| if t == bars { 1 } else { variants(t) };
+    let table: Vec<Vec<(f64, bool)>> = (0..=bars)
+        .into_par_iter()
+        .map(|t| {
+            let mut row = Vec::with_capacity(na(t) * nb(t));
+            for a in 0..na(t) {
+                for b in 0..nb(t) {
+                    let from = if t == 0 { start } else { ends(t - 1, a).1 };
+                    let to = if t == bars { end } else { ends(t, b).0 };
+                    row.push(transit_cost(t, from, to, a == 0 && b == 0));
+                }
+            }
+            row
+        })
         .collect();
+    let cost_of = |t: usize, a: usize, b: usize| table[t][a * nb(t) + b].0;
+    // cost[v] of the best way to bar j in variant v, and its predecessor.
+    let mut cost: Vec<f64> = (0..variants(0)).map(|v| cost_of(0, 0, v)).collect();
     let mut back: Vec<Vec<usize>> = vec![vec![0; variants(0)]];
     for j in 1..bars {
         let mut next = vec![f64::INFINITY; variants(j)];
         let mut from = vec![0; variants(j)];
-        for (b, nb) in next.iter_mut().enumerate() {
+        for (b, nbest) in next.iter_mut().enumerate() {
             for (a, ca) in cost.iter().enumerate() {
-                if !ca.is_finite() {
-                    continue;
-                }
-                let c = ca + transit_cost(j, ends(j - 1, a).1, ends(j, b).0, a == 0 && b == 0).0;
-                if c < *nb {
-                    *nb = c;
+                let c = ca + cost_of(j, a, b);
+                if c < *nbest {
+                    *nbest = c;
                     from[b] = a;
                 }
             }
@@ -345,12 +399,7 @@ fn flip_wrists(
     let (mut v, _) = cost
         .iter()
         .enumerate()
-        .map(|(a, c)| {
-            (
-                a,
-                c + transit_cost(bars, ends(bars - 1, a).1, end, a == 0).0,
-            )
-        })
+        .map(|(a, c)| (a, c + cost_of(bars, a, 0)))
         .fold(
             (0, f64::INFINITY),
             |best, x| if x.1 < best.1 { x } else { best },
@@ -373,19 +422,19 @@ fn flip_wrists(
         }
     }
     for t in 0..=bars {
-        let from = if t == 0 {
-            start
-        } else {
-            *motions[4 * t - 1].path.last().unwrap()
-        };
-        let to = if t == bars {
-            end
-        } else {
-            motions[4 * t + 1].path[0]
-        };
-        let original = (t == 0 || choice[t - 1] == 0) && (t == bars || choice[t] == 0);
-        let (_, direct) = transit_cost(t, from, to, original);
-        if direct {
+        let a = if t == 0 { 0 } else { choice[t - 1] };
+        let b = if t == bars { 0 } else { choice[t] };
+        if table[t][a * nb(t) + b].1 {
+            let from = if t == 0 {
+                start
+            } else {
+                *motions[4 * t - 1].path.last().unwrap()
+            };
+            let to = if t == bars {
+                end
+            } else {
+                motions[4 * t + 1].path[0]
+            };
             motions[4 * t].path = vec![from, to];
         }
     }
