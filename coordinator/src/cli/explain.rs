@@ -18,6 +18,10 @@ use filament::stiffness::checker_for;
 
 use super::validate::{plan_problem, read_plan};
 
+/// Stuck bars examined, and tool orientations sampled for each.
+const DEFAULT_ELEMENTS: usize = 12;
+const DEFAULT_ORIENTATIONS: usize = 200;
+
 #[derive(Args, Debug)]
 pub struct ExplainArgs {
     /// A partial plan (`"complete": false`) written by a failed `plan`.
@@ -25,10 +29,10 @@ pub struct ExplainArgs {
     #[arg(long)]
     problem: Option<PathBuf>,
     /// How many stuck elements to examine (those nearest the printed part first).
-    #[arg(long, default_value_t = 12)]
+    #[arg(long, default_value_t = DEFAULT_ELEMENTS)]
     elements: usize,
     /// Tool orientations sampled per element (SAMPLEEXTRUSION's first try samples 20).
-    #[arg(long, default_value_t = 200)]
+    #[arg(long, default_value_t = DEFAULT_ORIENTATIONS)]
     orientations: usize,
     #[arg(long, default_value_t = 0)]
     seed: u64,
@@ -37,6 +41,21 @@ pub struct ExplainArgs {
     render: Option<PathBuf>,
     #[arg(long)]
     json: bool,
+}
+
+impl ExplainArgs {
+    /// The defaults, for `plan --explain`.
+    pub fn for_plan(plan: PathBuf, problem: Option<PathBuf>) -> ExplainArgs {
+        ExplainArgs {
+            plan,
+            problem,
+            elements: DEFAULT_ELEMENTS,
+            orientations: DEFAULT_ORIENTATIONS,
+            seed: 0,
+            render: None,
+            json: false,
+        }
+    }
 }
 
 /// One stuck element's examination.

@@ -84,6 +84,9 @@ pub struct PlanArgs {
     /// Stop after this many evaluated search nodes (for tests and profiling).
     #[arg(long, hide = true)]
     pub max_evaluations: Option<u64>,
+    /// When the run fails, also say why (what `filament explain` prints).
+    #[arg(long)]
+    pub explain: bool,
 }
 
 pub fn default_threads() -> usize {
@@ -346,6 +349,12 @@ fn finish(
     );
     for (e, f) in &report.blocking {
         eprintln!("  element {e}: {}", f.describe());
+    }
+    if a.explain {
+        super::explain::explain(super::explain::ExplainArgs::for_plan(
+            output.clone(),
+            p.loaded.reference.path.as_ref().map(PathBuf::from),
+        ))?;
     }
     eprintln!(
         "  why: filament explain {} --render {}   (stiffness, reach and the printed bars that block)",
