@@ -35,6 +35,8 @@ pub struct Plot {
     /// Fixed y range; `None`: from the data.
     pub y_range: Option<(f64, f64)>,
     pub style: Style,
+    /// Tick values on x (e.g. the worker counts); `None`: round numbers.
+    pub x_ticks: Option<Vec<f64>>,
     pub series: Vec<Series>,
     pub width_px: u32,
     pub height_px: u32,
@@ -166,7 +168,8 @@ impl Plot {
             escape_text(&self.title)
         );
         s.push_str(r##"<g id="grid" stroke="#e6e6e6" stroke-width="1">"##);
-        for t in xs.ticks() {
+        let x_ticks = self.x_ticks.clone().unwrap_or_else(|| xs.ticks());
+        for &t in &x_ticks {
             let x = px(t);
             let _ = write!(
                 s,
@@ -328,6 +331,7 @@ mod tests {
             log_y: false,
             y_range: Some((0.0, 1.0)),
             style: Style::Steps,
+            x_ticks: None,
             series: vec![
                 Series {
                     label: "a".into(),

@@ -125,6 +125,7 @@ pub(crate) fn write_run_plots(
         log_y: false,
         y_range: Some((0.0, 1.0)),
         style: Style::Steps,
+        x_ticks: None,
         series: cells
             .iter()
             .map(|c| Series {
@@ -150,6 +151,7 @@ pub(crate) fn write_run_plots(
         log_y: true,
         y_range: None,
         style: Style::Points,
+        x_ticks: None,
         series: cells
             .iter()
             .map(|c| Series {

@@ -58,8 +58,8 @@ fn run_one(
     workers: usize,
     dir: &Path,
 ) -> anyhow::Result<Row> {
-    let me = std::env::current_exe()?;
-    let coordinator = me.with_file_name("filament-coordinator");
+    // This program is the coordinator (`filament plan --workers N`).
+    let coordinator = std::env::current_exe()?;
     let (out, stats) = (dir.join("plan.json"), dir.join("stats.json"));
     let _ = std::fs::remove_file(&out);
     let mut cmd = Command::new(&coordinator);
@@ -235,6 +235,7 @@ fn write_scaling_plot(
         log_y: false,
         y_range: None,
         style: Style::Lines,
+        x_ticks: Some(a.workers.iter().map(|&w| w as f64).collect()),
         series: curves,
         width_px: 900,
         height_px: 520,
