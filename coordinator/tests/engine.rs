@@ -646,3 +646,50 @@ fn forged_outcomes_that_fit_the_index_ranges_are_rejected() {
     assert_eq!(essence(&read(&out)), essence(&want));
     assert!(validates(&out));
 }
+
+#[test]
+fn bench_workers_runs_every_count_and_plots_the_scaling() {
+    if !Path::new(TINY).exists() {
+        eprintln!("skipping: {TINY} not present");
+        return;
+    }
+    // Its own problem directory: the bench runs every file in it.
+    let dir = tempfile::tempdir().unwrap();
+    let problems = dir.path().join("problems");
+    std::fs::create_dir_all(&problems).unwrap();
+    std::fs::copy(TINY, problems.join("tiny.json")).unwrap();
+    let csv = dir.path().join("out/workers.csv");
+    let o = filament()
+        .args(["bench", "workers", "--problems"])
+        .arg(&problems)
+        .args([
+            "--algorithms",
+            "regression",
+            "--workers",
+            "1,2",
+            "--timeout",
+            "60",
+            "--csv",
+        ])
+        .arg(&csv)
+        .output()
+        .expect("runs");
+    assert!(
+        o.status.success(),
+        "{}{}",
+        String::from_utf8_lossy(&o.stdout),
+        stderr(&o)
+    );
+    let text = std::fs::read_to_string(&csv).unwrap();
+    let rows: Vec<&str> = text.lines().skip(1).collect();
+    assert_eq!(rows.len(), 2, "{text}");
+    // Both counts plan, and the same plan (the digest column).
+    let digest = |r: &str| r.split(',').nth(11).unwrap().to_string();
+    assert!(
+        rows.iter().all(|r| r.split(',').nth(3) == Some("true")),
+        "{text}"
+    );
+    assert_eq!(digest(rows[0]), digest(rows[1]));
+    let svg = std::fs::read_to_string(dir.path().join("out/workers_scaling.svg")).unwrap();
+    assert!(svg.contains("data-label=\"tiny regression\"") && svg.contains("data-label=\"ideal\""));
+}
