@@ -234,12 +234,14 @@ fn frame_target(f: &[f64; 6]) -> String {
     )
 }
 
+/// The file attributes, the DEF line, then the comments (only `&`
+/// attributes go before a DEF).
 fn header(name: &str, comment: &[String]) -> String {
     let mut s = String::from("&ACCESS RVP\n&REL 1\n");
+    let _ = writeln!(s, "DEF {name}( )");
     for c in comment {
         let _ = writeln!(s, "; {c}");
     }
-    let _ = writeln!(s, "DEF {name}( )");
     s
 }
 
