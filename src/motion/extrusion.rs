@@ -253,11 +253,9 @@ impl ExtrusionPlanner {
         if starts.is_empty() {
             return (Err(ExtrusionFailure::NoStartNode), stats);
         }
-        let [a, b] = self.element_nodes[element];
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         let budget = self.settings.orientations_per_attempt * (attempt as usize + 1);
         let mut last_contact = None;
-        let robot = self.checker.robot();
         let mut solutions = Vec::new();
         // The retreat moves away from the element just extruded: it is an obstacle then.
         let after = printed.with(element);
@@ -265,17 +263,11 @@ impl ExtrusionPlanner {
         let max_draws = budget * self.settings.max_draws_factor.max(1);
         while counted < budget && stats.orientations < max_draws {
             stats.orientations += 1;
-            let from = starts[rng.random_range(0..starts.len())];
-            let to = if from == a { b } else { a };
-            let (p1, p2) = (self.positions[from], self.positions[to]);
-            let Some(dir) = (p2 - p1).try_normalize(1e-12) else {
+            let Some((from, to, orientation, poses)) =
+                self.draw_candidate(element, starts, &mut rng, &mut solutions)
+            else {
                 break;
             };
-            let orientation = sample_orientation(&dir, &mut rng);
-            let poses = self.waypoints(p1, p2, &orientation);
-            robot
-                .ik()
-                .solve(&poses.all[0], &robot.limits, &mut solutions);
             if solutions.is_empty() {
                 stats.no_ik += 1;
                 continue;
@@ -342,26 +334,16 @@ impl ExtrusionPlanner {
         seed: u64,
     ) -> ExtrusionDiagnosis {
         let mut d = ExtrusionDiagnosis::default();
-        let [a, b] = self.element_nodes[element];
-        let robot = self.checker.robot();
         let after = printed.with(element);
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         let mut solutions = Vec::new();
         for _ in 0..if starts.is_empty() { 0 } else { orientations } {
-            let from = starts[rng.random_range(0..starts.len())];
-            let (p1, p2) = (
-                self.positions[from],
-                self.positions[if from == a { b } else { a }],
-            );
-            let Some(dir) = (p2 - p1).try_normalize(1e-12) else {
+            let Some((_, _, _, poses)) =
+                self.draw_candidate(element, starts, &mut rng, &mut solutions)
+            else {
                 break;
             };
             d.orientations += 1;
-            let orientation = sample_orientation(&dir, &mut rng);
-            let poses = self.waypoints(p1, p2, &orientation);
-            robot
-                .ik()
-                .solve(&poses.all[0], &robot.limits, &mut solutions);
             if solutions.is_empty() {
                 d.no_ik += 1;
             }
@@ -385,6 +367,28 @@ impl ExtrusionPlanner {
         }
         d.first_contacts.sort_by(|x, y| y.1.cmp(&x.1));
         d
+    }
+
+    /// One candidate of SAMPLEEXTRUSION: a start node among `starts`, a
+    /// random tool orientation, the waypoint poses, and every IK branch of
+    /// the first pose into `solutions`. `None` for a zero-length element.
+    fn draw_candidate(
+        &self,
+        element: usize,
+        starts: &[usize],
+        rng: &mut ChaCha8Rng,
+        solutions: &mut Vec<Configuration>,
+    ) -> Option<(usize, usize, UnitQuaternion<f64>, Waypoints)> {
+        let [a, b] = self.element_nodes[element];
+        let from = starts[rng.random_range(0..starts.len())];
+        let to = if from == a { b } else { a };
+        let (p1, p2) = (self.positions[from], self.positions[to]);
+        let dir = (p2 - p1).try_normalize(1e-12)?;
+        let orientation = sample_orientation(&dir, rng);
+        let poses = self.waypoints(p1, p2, &orientation);
+        let robot = self.checker.robot();
+        robot.ik().solve(&poses.all[0], &robot.limits, solutions);
+        Some((from, to, orientation, poses))
     }
 
     /// The first collision of an extrusion trajectory: approach and
