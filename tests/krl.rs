@@ -10,7 +10,7 @@ use filament::robot::{Configuration, Robot, DOF};
 use filament::trajectory::krl::{pose_of_kuka_frame, DEFAULT_MODULE_LINES};
 use filament::trajectory::timing::{DEFAULT_ACCEL_TIME_S, TRANSIT_SAMPLE_S};
 use filament::trajectory::{
-    check_krl_syntax, read_krl, time_plan, JointLimits, KrlFile, KrlMove, MotionPath,
+    check_krl_syntax, motion_paths, read_krl, time_plan, JointLimits, KrlFile, KrlMove,
     TimingSettings,
 };
 use filament::Named;
@@ -19,36 +19,10 @@ use serde_json::Value;
 mod common;
 use common::{filament, stderr};
 
-/// A planned 3-storey tower (36 bars), made once per test run.
+/// The planned 36-bar tower, made once for all tests here.
 fn tower_plan() -> &'static PathBuf {
     static PLAN: OnceLock<PathBuf> = OnceLock::new();
-    PLAN.get_or_init(|| {
-        let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join("krl-tower");
-        let _ = std::fs::remove_dir_all(&dir);
-        std::fs::create_dir_all(&dir).unwrap();
-        let problem = dir.join("tower3.json");
-        let o = filament(&[
-            "generate",
-            "tower",
-            "--levels",
-            "3",
-            "-o",
-            problem.to_str().unwrap(),
-        ]);
-        assert!(o.status.success(), "{}", stderr(&o));
-        let plan = dir.join("tower3.plan.json");
-        let o = filament(&[
-            "plan",
-            problem.to_str().unwrap(),
-            "-q",
-            "--threads",
-            "2",
-            "-o",
-            plan.to_str().unwrap(),
-        ]);
-        assert!(o.status.success(), "{}", stderr(&o));
-        plan
-    })
+    PLAN.get_or_init(|| common::planned_tower("krl-tower").1)
 }
 
 fn read_plan(p: &Path) -> PlanFile {
@@ -76,16 +50,7 @@ fn every_step_of_the_timed_plan_keeps_the_joint_limits() {
         .iter()
         .map(|m| m.configurations().unwrap())
         .collect();
-    let motions: Vec<MotionPath> = plan
-        .motions
-        .iter()
-        .zip(&paths)
-        .map(|(m, p)| MotionPath {
-            kind: m.kind,
-            element: m.element,
-            path: p,
-        })
-        .collect();
+    let motions = motion_paths(&plan, &paths);
     for scale in [0.5, 1.0] {
         let s = settings(&robot, scale);
         let timed = time_plan(&motions, &robot, &s).unwrap();

@@ -13,37 +13,10 @@ use serde_json::Value;
 mod common;
 use common::{filament, stderr};
 
-/// A planned 3-storey tower (36 bars), made once per test run in Cargo's
-/// scratch directory for integration tests.
+/// The planned 36-bar tower, made once for all tests here.
 fn tower_plan() -> &'static (PathBuf, PathBuf) {
     static PLAN: OnceLock<(PathBuf, PathBuf)> = OnceLock::new();
-    PLAN.get_or_init(|| {
-        let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join("render-tower");
-        let _ = std::fs::remove_dir_all(&dir);
-        std::fs::create_dir_all(&dir).unwrap();
-        let problem = dir.join("tower3.json");
-        let o = filament(&[
-            "generate",
-            "tower",
-            "--levels",
-            "3",
-            "-o",
-            problem.to_str().unwrap(),
-        ]);
-        assert!(o.status.success(), "{}", stderr(&o));
-        let plan = dir.join("tower3.plan.json");
-        let o = filament(&[
-            "plan",
-            problem.to_str().unwrap(),
-            "-q",
-            "--threads",
-            "2",
-            "-o",
-            plan.to_str().unwrap(),
-        ]);
-        assert!(o.status.success(), "{}", stderr(&o));
-        (problem, plan)
-    })
+    PLAN.get_or_init(|| common::planned_tower("render-tower"))
 }
 
 fn read_json(p: &Path) -> Value {

@@ -296,7 +296,7 @@ pub fn write_krl(
             .collect();
         match m.kind {
             MotionKind::Transit => {
-                b.push(format!("$VEL_AXIS[1] = {pct}"));
+                b.extend((1..=DOF).map(|k| format!("$VEL_AXIS[{k}] = {pct}")));
                 for q in targets {
                     b.push(format!("PTP {}", axis_target(q)));
                 }
@@ -327,23 +327,14 @@ pub fn write_krl(
         }
         blocks.push(b);
     }
-    // $VEL_AXIS[1] above stands for the six axis lines written out here.
-    let expand = |line: &str| -> Vec<String> {
-        if let Some(p) = line.strip_prefix("$VEL_AXIS[1] = ") {
-            (1..=DOF).map(|k| format!("$VEL_AXIS[{k}] = {p}")).collect()
-        } else {
-            vec![line.to_string()]
-        }
-    };
     let budget = settings.max_module_lines.saturating_sub(12);
     let mut modules: Vec<Vec<String>> = vec![Vec::new()];
     for b in blocks {
-        let lines: Vec<String> = b.iter().flat_map(|l| expand(l)).collect();
         let cur = modules.last_mut().unwrap();
-        if !cur.is_empty() && cur.len() + lines.len() > budget {
-            modules.push(lines);
+        if !cur.is_empty() && cur.len() + b.len() > budget {
+            modules.push(b);
         } else {
-            cur.extend(lines);
+            cur.extend(b);
         }
     }
     let name = &settings.name;

@@ -9,4 +9,6 @@ pub mod timing;
 
 pub use krl::{check_krl_syntax, read_krl, write_krl, KrlFile, KrlMotion, KrlMove, KrlSettings};
 pub use shorten::{shorten_transits, PlanMotion, ShortenReport};
-pub use timing::{time_plan, JointLimits, MotionPath, PrintTime, TimedPlan, TimingSettings};
+pub use timing::{
+    motion_paths, time_plan, JointLimits, MotionPath, PrintTime, TimedPlan, TimingSettings,
+};

@@ -155,6 +155,23 @@ pub struct MotionPath<'a> {
     pub path: &'a [Configuration],
 }
 
+/// A plan file's motions with their configurations (`paths[i]` is motion
+/// i's path, from [`crate::plan::MotionEntry::configurations`]).
+pub fn motion_paths<'a>(
+    plan: &'a crate::plan::PlanFile,
+    paths: &'a [Vec<Configuration>],
+) -> Vec<MotionPath<'a>> {
+    plan.motions
+        .iter()
+        .zip(paths)
+        .map(|(m, p)| MotionPath {
+            kind: m.kind,
+            element: m.element,
+            path: p,
+        })
+        .collect()
+}
+
 /// Times every motion of a plan, one after the other from t = 0.
 pub fn time_plan(
     motions: &[MotionPath],

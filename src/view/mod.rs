@@ -15,7 +15,7 @@ use crate::geometry::convex_hull::convex_hull;
 use crate::plan::{MotionKind, PlanFile};
 use crate::problem::Problem;
 use crate::robot::{Geometry, JointMotion, Robot, DOF};
-use crate::trajectory::{time_plan, MotionPath, TimingSettings};
+use crate::trajectory::{motion_paths, time_plan, TimingSettings};
 
 const TEMPLATE: &str = include_str!("viewer.html");
 const SCRIPT: &str = include_str!("viewer.js");
@@ -212,17 +212,7 @@ fn print_times(plan: &PlanFile, robot: &Robot) -> Option<(Vec<u8>, f64)> {
         .iter()
         .map(|m| m.configurations())
         .collect::<Option<_>>()?;
-    let motions: Vec<MotionPath> = plan
-        .motions
-        .iter()
-        .zip(&paths)
-        .map(|(m, p)| MotionPath {
-            kind: m.kind,
-            element: m.element,
-            path: p,
-        })
-        .collect();
-    let timed = time_plan(&motions, robot, &settings).ok()?;
+    let timed = time_plan(&motion_paths(plan, &paths), robot, &settings).ok()?;
     let mut out = Vec::new();
     let mut last_ms = 0.0f64;
     for (i, m) in plan.motions.iter().enumerate() {

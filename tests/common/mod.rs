@@ -51,3 +51,33 @@ pub fn write_tower(dir: &Path, levels: usize) -> String {
     assert!(o.status.success(), "{}", stderr(&o));
     f.to_str().unwrap().to_owned()
 }
+
+/// A generated 3-storey tower (36 bars) and its plan (2 threads), made once
+/// per test binary in Cargo's scratch directory under `name`: (problem, plan).
+pub fn planned_tower(name: &str) -> (std::path::PathBuf, std::path::PathBuf) {
+    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join(name);
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let problem = dir.join("tower3.json");
+    let o = filament(&[
+        "generate",
+        "tower",
+        "--levels",
+        "3",
+        "-o",
+        problem.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let plan = dir.join("tower3.plan.json");
+    let o = filament(&[
+        "plan",
+        problem.to_str().unwrap(),
+        "-q",
+        "--threads",
+        "2",
+        "-o",
+        plan.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    (problem, plan)
+}

@@ -20,8 +20,8 @@ use filament::trajectory::timing::{
     DEFAULT_SPEED_SCALE, DEFAULT_TCP_ACCEL_MM_S2, TRANSIT_SAMPLE_S,
 };
 use filament::trajectory::{
-    check_krl_syntax, shorten_transits, time_plan, write_krl, JointLimits, KrlMotion, KrlSettings,
-    MotionPath, PlanMotion, PrintTime, TimedPlan, TimingSettings,
+    check_krl_syntax, motion_paths, shorten_transits, time_plan, write_krl, JointLimits, KrlMotion,
+    KrlSettings, PlanMotion, PrintTime, TimedPlan, TimingSettings,
 };
 
 use filament::Named;
@@ -180,17 +180,8 @@ fn timed(
     settings: &TimingSettings,
     file: &str,
 ) -> anyhow::Result<TimedPlan> {
-    let motions: Vec<MotionPath> = plan
-        .motions
-        .iter()
-        .zip(paths)
-        .map(|(m, p)| MotionPath {
-            kind: m.kind,
-            element: m.element,
-            path: p,
-        })
-        .collect();
-    time_plan(&motions, robot, settings).map_err(|e| anyhow::anyhow!("{file}: {e}"))
+    time_plan(&motion_paths(plan, paths), robot, settings)
+        .map_err(|e| anyhow::anyhow!("{file}: {e}"))
 }
 
 fn clock(s: f64) -> String {

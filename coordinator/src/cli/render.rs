@@ -12,7 +12,6 @@ use serde_json::Value;
 use filament::plan::{PlanFile, PLAN_FORMAT};
 use filament::render::structure::format_mm;
 use filament::render::{Colouring, Deformation, Drawing, View};
-use filament::robot::Robot;
 use filament::sequence_file::{SequenceEntry, SEQUENCE_FORMAT};
 use filament::stiffness::{checker_for, DEFAULT_TOLERANCE_M};
 
@@ -358,32 +357,13 @@ pub fn view(a: ViewArgs) -> anyhow::Result<ExitCode> {
     let file = a.plan.display().to_string();
     let plan = read_plan(&a.plan)?;
     let loaded = plan_problem(&plan, &file, a.problem.as_deref())?;
-    let (robot, urdf) = match (&a.robot, &plan.robot.urdf) {
-        (Some(p), _) => (
-            Robot::from_urdf_file(p, a.srdf.as_deref())?,
-            Some(p.clone()),
-        ),
-        (None, Some(p)) if Path::new(p).exists() => (
-            Robot::from_urdf_file(Path::new(p), None)?,
-            Some(PathBuf::from(p)),
-        ),
-        (None, Some(p)) => anyhow::bail!(
-            "{file}: field `robot.urdf`: {p} does not exist; pass the robot with --robot"
-        ),
-        (None, None) => (Robot::default_robot()?, None),
-    };
-    if let (Some(planned), Ok(now)) = (
-        &plan.robot.urdf_sha256,
-        filament::robot::urdf_sha256(urdf.as_deref()),
-    ) {
-        if *planned != now {
-            eprintln!(
-                "note: drawing {} (SHA-256 {}), another model than the plan was made with (SHA-256 {})",
-                robot.source.display(),
-                &now[..16],
-                &planned[..planned.len().min(16)]
-            );
-        }
+    let (robot, same) =
+        super::export::plan_robot(&plan, &file, a.robot.as_deref(), a.srdf.as_deref())?;
+    if !same {
+        eprintln!(
+            "note: drawing {}, another model than the plan was made with (its SHA-256 differs from `robot.urdf_sha256`)",
+            robot.source.display()
+        );
     }
     let subtitle = format!(
         "{} · robot {} · {} motions",

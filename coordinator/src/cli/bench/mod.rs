@@ -100,13 +100,13 @@ pub(crate) fn plot_path(csv: &std::path::Path, suffix: &str) -> PathBuf {
 
 /// Writes the paper's two plots beside `csv`: success rate against time
 /// per cell (Fig. 7) and the runtime of solved runs against structure size
-/// (Fig. 8). Returns the files written.
+/// (Fig. 8). Returns the files written, for a "plots: …" line.
 pub(crate) fn write_run_plots(
     csv: &std::path::Path,
     what: &str,
     timeout_s: f64,
     runs: &[RunPoint],
-) -> anyhow::Result<Vec<PathBuf>> {
+) -> anyhow::Result<String> {
     use filament::render::plot::{success_curve, Plot, Series, Style};
     let mut cells: Vec<&str> = Vec::new();
     for r in runs {
@@ -169,7 +169,7 @@ pub(crate) fn write_run_plots(
     for (plot, suffix) in [(success, "success"), (runtime, "runtime")] {
         let path = plot_path(csv, suffix);
         super::write_file(&path, &plot.to_svg())?;
-        written.push(path);
+        written.push(path.display().to_string());
     }
-    Ok(written)
+    Ok(written.join(", "))
 }

@@ -278,15 +278,7 @@ pub fn run(a: BenchPlanArgs) -> anyhow::Result<ExitCode> {
         },
         a.csv.display()
     )?;
-    writeln!(
-        out,
-        "plots: {}",
-        plots
-            .iter()
-            .map(|p| p.display().to_string())
-            .collect::<Vec<_>>()
-            .join(", ")
-    )?;
+    writeln!(out, "plots: {plots}")?;
     Ok(if all_valid {
         ExitCode::SUCCESS
     } else {

@@ -261,15 +261,7 @@ pub fn run(a: BenchSequenceArgs) -> anyhow::Result<ExitCode> {
         "every solved sequence passes check-sequence: {all_valid}; CSV: {}",
         a.csv.display()
     )?;
-    writeln!(
-        out,
-        "plots: {}",
-        plots
-            .iter()
-            .map(|p| p.display().to_string())
-            .collect::<Vec<_>>()
-            .join(", ")
-    )?;
+    writeln!(out, "plots: {plots}")?;
     Ok(if all_valid {
         ExitCode::SUCCESS
     } else {
