@@ -372,6 +372,7 @@ impl ExtrusionPlanner {
     /// One candidate of SAMPLEEXTRUSION: a start node among `starts`, a
     /// random tool orientation, the waypoint poses, and every IK branch of
     /// the first pose into `solutions`. `None` for a zero-length element.
+    #[inline]
     fn draw_candidate(
         &self,
         element: usize,
