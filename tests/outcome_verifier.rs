@@ -24,7 +24,6 @@ fn genuine() -> (Task, Extrusion, OutcomeVerifier) {
         &planner,
         1.5e-3,
         TransitSettings::default(),
-        false,
         0,
     );
     let verifier = OutcomeVerifier::new(&problem, planner.checker().robot().clone());
@@ -35,6 +34,7 @@ fn genuine() -> (Task, Extrusion, OutcomeVerifier) {
             direction: Direction::Progression,
             printed_before: PrintedSet::empty(problem.elements.len()),
             robot_at: None,
+            forward_check: false,
         };
         if let Outcome::Extruded(x) = ev.evaluate(&job) {
             if x.trajectory.is_some() {

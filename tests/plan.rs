@@ -717,3 +717,106 @@ fn explain_says_what_blocks_a_stuck_run() {
     let o = filament(&["explain", done.to_str().unwrap()]);
     assert!(o.status.success() && String::from_utf8_lossy(&o.stdout).contains("complete"));
 }
+
+/// Two bars lying on the floor that cross (without a shared node) block
+/// each other: whichever is printed last runs its nozzle through the other.
+/// A third bar beside them is free. REGRESSION cannot remove either of the
+/// pair, and its failure names them as a blocking core.
+#[test]
+fn crossing_bars_are_reported_as_a_blocking_core() {
+    let Some(header) = catalogue("four-frame.json") else {
+        return;
+    };
+    let mut v: Value = serde_json::from_str(&std::fs::read_to_string(header).unwrap()).unwrap();
+    let nodes = [
+        (-40.0, 0.0),
+        (40.0, 0.0),
+        (0.0, -40.0),
+        (0.0, 40.0),
+        (-40.0, 70.0),
+        (40.0, 70.0),
+    ];
+    v["base_frame_in_rob_base"]["Origin"] = serde_json::json!({"X": 500.0, "Y": 0.0, "Z": 25.0});
+    v["node_list"] = nodes
+        .iter()
+        .enumerate()
+        .map(|(i, (x, y))| {
+            serde_json::json!({"point": {"X": x, "Y": y, "Z": 0.0}, "node_id": i,
+                "is_grounded": 1, "fixities": [1, 1, 1, 1, 1, 1]})
+        })
+        .collect();
+    v["element_list"] = [[0, 1], [2, 3], [4, 5]]
+        .iter()
+        .enumerate()
+        .map(|(i, n)| serde_json::json!({"end_node_ids": n, "element_id": i, "layer_id": 0}))
+        .collect();
+    v["node_num"] = 6.into();
+    v["element_num"] = 3.into();
+    let dir = tempfile::tempdir().unwrap();
+    let problem = dir.path().join("crossing.json");
+    std::fs::write(&problem, v.to_string()).unwrap();
+
+    // `reach` finds the pair by peeling; every bar alone is reachable.
+    let o = filament(&[
+        "reach",
+        problem.to_str().unwrap(),
+        "--json",
+        "--attempt",
+        "2",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let r: Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(r["reachable_empty"], 3);
+    assert_eq!(r["blocking_core"], serde_json::json!([0, 1]));
+
+    let limit = ["--threads", "1", "--max-evaluations", "12"];
+    let out = dir.path().join("stuck.plan.json");
+    let (o, plan_v) = plan(&problem, &out, &limit);
+    let err = stderr(&o);
+    assert_eq!(o.status.code(), Some(3), "{err}");
+    assert_eq!(plan_v["complete"], false);
+    assert!(
+        err.contains("likely no plan: 2 bars block one another"),
+        "{err}"
+    );
+    assert!(
+        err.contains("element 0 is blocked by 1") && err.contains("element 1 is blocked by 0"),
+        "{err}"
+    );
+    // Without the check the same run says nothing of the kind.
+    let mut args = limit.to_vec();
+    args.push("--no-blocking-check");
+    let (o, _) = plan(&problem, &out, &args);
+    assert_eq!(o.status.code(), Some(3));
+    assert!(!stderr(&o).contains("likely no plan"), "{}", stderr(&o));
+}
+
+/// `auto` on a structure REGRESSION with EuclideanDist cannot finish (its
+/// stiffness-only order walls itself in): a later member solves it, the
+/// plan says which, validates, and is the same for every thread count.
+#[test]
+fn auto_hands_over_and_plans_the_same_for_every_thread_count() {
+    let Some(path) = catalogue("compas_fea_beam_tree.json") else {
+        return;
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let mut bodies = Vec::new();
+    for threads in ["0", "2"] {
+        let out = dir.path().join(format!("t{threads}.plan.json"));
+        let (o, v) = plan(&path, &out, &["--threads", threads, "--algorithm", "auto"]);
+        assert!(o.status.success(), "threads {threads}: {}", stderr(&o));
+        assert_eq!(v["settings"]["algorithm"], "auto");
+        let planner = v["settings"]["planner"].as_str().unwrap().to_owned();
+        assert_ne!(
+            planner, "regression/euclidean",
+            "the first member does not solve it"
+        );
+        let o = filament(&["validate", out.to_str().unwrap()]);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stdout));
+        bodies.push((planner, plan_body(&v)));
+    }
+    assert!(
+        bodies[0] == bodies[1],
+        "--threads 2 planned differently from --threads 0"
+    );
+}

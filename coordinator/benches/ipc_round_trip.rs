@@ -35,6 +35,7 @@ fn task() -> Task {
         direction: Direction::Progression,
         printed_before: printed,
         robot_at: None,
+        forward_check: false,
     })
 }
 

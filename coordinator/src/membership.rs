@@ -541,7 +541,6 @@ mod tests {
             robot_sha256: None,
             tolerance_m: 1.5e-3,
             seed: 0,
-            forward_check: false,
             transit_settings: TransitSettings::default(),
             coordinator_pid: 1,
         }

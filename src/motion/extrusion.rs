@@ -249,6 +249,23 @@ impl ExtrusionPlanner {
         attempt: u32,
         seed: u64,
     ) -> ExtrusionSample {
+        self.sample_extrusion_recording(element, starts, printed, attempt, seed, &mut |_| {})
+    }
+
+    /// [`sample_extrusion_from`](Self::sample_extrusion_from), telling
+    /// `on_blocker` every printed element a branch ran into first. When it
+    /// fails, it fails the same way with any printed set that still holds
+    /// every element reported and nothing new (fewer obstacles elsewhere
+    /// change nothing: each branch stops at the same first contact).
+    pub fn sample_extrusion_recording(
+        &self,
+        element: usize,
+        starts: &[usize],
+        printed: &PrintedSet,
+        attempt: u32,
+        seed: u64,
+        on_blocker: &mut dyn FnMut(usize),
+    ) -> ExtrusionSample {
         let mut stats = ExtrusionStats::default();
         if starts.is_empty() {
             return (Err(ExtrusionFailure::NoStartNode), stats);
@@ -302,7 +319,10 @@ impl ExtrusionPlanner {
                     Branch::Discontinuous => stats.discontinuous += 1,
                     Branch::Collision(c) => {
                         stats.collisions += 1;
-                        hit_element |= matches!(c.obstacle, Obstacle::Element(_));
+                        if let Obstacle::Element(x) = c.obstacle {
+                            hit_element = true;
+                            on_blocker(x);
+                        }
                         last_contact = Some(c);
                     }
                 }

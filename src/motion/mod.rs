@@ -5,6 +5,7 @@
 
 mod extrusion;
 mod path;
+mod peel;
 mod robot_spec;
 mod transit;
 
@@ -13,6 +14,7 @@ pub use extrusion::{
     ExtrusionStats, ExtrusionTrajectory,
 };
 pub use path::{Motion, MotionKind};
+pub use peel::Peeling;
 pub use robot_spec::RobotSpec;
 pub use transit::{plan_motion, TransitFailure, TransitSettings, TransitStats};
 

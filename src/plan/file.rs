@@ -99,6 +99,9 @@ impl MotionEntry {
 pub struct PlanSettings {
     pub algorithm: String,
     pub heuristic: String,
+    /// With `auto`: the member whose result this is (`algorithm/heuristic`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub planner: Option<String>,
     pub seed: u64,
     pub transit: String,
     pub threads: usize,
@@ -136,6 +139,16 @@ fn sampled() -> CheckMethod {
     CheckMethod::Sampled
 }
 
+impl PlanSettings {
+    /// The algorithm that decided the sequence: the `auto` member's, or the one asked for.
+    pub fn search_algorithm(&self) -> &str {
+        self.planner
+            .as_deref()
+            .and_then(|p| p.split('/').next())
+            .unwrap_or(&self.algorithm)
+    }
+}
+
 /// The whole file.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct PlanFile {
@@ -157,6 +170,7 @@ impl PlanSettings {
         PlanSettings {
             algorithm: req.algorithm.name().into(),
             heuristic: req.heuristic.name().into(),
+            planner: None,
             seed: req.seed,
             transit: req.transit.name().into(),
             threads: req.threads,

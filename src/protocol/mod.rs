@@ -16,8 +16,8 @@ use crate::motion::{ExtrusionTrajectory, RobotSpec, TransitSettings};
 use crate::problem::Problem;
 use crate::problem::{DirectedElement, ProblemRef};
 use crate::robot::{Configuration, Robot};
-use crate::search::{Algorithm, EvaluatorStats, Joints, PlanRequest};
 use crate::search::{Direction, Job, Outcome, RobotEvaluatorStats, Task, TaskOutcome, TransitJob};
+use crate::search::{EvaluatorStats, Joints, PlanRequest};
 
 /// Bumped whenever a message changes shape; peers with another version refuse each other.
 pub const PROTOCOL_VERSION: u16 = 4;
@@ -50,7 +50,6 @@ pub struct Setup {
     pub robot_sha256: Option<String>,
     pub tolerance_m: f64,
     pub seed: u64,
-    pub forward_check: bool,
     pub transit_settings: TransitSettings,
     /// The coordinator's process id: a worker whose coordinator is gone exits.
     pub coordinator_pid: u32,
@@ -77,7 +76,6 @@ impl Setup {
             robot,
             tolerance_m: req.tolerance_m,
             seed: req.seed,
-            forward_check: req.algorithm == Algorithm::ForwardCheck,
             transit_settings: req.transit_settings,
             coordinator_pid: std::process::id(),
         })
@@ -426,6 +424,7 @@ mod tests {
             direction: Direction::Regression,
             printed_before: printed,
             robot_at: Some(Joints([0.1, -0.2, 0.3, 0.0, 1.0, -1.0])),
+            forward_check: false,
         })
     }
 

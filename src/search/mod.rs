@@ -23,8 +23,7 @@ pub use self::core::{
     TransitPhaseStats,
 };
 pub use evaluators::{
-    Evaluator, EvaluatorStats, RobotEvaluator, RobotEvaluatorOptions, RobotEvaluatorStats,
-    StiffnessEvaluator,
+    Evaluator, EvaluatorStats, RobotEvaluator, RobotEvaluatorStats, StiffnessEvaluator,
 };
 pub use executors::{
     replay, run_inline, run_pool, run_speculative, Backend, BackendEvent, Journal, Limits,
@@ -32,7 +31,7 @@ pub use executors::{
 };
 pub use heuristic::{Heuristic, HeuristicKind};
 pub use planners::{
-    plan_evaluator, plan_extrusion, plan_extrusion_with, plan_stiffness, Algorithm, PlanError,
-    PlanHooks, PlanProgress, PlanReport, PlanRequest, SequenceError, SequenceReport,
-    SequenceRequest,
+    blocking_core, blocking_core_orientations, plan_evaluator, plan_extrusion, plan_extrusion_with,
+    plan_stiffness, Algorithm, PlanError, PlanHooks, PlanProgress, PlanReport, PlanRequest,
+    SequenceError, SequenceReport, SequenceRequest,
 };

@@ -75,7 +75,6 @@ pub fn load_setup(setup: &Setup) -> anyhow::Result<LoadedSetup> {
         &planner,
         setup.tolerance_m,
         setup.transit_settings,
-        setup.forward_check,
         setup.seed,
     );
     Ok(LoadedSetup {

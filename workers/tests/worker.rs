@@ -17,7 +17,6 @@ fn setup(problem: &str, sha256: &str) -> Setup {
         robot_sha256: None,
         tolerance_m: 1.5e-3,
         seed: 0,
-        forward_check: false,
         transit_settings: TransitSettings::default(),
         coordinator_pid: std::process::id(),
     }
@@ -40,6 +39,7 @@ fn a_worker_loads_an_announced_setup_and_evaluates_jobs() {
         direction: Direction::Regression,
         printed_before: PrintedSet::full(m).without(0),
         robot_at: None,
+        forward_check: false,
     });
     match loaded.evaluator.run(&job) {
         TaskOutcome::Expand(Outcome::Extruded(x)) => assert!(x.trajectory.is_some()),

@@ -85,7 +85,7 @@ pub fn explain(a: ExplainArgs) -> anyhow::Result<ExitCode> {
     };
     let planner = spec.extrusion_planner(problem)?;
     let robot = planner.checker().robot().clone();
-    let regression = plan.settings.algorithm == "regression";
+    let regression = plan.settings.search_algorithm() == "regression";
     // The deepest state: PROGRESSION printed the sequence (a prefix);
     // REGRESSION decided the sequence as the last bars printed (a suffix),
     // and everything else still stands.

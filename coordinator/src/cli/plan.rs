@@ -12,8 +12,8 @@ use filament::plan::{EngineStats, PlanFile, PlanSettings};
 use filament::problem::LoadedProblem;
 use filament::protocol::{Bounds, Setup};
 use filament::search::{
-    plan_extrusion_with, Algorithm, HeuristicKind, Journal, PlanError, PlanHooks, PlanReport,
-    PlanRequest, SequenceError, Task, TaskOutcome, Termination, TransitMode,
+    blocking_core_orientations, plan_extrusion_with, Algorithm, HeuristicKind, Journal, PlanError,
+    PlanHooks, PlanReport, PlanRequest, SequenceError, Task, TaskOutcome, Termination, TransitMode,
 };
 use filament::stiffness::DEFAULT_TOLERANCE_M;
 use filament::Named;
@@ -87,6 +87,12 @@ pub struct PlanArgs {
     /// When the run fails, also say why (what `filament explain` prints).
     #[arg(long)]
     pub explain: bool,
+    /// After a failed REGRESSION, skip looking for bars that block one
+    /// another in every order (peeling the bars still standing: print last
+    /// what the others do not block, to a fixpoint): evidence that no plan
+    /// exists, as far as sampled tool orientations can tell.
+    #[arg(long)]
+    pub no_blocking_check: bool,
 }
 
 pub fn default_threads() -> usize {
@@ -188,6 +194,7 @@ fn prepare(a: &PlanArgs, distributed: bool) -> anyhow::Result<Prepared> {
         },
         max_evaluations: a.max_evaluations,
         transit_settings: TransitSettings::default(),
+        blocking_check: !a.no_blocking_check,
     };
     let output = a
         .output
@@ -297,6 +304,9 @@ fn finish(
     let robot = p.planner.checker().robot();
     let mut settings = PlanSettings::new(&p.req, &a.robot.spec(), a.timeout);
     settings.workers = engine.as_ref().map(|_| a.workers.unwrap_or(0));
+    if p.req.algorithm == Algorithm::Auto {
+        settings.planner = Some(report.planner.clone());
+    }
     let file = PlanFile::new(
         &p.loaded.reference,
         robot,
@@ -311,7 +321,11 @@ fn finish(
         write_file(path, &serde_json::to_string_pretty(&file.stats)?)?;
     }
     let m = p.loaded.problem.elements.len();
-    let what = format!("{} {}", a.algorithm.name(), a.heuristic.name());
+    let what = if a.algorithm == Algorithm::Auto {
+        format!("auto ({})", report.planner)
+    } else {
+        format!("{} {}", a.algorithm.name(), a.heuristic.name())
+    };
     let name = &p.loaded.problem.name;
     if report.complete {
         if p.remove_checkpoint_when_complete {
@@ -349,6 +363,21 @@ fn finish(
     );
     for (e, f) in &report.blocking {
         eprintln!("  element {e}: {}", f.describe());
+    }
+    if !report.blocking_core.is_empty() {
+        eprintln!(
+            "  likely no plan: {} bars block one another: whichever of them is printed last collides with the others standing in every one of the {} tool orientations sampled for it ({:.1} s to check; a narrow free cone can escape sampling):",
+            report.blocking_core.len(),
+            blocking_core_orientations(&p.planner),
+            report.blocking_check_seconds
+        );
+        for (e, by) in report.blocking_core.iter().take(12) {
+            let by: Vec<String> = by.iter().map(|x| x.to_string()).collect();
+            eprintln!("    element {e} is blocked by {}", by.join(", "));
+        }
+        if report.blocking_core.len() > 12 {
+            eprintln!("    … and {} more", report.blocking_core.len() - 12);
+        }
     }
     if a.explain {
         super::explain::explain(super::explain::ExplainArgs::for_plan(

@@ -75,6 +75,7 @@ pub fn run(a: ReachArgs) -> anyhow::Result<ExitCode> {
         .collect();
     let reachable_empty = results.iter().filter(|r| r.0).count();
     let reachable_full = results.iter().filter(|r| r.1).count();
+    let peeling = planner.peel(a.attempt, a.seed);
     let unreachable: Vec<usize> = (0..m).filter(|&e| !results[e].0).collect();
     if a.json {
         println!(
@@ -84,6 +85,8 @@ pub fn run(a: ReachArgs) -> anyhow::Result<ExitCode> {
                 "reachable_empty": reachable_empty,
                 "reachable_full": reachable_full,
                 "unreachable": unreachable,
+                "peel_rounds": peeling.rounds.len(),
+                "blocking_core": peeling.core,
             })
         );
     } else {
@@ -102,6 +105,19 @@ pub fn run(a: ReachArgs) -> anyhow::Result<ExitCode> {
         }
         if unreachable.len() > 20 {
             println!("  … and {} more", unreachable.len() - 20);
+        }
+        if peeling.core.is_empty() {
+            println!(
+                "peeling (print last what the rest does not block): every element peels, in {} rounds",
+                peeling.rounds.len()
+            );
+        } else {
+            println!(
+                "blocking core: {} elements, each blocked by the others standing after {} rounds of peeling; no print order exists for these tool orientations: {:?}",
+                peeling.core.len(),
+                peeling.rounds.len(),
+                peeling.core
+            );
         }
     }
     Ok(ExitCode::SUCCESS)

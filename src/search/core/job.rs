@@ -78,6 +78,9 @@ pub struct Job {
     /// stands before this extrusion (PROGRESSION) or where the already
     /// planned rest of the plan starts (REGRESSION). `None`: transits are lazy.
     pub robot_at: Option<Joints>,
+    /// FORWARDCHECK (paper Alg. 3) after STIFF: PROGRESSION only. Carried
+    /// by the job, not the evaluator, so one run can mix planners.
+    pub forward_check: bool,
 }
 
 impl Job {

@@ -6,11 +6,13 @@
 
 pub mod job;
 pub mod open_list;
+pub mod portfolio;
 pub mod sequence;
 pub mod stats;
 pub mod transits;
 
 pub use job::{Direction, Extrusion, Failure, Job, Joints, Outcome, Task, TaskOutcome, TransitJob};
+pub use portfolio::{Allowance, Member, PortfolioSearch, PortfolioStats};
 pub use sequence::{SearchConfig, SearchStatus, SequenceSearch, StateId};
 pub use stats::SearchStats;
 pub use transits::{PlanSearch, TransitMode, TransitPhaseStats};

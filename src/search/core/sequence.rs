@@ -27,6 +27,8 @@ pub struct SearchConfig {
     /// Eager transits: the root state's robot configuration q0. The robot's
     /// configuration becomes part of every state and every job.
     pub root_robot_at: Option<Joints>,
+    /// Every expansion runs FORWARDCHECK (PROGRESSION only).
+    pub forward_check: bool,
 }
 
 impl SearchConfig {
@@ -36,6 +38,7 @@ impl SearchConfig {
             direction,
             persist_successes: false,
             root_robot_at: None,
+            forward_check: false,
         }
     }
 }
@@ -207,6 +210,7 @@ impl SequenceSearch {
             direction: self.config.direction,
             printed_before,
             robot_at: state.robot_at,
+            forward_check: self.config.forward_check,
         }
     }
 
@@ -536,6 +540,7 @@ impl SequenceSearch {
                 direction: self.config.direction,
                 printed_before,
                 robot_at,
+                forward_check: self.config.forward_check,
             };
             chain.push(job.clone());
         }

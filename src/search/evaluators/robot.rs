@@ -63,19 +63,11 @@ impl RobotEvaluatorStats {
     }
 }
 
-/// What an expansion does besides STIFF and SAMPLEEXTRUSION.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub struct RobotEvaluatorOptions {
-    /// FORWARDCHECK after STIFF (PROGRESSION only).
-    pub forward_check: bool,
-}
-
 /// Evaluates expansions and transits with the robot.
 pub struct RobotEvaluator {
     stiffness: StiffnessEvaluator,
     planner: ExtrusionPlanner,
     transit_settings: TransitSettings,
-    options: RobotEvaluatorOptions,
     run_seed: u64,
     initial: Configuration,
     element_nodes: Vec<[usize; 2]>,
@@ -90,7 +82,6 @@ impl RobotEvaluator {
         stiffness: StiffnessEvaluator,
         planner: ExtrusionPlanner,
         transit_settings: TransitSettings,
-        options: RobotEvaluatorOptions,
         run_seed: u64,
     ) -> Self {
         let initial = planner.checker().robot().initial_configuration;
@@ -99,7 +90,6 @@ impl RobotEvaluator {
             stiffness,
             planner,
             transit_settings,
-            options,
             run_seed,
             initial,
             element_nodes,
@@ -251,7 +241,7 @@ impl Evaluator for RobotEvaluator {
             Verdict::NotStiff => return Outcome::Pruned(Failure::NotStiff),
             Verdict::Disconnected => return Outcome::Pruned(Failure::Disconnected),
         }
-        if self.options.forward_check && job.direction == Direction::Progression {
+        if job.forward_check && job.direction == Direction::Progression {
             if let Some(e) = self.forward_check(&job.checked_set(), job.attempt + FC_EXTRA_ATTEMPTS)
             {
                 return Outcome::Failed(Failure::ForwardCheck { element: e });

@@ -7,7 +7,7 @@ mod plan_extrusion;
 mod plan_stiffness;
 
 pub use plan_extrusion::{
-    plan_evaluator, plan_extrusion, plan_extrusion_with, Algorithm, PlanError, PlanHooks,
-    PlanProgress, PlanReport, PlanRequest,
+    blocking_core, blocking_core_orientations, plan_evaluator, plan_extrusion, plan_extrusion_with,
+    Algorithm, PlanError, PlanHooks, PlanProgress, PlanReport, PlanRequest,
 };
 pub use plan_stiffness::{plan_stiffness, SequenceError, SequenceReport, SequenceRequest};

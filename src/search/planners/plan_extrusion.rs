@@ -12,21 +12,24 @@ use super::plan_stiffness::SequenceError;
 use crate::motion::Motion;
 use crate::motion::{ExtrusionPlanner, TransitSettings};
 use crate::problem::DirectedElement;
+use crate::problem::PrintedSet;
 use crate::problem::Problem;
 use crate::search::core::job::{Direction, Failure, Joints};
 use crate::search::core::job::{Task, TaskOutcome};
+use crate::search::core::portfolio::{Allowance, Member, PortfolioSearch, PortfolioStats};
 use crate::search::core::sequence::{SearchConfig, SequenceSearch};
 use crate::search::core::stats::SearchStats;
 use crate::search::core::transits::{PlanSearch, TransitMode, TransitPhaseStats};
 use crate::search::core::{SearchCore, SearchStatus};
 use crate::search::evaluators::{EvaluatorStats, StiffnessEvaluator};
-use crate::search::evaluators::{RobotEvaluator, RobotEvaluatorOptions, RobotEvaluatorStats};
+use crate::search::evaluators::{RobotEvaluator, RobotEvaluatorStats};
 use crate::search::executors::run_pool;
 use crate::search::executors::Journal;
 use crate::search::executors::{replay, run_speculative, Backend, PoolStats, ReplayError};
 use crate::search::executors::{run_inline, Termination};
-use crate::search::heuristic::HeuristicKind;
+use crate::search::heuristic::{build_heuristic, HeuristicKind};
 use crate::stiffness::{StiffnessChecker, StiffnessModel};
+use crate::Named;
 
 /// The paper's three planners.
 #[derive(
@@ -56,14 +59,47 @@ pub enum Algorithm {
     ForwardCheck,
     #[strum(serialize = "regression")]
     Regression,
+    /// A portfolio taking turns (deterministic restarts): REGRESSION with
+    /// the heuristic, REGRESSION with StiffPlan, FORWARDCHECK, PROGRESSION.
+    /// A member that backtracks its allowance hands over to the next.
+    #[strum(serialize = "auto")]
+    Auto,
 }
 
 impl Algorithm {
+    /// The direction of a single planner (`Auto` starts with REGRESSION).
     pub fn direction(self) -> Direction {
         match self {
-            Algorithm::Regression => Direction::Regression,
+            Algorithm::Regression | Algorithm::Auto => Direction::Regression,
             _ => Direction::Progression,
         }
+    }
+
+    /// The planners `Auto` runs in turns, in order, with heuristic `h`
+    /// (a second REGRESSION with StiffPlan unless `h` is StiffPlan).
+    pub fn portfolio(h: HeuristicKind) -> Vec<(Algorithm, HeuristicKind)> {
+        let mut out = vec![(Algorithm::Regression, h)];
+        if h != HeuristicKind::StiffPlan {
+            out.push((Algorithm::Regression, HeuristicKind::StiffPlan));
+        }
+        out.push((Algorithm::ForwardCheck, h));
+        out.push((Algorithm::Progression, h));
+        out
+    }
+}
+
+/// The plateau one member of `Auto` may go through per turn in its first
+/// round (doubled every round), in evaluations: REGRESSION and PROGRESSION
+/// 4 per element; FORWARDCHECK, whose expansions each look at every
+/// reachable unprinted bar, one per two elements.
+fn allowance(algorithm: Algorithm, elements: usize) -> Allowance {
+    let m = elements.max(16) as u64;
+    Allowance {
+        plateau: if algorithm == Algorithm::ForwardCheck {
+            m / 2
+        } else {
+            4 * m
+        },
     }
 }
 
@@ -80,6 +116,9 @@ pub struct PlanRequest {
     pub threads: usize,
     pub max_evaluations: Option<u64>,
     pub transit_settings: TransitSettings,
+    /// After a failed REGRESSION, look for bars that block one another in
+    /// every order among those still standing (see [`blocking_core`]).
+    pub blocking_check: bool,
 }
 
 /// Where a running plan stands, for a progress display.
@@ -111,13 +150,24 @@ pub struct PlanReport {
     pub evaluator: RobotEvaluatorStats,
     pub stiffness: EvaluatorStats,
     pub pool: Option<PoolStats>,
+    /// The planner that produced the result (`Auto`: the member that
+    /// solved, or the one that got deepest), as `algorithm/heuristic`.
+    pub planner: String,
+    /// `Auto`'s turns and rounds.
+    pub portfolio: Option<PortfolioStats>,
     pub seconds: f64,
     pub heuristic_seconds: f64,
-    /// Part of `seconds` spent on the up-front reachability check.
+    /// Part of `seconds` spent on the up-front reachability and blocking checks.
     pub reach_seconds: f64,
     /// For a failed run: the elements left at the deepest state with the
     /// last reason each failed there (at most 10).
     pub blocking: Vec<(usize, Failure)>,
+    /// For a failed run: bars that block one another in every order among
+    /// the sampled tool orientations, so likely no plan exists (each with
+    /// the bars it ran into); empty if none was found or the check did not run.
+    pub blocking_core: Vec<(usize, Vec<usize>)>,
+    /// Part of `seconds` spent on that check.
+    pub blocking_check_seconds: f64,
 }
 
 /// Why planning could not start.
@@ -145,6 +195,44 @@ pub enum PlanError {
 /// budget, as bars on the floor leave only a narrow cone of orientations.
 const REACH_ATTEMPT: u32 = 9;
 
+/// SAMPLEEXTRUSION attempts of the blocking check after a failed run
+/// (peeling): a core found at the first is confirmed at the second (a core
+/// shrinks as the budget grows, so only a core that survives 1000
+/// orientations per element is reported).
+const PEEL_ATTEMPT: u32 = 9;
+const PEEL_CONFIRM_ATTEMPT: u32 = 49;
+
+/// The blocking check looks at the deepest REGRESSION state's standing
+/// bars only up to this many (its cost grows with them; a core, if any,
+/// is among them, as no core bar can ever be removed).
+const PEEL_MAX_ELEMENTS: usize = 400;
+
+/// Bars among `standing` that block one another in every order (each with
+/// the core bars it ran into): no plan exists, as far as the sampled tool
+/// orientations tell. Empty when they all peel.
+pub fn blocking_core(
+    planner: &ExtrusionPlanner,
+    standing: &PrintedSet,
+    seed: u64,
+) -> Vec<(usize, Vec<usize>)> {
+    let first = planner.peel_within(standing, PEEL_ATTEMPT, seed);
+    if first.core.is_empty() {
+        return Vec::new();
+    }
+    let mut core = PrintedSet::empty(standing.capacity());
+    first.core.iter().for_each(|&e| {
+        core.insert(e);
+    });
+    planner
+        .peel_within(&core, PEEL_CONFIRM_ATTEMPT, seed)
+        .core_blockers()
+}
+
+/// Tool orientations per element behind a reported blocking core.
+pub fn blocking_core_orientations(planner: &ExtrusionPlanner) -> usize {
+    planner.settings.orientations_per_attempt * (PEEL_CONFIRM_ATTEMPT as usize + 1)
+}
+
 /// How a plan run is executed and recorded, beyond its request.
 #[derive(Default)]
 pub struct PlanHooks<'a> {
@@ -166,7 +254,6 @@ pub fn plan_evaluator(
     planner: &ExtrusionPlanner,
     tolerance_m: f64,
     transit_settings: TransitSettings,
-    forward_check: bool,
     seed: u64,
 ) -> RobotEvaluator {
     RobotEvaluator::new(
@@ -176,7 +263,6 @@ pub fn plan_evaluator(
         ),
         planner.clone(),
         transit_settings,
-        RobotEvaluatorOptions { forward_check },
         seed,
     )
 }
@@ -221,7 +307,6 @@ pub fn plan_extrusion_with(
     }
     let t_reach = Instant::now();
     let unreachable = planner.unreachable_elements(REACH_ATTEMPT, req.seed);
-    let reach_seconds = t_reach.elapsed().as_secs_f64();
     if !unreachable.is_empty() {
         return Err(PlanError::Unreachable(
             unreachable
@@ -230,17 +315,57 @@ pub fn plan_extrusion_with(
                 .collect(),
         ));
     }
+    let reach_seconds = t_reach.elapsed().as_secs_f64();
     let heuristic = d.heuristic(problem, req.heuristic, req.seed)?;
     let (t0, limits, model) = (d.t0, d.limits, d.model.clone());
-
     let initial = planner.checker().robot().initial_configuration;
-    let config = SearchConfig {
-        direction: req.algorithm.direction(),
-        persist_successes: true,
-        root_robot_at: (req.transit == TransitMode::Eager).then_some(Joints(initial)),
+    let member_search = |algorithm: Algorithm, h: &[f64]| {
+        let config = SearchConfig {
+            direction: algorithm.direction(),
+            persist_successes: true,
+            root_robot_at: (req.transit == TransitMode::Eager).then_some(Joints(initial)),
+            forward_check: algorithm == Algorithm::ForwardCheck,
+        };
+        PlanSearch::new(
+            SequenceSearch::new(problem, h, config),
+            req.transit,
+            initial,
+        )
     };
-    let inner = SequenceSearch::new(problem, &heuristic.values, config);
-    let mut search = PlanSearch::new(inner, req.transit, initial);
+    let label = |a: Algorithm, h: HeuristicKind| format!("{}/{}", a.name(), h.name());
+    let lazy_heuristic_seconds = std::cell::Cell::new(0.0);
+    let mut members = Vec::new();
+    if req.algorithm == Algorithm::Auto {
+        let m = problem.elements.len();
+        for (a, h) in Algorithm::portfolio(req.heuristic) {
+            let l = label(a, h);
+            if h == req.heuristic {
+                let s = member_search(a, &heuristic.values);
+                members.push(Member::ready(l, allowance(a, m), s));
+            } else {
+                // Built when its first turn comes: most runs never need it.
+                let mut ev = StiffnessEvaluator::new(
+                    problem,
+                    StiffnessChecker::new(model.clone()).with_tolerance(req.tolerance_m),
+                );
+                let (seconds, member_search) = (&lazy_heuristic_seconds, &member_search);
+                members.push(Member::new(l, allowance(a, m), move || {
+                    let t = Instant::now();
+                    let built = build_heuristic(problem, h, req.seed, &mut ev, &limits);
+                    seconds.set(seconds.get() + t.elapsed().as_secs_f64());
+                    built.ok().map(|h| member_search(a, &h.values))
+                }));
+            }
+        }
+    } else {
+        let s = member_search(req.algorithm, &heuristic.values);
+        members.push(Member::ready(
+            label(req.algorithm, req.heuristic),
+            Allowance::UNLIMITED,
+            s,
+        ));
+    }
+    let mut search = PortfolioSearch::new(members);
     let make = |_: usize| {
         plan_evaluator(
             problem,
@@ -248,22 +373,24 @@ pub fn plan_extrusion_with(
             planner,
             req.tolerance_m,
             req.transit_settings,
-            req.algorithm == Algorithm::ForwardCheck,
             req.seed,
         )
     };
     replay(&mut search, hooks.replay)?;
     let m = problem.elements.len();
     let mut last = Instant::now();
-    let mut on_step = |s: &PlanSearch| {
+    let mut on_step = |p: &PortfolioSearch| {
         if last.elapsed() < Duration::from_millis(100) {
             return;
         }
         last = Instant::now();
+        let Some(s) = p.current().search() else {
+            return;
+        };
         progress(&PlanProgress {
             elements: m,
             best_depth: s.inner().stats().best_depth,
-            evaluated: s.inner().stats().evaluated,
+            evaluated: p.evaluated(),
             backtracks: s.inner().stats().backtracks,
             transits: s.transit_progress(),
             seconds: t0.elapsed().as_secs_f64(),
@@ -298,6 +425,18 @@ pub fn plan_extrusion_with(
         evaluator.add(ev.stats());
         stiffness.add(ev.stiffness_stats());
     }
+    let solved = search.status() == SearchStatus::Solved;
+    let reported = if solved {
+        search.current()
+    } else {
+        search.deepest()
+    };
+    let planner_label = reported.label.clone();
+    let portfolio_stats = (req.algorithm == Algorithm::Auto).then(|| search.stats().clone());
+    let evaluated_total = search.evaluated();
+    let plan_search = reported.search().expect("the reported member ran");
+    let direction = plan_search.inner().config().direction;
+    let search = plan_search;
     let inner = search.inner();
     let (complete, sequence, motions) = match (search.status(), search.motions()) {
         (SearchStatus::Solved, Some(motions)) => (true, inner.solution().expect("solved"), motions),
@@ -307,7 +446,7 @@ pub fn plan_extrusion_with(
         Vec::new()
     } else {
         let best = inner.printed(inner.best_state());
-        let remaining: Vec<usize> = match req.algorithm.direction() {
+        let remaining: Vec<usize> = match direction {
             Direction::Progression => (0..m).filter(|&e| !best.contains(e)).collect(),
             Direction::Regression => best.iter().collect(),
         };
@@ -317,19 +456,39 @@ pub fn plan_extrusion_with(
             .take(10)
             .collect()
     };
+    let t_core = Instant::now();
+    let blocking_core = match inner.printed(inner.best_state()) {
+        standing
+            if !complete
+                && req.blocking_check
+                && direction == Direction::Regression
+                && standing.len() <= PEEL_MAX_ELEMENTS =>
+        {
+            self::blocking_core(planner, standing, req.seed)
+        }
+        _ => Vec::new(),
+    };
+    let blocking_check_seconds = t_core.elapsed().as_secs_f64();
     Ok(PlanReport {
         termination,
         complete,
         sequence,
         motions,
-        search: inner.stats().clone(),
+        search: SearchStats {
+            evaluated: evaluated_total - search.transit_stats().transit_tasks,
+            ..inner.stats().clone()
+        },
         transit_phase: search.transit_stats().clone(),
         evaluator,
         stiffness,
         pool,
+        planner: planner_label,
+        portfolio: portfolio_stats,
         seconds: t0.elapsed().as_secs_f64(),
-        heuristic_seconds: d.heuristic_seconds,
+        heuristic_seconds: d.heuristic_seconds + lazy_heuristic_seconds.get(),
         reach_seconds,
         blocking,
+        blocking_core,
+        blocking_check_seconds,
     })
 }

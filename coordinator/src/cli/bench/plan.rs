@@ -143,6 +143,7 @@ pub fn run(a: BenchPlanArgs) -> anyhow::Result<ExitCode> {
                             threads,
                             max_evaluations: None,
                             transit_settings: TransitSettings::default(),
+                            blocking_check: true,
                         };
                         let mut row = Row {
                             problem: stem.clone(),
