@@ -5,6 +5,7 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::search::core::PortfolioStats;
 use crate::search::PlanReport;
 
 /// `stats` of a plan file.
@@ -41,6 +42,12 @@ pub struct PlanStats {
     pub pool: Option<PoolSummary>,
     /// The coordinator's transport, with worker processes.
     pub engine: Option<EngineStats>,
+    /// `--algorithm auto`: turns, rounds and the longest plateau.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub portfolio: Option<PortfolioStats>,
+    /// A failed run: the bars found blocking one another (see `filament reach`).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub blocking_core: Vec<usize>,
 }
 
 /// Seconds per phase (summed over evaluators).
@@ -48,6 +55,8 @@ pub struct PlanStats {
 #[serde(default)]
 pub struct PhaseSeconds {
     pub reach_check: f64,
+    /// Looking for a blocking core after a failed run.
+    pub blocking_check: f64,
     pub heuristic: f64,
     pub stiffness: f64,
     pub extrusion: f64,
@@ -145,6 +154,7 @@ impl PlanStats {
             forward_check_cache_hits: r.evaluator.forward_check_cache_hits,
             phase_seconds: PhaseSeconds {
                 reach_check: r.reach_seconds,
+                blocking_check: r.blocking_check_seconds,
                 heuristic: r.heuristic_seconds,
                 stiffness: r.stiffness.stiffness_seconds,
                 extrusion: r.evaluator.extrusion_seconds,
@@ -160,6 +170,8 @@ impl PlanStats {
                 wait_seconds: p.wait_seconds,
             }),
             engine,
+            portfolio: r.portfolio.clone(),
+            blocking_core: r.blocking_core.iter().map(|(e, _)| *e).collect(),
         }
     }
 }

@@ -83,7 +83,8 @@ impl<'a> Member<'a> {
 }
 
 /// Counters of the portfolio itself.
-#[derive(Clone, Debug, Default, PartialEq, serde::Serialize)]
+#[derive(Clone, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(default)]
 pub struct PortfolioStats {
     /// Turns taken (the first included).
     pub turns: u64,
