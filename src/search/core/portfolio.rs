@@ -266,3 +266,94 @@ impl SearchCore for PortfolioSearch<'_> {
             .sum()
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::problem::generate::lattice_tower;
+    use crate::search::core::job::{Direction, Failure, Outcome};
+    use crate::search::core::{SearchConfig, SequenceSearch, TransitMode};
+
+    fn member(direction: Direction, plateau: u64) -> Member<'static> {
+        let problem = lattice_tower(2, 60.0, 40.0);
+        let h = vec![0.0; problem.elements.len()];
+        let config = SearchConfig::stiffness_only(direction);
+        let search = PlanSearch::new(
+            SequenceSearch::new(&problem, &h, config),
+            TransitMode::Lazy,
+            [0.0; 6],
+        );
+        Member::ready(format!("{direction}"), Allowance { plateau }, search)
+    }
+
+    fn direction_of(t: &Task) -> Direction {
+        match t {
+            Task::Expand(j) => j.direction,
+            Task::Transit(_) => panic!("no transits here"),
+        }
+    }
+
+    /// Every expansion fails (a member in a dead end): turns pass after the
+    /// allowance, come back, and the allowance doubles every round.
+    #[test]
+    fn a_stuck_member_hands_over_and_allowances_double() {
+        let mut p = PortfolioSearch::new(vec![
+            member(Direction::Regression, 3),
+            member(Direction::Progression, 2),
+        ]);
+        let mut seen = Vec::new();
+        for _ in 0..20 {
+            let t = p.next_task().expect("persistence never runs dry");
+            seen.push(direction_of(&t));
+            p.complete_task(TaskOutcome::Expand(Outcome::Failed(Failure::NoExtrusion)));
+        }
+        use Direction::{Progression as P, Regression as R};
+        let want = [
+            [R, R, R].as_slice(),
+            &[P, P],
+            &[R, R, R, R, R, R],
+            &[P, P, P, P],
+            &[R, R, R, R, R],
+        ]
+        .concat();
+        assert_eq!(seen, want);
+        assert_eq!(p.stats().rounds, 2);
+        assert_eq!(p.stats().turns, 5);
+        assert_eq!(p.evaluated(), 20);
+    }
+
+    /// A member that keeps placing bars keeps the turn: its plan is its own.
+    #[test]
+    fn a_member_making_progress_keeps_the_turn() {
+        let mut p = PortfolioSearch::new(vec![
+            member(Direction::Progression, 1),
+            member(Direction::Regression, 1),
+        ]);
+        // Each success is a deeper state: even an allowance of 1 is never used up.
+        for k in 0..10 {
+            let t = p.next_task().expect("running");
+            assert_eq!(direction_of(&t), Direction::Progression, "task {k}");
+            let Task::Expand(job) = t else { unreachable!() };
+            let directed = crate::problem::DirectedElement {
+                element: job.element,
+                from: 0,
+                to: 0,
+            };
+            p.complete_task(TaskOutcome::Expand(Outcome::Extruded(
+                crate::search::core::Extrusion {
+                    directed,
+                    trajectory: None,
+                    transit: None,
+                    final_transit: None,
+                },
+            )));
+        }
+        assert_eq!(p.current().label, "progression");
+        assert_eq!(
+            p.members()[0].search().unwrap().inner().stats().best_depth,
+            10
+        );
+        assert!(p.members()[1].search().unwrap().evaluated() == 0);
+        assert_eq!(p.stats().turns, 1);
+    }
+}
