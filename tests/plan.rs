@@ -789,6 +789,12 @@ fn crossing_bars_are_reported_as_a_blocking_core() {
     let (o, _) = plan(&problem, &out, &args);
     assert_eq!(o.status.code(), Some(3));
     assert!(!stderr(&o).contains("likely no plan"), "{}", stderr(&o));
+    // ... and, not knowing better, suggests the portfolio.
+    assert!(
+        stderr(&o).contains("try: --algorithm auto"),
+        "{}",
+        stderr(&o)
+    );
 }
 
 /// `auto` on a structure REGRESSION with EuclideanDist cannot finish (its

@@ -379,6 +379,11 @@ fn finish(
             eprintln!("    … and {} more", report.blocking_core.len() - 12);
         }
     }
+    if a.algorithm != Algorithm::Auto && report.blocking_core.is_empty() {
+        eprintln!(
+            "  try: --algorithm auto (REGRESSION, REGRESSION with StiffPlan, FORWARDCHECK and PROGRESSION in turns; a search stuck in a dead end hands over)"
+        );
+    }
     if a.explain {
         super::explain::explain(super::explain::ExplainArgs::for_plan(
             output.clone(),
