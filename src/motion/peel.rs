@@ -33,17 +33,6 @@ impl Peeling {
             .zip(self.core_blockers.iter().cloned())
             .collect()
     }
-
-    /// The round each element peeled in; `None` for the core.
-    pub fn round_of(&self, elements: usize) -> Vec<Option<usize>> {
-        let mut out = vec![None; elements];
-        for (k, round) in self.rounds.iter().enumerate() {
-            for &e in round {
-                out[e] = Some(k);
-            }
-        }
-        out
-    }
 }
 
 impl ExtrusionPlanner {
