@@ -231,7 +231,7 @@ impl ExtrusionPlanner {
         (0..self.element_nodes.len())
             .into_par_iter()
             .filter_map(|e| {
-                let seed = seed ^ (e as u64).wrapping_mul(0x9e37_79b9_7f4a_7c15);
+                let seed = element_seed(seed, e);
                 let (r, _) =
                     self.sample_extrusion_from(e, &self.element_nodes[e], &empty, attempt, seed);
                 r.err().map(|f| (e, f))
@@ -519,6 +519,13 @@ struct Waypoints {
     all: Vec<Isometry3<f64>>,
     approach_len: usize,
     extrusion_len: usize,
+}
+
+/// The seed of a per-element check that is not a search job (the
+/// reachability check, peeling, `explain`): one sequence of tool
+/// orientations per element, whatever is printed around it.
+pub fn element_seed(seed: u64, element: usize) -> u64 {
+    seed ^ (element as u64).wrapping_mul(0x9e37_79b9_7f4a_7c15)
 }
 
 /// SAMPLEORIENTATION: a uniformly random tool z axis in the hemisphere

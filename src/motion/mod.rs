@@ -10,8 +10,8 @@ mod robot_spec;
 mod transit;
 
 pub use extrusion::{
-    ExtrusionDiagnosis, ExtrusionFailure, ExtrusionPlanner, ExtrusionSample, ExtrusionSettings,
-    ExtrusionStats, ExtrusionTrajectory,
+    element_seed, ExtrusionDiagnosis, ExtrusionFailure, ExtrusionPlanner, ExtrusionSample,
+    ExtrusionSettings, ExtrusionStats, ExtrusionTrajectory,
 };
 pub use path::{Motion, MotionKind};
 pub use peel::Peeling;

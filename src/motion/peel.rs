@@ -20,8 +20,6 @@ pub struct Peeling {
     pub core: Vec<usize>,
     /// For each core element, the core elements its tool orientations ran into.
     pub core_blockers: Vec<Vec<usize>>,
-    /// SAMPLEEXTRUSION calls made.
-    pub samples: usize,
 }
 
 impl Peeling {
@@ -44,9 +42,10 @@ impl ExtrusionPlanner {
     /// be extruded with all the others standing. It shows it for the tool
     /// orientations sampled at `attempt` (one per-element sequence in every
     /// round), not for all: a free cone narrower than the sampling can hide
-    /// (the duck has a 6-bar core at 1000 orientations, yet plans). An element that failed is tried again only once an
-    /// element it ran into has peeled: until then it would fail the same
-    /// way. Parallel on the rayon pool; deterministic.
+    /// (6 of the duck's bars form a core at 1000 orientations, yet the duck
+    /// plans). An element that failed is tried again only once an element
+    /// it ran into has peeled: until then it would fail the same way.
+    /// Parallel on the rayon pool; deterministic.
     pub fn peel(&self, attempt: u32, seed: u64) -> Peeling {
         self.peel_within(&PrintedSet::full(self.element_nodes().len()), attempt, seed)
     }
@@ -57,7 +56,6 @@ impl ExtrusionPlanner {
         let m = self.element_nodes().len();
         let mut rest = set.clone();
         let mut rounds = Vec::new();
-        let mut samples = 0;
         // Per element: what it ran into when it last failed (None: untried).
         let mut blockers: Vec<Option<Vec<usize>>> = vec![None; m];
         loop {
@@ -68,7 +66,6 @@ impl ExtrusionPlanner {
                     Some(b) => b.iter().any(|&x| !rest.contains(x)),
                 })
                 .collect();
-            samples += to_try.len();
             let tried: Vec<(usize, Result<(), Vec<usize>>)> = to_try
                 .par_iter()
                 .map(|&e| (e, self.extrudable_last(e, &rest, attempt, seed)))
@@ -102,7 +99,6 @@ impl ExtrusionPlanner {
             rounds,
             core,
             core_blockers,
-            samples,
         }
     }
 
@@ -115,7 +111,7 @@ impl ExtrusionPlanner {
         attempt: u32,
         seed: u64,
     ) -> Result<(), Vec<usize>> {
-        let seed = seed ^ (element as u64).wrapping_mul(0x9e37_79b9_7f4a_7c15);
+        let seed = super::element_seed(seed, element);
         let ends = self.element_nodes()[element];
         let mut hit = Vec::new();
         let (found, _) = self.sample_extrusion_recording(

@@ -11,7 +11,7 @@ use clap::Args;
 use serde_json::json;
 
 use filament::geometry::Obstacle;
-use filament::motion::{ExtrusionDiagnosis, RobotSpec};
+use filament::motion::{element_seed, ExtrusionDiagnosis, RobotSpec};
 use filament::problem::PrintedSet;
 use filament::render::{Colouring, Drawing, Group, View};
 use filament::stiffness::checker_for;
@@ -149,7 +149,7 @@ pub fn explain(a: ExplainArgs) -> anyhow::Result<ExitCode> {
             .copied()
             .filter(|&n| node_printed(n, &before))
             .collect();
-        let seed = a.seed ^ (e as u64).wrapping_mul(0x9e37_79b9_7f4a_7c15);
+        let seed = element_seed(a.seed, e);
         let extrusion = planner.diagnose_extrusion(e, &starts, &before, a.orientations, seed);
         stuck.push(Stuck {
             element: e,

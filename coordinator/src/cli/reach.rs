@@ -5,12 +5,10 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use clap::Args;
-use rayon::prelude::*;
 use serde_json::json;
 
 use filament::geometry::Obstacle;
 use filament::motion::ExtrusionFailure;
-use filament::problem::PrintedSet;
 
 use super::load_problem;
 use super::robot_args::RobotArgs;
@@ -38,7 +36,6 @@ pub fn run(a: ReachArgs) -> anyhow::Result<ExitCode> {
     let problem = &loaded.problem;
     let planner = a.robot.extrusion_planner(problem)?;
     let m = problem.elements.len();
-    let full = PrintedSet::full(m);
     let robot = planner.checker().robot();
     // Why each element fails with nothing printed (the check `plan` runs up front).
     let mut why: Vec<Option<String>> = vec![None; m];
@@ -61,21 +58,17 @@ pub fn run(a: ReachArgs) -> anyhow::Result<ExitCode> {
             _ => f.to_string(),
         });
     }
-    let full_ok: Vec<bool> = (0..m)
-        .into_par_iter()
-        .map(|e| {
-            let seed = a.seed ^ (e as u64).wrapping_mul(0x9e37_79b9_7f4a_7c15);
-            let ends = problem.elements[e].nodes;
-            let (r, _) = planner.sample_extrusion_from(e, &ends, &full.without(e), a.attempt, seed);
-            r.is_ok()
-        })
-        .collect();
+    // Peeling's first round is the test "with everything else printed".
+    let peeling = planner.peel(a.attempt, a.seed);
+    let mut full_ok = vec![false; m];
+    for &e in peeling.rounds.first().into_iter().flatten() {
+        full_ok[e] = true;
+    }
     let results: Vec<(bool, bool, Option<String>)> = (0..m)
         .map(|e| (why[e].is_none(), full_ok[e], why[e].take()))
         .collect();
     let reachable_empty = results.iter().filter(|r| r.0).count();
     let reachable_full = results.iter().filter(|r| r.1).count();
-    let peeling = planner.peel(a.attempt, a.seed);
     let unreachable: Vec<usize> = (0..m).filter(|&e| !results[e].0).collect();
     if a.json {
         println!(

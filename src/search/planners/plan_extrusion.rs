@@ -61,7 +61,8 @@ pub enum Algorithm {
     Regression,
     /// A portfolio taking turns (deterministic restarts): REGRESSION with
     /// the heuristic, REGRESSION with StiffPlan, FORWARDCHECK, PROGRESSION.
-    /// A member that backtracks its allowance hands over to the next.
+    /// A member that goes a plateau of evaluations without a deeper state
+    /// hands over to the next.
     #[strum(serialize = "auto")]
     Auto,
 }
@@ -157,7 +158,7 @@ pub struct PlanReport {
     pub portfolio: Option<PortfolioStats>,
     pub seconds: f64,
     pub heuristic_seconds: f64,
-    /// Part of `seconds` spent on the up-front reachability and blocking checks.
+    /// Part of `seconds` spent on the up-front reachability check.
     pub reach_seconds: f64,
     /// For a failed run: the elements left at the deepest state with the
     /// last reason each failed there (at most 10).
@@ -433,7 +434,13 @@ pub fn plan_extrusion_with(
     };
     let planner_label = reported.label.clone();
     let portfolio_stats = (req.algorithm == Algorithm::Auto).then(|| search.stats().clone());
-    let evaluated_total = search.evaluated();
+    // Expansions of every member (the reported one's lazy transits are counted apart).
+    let expansions: u64 = search
+        .members()
+        .iter()
+        .filter_map(|m| m.search())
+        .map(|s| s.inner().stats().evaluated)
+        .sum();
     let plan_search = reported.search().expect("the reported member ran");
     let direction = plan_search.inner().config().direction;
     let search = plan_search;
@@ -475,7 +482,7 @@ pub fn plan_extrusion_with(
         sequence,
         motions,
         search: SearchStats {
-            evaluated: evaluated_total - search.transit_stats().transit_tasks,
+            evaluated: expansions,
             ..inner.stats().clone()
         },
         transit_phase: search.transit_stats().clone(),
