@@ -710,3 +710,76 @@ fn clearance_of_a_sphere_from_a_bar_and_the_floor_is_analytic() {
         Some(Obstacle::Element(0))
     );
 }
+
+/// The duck's floor node 84, where three bars lying on the floor and three
+/// rising ones meet: whichever of them is printed last has to thread the
+/// nozzle between the other five. 20 000 uniform draws find no free
+/// orientation for bar 243 there; the plans that exist use one.
+fn duck_floor_star() -> Option<(Problem, PrintedSet, usize)> {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../shared/problems/extrusion/duck.json");
+    if !path.exists() {
+        eprintln!("skipping: {} not present", path.display());
+        return None;
+    }
+    let problem = filament::problem::read_problem_file(&path).unwrap();
+    let mut printed = PrintedSet::empty(problem.elements.len());
+    for e in [201, 281, 203, 280, 282] {
+        printed.insert(e);
+    }
+    Some((problem, printed, 243))
+}
+
+#[test]
+fn refinement_finds_free_orientations_the_draws_miss_and_changes_no_draw() {
+    let Some((problem, printed, e)) = duck_floor_star() else {
+        return;
+    };
+    let drawn_only = ExtrusionPlanner::new(
+        &problem,
+        checker(&problem, -0.002),
+        ExtrusionSettings {
+            refine_steps_per_attempt: 0,
+            ..ExtrusionSettings::default()
+        },
+    );
+    let refined = planner(&problem);
+    let starts = problem.elements[e].nodes;
+    // Seeds 0..24 and four of the nine (of 1500) whose attempt-0 call the
+    // refinement turns into a success (release build, measured once:
+    // uniform draws alone pass none of the 1500).
+    let mut by_refinement = 0;
+    for seed in (0..24).chain([527, 801, 842, 1006]) {
+        let (d, _) = drawn_only.sample_extrusion_from(e, &starts, &printed, 0, seed);
+        let (r, _) = refined.sample_extrusion_from(e, &starts, &printed, 0, seed);
+        match (&d, &r) {
+            // The refinement only runs after every draw failed.
+            (Ok(a), Ok(b)) => assert_eq!(a, b),
+            (Ok(_), Err(_)) => panic!("seed {seed}: a draw passed, the refined call failed"),
+            (Err(_), Ok(t)) => {
+                // What it found is collision-free, between waypoints too.
+                assert_eq!(t.element, e);
+                assert_eq!(refined.trajectory_collision(t, &printed), None);
+                let path: Vec<_> = t.configurations().copied().collect();
+                let to_end = &path[..t.approach.len() + t.extrusion.len() - 1];
+                let c = refined.checker();
+                assert!(c.certified_path(to_end, &printed).is_ok());
+                assert!(c.certified_path(&t.retreat, &printed.with(e)).is_ok());
+                by_refinement += 1;
+            }
+            (Err(_), Err(_)) => {}
+        }
+    }
+    assert!(by_refinement >= 4, "refinement found {by_refinement}");
+    // Deterministic for a seed.
+    let again = refined
+        .sample_extrusion_from(e, &starts, &printed, 0, 527)
+        .0;
+    assert_eq!(
+        again.ok(),
+        refined
+            .sample_extrusion_from(e, &starts, &printed, 0, 527)
+            .0
+            .ok()
+    );
+}

@@ -180,14 +180,15 @@ fn a_stopped_search_returns_its_best_partial_sequence() {
 }
 
 #[test]
-fn open_list_orders_by_attempts_then_remaining_then_h() {
+fn open_list_orders_by_attempts_then_remaining_then_doubt_then_h() {
     let mut o = OpenList::new();
-    o.push(1, 0, 0.0, 0, 10); // retried: last
-    o.push(0, 5, -1.0, 0, 11);
-    o.push(0, 3, 9.0, 0, 12); // fewest remaining: first
-    o.push(0, 5, -2.0, 0, 13);
+    o.push(1, 0, false, 0.0, 0, 10); // retried: last
+    o.push(0, 5, false, -1.0, 0, 11);
+    o.push(0, 3, false, 9.0, 0, 12); // fewest remaining: first
+    o.push(0, 5, false, -2.0, 0, 13);
+    o.push(0, 5, true, -3.0, 0, 14); // a nogood predicts it fails: after its state's others
     let order: Vec<usize> = std::iter::from_fn(|| o.pop().map(|n| n.element)).collect();
-    assert_eq!(order, vec![12, 13, 11, 10]);
+    assert_eq!(order, vec![12, 13, 11, 14, 10]);
 }
 
 /// Fails every element's first attempt (as a sampler would), then delegates.
@@ -368,4 +369,39 @@ fn catalogue_four_frame_and_simple_frame_solve_in_every_cell() {
             }
         }
     }
+}
+
+/// A failed extrusion whose blockers are all still printed predicts the
+/// same failure in the next state: the element goes behind the others of
+/// that state (not out of it), where a plain failure keeps its place.
+#[test]
+fn a_nogood_sends_its_element_behind_the_rest_of_the_next_state() {
+    let p = lattice_tower(2, 60.0, 40.0);
+    let h = filament::search::Heuristic::euclidean(&p);
+    let mut stiff = StiffnessEvaluator::new(&p, checker_for(&p, 1.5e-3));
+    let mut next_after = |first_failure: Outcome| {
+        let config = SearchConfig::stiffness_only(Direction::Progression);
+        let mut search = SequenceSearch::new(&p, &h.values, config);
+        let a = search.next_job().unwrap();
+        search.complete(first_failure);
+        // The next node succeeds: a new state, where `a` is a candidate again.
+        let b = search.next_job().unwrap();
+        assert_ne!(b.element, a.element);
+        search.complete(stiff.evaluate(&b));
+        assert_eq!(search.stats().states, 2);
+        let c = search.next_job().unwrap();
+        (a.element, c, search.stats().deferred)
+    };
+    // A plain failure: the best element is tried again first in the new state.
+    let (a, c, deferred) = next_after(Outcome::Failed(Failure::NoExtrusion));
+    assert_eq!((c.element, c.attempt, deferred), (a, 0, 0));
+    // Blocked by nothing that is printed (the floor, the robot itself):
+    // predicted to fail anywhere at attempt 0, so tried last there.
+    let (a, c, deferred) = next_after(Outcome::Blocked(vec![]));
+    assert_ne!(c.element, a);
+    assert_eq!(c.attempt, 0);
+    assert_eq!(deferred, 1);
+    // Blocked by an element that is not printed in the new state: no prediction.
+    let (a, c, _) = next_after(Outcome::Blocked(vec![(p.elements.len() - 1) as u32]));
+    assert_eq!(c.element, a);
 }

@@ -17,6 +17,9 @@ pub struct PlanStats {
     pub termination: String,
     pub evaluated_nodes: u64,
     pub backtracks: u64,
+    /// Nodes tried after the rest of their state by a nogood (the element
+    /// had failed with all of its blockers still printed).
+    pub deferred_nodes: u64,
     pub states: u64,
     pub best_depth: usize,
     pub stiffness_failures: u64,
@@ -135,6 +138,7 @@ impl PlanStats {
             termination: r.termination.to_string(),
             evaluated_nodes: r.search.evaluated,
             backtracks: r.search.backtracks,
+            deferred_nodes: r.search.deferred,
             states: r.search.states,
             best_depth: r.search.best_depth,
             stiffness_failures: r.search.stiffness_failures,

@@ -273,6 +273,19 @@ pub fn validate_outcome(task: &Task, outcome: &TaskOutcome, b: Bounds) -> Result
                 Ok(())
             }
             Outcome::Failed(_) | Outcome::Pruned(_) => Ok(()),
+            // Only elements that were obstacles of this job: printed before
+            // it, or the element itself (its retreat moves past it).
+            Outcome::Blocked(blockers) => {
+                let obstacle = |x: &u32| {
+                    (*x as usize) < b.elements
+                        && (*x as usize == job.element || job.printed_before.contains(*x as usize))
+                };
+                if blockers.iter().all(obstacle) && blockers.windows(2).all(|w| w[0] < w[1]) {
+                    Ok(())
+                } else {
+                    Err(invalid("blockers that were not obstacles of the job"))
+                }
+            }
         },
         (Task::Transit(_), TaskOutcome::Transit(path)) => match path {
             Some(p) => check_path(p, "transit"),
@@ -527,6 +540,18 @@ mod tests {
         assert!(validate_outcome(&task, &node, b).is_err());
         let failed = TaskOutcome::Expand(Outcome::Failed(Failure::NotStiff));
         assert!(validate_outcome(&task, &failed, b).is_ok());
+        // Blockers must have been obstacles of the job (printed before it,
+        // or the element itself), once each, in order: a forged nogood
+        // would steer the search.
+        let blocked = |x: Vec<u32>| TaskOutcome::Expand(Outcome::Blocked(x));
+        assert!(validate_outcome(&task, &blocked(vec![]), b).is_ok());
+        assert!(validate_outcome(&task, &blocked(vec![3, 5]), b).is_ok());
+        for bad in [vec![4], vec![3, 3], vec![5, 3], vec![3, 99]] {
+            assert!(
+                validate_outcome(&task, &blocked(bad.clone()), b).is_err(),
+                "{bad:?}"
+            );
+        }
         assert!(validate_outcome(&task, &TaskOutcome::Transit(None), b).is_err());
     }
 }

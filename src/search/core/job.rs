@@ -186,6 +186,12 @@ pub enum Outcome {
     Pruned(Failure),
     /// Failed at this attempt; a later attempt with a larger budget may succeed.
     Failed(Failure),
+    /// SAMPLEEXTRUSION found no extrusion at this attempt (a
+    /// [`Failure::NoExtrusion`]), and these printed elements, in increasing
+    /// order, are every one that a sampled branch ran into first: with
+    /// them all still printed, the same samples fail the same way. The
+    /// search learns from it (a nogood).
+    Blocked(Vec<u32>),
 }
 
 /// PLANMOTION between two fixed configurations with `printed` as obstacles

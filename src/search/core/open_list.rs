@@ -1,5 +1,7 @@
 //! The persistent open list: search nodes ⟨state, element⟩ ordered by the
-//! key ⟨attempts i, remaining r, h(e)⟩ (paper §V-C, §V-D), lowest first.
+//! key ⟨attempts i, remaining r, h(e)⟩ (paper §V-C, §V-D), lowest first,
+//! with nodes a nogood predicts to fail after the others of their state
+//! and attempt.
 
 use std::cmp::Ordering;
 use std::collections::BinaryHeap;
@@ -13,6 +15,9 @@ pub struct Key {
     pub attempts: u32,
     /// Elements left to plan in the node's state, r(P).
     pub remaining: u32,
+    /// The element failed before at this attempt or later with all of its
+    /// blockers printed here: tried after the rest of its state.
+    pub doubtful: bool,
     /// Heuristic tiebreaker h(e) (negated by REGRESSION).
     pub h: f64,
     /// Element index: a deterministic tiebreak among equal h.
@@ -28,6 +33,7 @@ impl Ord for Key {
         self.attempts
             .cmp(&o.attempts)
             .then(self.remaining.cmp(&o.remaining))
+            .then(self.doubtful.cmp(&o.doubtful))
             .then(self.h.total_cmp(&o.h))
             .then(self.element.cmp(&o.element))
             .then(o.seq.cmp(&self.seq))
@@ -73,10 +79,19 @@ impl OpenList {
         Self::default()
     }
 
-    pub fn push(&mut self, attempts: u32, remaining: u32, h: f64, state: StateId, element: usize) {
+    pub fn push(
+        &mut self,
+        attempts: u32,
+        remaining: u32,
+        doubtful: bool,
+        h: f64,
+        state: StateId,
+        element: usize,
+    ) {
         let key = Key {
             attempts,
             remaining,
+            doubtful,
             h,
             element: element as u32,
             seq: self.next_seq,

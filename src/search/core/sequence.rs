@@ -87,7 +87,28 @@ pub struct SequenceSearch {
     printed_nodes: PrintedNodes,
     /// The last failure of each element, for messages.
     last_failure: HashMap<usize, Failure>,
+    /// Per element, what its failed extrusions ran into and at which
+    /// attempt, newest last (at most [`NOGOODS_PER_ELEMENT`]).
+    nogoods: HashMap<usize, Vec<Nogood>>,
 }
+
+/// A failed SAMPLEEXTRUSION(e, P; i): with `blockers` printed, the same
+/// samples fail the same way, and printed elements only add obstacles.
+/// Seeds differ between states, so in another state whose printed set
+/// holds `blockers` it predicts a failure at attempts up to i; it does not
+/// prove one. The search neither prunes nor defers on it (starting such
+/// nodes at attempt i + 1 sent it through every other attempt-0 node
+/// first: on the duck, 18 k backtracks and a time-out): the node keeps its
+/// attempt and is tried after the other nodes of its state and attempt.
+#[derive(Clone, Debug)]
+struct Nogood {
+    blockers: Vec<u32>,
+    attempt: u32,
+}
+
+/// Nogoods kept per element: the newest, since REGRESSION's states shrink
+/// and PROGRESSION's grow, so the newest are the nearest to where it stands.
+const NOGOODS_PER_ELEMENT: usize = 8;
 
 impl SequenceSearch {
     /// A search for `problem` with heuristic values `h` (one per element).
@@ -117,6 +138,7 @@ impl SequenceSearch {
             stats: SearchStats::default(),
             printed_nodes: PrintedNodes::new(problem),
             last_failure: HashMap::new(),
+            nogoods: HashMap::new(),
             config,
         };
         let root = s.add_state(root_set, None, None, 0, root_robot_at);
@@ -222,13 +244,10 @@ impl SequenceSearch {
         self.stats.evaluated += 1;
         let requeue = |s: &mut Self| {
             let r = s.remaining(node.state);
-            s.open.push(
-                node.key.attempts + 1,
-                r,
-                node.key.h,
-                node.state,
-                node.element,
-            );
+            let attempt = node.key.attempts + 1;
+            let doubtful = s.first_attempt(node.element, &job.printed_before) > attempt;
+            s.open
+                .push(attempt, r, doubtful, node.key.h, node.state, node.element);
             s.stats.pushed += 1;
         };
         match outcome {
@@ -273,6 +292,48 @@ impl SequenceSearch {
                 self.last_failure.insert(job.element, f);
                 requeue(self);
             }
+            Outcome::Blocked(mut blockers) => {
+                let f = Failure::NoExtrusion;
+                self.stats.failed += 1;
+                self.stats.count_failure(f);
+                self.last_failure.insert(job.element, f);
+                // The element itself is an obstacle of its own retreat, in every state.
+                blockers.retain(|&b| b as usize != job.element);
+                let list = self.nogoods.entry(job.element).or_default();
+                list.retain(|n| n.blockers != blockers);
+                if list.len() == NOGOODS_PER_ELEMENT {
+                    list.remove(0);
+                }
+                list.push(Nogood {
+                    blockers,
+                    attempt: job.attempt,
+                });
+                requeue(self);
+            }
+        }
+    }
+
+    /// One past the latest attempt at which e failed with all of its
+    /// blockers among `printed_before` (0 when none did): node ⟨state, e⟩
+    /// at a lower attempt is predicted to fail.
+    fn first_attempt(&self, e: usize, printed_before: &PrintedSet) -> u32 {
+        self.nogoods.get(&e).map_or(0, |list| {
+            list.iter()
+                .filter(|n| {
+                    n.blockers
+                        .iter()
+                        .all(|&b| printed_before.contains(b as usize))
+                })
+                .map(|n| n.attempt + 1)
+                .max()
+                .unwrap_or(0)
+        })
+    }
+
+    fn printed_before(&self, printed: &PrintedSet, e: usize) -> PrintedSet {
+        match self.config.direction {
+            Direction::Progression => printed.clone(),
+            Direction::Regression => printed.without(e),
         }
     }
 
@@ -448,7 +509,10 @@ impl SequenceSearch {
         let r = self.remaining(s);
         let printed = self.states[s as usize].printed.clone();
         for e in self.candidates(&printed) {
-            self.open.push(0, r, self.priority[e], s, e);
+            let doubtful = self.nogoods.contains_key(&e)
+                && self.first_attempt(e, &self.printed_before(&printed, e)) > 0;
+            self.stats.deferred += doubtful as u64;
+            self.open.push(0, r, doubtful, self.priority[e], s, e);
             self.stats.pushed += 1;
         }
     }
@@ -516,13 +580,16 @@ impl SequenceSearch {
             let best = self
                 .candidates(&set)
                 .into_iter()
-                .map(|e| (self.priority[e], e))
-                .min_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
-            let Some((h, e)) = best else { break };
+                .map(|e| {
+                    let doubtful = self.first_attempt(e, &self.printed_before(&set, e)) > 0;
+                    (doubtful, self.priority[e], e)
+                })
+                .min_by(|a, b| a.0.cmp(&b.0).then(a.1.total_cmp(&b.1)).then(a.2.cmp(&b.2)));
+            let Some((doubtful, h, e)) = best else { break };
             // An existing entry with a lower key would be expanded first.
             if let Some(k) = open_top {
-                let lower = (k.attempts, k.remaining)
-                    .cmp(&(0, remaining))
+                let lower = (k.attempts, k.remaining, k.doubtful)
+                    .cmp(&(0, remaining, doubtful))
                     .then(k.h.total_cmp(&h))
                     .then((k.element as usize).cmp(&e))
                     .is_lt();

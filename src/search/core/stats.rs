@@ -34,6 +34,10 @@ pub struct SearchStats {
     pub forward_check_failures: u64,
     /// States rejected after a lazy transit through them failed.
     pub rejected: u64,
+    /// Nodes pushed behind the rest of their state because the element had
+    /// failed before, at that attempt or later, with every one of its
+    /// blockers still printed (a nogood).
+    pub deferred: u64,
 }
 
 impl SearchStats {

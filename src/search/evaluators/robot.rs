@@ -146,9 +146,11 @@ impl RobotEvaluator {
             }
         }
         let t = Instant::now();
+        // Draws only: a refinement's walk depends on the printed set, which
+        // would break the prefix argument the cache rests on.
         let (found, stats) =
             self.planner
-                .sample_extrusion_from(e, &starts, printed, attempt, self.fc_seed(e));
+                .sample_extrusion_drawn(e, &starts, printed, attempt, self.fc_seed(e));
         self.stats.extrusion_samples += 1;
         self.stats.extrusion_seconds += t.elapsed().as_secs_f64();
         match found {
@@ -249,17 +251,21 @@ impl Evaluator for RobotEvaluator {
         }
         let seed = job.seed(self.run_seed);
         let t = Instant::now();
-        let (found, _) = self.planner.sample_extrusion_from(
+        let mut blockers = Vec::new();
+        let (found, _) = self.planner.sample_extrusion_recording(
             job.element,
             &starts,
             &job.printed_before,
             job.attempt,
             seed,
+            &mut |x| blockers.push(x as u32),
         );
         self.stats.extrusion_samples += 1;
         self.stats.extrusion_seconds += t.elapsed().as_secs_f64();
         let Ok(traj) = found else {
-            return Outcome::Failed(Failure::NoExtrusion);
+            blockers.sort_unstable();
+            blockers.dedup();
+            return Outcome::Blocked(blockers);
         };
         let directed = DirectedElement {
             element: job.element,
