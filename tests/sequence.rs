@@ -379,8 +379,11 @@ fn a_nogood_sends_its_element_behind_the_rest_of_the_next_state() {
     let p = lattice_tower(2, 60.0, 40.0);
     let h = filament::search::Heuristic::euclidean(&p);
     let mut stiff = StiffnessEvaluator::new(&p, checker_for(&p, 1.5e-3));
-    let mut next_after = |first_failure: Outcome| {
-        let config = SearchConfig::stiffness_only(Direction::Progression);
+    let mut next_after = |first_failure: Outcome, nogood_order: bool| {
+        let config = SearchConfig {
+            nogood_order,
+            ..SearchConfig::stiffness_only(Direction::Progression)
+        };
         let mut search = SequenceSearch::new(&p, &h.values, config);
         let a = search.next_job().unwrap();
         search.complete(first_failure);
@@ -393,15 +396,18 @@ fn a_nogood_sends_its_element_behind_the_rest_of_the_next_state() {
         (a.element, c, search.stats().deferred)
     };
     // A plain failure: the best element is tried again first in the new state.
-    let (a, c, deferred) = next_after(Outcome::Failed(Failure::NoExtrusion));
+    let (a, c, deferred) = next_after(Outcome::Failed(Failure::NoExtrusion), true);
     assert_eq!((c.element, c.attempt, deferred), (a, 0, 0));
     // Blocked by nothing that is printed (the floor, the robot itself):
     // predicted to fail anywhere at attempt 0, so tried last there.
-    let (a, c, deferred) = next_after(Outcome::Blocked(vec![]));
+    let (a, c, deferred) = next_after(Outcome::Blocked(vec![]), true);
     assert_ne!(c.element, a);
     assert_eq!(c.attempt, 0);
     assert_eq!(deferred, 1);
+    // Unless the search is told not to learn them (StiffPlan, FORWARDCHECK).
+    let (a, c, deferred) = next_after(Outcome::Blocked(vec![]), false);
+    assert_eq!((c.element, c.attempt, deferred), (a, 0, 0));
     // Blocked by an element that is not printed in the new state: no prediction.
-    let (a, c, _) = next_after(Outcome::Blocked(vec![(p.elements.len() - 1) as u32]));
+    let (a, c, _) = next_after(Outcome::Blocked(vec![(p.elements.len() - 1) as u32]), true);
     assert_eq!(c.element, a);
 }

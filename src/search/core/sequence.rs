@@ -29,6 +29,13 @@ pub struct SearchConfig {
     pub root_robot_at: Option<Joints>,
     /// Every expansion runs FORWARDCHECK (PROGRESSION only).
     pub forward_check: bool,
+    /// Learn nogoods from [`Outcome::Blocked`] and try a node they predict
+    /// to fail after the rest of its state. It overrides h within a state,
+    /// so it is for heuristics that are a preference, not a plan: with
+    /// StiffPlan's stiffness-valid order, and with FORWARDCHECK, it sent
+    /// `auto` on compas_fea_beam_tree(_simp) and tre_foil_knot_S1.5 into
+    /// plateaus (4.7 → 14 s, 9.9 s and 33 s → time-outs at 60 s).
+    pub nogood_order: bool,
 }
 
 impl SearchConfig {
@@ -39,6 +46,7 @@ impl SearchConfig {
             persist_successes: false,
             root_robot_at: None,
             forward_check: false,
+            nogood_order: false,
         }
     }
 }
@@ -299,6 +307,10 @@ impl SequenceSearch {
                 self.last_failure.insert(job.element, f);
                 // The element itself is an obstacle of its own retreat, in every state.
                 blockers.retain(|&b| b as usize != job.element);
+                if !self.config.nogood_order {
+                    requeue(self);
+                    return;
+                }
                 let list = self.nogoods.entry(job.element).or_default();
                 list.retain(|n| n.blockers != blockers);
                 if list.len() == NOGOODS_PER_ELEMENT {

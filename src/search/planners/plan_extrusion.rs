@@ -320,12 +320,15 @@ pub fn plan_extrusion_with(
     let heuristic = d.heuristic(problem, req.heuristic, req.seed)?;
     let (t0, limits, model) = (d.t0, d.limits, d.model.clone());
     let initial = planner.checker().robot().initial_configuration;
-    let member_search = |algorithm: Algorithm, h: &[f64]| {
+    let member_search = |algorithm: Algorithm, kind: HeuristicKind, h: &[f64]| {
         let config = SearchConfig {
             direction: algorithm.direction(),
             persist_successes: true,
             root_robot_at: (req.transit == TransitMode::Eager).then_some(Joints(initial)),
             forward_check: algorithm == Algorithm::ForwardCheck,
+            // Measured to help REGRESSION/EuclideanDist (the duck, the
+            // bridge) and to hurt StiffPlan and FORWARDCHECK.
+            nogood_order: algorithm == Algorithm::Regression && kind != HeuristicKind::StiffPlan,
         };
         PlanSearch::new(
             SequenceSearch::new(problem, h, config),
@@ -341,7 +344,7 @@ pub fn plan_extrusion_with(
         for (a, h) in Algorithm::portfolio(req.heuristic) {
             let l = label(a, h);
             if h == req.heuristic {
-                let s = member_search(a, &heuristic.values);
+                let s = member_search(a, h, &heuristic.values);
                 members.push(Member::ready(l, allowance(a, m), s));
             } else {
                 // Built when its first turn comes: most runs never need it.
@@ -354,12 +357,12 @@ pub fn plan_extrusion_with(
                     let t = Instant::now();
                     let built = build_heuristic(problem, h, req.seed, &mut ev, &limits);
                     seconds.set(seconds.get() + t.elapsed().as_secs_f64());
-                    built.ok().map(|h| member_search(a, &h.values))
+                    built.ok().map(|built| member_search(a, h, &built.values))
                 }));
             }
         }
     } else {
-        let s = member_search(req.algorithm, &heuristic.values);
+        let s = member_search(req.algorithm, req.heuristic, &heuristic.values);
         members.push(Member::ready(
             label(req.algorithm, req.heuristic),
             Allowance::UNLIMITED,
