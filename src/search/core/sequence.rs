@@ -326,27 +326,18 @@ impl SequenceSearch {
     }
 
     /// One past the latest attempt at which e failed with all of its
-    /// blockers among `printed_before` (0 when none did): node ⟨state, e⟩
-    /// at a lower attempt is predicted to fail.
-    fn first_attempt(&self, e: usize, printed_before: &PrintedSet) -> u32 {
+    /// blockers printed in `state` (0 when none did): node ⟨state, e⟩ at a
+    /// lower attempt is predicted to fail. Blockers never hold e itself, so
+    /// REGRESSION's printed-before set (`state` without e) holds them iff
+    /// `state` does.
+    fn first_attempt(&self, e: usize, state: &PrintedSet) -> u32 {
         self.nogoods.get(&e).map_or(0, |list| {
             list.iter()
-                .filter(|n| {
-                    n.blockers
-                        .iter()
-                        .all(|&b| printed_before.contains(b as usize))
-                })
+                .filter(|n| n.blockers.iter().all(|&b| state.contains(b as usize)))
                 .map(|n| n.attempt + 1)
                 .max()
                 .unwrap_or(0)
         })
-    }
-
-    fn printed_before(&self, printed: &PrintedSet, e: usize) -> PrintedSet {
-        match self.config.direction {
-            Direction::Progression => printed.clone(),
-            Direction::Regression => printed.without(e),
-        }
     }
 
     /// Rejects state `s` and everything below it (a lazy transit through it
@@ -521,8 +512,7 @@ impl SequenceSearch {
         let r = self.remaining(s);
         let printed = self.states[s as usize].printed.clone();
         for e in self.candidates(&printed) {
-            let doubtful = self.nogoods.contains_key(&e)
-                && self.first_attempt(e, &self.printed_before(&printed, e)) > 0;
+            let doubtful = self.nogoods.contains_key(&e) && self.first_attempt(e, &printed) > 0;
             self.stats.deferred += doubtful as u64;
             self.open.push(0, r, doubtful, self.priority[e], s, e);
             self.stats.pushed += 1;
@@ -593,7 +583,7 @@ impl SequenceSearch {
                 .candidates(&set)
                 .into_iter()
                 .map(|e| {
-                    let doubtful = self.first_attempt(e, &self.printed_before(&set, e)) > 0;
+                    let doubtful = self.first_attempt(e, &set) > 0;
                     (doubtful, self.priority[e], e)
                 })
                 .min_by(|a, b| a.0.cmp(&b.0).then(a.1.total_cmp(&b.1)).then(a.2.cmp(&b.2)));
