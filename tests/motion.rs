@@ -8,7 +8,7 @@ use filament::geometry::{
 };
 use filament::motion::{
     max_joint_gap_rad, plan_motion, ExtrusionFailure, ExtrusionPlanner, ExtrusionSettings,
-    TransitFailure, TransitSettings,
+    ObstructionStream, TransitFailure, TransitSettings,
 };
 use filament::problem::generate::default_problem;
 use filament::problem::PrintedSet;
@@ -782,4 +782,80 @@ fn refinement_finds_free_orientations_the_draws_miss_and_changes_no_draw() {
             .0
             .ok()
     );
+}
+
+/// FORWARDCHECK's draws: each branch's hit set is exact at the waypoints
+/// (printing any one element of it makes the branch collide), the answer
+/// for a printed set does not depend on what was asked before, and the
+/// conflict of a failure generalises: with only its elements printed the
+/// element is still blocked, with none of the star's bars it is not.
+#[test]
+fn forward_check_draws_know_what_blocks_them_and_their_conflicts_generalise() {
+    let Some((problem, printed, e)) = duck_floor_star() else {
+        return;
+    };
+    let planner = planner(&problem);
+    let starts: Vec<usize> = problem.elements[e]
+        .nodes
+        .into_iter()
+        .filter(|&n| planner.node_is_printed(n, &printed))
+        .collect();
+    let (budget, max_draws) = (20, 200);
+    let mut asked = ObstructionStream::new(11);
+    let (free, computed) = asked.extrudable(&planner, e, &starts, &printed, budget, max_draws);
+    assert!(!free, "the star's last bar has no free draw");
+    assert!(computed >= budget);
+    // Asked again: nothing to compute, the same answer.
+    assert_eq!(
+        asked.extrudable(&planner, e, &starts, &printed, budget, max_draws),
+        (false, 0)
+    );
+    let conflict = asked.conflict(&printed, budget, max_draws);
+    assert!(!conflict.is_empty());
+    assert!(conflict.windows(2).all(|w| w[0] < w[1]));
+    assert!(conflict.iter().all(|&x| printed.contains(x as usize)));
+    let mut only = PrintedSet::empty(problem.elements.len());
+    for &x in &conflict {
+        only.insert(x as usize);
+    }
+    let only_starts: Vec<usize> = problem.elements[e]
+        .nodes
+        .into_iter()
+        .filter(|&n| planner.node_is_printed(n, &only))
+        .collect();
+    // A fresh stream, asked in another order, agrees with the first.
+    let nothing = PrintedSet::empty(problem.elements.len());
+    let mut fresh = ObstructionStream::new(11);
+    let (free_alone, _) = fresh.extrudable(&planner, e, &starts, &nothing, budget, max_draws);
+    assert!(free_alone, "with none of the star printed the bar is free");
+    assert!(
+        !fresh
+            .extrudable(&planner, e, &starts, &printed, budget, max_draws)
+            .0
+    );
+    if only_starts == starts {
+        assert!(
+            !fresh
+                .extrudable(&planner, e, &starts, &only, budget, max_draws)
+                .0
+        );
+    }
+    // Hit sets are exact at the waypoints: each element of one, printed
+    // alone, makes that branch collide.
+    let mut checked = 0;
+    let mut first = 0;
+    while let (Some((k, draw)), _) =
+        asked.free_draw(&planner, e, &starts, &nothing, budget, max_draws, first)
+    {
+        for (q0, hits) in &draw.branches {
+            for &x in hits.iter().take(3) {
+                let alone = PrintedSet::empty(problem.elements.len()).with(x as usize);
+                let t = planner.extrusion_along(e, draw.from, &draw.orientation, q0, &alone);
+                assert!(t.is_none(), "draw {k}: element {x} is in the hit set");
+                checked += 1;
+            }
+        }
+        first = k + 1;
+    }
+    assert!(checked > 0);
 }

@@ -411,3 +411,48 @@ fn a_nogood_sends_its_element_behind_the_rest_of_the_next_state() {
     let (a, c, _) = next_after(Outcome::Blocked(vec![(p.elements.len() - 1) as u32]), true);
     assert_eq!(c.element, a);
 }
+
+/// A FORWARDCHECK dead end is exact: a node whose state after it holds the
+/// whole conflict (the blocked element still unprinted, its ends the same)
+/// is passed over as failed without being evaluated, and comes back at
+/// the next attempt; one whose state lacks part of the conflict is not.
+#[test]
+fn a_forward_check_dead_end_passes_over_every_node_that_holds_its_conflict() {
+    let p = lattice_tower(2, 60.0, 40.0);
+    let h = filament::search::Heuristic::euclidean(&p);
+    let mut stiff = StiffnessEvaluator::new(&p, checker_for(&p, 1.5e-3));
+    let top = p.elements.len() - 1;
+    let mut next_after = |first: &dyn Fn(usize) -> Outcome| {
+        let config = SearchConfig {
+            forward_check: true,
+            ..SearchConfig::stiffness_only(Direction::Progression)
+        };
+        let mut search = SequenceSearch::new(&p, &h.values, config);
+        let a = search.next_job().unwrap();
+        assert_ne!(a.element, top);
+        search.complete(first(a.element));
+        let b = search.next_job().unwrap();
+        assert_ne!(b.element, a.element);
+        search.complete(stiff.evaluate(&b));
+        assert_eq!(search.stats().states, 2);
+        let c = search.next_job().unwrap();
+        (a.element, c, search.stats().dead_end_skips)
+    };
+    // Without a dead end, the best element is tried again first in the new state.
+    let (a, c, skips) = next_after(&|_| Outcome::Failed(Failure::ForwardCheck { element: top }));
+    assert_eq!((c.element, c.attempt, skips), (a, 0, 0));
+    // "With a printed, the top bar cannot be extruded": the node that
+    // prints a in the new state holds the conflict, and is passed over.
+    let (a, c, skips) = next_after(&|a| Outcome::DeadEnd {
+        element: top as u32,
+        conflict: vec![a as u32],
+    });
+    assert_ne!(c.element, a);
+    assert_eq!((c.attempt, skips), (0, 1));
+    // A conflict that also needs a bar unprinted there: nothing is skipped.
+    let (a, c, skips) = next_after(&|a| Outcome::DeadEnd {
+        element: top as u32,
+        conflict: vec![a as u32, (top - 1) as u32],
+    });
+    assert_eq!((c.element, c.attempt, skips), (a, 0, 0));
+}

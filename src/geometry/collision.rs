@@ -146,6 +146,30 @@ thread_local! {
     static NEAR_ELEMENTS: RefCell<Vec<usize>> = const { RefCell::new(Vec::new()) };
 }
 
+/// One robot body placed, with what every bar test against it reuses.
+struct BodyProbe<'a> {
+    body: &'a Body,
+    pose: &'a Pose,
+    aabb: &'a Aabb,
+    centre: parry3d::math::Vector,
+    radius: f32,
+    inverse: Pose,
+}
+
+impl<'a> BodyProbe<'a> {
+    fn new(body: &'a Body, pose: &'a Pose, aabb: &'a Aabb) -> Self {
+        let (centre, radius) = body.bounding_sphere(pose);
+        BodyProbe {
+            body,
+            pose,
+            aabb,
+            centre,
+            radius,
+            inverse: pose.inverse(),
+        }
+    }
+}
+
 /// Whether a world-frame capsule and a body capsule at `pose` overlap.
 fn capsules_touch(body: &Capsule, pose: &Pose, other: &Capsule) -> bool {
     let w = body.transform_by(pose);
@@ -379,39 +403,94 @@ impl CollisionChecker {
 
     /// The first of the bars `near` that body `b` at `pose` (bounds `aabb`) touches.
     fn body_touches(&self, b: &Body, pose: &Pose, aabb: &Aabb, near: &[usize]) -> Option<usize> {
-        let (centre, radius) = b.bounding_sphere(pose);
-        let inverse = pose.inverse();
-        near.iter().copied().find(|&e| {
-            let bar = self.elements.capsules[e]
-                .as_ref()
-                .expect("leaves have bodies");
-            if !super::element_bodies::capsule_aabb(bar).intersects(aabb) {
+        let probe = BodyProbe::new(b, pose, aabb);
+        near.iter()
+            .copied()
+            .find(|&e| self.probe_touches(&probe, e))
+    }
+
+    /// Whether the body of `probe` touches bar `e`: bounds, sphere and
+    /// plane tests first, the exact test last.
+    fn probe_touches(&self, probe: &BodyProbe, e: usize) -> bool {
+        let BodyProbe {
+            body: b,
+            pose,
+            aabb,
+            centre,
+            radius,
+            inverse,
+        } = probe;
+        let bar = self.elements.capsules[e]
+            .as_ref()
+            .expect("leaves have bodies");
+        if !super::element_bodies::capsule_aabb(bar).intersects(aabb) {
+            return false;
+        }
+        let reach = radius + bar.radius;
+        if segment_segment_distance_sq(*centre, *centre, bar.segment.a, bar.segment.b)
+            > reach * reach
+        {
+            return false;
+        }
+        if let Some(p) = &b.polytope {
+            let (a, z) = (inverse * bar.segment.a, inverse * bar.segment.b);
+            if p.plane_gap_mm(a, z, bar.radius) > 0.0 {
                 return false;
             }
-            let reach = radius + bar.radius;
-            if segment_segment_distance_sq(centre, centre, bar.segment.a, bar.segment.b)
-                > reach * reach
-            {
-                return false;
+        }
+        match &b.shape {
+            BodyShape::Capsule(c) => capsules_touch(c, pose, bar),
+            BodyShape::Shape(_) => {
+                let (cpose, capsule) = self.elements.canonical[e]
+                    .as_ref()
+                    .expect("leaves have bodies");
+                intersection_test_support_map_support_map(
+                    &pose.inv_mul(cpose),
+                    b.support_map(),
+                    capsule,
+                )
             }
-            if let Some(p) = &b.polytope {
-                let (a, z) = (inverse * bar.segment.a, inverse * bar.segment.b);
-                if p.plane_gap_mm(a, z, bar.radius) > 0.0 {
-                    return false;
-                }
+        }
+    }
+
+    /// Every element of `printed` the robot at `q` touches, appended to
+    /// `out` in no particular order, each once; the floor and the robot
+    /// itself are not checked. Touching only: with a clearance, use
+    /// [`Self::collision`] (what is nearer than the clearance fails).
+    pub fn touched_elements(&self, q: &Configuration, printed: &PrintedSet, out: &mut Vec<usize>) {
+        if printed.is_empty() {
+            return;
+        }
+        SCRATCH.with(|s| {
+            let mut s = s.borrow_mut();
+            let Scratch {
+                links,
+                poses,
+                aabbs,
+            } = &mut *s;
+            self.robot.link_poses_into(q, links);
+            poses.clear();
+            aabbs.clear();
+            for b in &self.bodies.bodies {
+                let pose = convert::pose(&(links[b.link] * b.origin));
+                aabbs.push(b.aabb(&pose));
+                poses.push(pose);
             }
-            match &b.shape {
-                BodyShape::Capsule(c) => capsules_touch(c, pose, bar),
-                BodyShape::Shape(_) => {
-                    let (cpose, capsule) = self.elements.canonical[e]
-                        .as_ref()
-                        .expect("leaves have bodies");
-                    intersection_test_support_map_support_map(
-                        &pose.inv_mul(cpose),
-                        b.support_map(),
-                        capsule,
-                    )
-                }
+            let first = out.len();
+            // One BVH query per body: with every element an obstacle, a
+            // link's merged bounds hold many bars that none of its bodies
+            // comes near.
+            for (i, b) in self.bodies.bodies.iter().enumerate() {
+                let probe = BodyProbe::new(b, &poses[i], &aabbs[i]);
+                self.elements.any_overlapping(&aabbs[i], |e| {
+                    if printed.contains(e)
+                        && !out[first..].contains(&e)
+                        && self.probe_touches(&probe, e)
+                    {
+                        out.push(e);
+                    }
+                    false
+                });
             }
         })
     }

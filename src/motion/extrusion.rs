@@ -291,20 +291,6 @@ impl ExtrusionPlanner {
         )
     }
 
-    /// [`sample_extrusion_from`](Self::sample_extrusion_from) without the
-    /// refinement: it succeeds iff one of the first draws does, so the same
-    /// seed at a higher attempt tries a longer prefix of the same draws.
-    pub fn sample_extrusion_drawn(
-        &self,
-        element: usize,
-        starts: &[usize],
-        printed: &PrintedSet,
-        attempt: u32,
-        seed: u64,
-    ) -> ExtrusionSample {
-        self.sample(element, starts, printed, attempt, seed, 0, &mut |_| {})
-    }
-
     #[allow(clippy::too_many_arguments)]
     fn sample(
         &self,
@@ -454,7 +440,7 @@ impl ExtrusionPlanner {
     /// random tool orientation, the waypoint poses, and every IK branch of
     /// the first pose into `solutions`. `None` for a zero-length element.
     #[inline]
-    fn draw_candidate(
+    pub(super) fn draw_candidate(
         &self,
         element: usize,
         starts: &[usize],
@@ -471,6 +457,37 @@ impl ExtrusionPlanner {
         let robot = self.checker.robot();
         robot.ik().solve(&poses.all[0], &robot.limits, solutions);
         Some((from, to, orientation, poses))
+    }
+
+    /// SAMPLEEXTRUSION's check of one given candidate: the extrusion of
+    /// `element` from `from` with `orientation`, on the IK branch through
+    /// `q0` at the first retraction point, checked among `printed` exactly
+    /// as a draw is (between waypoints too). `None` when it collides or
+    /// cannot be followed.
+    pub fn extrusion_along(
+        &self,
+        element: usize,
+        from: usize,
+        orientation: &UnitQuaternion<f64>,
+        q0: &Configuration,
+        printed: &PrintedSet,
+    ) -> Option<ExtrusionTrajectory> {
+        let [a, b] = self.element_nodes[element];
+        let to = if from == a { b } else { a };
+        let poses = self.waypoints(self.positions[from], self.positions[to], orientation);
+        let retreat_start = poses.approach_len + poses.extrusion_len - 2;
+        let after = printed.with(element);
+        match self.follow(q0, &poses.all, retreat_start, printed, &after) {
+            Branch::Found(path) => Some(trajectory_of(
+                element,
+                from,
+                to,
+                *orientation,
+                &poses,
+                &path,
+            )),
+            _ => None,
+        }
     }
 
     /// The first collision of an extrusion trajectory: approach and
@@ -683,10 +700,10 @@ fn trajectory_of(
     }
 }
 
-struct Waypoints {
-    all: Vec<Isometry3<f64>>,
-    approach_len: usize,
-    extrusion_len: usize,
+pub(super) struct Waypoints {
+    pub(super) all: Vec<Isometry3<f64>>,
+    pub(super) approach_len: usize,
+    pub(super) extrusion_len: usize,
 }
 
 /// The seed of a per-element check that is not a search job (the

@@ -4,6 +4,7 @@
 //! given seed; its budget grows with the attempt number (persistence).
 
 mod extrusion;
+mod obstruction;
 mod path;
 mod peel;
 mod robot_spec;
@@ -13,6 +14,7 @@ pub use extrusion::{
     element_seed, ExtrusionDiagnosis, ExtrusionFailure, ExtrusionPlanner, ExtrusionSample,
     ExtrusionSettings, ExtrusionStats, ExtrusionTrajectory,
 };
+pub use obstruction::{ObstructedDraw, ObstructionStream};
 pub use path::{Motion, MotionKind};
 pub use peel::Peeling;
 pub use robot_spec::RobotSpec;

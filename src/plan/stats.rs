@@ -20,6 +20,9 @@ pub struct PlanStats {
     /// Nodes tried after the rest of their state by a nogood (the element
     /// had failed with all of its blockers still printed).
     pub deferred_nodes: u64,
+    /// Nodes passed over unevaluated: a FORWARDCHECK dead end recorded
+    /// earlier (its conflict printed) says they fail.
+    pub dead_end_nodes: u64,
     pub states: u64,
     pub best_depth: usize,
     pub stiffness_failures: u64,
@@ -38,6 +41,8 @@ pub struct PlanStats {
     pub transits_fallback: u64,
     pub transits_failed: u64,
     pub forward_check_cache_hits: u64,
+    /// Tool orientations FORWARDCHECK drew, each with what its branches run into.
+    pub forward_check_draws: u64,
     /// Summed over evaluator threads: with speculation these include work
     /// the search never consumed.
     pub phase_seconds: PhaseSeconds,
@@ -139,6 +144,7 @@ impl PlanStats {
             evaluated_nodes: r.search.evaluated,
             backtracks: r.search.backtracks,
             deferred_nodes: r.search.deferred,
+            dead_end_nodes: r.search.dead_end_skips,
             states: r.search.states,
             best_depth: r.search.best_depth,
             stiffness_failures: r.search.stiffness_failures,
@@ -156,6 +162,7 @@ impl PlanStats {
             transits_fallback: r.evaluator.transits_fallback,
             transits_failed: r.evaluator.transits_failed,
             forward_check_cache_hits: r.evaluator.forward_check_cache_hits,
+            forward_check_draws: r.evaluator.forward_check_draws,
             phase_seconds: PhaseSeconds {
                 reach_check: r.reach_seconds,
                 blocking_check: r.blocking_check_seconds,

@@ -286,6 +286,25 @@ pub fn validate_outcome(task: &Task, outcome: &TaskOutcome, b: Bounds) -> Result
                     Err(invalid("blockers that were not obstacles of the job"))
                 }
             }
+            // Only FORWARDCHECK's jobs fail it; the element blocked is not
+            // printed after the job, its conflict is (in order, once each).
+            Outcome::DeadEnd { element, conflict } => {
+                let after = job.checked_set();
+                let printed = |x: &u32| (*x as usize) < b.elements && after.contains(*x as usize);
+                if job.forward_check
+                    && job.direction == Direction::Progression
+                    && (*element as usize) < b.elements
+                    && !after.contains(*element as usize)
+                    && conflict.iter().all(printed)
+                    && conflict.windows(2).all(|w| w[0] < w[1])
+                {
+                    Ok(())
+                } else {
+                    Err(invalid(
+                        "a forward-check conflict that does not fit the job",
+                    ))
+                }
+            }
         },
         (Task::Transit(_), TaskOutcome::Transit(path)) => match path {
             Some(p) => check_path(p, "transit"),
@@ -553,5 +572,36 @@ mod tests {
             );
         }
         assert!(validate_outcome(&task, &TaskOutcome::Transit(None), b).is_err());
+        // A forward-check dead end answers only a FORWARDCHECK job going
+        // forward: the element blocked is not printed after the job, its
+        // conflict is (here {3, 5}), once each, in order.
+        let dead = |element: u32, conflict: Vec<u32>| {
+            TaskOutcome::Expand(Outcome::DeadEnd { element, conflict })
+        };
+        assert!(
+            validate_outcome(&task, &dead(7, vec![3]), b).is_err(),
+            "not a FORWARDCHECK job"
+        );
+        let Task::Expand(mut fc) = task else {
+            unreachable!()
+        };
+        fc.direction = Direction::Progression;
+        fc.forward_check = true;
+        let fc = Task::Expand(fc);
+        assert!(validate_outcome(&fc, &dead(7, vec![3, 5]), b).is_ok());
+        assert!(validate_outcome(&fc, &dead(7, vec![]), b).is_ok());
+        for (element, conflict) in [
+            (5, vec![3]),
+            (3, vec![5]),
+            (20, vec![3]),
+            (7, vec![4]),
+            (7, vec![5, 3]),
+            (7, vec![3, 3]),
+        ] {
+            assert!(
+                validate_outcome(&fc, &dead(element, conflict.clone()), b).is_err(),
+                "{element} {conflict:?}"
+            );
+        }
     }
 }

@@ -192,6 +192,13 @@ pub enum Outcome {
     /// them all still printed, the same samples fail the same way. The
     /// search learns from it (a nogood).
     Blocked(Vec<u32>),
+    /// FORWARDCHECK failed at this attempt (a [`Failure::ForwardCheck`]):
+    /// after the job's element, `element` could no longer be extruded,
+    /// and it cannot in any state that has every element of `conflict`
+    /// (increasing, all printed after the job) printed and the same ends
+    /// of `element` printed, at this attempt or a lower one. The search
+    /// skips such nodes without evaluating them (a nogood).
+    DeadEnd { element: u32, conflict: Vec<u32> },
 }
 
 /// PLANMOTION between two fixed configurations with `printed` as obstacles

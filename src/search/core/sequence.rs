@@ -98,6 +98,28 @@ pub struct SequenceSearch {
     /// Per element, what its failed extrusions ran into and at which
     /// attempt, newest last (at most [`NOGOODS_PER_ELEMENT`]).
     nogoods: HashMap<usize, Vec<Nogood>>,
+    /// FORWARDCHECK's dead ends ([`Outcome::DeadEnd`]), PROGRESSION only.
+    dead_ends: Vec<DeadEnd>,
+    /// Elements at each node, and whether it is grounded: which ends of an
+    /// element are printed in a state.
+    node_elements: Vec<Vec<u32>>,
+    grounded: Vec<bool>,
+}
+
+/// A FORWARDCHECK failure: in any state whose printed set holds every
+/// element of `conflict`, not `element`, and the same ends of `element`
+/// (`ends`, a mask over its two nodes), FORWARDCHECK fails for `element`
+/// at attempts up to `attempt`: its look-ahead tries the same draws, and
+/// each still meets a printed element. Unlike [`Nogood`] this is exact, so
+/// the search skips the node as failed without evaluating it, and nodes in
+/// the dead end are passed over in a row: the search jumps back to the
+/// states that lack one of the conflict's elements.
+#[derive(Clone, Debug)]
+struct DeadEnd {
+    element: usize,
+    ends: u8,
+    conflict: Vec<u32>,
+    attempt: u32,
 }
 
 /// A failed SAMPLEEXTRUSION(e, P; i): with `blockers` printed, the same
@@ -147,6 +169,17 @@ impl SequenceSearch {
             printed_nodes: PrintedNodes::new(problem),
             last_failure: HashMap::new(),
             nogoods: HashMap::new(),
+            dead_ends: Vec::new(),
+            node_elements: {
+                let mut at = vec![Vec::new(); problem.nodes.len()];
+                for (e, el) in problem.elements.iter().enumerate() {
+                    for &n in &el.nodes {
+                        at[n].push(e as u32);
+                    }
+                }
+                at
+            },
+            grounded: problem.nodes.iter().map(|n| n.is_grounded).collect(),
             config,
         };
         let root = s.add_state(root_set, None, None, 0, root_robot_at);
@@ -219,6 +252,23 @@ impl SequenceSearch {
                 self.stats.revisits += 1;
                 continue;
             }
+            if let Some(x) = self.dead_end(&job) {
+                // FORWARDCHECK would fail: as if it had, without evaluating.
+                self.stats.dead_end_skips += 1;
+                self.last_failure
+                    .insert(node.element, Failure::ForwardCheck { element: x });
+                let r = self.remaining(node.state);
+                self.open.push(
+                    node.key.attempts + 1,
+                    r,
+                    false,
+                    node.key.h,
+                    node.state,
+                    node.element,
+                );
+                self.stats.pushed += 1;
+                continue;
+            }
             if self.last_depth.is_some_and(|d| depth < d) {
                 self.stats.backtracks += 1;
             }
@@ -253,7 +303,7 @@ impl SequenceSearch {
         let requeue = |s: &mut Self| {
             let r = s.remaining(node.state);
             let attempt = node.key.attempts + 1;
-            let doubtful = s.first_attempt(node.element, &job.printed_before) > attempt;
+            let doubtful = s.behind(node.element, &job.printed_before, attempt);
             s.open
                 .push(attempt, r, doubtful, node.key.h, node.state, node.element);
             s.stats.pushed += 1;
@@ -300,6 +350,28 @@ impl SequenceSearch {
                 self.last_failure.insert(job.element, f);
                 requeue(self);
             }
+            Outcome::DeadEnd { element, conflict } => {
+                let x = element as usize;
+                let f = Failure::ForwardCheck { element: x };
+                self.stats.failed += 1;
+                self.stats.count_failure(f);
+                self.last_failure.insert(job.element, f);
+                let ends = self.ends_printed(x, &job.checked_set());
+                match self
+                    .dead_ends
+                    .iter_mut()
+                    .find(|d| d.element == x && d.ends == ends && d.conflict == conflict)
+                {
+                    Some(d) => d.attempt = d.attempt.max(job.attempt),
+                    None => self.dead_ends.push(DeadEnd {
+                        element: x,
+                        ends,
+                        conflict,
+                        attempt: job.attempt,
+                    }),
+                }
+                requeue(self);
+            }
             Outcome::Blocked(mut blockers) => {
                 let f = Failure::NoExtrusion;
                 self.stats.failed += 1;
@@ -323,6 +395,45 @@ impl SequenceSearch {
                 requeue(self);
             }
         }
+    }
+
+    /// Which ends of `e` are printed or grounded in `set` (bit 1: its
+    /// first node, bit 2: its second), as the evaluator's look-ahead keys them.
+    fn ends_printed(&self, e: usize, set: &PrintedSet) -> u8 {
+        let mut mask = 0;
+        for (bit, n) in [(1, self.element_nodes[e][0]), (2, self.element_nodes[e][1])] {
+            if self.grounded[n]
+                || self.node_elements[n]
+                    .iter()
+                    .any(|&y| set.contains(y as usize))
+            {
+                mask |= bit;
+            }
+        }
+        mask
+    }
+
+    /// The element a recorded dead end says FORWARDCHECK fails for in `job`, if any.
+    fn dead_end(&self, job: &Job) -> Option<usize> {
+        if !job.forward_check || self.dead_ends.is_empty() {
+            return None;
+        }
+        let after = job.checked_set();
+        self.dead_ends
+            .iter()
+            .find(|d| {
+                d.attempt >= job.attempt
+                    && !after.contains(d.element)
+                    && d.conflict.iter().all(|&y| after.contains(y as usize))
+                    && self.ends_printed(d.element, &after) == d.ends
+            })
+            .map(|d| d.element)
+    }
+
+    /// Whether node ⟨state, e⟩ at `attempt` goes behind the other nodes of
+    /// its state and attempt: a nogood predicts it fails.
+    fn behind(&self, e: usize, state: &PrintedSet, attempt: u32) -> bool {
+        self.nogoods.contains_key(&e) && self.first_attempt(e, state) > attempt
     }
 
     /// One past the latest attempt at which e failed with all of its
@@ -512,7 +623,7 @@ impl SequenceSearch {
         let r = self.remaining(s);
         let printed = self.states[s as usize].printed.clone();
         for e in self.candidates(&printed) {
-            let doubtful = self.nogoods.contains_key(&e) && self.first_attempt(e, &printed) > 0;
+            let doubtful = self.behind(e, &printed, 0);
             self.stats.deferred += doubtful as u64;
             self.open.push(0, r, doubtful, self.priority[e], s, e);
             self.stats.pushed += 1;
@@ -537,6 +648,7 @@ impl SequenceSearch {
             .filter(|n| !self.states[n.state as usize].dead)
             .map(|n| self.job_for(n))
             .filter(|j| !self.visited.contains_key(&self.successor_set(j)))
+            .filter(|j| self.dead_end(j).is_none())
             .collect();
         let mut out = Vec::with_capacity(limit);
         let (mut c, mut s) = (chain.into_iter(), siblings.into_iter());
@@ -583,7 +695,7 @@ impl SequenceSearch {
                 .candidates(&set)
                 .into_iter()
                 .map(|e| {
-                    let doubtful = self.first_attempt(e, &set) > 0;
+                    let doubtful = self.behind(e, &set, 0);
                     (doubtful, self.priority[e], e)
                 })
                 .min_by(|a, b| a.0.cmp(&b.0).then(a.1.total_cmp(&b.1)).then(a.2.cmp(&b.2)));

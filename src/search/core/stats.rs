@@ -38,6 +38,9 @@ pub struct SearchStats {
     /// failed before, at that attempt or later, with every one of its
     /// blockers still printed (a nogood).
     pub deferred: u64,
+    /// Nodes passed over without evaluation: a recorded FORWARDCHECK dead
+    /// end says they fail (re-queued at the next attempt, as if evaluated).
+    pub dead_end_skips: u64,
 }
 
 impl SearchStats {

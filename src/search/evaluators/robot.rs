@@ -9,7 +9,9 @@ use std::time::Instant;
 
 use serde::Serialize;
 
-use crate::motion::{plan_motion, ExtrusionPlanner, ExtrusionTrajectory, TransitSettings};
+use crate::motion::{
+    plan_motion, ExtrusionPlanner, ExtrusionTrajectory, ObstructionStream, TransitSettings,
+};
 use crate::problem::DirectedElement;
 use crate::problem::PrintedSet;
 use crate::robot::Configuration;
@@ -39,8 +41,11 @@ pub struct RobotEvaluatorStats {
     pub forward_checks: u64,
     /// Elements the forward checks looked at.
     pub forward_check_elements: u64,
-    /// Of those, answered by a cached trajectory that is still collision-free.
+    /// Of those, answered from draws already computed (no new draw).
     pub forward_check_cache_hits: u64,
+    /// Tool orientations FORWARDCHECK drew and computed the hit sets of.
+    #[serde(default)]
+    pub forward_check_draws: u64,
     pub forward_check_seconds: f64,
 }
 
@@ -59,6 +64,7 @@ impl RobotEvaluatorStats {
         self.forward_checks += s.forward_checks;
         self.forward_check_elements += s.forward_check_elements;
         self.forward_check_cache_hits += s.forward_check_cache_hits;
+        self.forward_check_draws += s.forward_check_draws;
         self.forward_check_seconds += s.forward_check_seconds;
     }
 }
@@ -71,9 +77,8 @@ pub struct RobotEvaluator {
     run_seed: u64,
     initial: Configuration,
     element_nodes: Vec<[usize; 2]>,
-    /// FORWARDCHECK's cache: per element and allowed-start mask, the
-    /// trajectories found with their candidate index (see `extrudable`).
-    fc_cache: HashMap<(usize, u8), Vec<(usize, Arc<ExtrusionTrajectory>)>>,
+    /// FORWARDCHECK's draws per element and allowed-start mask (see `extrudable`).
+    fc_streams: HashMap<(usize, u8), ObstructionStream>,
     stats: RobotEvaluatorStats,
 }
 
@@ -93,7 +98,7 @@ impl RobotEvaluator {
             run_seed,
             initial,
             element_nodes,
-            fc_cache: HashMap::new(),
+            fc_streams: HashMap::new(),
             stats: RobotEvaluatorStats::default(),
         }
     }
@@ -126,49 +131,91 @@ impl RobotEvaluator {
         h ^ (h >> 33)
     }
 
-    /// Whether SAMPLEEXTRUSION(e, P; i) with FORWARDCHECK's seed for e
-    /// succeeds. That seed depends on e only, so attempt i tries a prefix of
-    /// one fixed sequence of candidates, and the answer is "some candidate
-    /// among the first budget(i) is safe under P". A cached trajectory found
-    /// at candidate k < budget(i) that is still collision-free under P proves
-    /// it without sampling (the paper's global cache, Alg. 3 l. 6), and the
-    /// answer is the same as without the cache: outcomes stay pure.
-    fn extrudable(&mut self, e: usize, printed: &PrintedSet, attempt: u32) -> bool {
+    /// SAMPLEEXTRUSION's budget at `attempt`: draws that count, and draws in all.
+    fn fc_window(&self, attempt: u32) -> (usize, usize) {
+        let budget = self.planner.settings.orientations_per_attempt * (attempt as usize + 1);
+        (
+            budget,
+            budget * self.planner.settings.max_draws_factor.max(1),
+        )
+    }
+
+    /// Whether e can still be extruded under P at attempt i, as FORWARDCHECK
+    /// asks it: some IK branch among the first budget(i) drawn tool
+    /// orientations (e's own fixed sequence of draws from its allowed
+    /// starts) runs into no element of P. Each draw's hit sets are computed
+    /// once, against every other element, and kept, so the answer for any
+    /// P is a few set tests (see [`ObstructionStream`]); it is the same
+    /// whatever was asked before: outcomes stay pure.
+    fn extrudable(&mut self, e: usize, printed: &PrintedSet, attempt: u32) -> Result<(), Vec<u32>> {
         self.stats.forward_check_elements += 1;
         let (starts, mask) = self.starts(e, printed);
-        let budget = self.planner.settings.orientations_per_attempt * (attempt as usize + 1);
-        if let Some(cached) = self.fc_cache.get(&(e, mask)) {
-            for (k, t) in cached {
-                if *k < budget && self.planner.trajectory_collision(t, printed).is_none() {
-                    self.stats.forward_check_cache_hits += 1;
-                    return true;
-                }
-            }
-        }
+        let (budget, max_draws) = self.fc_window(attempt);
+        let seed = self.fc_seed(e);
+        let stream = self
+            .fc_streams
+            .entry((e, mask))
+            .or_insert_with(|| ObstructionStream::new(seed));
         let t = Instant::now();
-        // Draws only: a refinement's walk depends on the printed set, which
-        // would break the prefix argument the cache rests on.
-        let (found, stats) =
-            self.planner
-                .sample_extrusion_drawn(e, &starts, printed, attempt, self.fc_seed(e));
-        self.stats.extrusion_samples += 1;
-        self.stats.extrusion_seconds += t.elapsed().as_secs_f64();
-        match found {
-            Ok(traj) => {
-                let k = stats.orientations - 1;
-                self.fc_cache
-                    .entry((e, mask))
-                    .or_default()
-                    .push((k, Arc::new(traj)));
-                true
+        let (free, computed) =
+            stream.extrudable(&self.planner, e, &starts, printed, budget, max_draws);
+        if computed == 0 {
+            self.stats.forward_check_cache_hits += 1;
+        } else {
+            self.stats.forward_check_draws += computed as u64;
+            self.stats.extrusion_seconds += t.elapsed().as_secs_f64();
+        }
+        if free {
+            Ok(())
+        } else {
+            Err(stream.conflict(printed, budget, max_draws))
+        }
+    }
+
+    /// The node's own element from FORWARDCHECK's draws, when
+    /// SAMPLEEXTRUSION's own draws found nothing: each draw whose branch
+    /// meets nothing printed, in order, checked as SAMPLEEXTRUSION checks
+    /// (between waypoints too). The look-ahead has already shown, with
+    /// its larger budget, that such a draw exists; without this a bar on
+    /// a crowded floor node that the look-ahead keeps alive fails at its
+    /// own attempt, waits for attempt 1, and is walled in by the bars
+    /// printed meanwhile.
+    fn extrude_from_draws(
+        &mut self,
+        e: usize,
+        printed: &PrintedSet,
+        attempt: u32,
+    ) -> Option<ExtrusionTrajectory> {
+        let (starts, mask) = self.starts(e, printed);
+        let (budget, max_draws) = self.fc_window(attempt);
+        let seed = self.fc_seed(e);
+        let stream = self
+            .fc_streams
+            .entry((e, mask))
+            .or_insert_with(|| ObstructionStream::new(seed));
+        let mut first = 0;
+        loop {
+            let (found, computed) =
+                stream.free_draw(&self.planner, e, &starts, printed, budget, max_draws, first);
+            self.stats.forward_check_draws += computed as u64;
+            let (k, draw) = found?;
+            let q0 = draw
+                .free_branch(printed)
+                .expect("a free draw has a free branch");
+            if let Some(t) =
+                self.planner
+                    .extrusion_along(e, draw.from, &draw.orientation, q0, printed)
+            {
+                return Some(t);
             }
-            Err(_) => false,
+            first = k + 1;
         }
     }
 
     /// FORWARDCHECK(E, G, P'; i): every unprinted element with an end in
-    /// N_P' can still be extruded. Returns the first one that cannot.
-    fn forward_check(&mut self, printed: &PrintedSet, attempt: u32) -> Option<usize> {
+    /// N_P' can still be extruded. Returns the first one that cannot, with
+    /// the printed elements that block it (see [`ObstructionStream::conflict`]).
+    fn forward_check(&mut self, printed: &PrintedSet, attempt: u32) -> Option<(usize, Vec<u32>)> {
         self.stats.forward_checks += 1;
         let t = Instant::now();
         let m = self.element_nodes.len();
@@ -183,8 +230,8 @@ impl RobotEvaluator {
             {
                 continue;
             }
-            if !self.extrudable(e, printed, attempt) {
-                blocked = Some(e);
+            if let Err(conflict) = self.extrudable(e, printed, attempt) {
+                blocked = Some((e, conflict));
                 break;
             }
         }
@@ -223,13 +270,17 @@ impl RobotEvaluator {
     }
 }
 
-/// FORWARDCHECK samples the look-ahead at the node's attempt plus this
-/// (5× the orientations at attempt 0): a spurious look-ahead failure prunes
-/// a good state and sends PROGRESSION backtracking, while a spurious
-/// expansion failure only delays one node. Measured on C_shape: with the
-/// node's own budget FORWARDCHECK times out at 60 s (291 backtracks); with
-/// this it solves in 2.4 s without backtracking.
-const FC_EXTRA_ATTEMPTS: u32 = 4;
+/// FORWARDCHECK looks ahead at the node's attempt plus this (10× the
+/// orientations of attempt 0): a spurious look-ahead failure prunes a good
+/// state and sends PROGRESSION backtracking, while a spurious expansion
+/// failure only delays one node, and a larger window costs only draws for
+/// the elements that are really walled in, computed once. Measured: with
+/// the node's own budget C_shape timed out at 60 s; with +4 (the old
+/// sampler) it solved, but with the draws of `ObstructionStream`
+/// klein_bottle_S1.5 timed out (10 652 evaluations, a bar whose free
+/// orientations are a few in 200 looked walled in); with +9 it solves in
+/// 17.8 s (249 evaluations).
+const FC_EXTRA_ATTEMPTS: u32 = 9;
 
 impl Evaluator for RobotEvaluator {
     fn evaluate(&mut self, job: &Job) -> Outcome {
@@ -244,9 +295,14 @@ impl Evaluator for RobotEvaluator {
             Verdict::Disconnected => return Outcome::Pruned(Failure::Disconnected),
         }
         if job.forward_check && job.direction == Direction::Progression {
-            if let Some(e) = self.forward_check(&job.checked_set(), job.attempt + FC_EXTRA_ATTEMPTS)
+            let checked = job.checked_set();
+            if let Some((e, conflict)) =
+                self.forward_check(&checked, job.attempt + FC_EXTRA_ATTEMPTS)
             {
-                return Outcome::Failed(Failure::ForwardCheck { element: e });
+                return Outcome::DeadEnd {
+                    element: e as u32,
+                    conflict,
+                };
             }
         }
         let seed = job.seed(self.run_seed);
@@ -260,6 +316,16 @@ impl Evaluator for RobotEvaluator {
             seed,
             &mut |x| blockers.push(x as u32),
         );
+        let found = match found {
+            Err(_) if job.forward_check && job.direction == Direction::Progression => self
+                .extrude_from_draws(
+                    job.element,
+                    &job.printed_before,
+                    job.attempt + FC_EXTRA_ATTEMPTS,
+                )
+                .ok_or(()),
+            found => found.map_err(|_| ()),
+        };
         self.stats.extrusion_samples += 1;
         self.stats.extrusion_seconds += t.elapsed().as_secs_f64();
         let Ok(traj) = found else {
