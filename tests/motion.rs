@@ -7,8 +7,8 @@ use filament::geometry::{
     ElementBodySettings, Obstacle,
 };
 use filament::motion::{
-    max_joint_gap_rad, plan_motion, ExtrusionFailure, ExtrusionPlanner, ExtrusionSettings,
-    ObstructionStream, TransitFailure, TransitSettings,
+    max_joint_gap_rad, plan_motion, DrawWindow, ExtrusionFailure, ExtrusionPlanner,
+    ExtrusionSettings, ObstructionStream, TransitFailure, TransitSettings,
 };
 use filament::problem::generate::default_problem;
 use filament::problem::PrintedSet;
@@ -800,17 +800,21 @@ fn forward_check_draws_know_what_blocks_them_and_their_conflicts_generalise() {
         .into_iter()
         .filter(|&n| planner.node_is_printed(n, &printed))
         .collect();
-    let (budget, max_draws) = (20, 200);
-    let mut asked = ObstructionStream::new(11);
-    let (free, computed) = asked.extrudable(&planner, e, &starts, &printed, budget, max_draws);
-    assert!(!free, "the star's last bar has no free draw");
-    assert!(computed >= budget);
+    let window = DrawWindow {
+        budget: 20,
+        max_draws: 200,
+    };
+    let free = |s: &mut ObstructionStream, printed: &PrintedSet| {
+        let (found, computed) = s.free_draw(&planner, printed, window, 0);
+        (found.is_some(), computed)
+    };
+    let mut asked = ObstructionStream::new(e, starts.clone(), 11);
+    let (any, computed) = free(&mut asked, &printed);
+    assert!(!any, "the star's last bar has no free draw");
+    assert!(computed >= window.budget);
     // Asked again: nothing to compute, the same answer.
-    assert_eq!(
-        asked.extrudable(&planner, e, &starts, &printed, budget, max_draws),
-        (false, 0)
-    );
-    let conflict = asked.conflict(&printed, budget, max_draws);
+    assert_eq!(free(&mut asked, &printed), (false, 0));
+    let conflict = asked.conflict(&printed, window);
     assert!(!conflict.is_empty());
     assert!(conflict.windows(2).all(|w| w[0] < w[1]));
     assert!(conflict.iter().all(|&x| printed.contains(x as usize)));
@@ -825,28 +829,20 @@ fn forward_check_draws_know_what_blocks_them_and_their_conflicts_generalise() {
         .collect();
     // A fresh stream, asked in another order, agrees with the first.
     let nothing = PrintedSet::empty(problem.elements.len());
-    let mut fresh = ObstructionStream::new(11);
-    let (free_alone, _) = fresh.extrudable(&planner, e, &starts, &nothing, budget, max_draws);
-    assert!(free_alone, "with none of the star printed the bar is free");
+    let mut fresh = ObstructionStream::new(e, starts.clone(), 11);
     assert!(
-        !fresh
-            .extrudable(&planner, e, &starts, &printed, budget, max_draws)
-            .0
+        free(&mut fresh, &nothing).0,
+        "with none of the star printed the bar is free"
     );
+    assert!(!free(&mut fresh, &printed).0);
     if only_starts == starts {
-        assert!(
-            !fresh
-                .extrudable(&planner, e, &starts, &only, budget, max_draws)
-                .0
-        );
+        assert!(!free(&mut fresh, &only).0);
     }
     // Hit sets are exact at the waypoints: each element of one, printed
     // alone, makes that branch collide.
     let mut checked = 0;
     let mut first = 0;
-    while let (Some((k, draw)), _) =
-        asked.free_draw(&planner, e, &starts, &nothing, budget, max_draws, first)
-    {
+    while let (Some((k, draw)), _) = asked.free_draw(&planner, &nothing, window, first) {
         for (q0, hits) in &draw.branches {
             for &x in hits.iter().take(3) {
                 let alone = PrintedSet::empty(problem.elements.len()).with(x as usize);

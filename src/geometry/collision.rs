@@ -301,21 +301,26 @@ impl CollisionChecker {
         }
         SCRATCH.with(|s| {
             let mut s = s.borrow_mut();
-            let Scratch {
-                links,
-                poses,
-                aabbs,
-            } = &mut *s;
-            self.robot.link_poses_into(q, links);
-            poses.clear();
-            aabbs.clear();
-            for b in &self.bodies.bodies {
-                let pose = convert::pose(&(links[b.link] * b.origin));
-                aabbs.push(b.aabb(&pose));
-                poses.push(pose);
-            }
-            self.collision_at(poses, aabbs, printed)
+            self.place_bodies(q, &mut s);
+            self.collision_at(&s.poses, &s.aabbs, printed)
         })
+    }
+
+    /// Every body's pose and bounds at `q`, into `s`.
+    fn place_bodies(&self, q: &Configuration, s: &mut Scratch) {
+        let Scratch {
+            links,
+            poses,
+            aabbs,
+        } = s;
+        self.robot.link_poses_into(q, links);
+        poses.clear();
+        aabbs.clear();
+        for b in &self.bodies.bodies {
+            let pose = convert::pose(&(links[b.link] * b.origin));
+            aabbs.push(b.aabb(&pose));
+            poses.push(pose);
+        }
     }
 
     fn collision_at(
@@ -463,19 +468,8 @@ impl CollisionChecker {
         }
         SCRATCH.with(|s| {
             let mut s = s.borrow_mut();
-            let Scratch {
-                links,
-                poses,
-                aabbs,
-            } = &mut *s;
-            self.robot.link_poses_into(q, links);
-            poses.clear();
-            aabbs.clear();
-            for b in &self.bodies.bodies {
-                let pose = convert::pose(&(links[b.link] * b.origin));
-                aabbs.push(b.aabb(&pose));
-                poses.push(pose);
-            }
+            self.place_bodies(q, &mut s);
+            let Scratch { poses, aabbs, .. } = &*s;
             let first = out.len();
             // One BVH query per body: with every element an obstacle, a
             // link's merged bounds hold many bars that none of its bodies

@@ -14,7 +14,7 @@ pub use extrusion::{
     element_seed, ExtrusionDiagnosis, ExtrusionFailure, ExtrusionPlanner, ExtrusionSample,
     ExtrusionSettings, ExtrusionStats, ExtrusionTrajectory,
 };
-pub use obstruction::{ObstructedDraw, ObstructionStream};
+pub use obstruction::{DrawWindow, ObstructedDraw, ObstructionStream};
 pub use path::{Motion, MotionKind};
 pub use peel::Peeling;
 pub use robot_spec::RobotSpec;

@@ -38,10 +38,20 @@ impl ObstructedDraw {
     }
 }
 
+/// Which draws a question looks at: the first `budget` feasible draws
+/// among the first `max_draws` draws (SAMPLEEXTRUSION's budget).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct DrawWindow {
+    pub budget: usize,
+    pub max_draws: usize,
+}
+
 /// The draws of one element from a fixed set of start nodes, extended on
-/// demand: a pure function of the element, the start mask and the seed.
+/// demand: a pure function of the element, the start nodes and the seed.
 #[derive(Clone, Debug)]
 pub struct ObstructionStream {
+    element: usize,
+    starts: Vec<usize>,
     rng: ChaCha8Rng,
     /// Draws the robot can follow, with the index of the draw among all
     /// draws (those with no IK or no feasible branch included).
@@ -53,8 +63,11 @@ pub struct ObstructionStream {
 }
 
 impl ObstructionStream {
-    pub fn new(seed: u64) -> Self {
+    /// The draws of `element` from `starts` (its printed or grounded ends).
+    pub fn new(element: usize, starts: Vec<usize>, seed: u64) -> Self {
         ObstructionStream {
+            element,
+            starts,
             rng: ChaCha8Rng::seed_from_u64(seed),
             draws: Vec::new(),
             drawn: 0,
@@ -62,39 +75,19 @@ impl ObstructionStream {
         }
     }
 
-    /// Whether some branch of the first `budget` feasible draws, among the
-    /// first `max_draws` draws, meets no element of `printed`; and how many
-    /// draws this call had to compute.
-    pub fn extrudable(
-        &mut self,
-        planner: &ExtrusionPlanner,
-        element: usize,
-        starts: &[usize],
-        printed: &PrintedSet,
-        budget: usize,
-        max_draws: usize,
-    ) -> (bool, usize) {
-        let (found, computed) =
-            self.free_draw(planner, element, starts, printed, budget, max_draws, 0);
-        (found.is_some(), computed)
-    }
-
-    /// The first of the feasible draws `first..budget` (within `max_draws`)
+    /// The first of the window's feasible draws from the `first`-th on
     /// with a branch that meets no element of `printed`: its index among
     /// the feasible draws, and the draw; and how many draws this call had
     /// to compute. Draws are computed as they are needed, so the answer
     /// does not depend on what was asked before.
-    #[allow(clippy::too_many_arguments)]
     pub fn free_draw(
         &mut self,
         planner: &ExtrusionPlanner,
-        element: usize,
-        starts: &[usize],
         printed: &PrintedSet,
-        budget: usize,
-        max_draws: usize,
+        window: DrawWindow,
         first: usize,
     ) -> (Option<(usize, &ObstructedDraw)>, usize) {
+        let DrawWindow { budget, max_draws } = window;
         let mut computed = 0;
         let mut k = first;
         while k < budget {
@@ -104,7 +97,7 @@ impl ObstructionStream {
                 }
                 self.drawn += 1;
                 computed += 1;
-                match planner.obstructed_draw(element, starts, &mut self.rng) {
+                match planner.obstructed_draw(self.element, &self.starts, &mut self.rng) {
                     None => self.exhausted = true,
                     Some(d) if d.branches.is_empty() => {}
                     Some(d) => self.draws.push((self.drawn - 1, d)),
@@ -123,14 +116,15 @@ impl ObstructionStream {
         (None, computed)
     }
 
-    /// After [`Self::extrudable`] said no for `printed`: a small set of
+    /// After [`Self::free_draw`] found none in `window` for `printed`: a small set of
     /// printed elements that meets every branch of the same draws, in
     /// increasing order. With all of them printed (and the element's
     /// printed ends the same, so the same stream), the element cannot be
     /// extruded at this budget or any lower one, whatever else is printed:
     /// the draws are the same and each branch still meets one of them.
     /// Chosen greedily, the element meeting the most branches first.
-    pub fn conflict(&self, printed: &PrintedSet, budget: usize, max_draws: usize) -> Vec<u32> {
+    pub fn conflict(&self, printed: &PrintedSet, window: DrawWindow) -> Vec<u32> {
+        let DrawWindow { budget, max_draws } = window;
         let mut open: Vec<Vec<u32>> = self
             .draws
             .iter()

@@ -10,7 +10,8 @@ use std::time::Instant;
 use serde::Serialize;
 
 use crate::motion::{
-    plan_motion, ExtrusionPlanner, ExtrusionTrajectory, ObstructionStream, TransitSettings,
+    plan_motion, DrawWindow, ExtrusionPlanner, ExtrusionTrajectory, ObstructionStream,
+    TransitSettings,
 };
 use crate::problem::DirectedElement;
 use crate::problem::PrintedSet;
@@ -131,13 +132,33 @@ impl RobotEvaluator {
         h ^ (h >> 33)
     }
 
-    /// SAMPLEEXTRUSION's budget at `attempt`: draws that count, and draws in all.
-    fn fc_window(&self, attempt: u32) -> (usize, usize) {
+    /// SAMPLEEXTRUSION's budget at `attempt`, as FORWARDCHECK's window.
+    fn fc_window(&self, attempt: u32) -> DrawWindow {
         let budget = self.planner.settings.orientations_per_attempt * (attempt as usize + 1);
-        (
+        DrawWindow {
             budget,
-            budget * self.planner.settings.max_draws_factor.max(1),
-        )
+            max_draws: budget * self.planner.settings.max_draws_factor.max(1),
+        }
+    }
+
+    /// e's draws from its ends printed or grounded in `printed`, with the
+    /// planner they are computed with and the counters.
+    fn fc_stream(
+        &mut self,
+        e: usize,
+        printed: &PrintedSet,
+    ) -> (
+        &mut ObstructionStream,
+        &ExtrusionPlanner,
+        &mut RobotEvaluatorStats,
+    ) {
+        let (starts, mask) = self.starts(e, printed);
+        let seed = self.fc_seed(e);
+        let stream = self
+            .fc_streams
+            .entry((e, mask))
+            .or_insert_with(|| ObstructionStream::new(e, starts, seed));
+        (stream, &self.planner, &mut self.stats)
     }
 
     /// Whether e can still be extruded under P at attempt i, as FORWARDCHECK
@@ -148,27 +169,22 @@ impl RobotEvaluator {
     /// P is a few set tests (see [`ObstructionStream`]); it is the same
     /// whatever was asked before: outcomes stay pure.
     fn extrudable(&mut self, e: usize, printed: &PrintedSet, attempt: u32) -> Result<(), Vec<u32>> {
-        self.stats.forward_check_elements += 1;
-        let (starts, mask) = self.starts(e, printed);
-        let (budget, max_draws) = self.fc_window(attempt);
-        let seed = self.fc_seed(e);
-        let stream = self
-            .fc_streams
-            .entry((e, mask))
-            .or_insert_with(|| ObstructionStream::new(seed));
+        let window = self.fc_window(attempt);
+        let (stream, planner, stats) = self.fc_stream(e, printed);
+        stats.forward_check_elements += 1;
         let t = Instant::now();
-        let (free, computed) =
-            stream.extrudable(&self.planner, e, &starts, printed, budget, max_draws);
+        let (found, computed) = stream.free_draw(planner, printed, window, 0);
+        let free = found.is_some();
         if computed == 0 {
-            self.stats.forward_check_cache_hits += 1;
+            stats.forward_check_cache_hits += 1;
         } else {
-            self.stats.forward_check_draws += computed as u64;
-            self.stats.extrusion_seconds += t.elapsed().as_secs_f64();
+            stats.forward_check_draws += computed as u64;
+            stats.extrusion_seconds += t.elapsed().as_secs_f64();
         }
         if free {
             Ok(())
         } else {
-            Err(stream.conflict(printed, budget, max_draws))
+            Err(stream.conflict(printed, window))
         }
     }
 
@@ -186,26 +202,17 @@ impl RobotEvaluator {
         printed: &PrintedSet,
         attempt: u32,
     ) -> Option<ExtrusionTrajectory> {
-        let (starts, mask) = self.starts(e, printed);
-        let (budget, max_draws) = self.fc_window(attempt);
-        let seed = self.fc_seed(e);
-        let stream = self
-            .fc_streams
-            .entry((e, mask))
-            .or_insert_with(|| ObstructionStream::new(seed));
+        let window = self.fc_window(attempt);
+        let (stream, planner, stats) = self.fc_stream(e, printed);
         let mut first = 0;
         loop {
-            let (found, computed) =
-                stream.free_draw(&self.planner, e, &starts, printed, budget, max_draws, first);
-            self.stats.forward_check_draws += computed as u64;
+            let (found, computed) = stream.free_draw(planner, printed, window, first);
+            stats.forward_check_draws += computed as u64;
             let (k, draw) = found?;
             let q0 = draw
                 .free_branch(printed)
                 .expect("a free draw has a free branch");
-            if let Some(t) =
-                self.planner
-                    .extrusion_along(e, draw.from, &draw.orientation, q0, printed)
-            {
+            if let Some(t) = planner.extrusion_along(e, draw.from, &draw.orientation, q0, printed) {
                 return Some(t);
             }
             first = k + 1;
