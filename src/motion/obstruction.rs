@@ -221,12 +221,11 @@ impl ExtrusionPlanner {
             path.push(q);
         }
         // Then the floor and the robot itself, at every waypoint: a branch
-        // that fails there needs no element checked.
+        // that fails there needs no element checked. Coarse to fine (the
+        // ends, the middle, the quarters, …): a branch that dips into the
+        // floor does so over a run of waypoints, found in a few checks.
         let nothing = PrintedSet::empty(self.element_nodes().len());
-        if path
-            .iter()
-            .any(|q| checker.collision(q, &nothing).is_some())
-        {
+        if coarse_to_fine(path.len()).any(|j| checker.collision(&path[j], &nothing).is_some()) {
             return None;
         }
         let m = self.element_nodes().len();
@@ -276,5 +275,39 @@ impl ExtrusionPlanner {
         hits.sort_unstable();
         hits.dedup();
         Some(hits.into_iter().map(|x| x as u32).collect())
+    }
+}
+
+/// Every index of `0..n` once: the last, then 0, then the odd multiples
+/// of each power of two from the largest down (the middle, the quarters, …).
+fn coarse_to_fine(n: usize) -> impl Iterator<Item = usize> {
+    let top = n.next_power_of_two();
+    let last = n.saturating_sub(1);
+    let strides = std::iter::successors(Some(top), |s| (*s > 1).then_some(s / 2));
+    (n > 0)
+        .then_some(last)
+        .into_iter()
+        .chain(strides.flat_map(move |s| {
+            (0..n)
+                .step_by(s)
+                .filter(move |&j| (s == top || j % (2 * s) != 0) && j != last)
+        }))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::coarse_to_fine;
+
+    #[test]
+    fn coarse_to_fine_visits_every_waypoint_once_ends_first() {
+        for n in 0..70 {
+            let order: Vec<usize> = coarse_to_fine(n).collect();
+            let mut sorted = order.clone();
+            sorted.sort_unstable();
+            assert_eq!(sorted, (0..n).collect::<Vec<_>>(), "n = {n}");
+            if n >= 3 {
+                assert_eq!(order[..2], [n - 1, 0]);
+            }
+        }
     }
 }
