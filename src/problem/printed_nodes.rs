@@ -11,6 +11,8 @@ pub struct PrintedNodes {
     element_nodes: Vec<[usize; 2]>,
     grounded: Vec<bool>,
     degree: Vec<u32>,
+    /// The elements ending at each node.
+    node_elements: Vec<Vec<u32>>,
 }
 
 impl PrintedNodes {
@@ -20,6 +22,15 @@ impl PrintedNodes {
             element_nodes: problem.elements.iter().map(|e| e.nodes).collect(),
             grounded: problem.nodes.iter().map(|n| n.is_grounded).collect(),
             degree: vec![0; problem.nodes.len()],
+            node_elements: {
+                let mut at = vec![Vec::new(); problem.nodes.len()];
+                for (e, el) in problem.elements.iter().enumerate() {
+                    for &n in &el.nodes {
+                        at[n].push(e as u32);
+                    }
+                }
+                at
+            },
         }
     }
 
@@ -46,6 +57,19 @@ impl PrintedNodes {
     /// Node `n` stays in N_P when one printed element ending at it is removed.
     pub fn contains_without_one(&self, n: usize) -> bool {
         self.grounded[n] || self.degree[n] > 1
+    }
+
+    /// Which ends of element `e` are in N_P for another printed set `set`
+    /// (bit 1: its first node, bit 2: its second), without recounting.
+    pub fn ends_in(&self, e: usize, set: &PrintedSet) -> u8 {
+        let mut mask = 0;
+        for (bit, n) in [(1, self.element_nodes[e][0]), (2, self.element_nodes[e][1])] {
+            let printed = |y: &u32| set.contains(*y as usize);
+            if self.grounded[n] || self.node_elements[n].iter().any(printed) {
+                mask |= bit;
+            }
+        }
+        mask
     }
 
     /// The ends of element `e`.

@@ -100,10 +100,6 @@ pub struct SequenceSearch {
     nogoods: HashMap<usize, Vec<Nogood>>,
     /// FORWARDCHECK's dead ends ([`Outcome::DeadEnd`]), PROGRESSION only.
     dead_ends: Vec<DeadEnd>,
-    /// Elements at each node, and whether it is grounded: which ends of an
-    /// element are printed in a state.
-    node_elements: Vec<Vec<u32>>,
-    grounded: Vec<bool>,
 }
 
 /// A FORWARDCHECK failure: in any state whose printed set holds every
@@ -170,16 +166,6 @@ impl SequenceSearch {
             last_failure: HashMap::new(),
             nogoods: HashMap::new(),
             dead_ends: Vec::new(),
-            node_elements: {
-                let mut at = vec![Vec::new(); problem.nodes.len()];
-                for (e, el) in problem.elements.iter().enumerate() {
-                    for &n in &el.nodes {
-                        at[n].push(e as u32);
-                    }
-                }
-                at
-            },
-            grounded: problem.nodes.iter().map(|n| n.is_grounded).collect(),
             config,
         };
         let root = s.add_state(root_set, None, None, 0, root_robot_at);
@@ -257,16 +243,7 @@ impl SequenceSearch {
                 self.stats.dead_end_skips += 1;
                 self.last_failure
                     .insert(node.element, Failure::ForwardCheck { element: x });
-                let r = self.remaining(node.state);
-                self.open.push(
-                    node.key.attempts + 1,
-                    r,
-                    false,
-                    node.key.h,
-                    node.state,
-                    node.element,
-                );
-                self.stats.pushed += 1;
+                self.requeue(&node, &job.printed_before);
                 continue;
             }
             if self.last_depth.is_some_and(|d| depth < d) {
@@ -300,14 +277,7 @@ impl SequenceSearch {
             return;
         };
         self.stats.evaluated += 1;
-        let requeue = |s: &mut Self| {
-            let r = s.remaining(node.state);
-            let attempt = node.key.attempts + 1;
-            let doubtful = s.behind(node.element, &job.printed_before, attempt);
-            s.open
-                .push(attempt, r, doubtful, node.key.h, node.state, node.element);
-            s.stats.pushed += 1;
-        };
+        let requeue = |s: &mut Self| s.requeue(&node, &job.printed_before);
         match outcome {
             Outcome::Extruded(extrusion) => {
                 self.stats.successes += 1;
@@ -356,7 +326,7 @@ impl SequenceSearch {
                 self.stats.failed += 1;
                 self.stats.count_failure(f);
                 self.last_failure.insert(job.element, f);
-                let ends = self.ends_printed(x, &job.checked_set());
+                let ends = self.printed_nodes.ends_in(x, &job.checked_set());
                 match self
                     .dead_ends
                     .iter_mut()
@@ -397,22 +367,6 @@ impl SequenceSearch {
         }
     }
 
-    /// Which ends of `e` are printed or grounded in `set` (bit 1: its
-    /// first node, bit 2: its second), as the evaluator's look-ahead keys them.
-    fn ends_printed(&self, e: usize, set: &PrintedSet) -> u8 {
-        let mut mask = 0;
-        for (bit, n) in [(1, self.element_nodes[e][0]), (2, self.element_nodes[e][1])] {
-            if self.grounded[n]
-                || self.node_elements[n]
-                    .iter()
-                    .any(|&y| set.contains(y as usize))
-            {
-                mask |= bit;
-            }
-        }
-        mask
-    }
-
     /// The element a recorded dead end says FORWARDCHECK fails for in `job`, if any.
     fn dead_end(&self, job: &Job) -> Option<usize> {
         if !job.forward_check || self.dead_ends.is_empty() {
@@ -425,9 +379,19 @@ impl SequenceSearch {
                 d.attempt >= job.attempt
                     && !after.contains(d.element)
                     && d.conflict.iter().all(|&y| after.contains(y as usize))
-                    && self.ends_printed(d.element, &after) == d.ends
+                    && self.printed_nodes.ends_in(d.element, &after) == d.ends
             })
             .map(|d| d.element)
+    }
+
+    /// Pushes `node` again at the next attempt (persistence).
+    fn requeue(&mut self, node: &SearchNode, printed_before: &PrintedSet) {
+        let r = self.remaining(node.state);
+        let attempt = node.key.attempts + 1;
+        let doubtful = self.behind(node.element, printed_before, attempt);
+        self.open
+            .push(attempt, r, doubtful, node.key.h, node.state, node.element);
+        self.stats.pushed += 1;
     }
 
     /// Whether node ⟨state, e⟩ at `attempt` goes behind the other nodes of
