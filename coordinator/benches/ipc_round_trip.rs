@@ -4,6 +4,11 @@
 //! typical one: a 909-element printed bitset out, a 100-waypoint extrusion
 //! trajectory back.
 //!
+//! The same pair then goes over Zenoh (TCP; a remote worker's path) on
+//! loopback, or across whatever `FILAMENT_BENCH_LISTEN` names
+//! (`tcp/ADDR:PORT`, the coordinator's side) with the echo started under
+//! `FILAMENT_BENCH_ECHO_NETNS` (`ip netns exec NS`) — a veth pair.
+//!
 //! `cargo bench -p filament-coordinator --bench ipc_round_trip`
 
 use std::sync::{mpsc, Arc};
@@ -16,6 +21,9 @@ use filament::protocol::{
 };
 use filament::search::{Direction, Extrusion, Job, Outcome, Task, TaskOutcome};
 use filament_worker::ipc::{Endpoint, Side};
+use filament_worker::remote::{ConnectOptions, CoordinatorLink, ListenOptions, WorkerLink};
+
+const BENCH_SECRET: &str = "ipc-round-trip-bench-secret";
 
 const ELEMENTS: usize = 909;
 const BOUNDS: Bounds = Bounds {
@@ -112,6 +120,124 @@ fn echo(run: &str) {
     }
 }
 
+/// The echo over Zenoh: a remote worker's end, answering every job.
+fn zenoh_echo(run: &str, endpoint: &str) {
+    let opts = ConnectOptions {
+        endpoint: endpoint.to_string(),
+        secret: BENCH_SECRET.to_string(),
+        scouting: false,
+        cache_dir: std::env::temp_dir().join("filament-bench-cache"),
+    };
+    let mut link = WorkerLink::connect(run, 1, &opts).unwrap();
+    let reply = outcome();
+    let mut inbox = Vec::new();
+    let t0 = Instant::now();
+    let mut started = false;
+    let mut last_hello = None::<Instant>;
+    while t0.elapsed() < Duration::from_secs(300) {
+        if !started && last_hello.is_none_or(|t| t.elapsed() > Duration::from_millis(50)) {
+            link.send(1, 0, &ToCoordinator::Hello { pid: 0 }).unwrap();
+            last_hello = Some(Instant::now());
+        }
+        let _ = link.wait(Duration::from_millis(100));
+        link.receive(&mut inbox);
+        for r in inbox.drain(..) {
+            match r.body.unwrap() {
+                ToWorker::Job { id, task } => {
+                    started = true;
+                    validate_task(&task, BOUNDS).unwrap();
+                    let done = ToCoordinator::Done {
+                        id,
+                        outcome: reply.clone(),
+                        stats: WorkerStats::default(),
+                    };
+                    link.send(1, 0, &done).unwrap();
+                }
+                ToWorker::Shutdown => return,
+                _ => {}
+            }
+        }
+    }
+}
+
+/// Round trips over Zenoh to an echo in another process.
+fn zenoh_round_trips(task: &Task) -> Vec<f64> {
+    let run = format!("zenoh-bench-{}", std::process::id());
+    let endpoint = std::env::var("FILAMENT_BENCH_LISTEN").unwrap_or_else(|_| {
+        let port = std::net::TcpListener::bind("127.0.0.1:0")
+            .unwrap()
+            .local_addr()
+            .unwrap()
+            .port();
+        format!("tcp/127.0.0.1:{port}")
+    });
+    // The coordinator's iceoryx2 endpoint is what Zenoh's inbox wakes.
+    let ep = Endpoint::open_coordinator(&run).unwrap();
+    let listen = ListenOptions {
+        endpoint: endpoint.clone(),
+        secret: BENCH_SECRET.to_string(),
+        scouting: false,
+    };
+    let mut link = CoordinatorLink::listen(&run, &listen, Default::default()).unwrap();
+    let exe = std::env::current_exe().unwrap();
+    let mut cmd = match std::env::var("FILAMENT_BENCH_ECHO_NETNS") {
+        Ok(ns) => {
+            let mut c = std::process::Command::new("ip");
+            c.args(["netns", "exec", &ns]).arg(&exe);
+            c
+        }
+        Err(_) => std::process::Command::new(&exe),
+    };
+    let mut child = cmd
+        .env("FILAMENT_ZENOH_ECHO", format!("{run} {endpoint}"))
+        .spawn()
+        .unwrap();
+    let mut inbox = Vec::new();
+    'hello: loop {
+        let _ = ep.wait(Duration::from_millis(200));
+        link.receive(&mut inbox);
+        if inbox
+            .drain(..)
+            .any(|r| matches!(r.body, Ok(ToCoordinator::Hello { .. })))
+        {
+            break 'hello;
+        }
+        if let Some(status) = child.try_wait().unwrap() {
+            panic!("the echo process ended: {status}");
+        }
+    }
+    let mut times = Vec::with_capacity(ROUND_TRIPS);
+    for i in 0..(ROUND_TRIPS + 200) as u64 {
+        let t0 = Instant::now();
+        let job = ToWorker::Job {
+            id: i,
+            task: task.clone(),
+        };
+        link.send(1, 0, &job).unwrap();
+        'wait: loop {
+            let _ = ep.wait(Duration::from_millis(200));
+            link.receive(&mut inbox);
+            for r in inbox.drain(..) {
+                if let Ok(ToCoordinator::Done { id, outcome, .. }) = r.body {
+                    if id == i {
+                        validate_outcome(task, &outcome, BOUNDS).unwrap();
+                        break 'wait;
+                    }
+                }
+            }
+            if let Some(status) = child.try_wait().unwrap() {
+                panic!("the echo process ended: {status}");
+            }
+        }
+        if i >= 200 {
+            times.push(t0.elapsed().as_secs_f64() * 1e6);
+        }
+    }
+    link.send(0, 0, &ToWorker::Shutdown).unwrap();
+    let _ = child.wait();
+    times
+}
+
 fn summary(name: &str, mut us: Vec<f64>) {
     us.sort_by(|a, b| a.partial_cmp(b).unwrap());
     let q = |p: f64| us[((us.len() - 1) as f64 * p) as usize];
@@ -127,6 +253,11 @@ fn summary(name: &str, mut us: Vec<f64>) {
 fn main() {
     if let Ok(run) = std::env::var("FILAMENT_IPC_ECHO") {
         echo(&run);
+        return;
+    }
+    if let Ok(v) = std::env::var("FILAMENT_ZENOH_ECHO") {
+        let (run, endpoint) = v.split_once(' ').expect("RUN ENDPOINT");
+        zenoh_echo(run, endpoint);
         return;
     }
     let run = format!("ipc-bench-{}", std::process::id());
@@ -208,6 +339,9 @@ fn main() {
     ep.send(0, 0, &ToWorker::Shutdown).unwrap();
     let _ = child.wait();
     summary("iceoryx2, two processes", times);
+    let zenoh = zenoh_round_trips(&task);
+    let over = std::env::var("FILAMENT_BENCH_LISTEN").map_or("loopback".to_string(), |e| e);
+    summary(&format!("zenoh tcp, two processes ({over})"), zenoh);
 
     // The thread pool's path: a task over one channel, the outcome back over another.
     let (to_thread, rx) = mpsc::channel::<Task>();

@@ -20,12 +20,13 @@ use std::time::{Duration, Instant};
 use filament::motion::ExtrusionPlanner;
 use filament::plan::{EngineStats, WorkerTotals};
 use filament::problem::Problem;
-use filament::protocol::{OutcomeVerifier, Setup, ToCoordinator, ToWorker};
+use filament::protocol::{FileRef, OutcomeVerifier, Setup, SetupFiles, ToCoordinator, ToWorker};
 use filament::search::{
     plan_extrusion_with, Backend, BackendEvent, Journal, PlanError, PlanHooks, PlanProgress,
     PlanReport, PlanRequest, Task, TaskOutcome,
 };
 use filament_worker::ipc::{process_alive, Endpoint, Received, MAX_WORKERS};
+use filament_worker::remote::{CoordinatorLink, ListenOptions};
 
 use membership::{Action, Input, Membership};
 
@@ -63,6 +64,11 @@ pub struct WorkerRun<'a> {
     pub spawn: usize,
     pub worker_command: WorkerCommand,
     pub heartbeat_timeout: Duration,
+    /// Also let workers on other hosts join, over Zenoh.
+    pub listen: Option<ListenOptions>,
+    /// Start the search only once this many workers are ready (or `wait_limit` passed).
+    pub wait_for_workers: usize,
+    pub wait_limit: Option<Duration>,
     pub journal: Option<&'a mut dyn Journal>,
     pub replay: Vec<(Task, TaskOutcome)>,
     /// Called at most every 100 ms.
@@ -79,14 +85,47 @@ pub fn plan_on_workers(
     let verify: membership::Verify =
         Box::new(move |t, o| verifier.verify(t, o).map_err(|e| e.to_string()));
     let live = Rc::new(RefCell::new(Live::new()));
+    let mut setup = r.setup;
+    let remote = match &r.listen {
+        None => None,
+        Some(opts) => {
+            let files = run_files(&mut setup)?;
+            let link = CoordinatorLink::listen(&setup.run, opts, files)?;
+            tracing::info!(
+                "run {}: remote workers join on {}",
+                setup.run,
+                opts.endpoint
+            );
+            Some(link)
+        }
+    };
     let mut workers = Workers::start(
-        r.setup,
+        setup,
         r.spawn,
         r.worker_command,
         r.heartbeat_timeout,
         verify,
         live.clone(),
+        remote,
     )?;
+    if r.wait_for_workers > 0 {
+        let t0 = Instant::now();
+        let mut events = Vec::new();
+        while workers.m.connected() < r.wait_for_workers
+            && workers.m.fatal().is_none()
+            && r.wait_limit.is_none_or(|l| t0.elapsed() < l)
+        {
+            workers.wait(Instant::now() + Duration::from_millis(100), &mut events);
+            if events
+                .iter()
+                .any(|e| matches!(e, BackendEvent::Interrupted))
+            {
+                break;
+            }
+            // Nothing was asked yet: whatever else came is not an answer.
+            events.clear();
+        }
+    }
     let mut last = Instant::now();
     let progress = r.progress;
     let mut on_step = |p: &PlanProgress| {
@@ -133,6 +172,63 @@ pub fn plan_on_workers(
     ))
 }
 
+/// Reads every file behind `setup`'s problem and robot, checks each against
+/// the hash the setup announces, fills in `setup.files`, and returns their
+/// bytes by SHA-256: what remote workers may fetch, and nothing else.
+pub fn run_files(
+    setup: &mut Setup,
+) -> anyhow::Result<std::collections::HashMap<String, std::sync::Arc<Vec<u8>>>> {
+    use std::collections::HashMap;
+    use std::sync::Arc;
+    let mut store: HashMap<String, Arc<Vec<u8>>> = HashMap::new();
+    let mut add =
+        |name: String, path: &std::path::Path, expect: Option<&str>| -> anyhow::Result<FileRef> {
+            let bytes = std::fs::read(path)
+                .map_err(|e| anyhow::anyhow!("{}: cannot read: {e}", path.display()))?;
+            let sha256 = filament::problem::sha256_hex(&bytes);
+            if let Some(x) = expect {
+                if x != sha256 {
+                    anyhow::bail!(
+                        "{}: changed since it was loaded (SHA-256 {sha256}, was {x})",
+                        path.display()
+                    );
+                }
+            }
+            let f = FileRef {
+                name,
+                sha256: sha256.clone(),
+                bytes: bytes.len() as u64,
+            };
+            store.insert(sha256, Arc::new(bytes));
+            Ok(f)
+        };
+    let mut files = SetupFiles::default();
+    if let Some(p) = setup.problem.path.clone() {
+        let name = p
+            .file_name()
+            .map_or("problem.json".into(), |n| n.to_string_lossy().into_owned());
+        files.problem = Some(add(name, &p, Some(&setup.problem.sha256))?);
+    }
+    if let Some(urdf) = setup.robot.urdf.clone() {
+        let name = urdf
+            .file_name()
+            .map_or("robot.urdf".into(), |n| n.to_string_lossy().into_owned());
+        files.urdf = Some(add(name, &urdf, setup.robot_sha256.as_deref())?);
+        let (srdf, meshes) = filament::robot::urdf_files(&urdf, setup.robot.srdf.as_deref())?;
+        if let Some(s) = srdf {
+            let name = s
+                .file_name()
+                .map_or("robot.srdf".into(), |n| n.to_string_lossy().into_owned());
+            files.srdf = Some(add(name, &s, None)?);
+        }
+        for (reference, path) in meshes {
+            files.meshes.push(add(reference, &path, None)?);
+        }
+    }
+    setup.files = files;
+    Ok(store)
+}
+
 /// What the progress display shows, updated by the backend.
 struct Live {
     alive: usize,
@@ -175,6 +271,9 @@ fn shm_bytes() -> u64 {
 /// The worker processes of one run: the IO around [`Membership`].
 pub struct Workers {
     ep: Endpoint,
+    /// Workers on other hosts (Zenoh), when the run listens for them.
+    remote: Option<CoordinatorLink>,
+    remote_inbox: Vec<Received<ToCoordinator>>,
     m: Membership,
     /// Processes this coordinator started, by slot (`None`: exited).
     children: Vec<Option<Child>>,
@@ -193,6 +292,7 @@ impl Workers {
         heartbeat_timeout: Duration,
         verify: membership::Verify,
         live: Rc<RefCell<Live>>,
+        remote: Option<CoordinatorLink>,
     ) -> anyhow::Result<Self> {
         if spawn > MAX_WORKERS {
             anyhow::bail!("--workers: at most {MAX_WORKERS} workers per run");
@@ -203,6 +303,8 @@ impl Workers {
         let job_base = rand::random::<u64>();
         let mut w = Workers {
             ep,
+            remote,
+            remote_inbox: Vec::new(),
             m: Membership::new(setup, heartbeat_timeout, job_base, verify),
             children: Vec::new(),
             command,
@@ -234,7 +336,16 @@ impl Workers {
     }
 
     fn send(&mut self, to: u64, msg: &ToWorker) -> anyhow::Result<()> {
-        self.ep.send(to, self.m.session(), msg)
+        let session = self.m.session();
+        match (&mut self.remote, to) {
+            (Some(r), 0) => {
+                r.send(0, session, msg)?;
+                self.ep.send(0, session, msg)
+            }
+            // Membership records how each worker joined: replies go back that way.
+            (Some(r), _) if self.m.is_remote(to) => r.send(to, session, msg),
+            _ => self.ep.send(to, session, msg),
+        }
     }
 
     /// Carries out what the membership decided.
@@ -378,12 +489,21 @@ impl Backend for Workers {
             if let Err(e) = self.ep.receive::<ToCoordinator>(None, &mut inbox) {
                 tracing::warn!("run {}: {e:#}", self.run);
             }
-            for r in inbox.drain(..) {
+            let mut remote_inbox = std::mem::take(&mut self.remote_inbox);
+            if let Some(r) = self.remote.as_mut() {
+                r.receive(&mut remote_inbox);
+            }
+            for (r, remote) in inbox
+                .drain(..)
+                .map(|r| (r, false))
+                .chain(remote_inbox.drain(..).map(|r| (r, true)))
+            {
                 let input = match r.body {
                     Ok(msg) => Input::Message {
                         from: r.worker,
                         session: r.session,
                         msg,
+                        remote,
                     },
                     Err(e) => Input::Malformed {
                         from: r.worker,
@@ -393,6 +513,7 @@ impl Backend for Workers {
                 self.m.handle(now, input);
             }
             self.inbox = inbox;
+            self.remote_inbox = remote_inbox;
             self.apply();
             self.m.drain_events(out);
             self.update_live();

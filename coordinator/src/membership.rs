@@ -22,11 +22,13 @@ const MALFORMED_WARNINGS: u64 = 5;
 /// What happened, as the IO layer saw it.
 #[derive(Debug)]
 pub enum Input {
-    /// A decoded message whose header names worker `from` and `session`.
+    /// A decoded message whose header names worker `from` and `session`;
+    /// `remote`: it came over the network (Zenoh), not shared memory.
     Message {
         from: u64,
         session: u64,
         msg: ToCoordinator,
+        remote: bool,
     },
     /// A message that did not decode.
     Malformed { from: u64, why: String },
@@ -84,6 +86,11 @@ const LOST_GRACE: Duration = Duration::from_secs(1);
 
 struct Worker {
     pid: u32,
+    /// Joined over the network: its pid says nothing on this host, and its
+    /// messages must keep coming that way.
+    remote: bool,
+    /// Taken back after it was given up: its join is not counted again.
+    rejoined: bool,
     ready: bool,
     busy: Option<Job>,
     last_heard: Instant,
@@ -109,9 +116,9 @@ pub struct Membership {
     slots: Vec<Slot>,
     next_job: u64,
     stats: EngineStats,
-    departed: WorkerTotals,
-    /// The evaluator counters of workers that left.
-    departed_evaluators: WorkerStats,
+    /// The last counters of each worker that left, by id (cumulative per
+    /// worker process: a worker taken back resumes from them).
+    departed: BTreeMap<u64, WorkerStats>,
     round_trip_s: f64,
     overhead_s: f64,
     timed_jobs: u64,
@@ -121,6 +128,11 @@ pub struct Membership {
     fatal: Option<String>,
     /// Ctrl-C reached this process: no restarts.
     ending: bool,
+    /// Workers given up for a wrong answer: never taken back.
+    banned: std::collections::BTreeSet<u64>,
+    /// Jobs of workers given up (re-issued): an answer that comes after all
+    /// (a partition healed) is late, not malformed.
+    lost_jobs: std::collections::BTreeSet<u64>,
     actions: Vec<Action>,
     events: Vec<BackendEvent>,
 }
@@ -150,8 +162,7 @@ impl Membership {
             workers: BTreeMap::new(),
             slots: Vec::new(),
             next_job: job_base | 1,
-            departed: WorkerTotals::default(),
-            departed_evaluators: WorkerStats::default(),
+            departed: BTreeMap::new(),
             round_trip_s: 0.0,
             overhead_s: 0.0,
             timed_jobs: 0,
@@ -159,6 +170,8 @@ impl Membership {
             early_deaths: 0,
             fatal: None,
             ending: false,
+            banned: Default::default(),
+            lost_jobs: Default::default(),
             actions: Vec::new(),
             events: Vec::new(),
         }
@@ -198,6 +211,11 @@ impl Membership {
         self.workers.values().filter(|w| w.ready).count()
     }
 
+    /// Whether worker `id` joined over the network.
+    pub fn is_remote(&self, id: u64) -> bool {
+        self.workers.get(&id).is_some_and(|w| w.remote)
+    }
+
     pub fn in_flight(&self) -> usize {
         self.workers.values().filter(|w| w.busy.is_some()).count()
     }
@@ -210,12 +228,12 @@ impl Membership {
         self.fatal.as_deref()
     }
 
-    /// The pids of joined workers this coordinator did not start, for the
-    /// IO layer's liveness check.
+    /// The pids of joined workers on this host that this coordinator did
+    /// not start, for the IO layer's liveness check.
     pub fn foreign_workers(&self) -> Vec<(u64, u32)> {
         self.workers
             .iter()
-            .filter(|(_, w)| w.slot.is_none())
+            .filter(|(_, w)| w.slot.is_none() && !w.remote)
             .map(|(&id, w)| (id, w.pid))
             .collect()
     }
@@ -264,7 +282,12 @@ impl Membership {
 
     pub fn handle(&mut self, now: Instant, input: Input) {
         match input {
-            Input::Message { from, session, msg } => self.message(now, from, session, msg),
+            Input::Message {
+                from,
+                session,
+                msg,
+                remote,
+            } => self.message(now, from, session, msg, remote),
             Input::Malformed { from, why } => self.malformed(from, &why),
             Input::ChildExited { slot } => self.child_exited(slot),
             Input::ProcessGone { worker } => self.drop_worker(worker, "exited"),
@@ -301,13 +324,33 @@ impl Membership {
             .push(Action::Warn(format!("run {}: {what}", self.setup.run)));
     }
 
-    fn message(&mut self, now: Instant, from: u64, session: u64, msg: ToCoordinator) {
+    fn message(&mut self, now: Instant, from: u64, session: u64, msg: ToCoordinator, remote: bool) {
         // Only a hello may come before the worker knows the session.
         let hello = matches!(msg, ToCoordinator::Hello { .. });
         if session != self.setup.session && !(hello && session == 0) {
             return self.malformed(from, "not of this coordinator's session");
         }
+        if let Some(w) = self.workers.get(&from) {
+            if w.remote != remote {
+                return self.malformed(from, "came by another transport than its worker joined by");
+            }
+        }
         if !hello && !self.workers.contains_key(&from) {
+            // A worker given up while a partition cut it off is heard
+            // again: its heartbeat (it knows this session) takes it back,
+            // through a setup it answers at once. Its late outcomes answer
+            // jobs already re-issued and are dropped.
+            if matches!(msg, ToCoordinator::Heartbeat { .. }) && !self.banned.contains(&from) {
+                return self.rejoin(now, from, remote);
+            }
+            match msg {
+                ToCoordinator::Done { id, .. } if self.lost_jobs.contains(&id) => {
+                    self.stats.late_outcomes += 1;
+                    return;
+                }
+                ToCoordinator::Bye => return,
+                _ => {}
+            }
             return self.malformed(from, "from a worker that did not join this run");
         }
         if let Some(w) = self.workers.get_mut(&from) {
@@ -315,9 +358,14 @@ impl Membership {
         }
         match msg {
             ToCoordinator::Hello { pid } => {
-                let slot = self.slots.iter().position(|s| *s == Slot::Running { pid });
+                let slot = match remote {
+                    false => self.slots.iter().position(|s| *s == Slot::Running { pid }),
+                    true => None,
+                };
                 self.workers.entry(from).or_insert(Worker {
                     pid,
+                    remote,
+                    rejoined: false,
                     ready: false,
                     busy: None,
                     last_heard: now,
@@ -333,7 +381,10 @@ impl Membership {
                 let w = self.workers.get_mut(&from).expect("checked above");
                 if !w.ready {
                     w.ready = true;
-                    self.stats.workers_joined += 1;
+                    if !w.rejoined {
+                        self.stats.workers_joined += 1;
+                        self.stats.remote_workers_joined += w.remote as u64;
+                    }
                 }
             }
             ToCoordinator::Refused { reason } => self.refused(from, reason),
@@ -341,6 +392,29 @@ impl Membership {
             ToCoordinator::Heartbeat { job } => self.heartbeat(now, from, job),
             ToCoordinator::Bye => self.drop_worker(from, "left"),
         }
+    }
+
+    /// A worker heard again after it was given up: asked to be ready again.
+    fn rejoin(&mut self, now: Instant, from: u64, remote: bool) {
+        self.workers.insert(
+            from,
+            Worker {
+                pid: 0,
+                remote,
+                rejoined: true,
+                ready: false,
+                busy: None,
+                last_heard: now,
+                stats: self.departed.remove(&from).unwrap_or_default(),
+                slot: None,
+            },
+        );
+        self.stats.workers_rejoined += 1;
+        self.warn(format!("worker {from:016x} is heard again; taking it back"));
+        self.actions.push(Action::Send {
+            to: from,
+            msg: ToWorker::Setup(Box::new(self.setup.clone())),
+        });
     }
 
     /// A heartbeat saying the worker holds `held` (0: nothing). A job it
@@ -396,6 +470,10 @@ impl Membership {
         let w = self.workers.get_mut(&from).expect("checked above");
         // Only the answer to the job this worker holds counts.
         if w.busy.as_ref().is_none_or(|j| j.id != id) {
+            if self.lost_jobs.contains(&id) {
+                self.stats.late_outcomes += 1;
+                return;
+            }
             return self.malformed(from, "an outcome of a job it was not given");
         }
         let job = w.busy.take().expect("checked");
@@ -418,6 +496,7 @@ impl Membership {
                 ));
                 let w = self.workers.get_mut(&from).expect("present");
                 w.busy = Some(job);
+                self.banned.insert(from);
                 self.drop_worker(from, "answered a job wrongly");
             }
         }
@@ -460,10 +539,9 @@ impl Membership {
         let Some(w) = self.workers.remove(&id) else {
             return;
         };
-        add(&mut self.departed, &w.stats);
-        self.departed_evaluators.robot.add(&w.stats.robot);
-        self.departed_evaluators.stiffness.add(&w.stats.stiffness);
+        self.departed.insert(id, w.stats.clone());
         if let Some(job) = w.busy {
+            self.lost_jobs.insert(job.id);
             self.stats.jobs_reissued += 1;
             self.events.push(BackendEvent::Lost(job.task));
         }
@@ -485,11 +563,7 @@ impl Membership {
     pub fn finish(&mut self) -> EngineStats {
         let mut stats = self.stats.clone();
         stats.workers_alive = self.connected();
-        let mut sum = self.departed.clone();
-        for w in self.workers.values() {
-            add(&mut sum, &w.stats);
-        }
-        stats.workers = sum;
+        stats.workers = self.work();
         if self.timed_jobs > 0 {
             stats.mean_round_trip_us = 1e6 * self.round_trip_s / self.timed_jobs as f64;
             stats.mean_overhead_us = 1e6 * self.overhead_s / self.timed_jobs as f64;
@@ -499,18 +573,25 @@ impl Membership {
 
     /// The workers' summed per-kind seconds so far (for the progress line).
     pub fn work(&self) -> WorkerTotals {
-        let mut sum = self.departed.clone();
-        for w in self.workers.values() {
-            add(&mut sum, &w.stats);
+        let mut sum = WorkerTotals::default();
+        for s in self.all_stats() {
+            add(&mut sum, s);
         }
         sum
+    }
+
+    /// The last counters of every worker, gone or here.
+    fn all_stats(&self) -> impl Iterator<Item = &WorkerStats> {
+        self.departed
+            .values()
+            .chain(self.workers.values().map(|w| &w.stats))
     }
 
     /// The workers' counters, summed, in the evaluator's own types (for
     /// the plan report).
     pub fn summed_stats(&self) -> WorkerStats {
-        let mut sum = self.departed_evaluators.clone();
-        for s in self.workers.values().map(|w| &w.stats) {
+        let mut sum = WorkerStats::default();
+        for s in self.all_stats() {
             sum.robot.add(&s.robot);
             sum.stiffness.add(&s.stiffness);
         }
@@ -543,6 +624,7 @@ mod tests {
             seed: 0,
             transit_settings: TransitSettings::default(),
             coordinator_pid: 1,
+            files: Default::default(),
         }
     }
 
@@ -565,7 +647,15 @@ mod tests {
     }
 
     fn msg(m: &mut Membership, now: Instant, from: u64, session: u64, msg: ToCoordinator) {
-        m.handle(now, Input::Message { from, session, msg });
+        m.handle(
+            now,
+            Input::Message {
+                from,
+                session,
+                msg,
+                remote: false,
+            },
+        );
     }
 
     /// Worker `id` (started in `slot`, pid 1000 + id) joins.
@@ -790,5 +880,105 @@ mod tests {
             !actions.iter().any(|a| matches!(a, Action::Spawn { .. })),
             "{actions:?}"
         );
+    }
+
+    fn remote_msg(m: &mut Membership, now: Instant, from: u64, session: u64, msg: ToCoordinator) {
+        m.handle(
+            now,
+            Input::Message {
+                from,
+                session,
+                msg,
+                remote: true,
+            },
+        );
+    }
+
+    #[test]
+    fn a_remote_worker_is_watched_by_heartbeat_only_and_keeps_its_transport() {
+        let (mut m, now) = (membership(), Instant::now());
+        // Its pid names a process on another host: no slot, no pid check.
+        let _slot = m.add_slot(42);
+        remote_msg(&mut m, now, 7, 0, ToCoordinator::Hello { pid: 42 });
+        remote_msg(&mut m, now, 7, SESSION, ToCoordinator::Ready);
+        join(&mut m, now, 8, 43);
+        assert!(m.is_remote(7) && !m.is_remote(8));
+        assert_eq!(m.foreign_workers(), vec![(8, 43)]);
+        assert_eq!(m.finish().remote_workers_joined, 1);
+        // A message for a worker over the other transport is not its own.
+        let (to, id) = give(&mut m, now, &task(1));
+        assert_eq!(to, 7);
+        msg(&mut m, now, 7, SESSION, answer(id));
+        assert!(events(&mut m).is_empty());
+        assert_eq!(m.finish().malformed_messages, 1);
+        remote_msg(&mut m, now, 7, SESSION, answer(id));
+        assert_eq!(events(&mut m).len(), 1);
+    }
+
+    #[test]
+    fn a_worker_cut_off_and_heard_again_is_taken_back_and_its_late_answer_dropped() {
+        let (mut m, t0) = (membership(), Instant::now());
+        remote_msg(&mut m, t0, 7, 0, ToCoordinator::Hello { pid: 1 });
+        remote_msg(&mut m, t0, 7, SESSION, ToCoordinator::Ready);
+        let (_, id) = give(&mut m, t0, &task(1));
+        m.take_actions();
+        // A partition: silent past the timeout, given up, its job lost.
+        let later = t0 + HEARTBEAT + Duration::from_secs(1);
+        m.handle(later, Input::Tick);
+        assert!(matches!(events(&mut m).as_slice(), [BackendEvent::Lost(t)] if *t == task(1)));
+        assert_eq!(m.connected(), 0);
+        m.take_actions();
+        // The partition heals: its heartbeat brings the setup again…
+        remote_msg(
+            &mut m,
+            later,
+            7,
+            SESSION,
+            ToCoordinator::Heartbeat { job: id },
+        );
+        assert!(matches!(
+            m.take_actions().as_slice(),
+            [
+                Action::Warn(_),
+                Action::Send {
+                    to: 7,
+                    msg: ToWorker::Setup(_)
+                }
+            ]
+        ));
+        remote_msg(&mut m, later, 7, SESSION, ToCoordinator::Ready);
+        assert_eq!((m.connected(), m.idle()), (1, 1));
+        // …and the answer to the re-issued job, arriving now, is late.
+        remote_msg(&mut m, later, 7, SESSION, answer(id));
+        assert!(events(&mut m).is_empty());
+        let s = m.finish();
+        assert_eq!(
+            (
+                s.workers_lost,
+                s.workers_rejoined,
+                s.late_outcomes,
+                s.malformed_messages
+            ),
+            (1, 1, 1, 0)
+        );
+        // It is counted once however often it came back.
+        assert_eq!(s.workers_joined, 1);
+    }
+
+    #[test]
+    fn a_worker_given_up_for_a_wrong_answer_is_never_taken_back() {
+        let (mut m, now) = (membership(), Instant::now());
+        remote_msg(&mut m, now, 7, 0, ToCoordinator::Hello { pid: 1 });
+        remote_msg(&mut m, now, 7, SESSION, ToCoordinator::Ready);
+        let (_, id) = give(&mut m, now, &task(9));
+        remote_msg(&mut m, now, 7, SESSION, answer(id));
+        m.take_actions();
+        remote_msg(&mut m, now, 7, SESSION, ToCoordinator::Heartbeat { job: 0 });
+        assert!(m
+            .take_actions()
+            .iter()
+            .all(|a| !matches!(a, Action::Send { .. })));
+        assert_eq!(m.connected(), 0);
+        assert_eq!(m.finish().workers_rejoined, 0);
     }
 }

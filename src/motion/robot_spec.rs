@@ -61,6 +61,16 @@ impl RobotSpec {
     }
 
     pub fn collision_checker(&self, problem: &Problem) -> anyhow::Result<CollisionChecker> {
+        self.collision_checker_with(problem, self.load_robot()?)
+    }
+
+    /// The collision checker of this spec with `robot` loaded elsewhere
+    /// (a remote worker builds it from fetched files).
+    pub fn collision_checker_with(
+        &self,
+        problem: &Problem,
+        robot: Robot,
+    ) -> anyhow::Result<CollisionChecker> {
         if !(self.element_diameter_mm > 0.0 && self.element_diameter_mm.is_finite()) {
             anyhow::bail!(
                 "--element-diameter-mm: must be a positive number, got {}",
@@ -76,7 +86,7 @@ impl RobotSpec {
                 self.clearance_mm
             );
         }
-        let robot = Arc::new(self.load_robot()?);
+        let robot = Arc::new(robot);
         let bodies = ElementBodies::new(
             problem,
             ElementBodySettings {
@@ -93,9 +103,17 @@ impl RobotSpec {
     }
 
     pub fn extrusion_planner(&self, problem: &Problem) -> anyhow::Result<ExtrusionPlanner> {
+        self.extrusion_planner_with(problem, self.load_robot()?)
+    }
+
+    pub fn extrusion_planner_with(
+        &self,
+        problem: &Problem,
+        robot: Robot,
+    ) -> anyhow::Result<ExtrusionPlanner> {
         Ok(ExtrusionPlanner::new(
             problem,
-            self.collision_checker(problem)?,
+            self.collision_checker_with(problem, robot)?,
             ExtrusionSettings::default(),
         ))
     }

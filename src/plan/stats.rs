@@ -94,6 +94,17 @@ pub struct EngineStats {
     /// Workers lost: exited, killed, or silent past the heartbeat timeout.
     pub workers_lost: u64,
     pub workers_respawned: u64,
+    /// Workers given up and then taken back when they were heard again (a
+    /// network partition that healed).
+    #[serde(default)]
+    pub workers_rejoined: u64,
+    /// Workers that joined from another host (over Zenoh).
+    #[serde(default)]
+    pub remote_workers_joined: u64,
+    /// Outcomes of re-issued jobs that came after all (from a worker cut
+    /// off and heard again): dropped, not counted as malformed.
+    #[serde(default)]
+    pub late_outcomes: u64,
     /// Workers alive at the end.
     pub workers_alive: usize,
     pub jobs_sent: u64,

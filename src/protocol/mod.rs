@@ -20,7 +20,7 @@ use crate::search::{Direction, Job, Outcome, RobotEvaluatorStats, Task, TaskOutc
 use crate::search::{EvaluatorStats, Joints, PlanRequest};
 
 /// Bumped whenever a message changes shape; peers with another version refuse each other.
-pub const PROTOCOL_VERSION: u16 = 4;
+pub const PROTOCOL_VERSION: u16 = 5;
 
 /// Largest encoded message accepted, in bytes (a long transit path is
 /// ~100 KB; anything near this is corrupt).
@@ -53,6 +53,43 @@ pub struct Setup {
     pub transit_settings: TransitSettings,
     /// The coordinator's process id: a worker whose coordinator is gone exits.
     pub coordinator_pid: u32,
+    /// The files behind the problem and the robot, content-addressed, for
+    /// workers on other hosts (which do not share the coordinator's file
+    /// system): they fetch each by its SHA-256 and refuse a mismatch.
+    pub files: SetupFiles,
+}
+
+/// One file a worker on another host needs: how the run names it, its
+/// SHA-256 (hex) and its size.
+#[derive(Clone, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+pub struct FileRef {
+    /// For messages and, for meshes, the reference the URDF makes to it.
+    pub name: String,
+    pub sha256: String,
+    pub bytes: u64,
+}
+
+/// The files of a run, for remote workers.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct SetupFiles {
+    /// `None`: the embedded default structure.
+    pub problem: Option<FileRef>,
+    /// `None`: the embedded robot.
+    pub urdf: Option<FileRef>,
+    pub srdf: Option<FileRef>,
+    /// The collision meshes, named by the URDF's references to them.
+    pub meshes: Vec<FileRef>,
+}
+
+impl SetupFiles {
+    /// Every file, problem first.
+    pub fn all(&self) -> impl Iterator<Item = &FileRef> {
+        self.problem
+            .iter()
+            .chain(&self.urdf)
+            .chain(&self.srdf)
+            .chain(&self.meshes)
+    }
 }
 
 impl Setup {
@@ -78,6 +115,7 @@ impl Setup {
             seed: req.seed,
             transit_settings: req.transit_settings,
             coordinator_pid: std::process::id(),
+            files: SetupFiles::default(),
         })
     }
 }

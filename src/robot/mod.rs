@@ -179,6 +179,24 @@ pub fn urdf_sha256(urdf: Option<&Path>) -> std::io::Result<String> {
     }
 }
 
+/// The files a URDF robot loads besides the URDF itself: its SRDF (`srdf`
+/// when given, else found beside the URDF as [`Robot::from_urdf_file`]
+/// does) and its collision meshes, by the URDF's references to them.
+pub fn urdf_files(
+    urdf_path: &Path,
+    srdf_path: Option<&Path>,
+) -> Result<(Option<PathBuf>, Vec<(String, PathBuf)>), RobotError> {
+    let text = std::fs::read_to_string(urdf_path).map_err(|e| RobotError::Io {
+        file: urdf_path.to_path_buf(),
+        reason: e.to_string(),
+    })?;
+    let srdf = match srdf_path {
+        Some(p) => Some(p.to_path_buf()),
+        None => srdf::find_srdf(urdf_path, &text),
+    };
+    Ok((srdf, urdf::collision_mesh_files(&text, urdf_path)?))
+}
+
 impl Robot {
     /// The embedded default robot (K-DOPs enclosing the reference meshes).
     pub fn default_robot() -> Result<Robot, RobotError> {

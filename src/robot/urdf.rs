@@ -416,3 +416,34 @@ fn resolve_mesh(filename: &str, dir: &Path) -> Result<PathBuf, String> {
     }
     Ok(path)
 }
+
+/// The collision meshes a URDF file loads, each by the reference the URDF
+/// makes to it and the file it resolves to (see [`resolve_mesh`]), once
+/// each, in the order the URDF names them.
+pub(crate) fn collision_mesh_files(
+    text: &str,
+    file: &Path,
+) -> Result<Vec<(String, PathBuf)>, RobotError> {
+    let urdf = urdf_rs::read_from_string(text).map_err(|e| RobotError::Urdf {
+        file: file.to_path_buf(),
+        reason: e.to_string(),
+    })?;
+    let dir = file.parent().unwrap_or(Path::new(""));
+    let mut out: Vec<(String, PathBuf)> = Vec::new();
+    for link in &urdf.links {
+        for c in &link.collision {
+            if let urdf_rs::Geometry::Mesh { filename, .. } = &c.geometry {
+                if out.iter().any(|(n, _)| n == filename) {
+                    continue;
+                }
+                let path = resolve_mesh(filename, dir).map_err(|reason| RobotError::Mesh {
+                    file: file.to_path_buf(),
+                    mesh: filename.clone(),
+                    reason,
+                })?;
+                out.push((filename.clone(), path));
+            }
+        }
+    }
+    Ok(out)
+}

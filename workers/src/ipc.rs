@@ -218,17 +218,7 @@ impl Endpoint {
     ) -> anyhow::Result<()> {
         let mut buf = std::mem::take(&mut self.buf);
         protocol::encode(message, &mut buf);
-        let r = self.send_raw(
-            MessageHeader {
-                magic: MAGIC,
-                version: PROTOCOL_VERSION,
-                reserved: 0,
-                session,
-                worker,
-                payload_len: buf.len() as u64,
-            },
-            &buf,
-        );
+        let r = self.send_raw(MessageHeader::new(session, worker, buf.len()), &buf);
         self.buf = buf;
         r
     }
@@ -266,26 +256,7 @@ impl Endpoint {
                     continue;
                 }
             }
-            let payload = sample.payload();
-            let body = if h.magic != MAGIC {
-                Err(DecodeError::Malformed(format!(
-                    "header magic {:#x}",
-                    h.magic
-                )))
-            } else if h.version != PROTOCOL_VERSION {
-                Err(DecodeError::Malformed(format!(
-                    "protocol version {} (this is {PROTOCOL_VERSION})",
-                    h.version
-                )))
-            } else if h.payload_len != payload.len() as u64 {
-                Err(DecodeError::Malformed(format!(
-                    "header says {} bytes, payload has {}",
-                    h.payload_len,
-                    payload.len()
-                )))
-            } else {
-                protocol::decode(payload)
-            };
+            let body = open_message(&h, sample.payload());
             out.push(Received {
                 worker: h.worker,
                 session: h.session,
@@ -312,6 +283,114 @@ impl Endpoint {
     /// run (a SIGKILLed worker), so that their slots can be reused.
     pub fn cleanup_dead_nodes(&self) {
         let _ = self.node.try_cleanup_dead_nodes();
+    }
+}
+
+/// Checks a received header against its payload and decodes the payload:
+/// the same rules for every transport.
+pub fn open_message<T: DeserializeOwned>(
+    h: &MessageHeader,
+    payload: &[u8],
+) -> Result<T, DecodeError> {
+    if h.magic != MAGIC {
+        Err(DecodeError::Malformed(format!(
+            "header magic {:#x}",
+            h.magic
+        )))
+    } else if h.version != PROTOCOL_VERSION {
+        Err(DecodeError::Malformed(format!(
+            "protocol version {} (this is {PROTOCOL_VERSION})",
+            h.version
+        )))
+    } else if h.payload_len != payload.len() as u64 {
+        Err(DecodeError::Malformed(format!(
+            "header says {} bytes, payload has {}",
+            h.payload_len,
+            payload.len()
+        )))
+    } else {
+        protocol::decode(payload)
+    }
+}
+
+impl MessageHeader {
+    /// The header of a message of ours.
+    pub fn new(session: u64, worker: u64, payload_len: usize) -> Self {
+        MessageHeader {
+            magic: MAGIC,
+            version: PROTOCOL_VERSION,
+            reserved: 0,
+            session,
+            worker,
+            payload_len: payload_len as u64,
+        }
+    }
+
+    /// Bytes of [`Self::to_bytes`].
+    pub const ENCODED_LEN: usize = 28;
+
+    /// Little-endian, fixed layout: for transports that carry bytes only.
+    pub fn to_bytes(&self) -> [u8; Self::ENCODED_LEN] {
+        let mut b = [0u8; Self::ENCODED_LEN];
+        b[0..4].copy_from_slice(&self.magic.to_le_bytes());
+        b[4..6].copy_from_slice(&self.version.to_le_bytes());
+        b[6..8].copy_from_slice(&self.reserved.to_le_bytes());
+        b[8..16].copy_from_slice(&self.session.to_le_bytes());
+        b[16..24].copy_from_slice(&self.worker.to_le_bytes());
+        b[24..28].copy_from_slice(&(self.payload_len as u32).to_le_bytes());
+        b
+    }
+
+    /// The header at the front of `bytes` and the rest; `None` when too short.
+    pub fn split(bytes: &[u8]) -> Option<(MessageHeader, &[u8])> {
+        if bytes.len() < Self::ENCODED_LEN {
+            return None;
+        }
+        let u64_at = |i: usize| u64::from_le_bytes(bytes[i..i + 8].try_into().expect("8 bytes"));
+        let h = MessageHeader {
+            magic: u32::from_le_bytes(bytes[0..4].try_into().expect("4 bytes")),
+            version: u16::from_le_bytes(bytes[4..6].try_into().expect("2 bytes")),
+            reserved: u16::from_le_bytes(bytes[6..8].try_into().expect("2 bytes")),
+            session: u64_at(8),
+            worker: u64_at(16),
+            payload_len: u32::from_le_bytes(bytes[24..28].try_into().expect("4 bytes")) as u64,
+        };
+        Some((h, &bytes[Self::ENCODED_LEN..]))
+    }
+}
+
+/// Wakes run `run`'s coordinator from another thread (one whose messages
+/// arrive by another transport): an iceoryx2 notifier of its own node.
+pub struct Waker {
+    _node: Node<ipc::Service>,
+    notifier: Notifier<ipc::Service>,
+}
+
+impl Waker {
+    pub fn open(run: &str) -> anyhow::Result<Self> {
+        quiet_logs();
+        let node = NodeBuilder::new()
+            .create::<ipc::Service>()
+            .map_err(|e| anyhow::anyhow!("iceoryx2 node: {e:?}"))?;
+        let notifier = node
+            .service_builder(&service_name(run, "wake-coordinator")?)
+            .event()
+            .max_notifiers(2 * MAX_WORKERS + 8)
+            .max_listeners(MAX_WORKERS + 8)
+            .max_nodes(2 * MAX_WORKERS + 16)
+            .open_or_create()
+            .map_err(|e| anyhow::anyhow!("event wake-coordinator of run {run}: {e:?}"))?
+            .notifier_builder()
+            .create()
+            .map_err(|e| anyhow::anyhow!("notifier: {e:?}"))?;
+        Ok(Waker {
+            _node: node,
+            notifier,
+        })
+    }
+
+    pub fn wake(&self) {
+        let _ = self.notifier.notify();
     }
 }
 

@@ -1,21 +1,27 @@
 //! The worker side of the coordinator/worker engine: a process that joins a
 //! run, loads the announced problem and robot once (checked by hash), builds
 //! its evaluator once, and then evaluates jobs until the run ends. Jobs and
-//! outcomes travel over iceoryx2 shared memory ([`ipc`]).
+//! outcomes travel over iceoryx2 shared memory ([`ipc`]) on the
+//! coordinator's host, or over Zenoh ([`remote`]) from another one.
 
 pub mod ipc;
+pub mod remote;
 
 use std::process::ExitCode;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
-use filament::problem::load_problem;
-use filament::protocol::{validate_task, Bounds, Setup, ToCoordinator, ToWorker, WorkerStats};
+use filament::problem::{load_problem, read_problem_str, Problem};
+use filament::protocol::{
+    validate_task, Bounds, FileRef, Setup, ToCoordinator, ToWorker, WorkerStats,
+};
+use filament::robot::{MeshSource, Robot, DEFAULT_TCP_LINK};
 use filament::search::{plan_evaluator, Evaluator, RobotEvaluator};
 use filament::stiffness::StiffnessModel;
 
-use ipc::{process_alive, Endpoint, Side};
+use ipc::{process_alive, Endpoint, Received, Side, Terminate};
+use remote::{ConnectOptions, WorkerLink, WorkerSender};
 
 /// How often a worker says it is alive.
 pub const HEARTBEAT_INTERVAL: Duration = Duration::from_millis(250);
@@ -26,6 +32,8 @@ pub struct WorkerOptions {
     pub run: String,
     /// Give up if no coordinator answers within this time.
     pub join_timeout: Duration,
+    /// Join a coordinator on another host over Zenoh (else: iceoryx2, this host).
+    pub remote: Option<ConnectOptions>,
 }
 
 /// The evaluator a worker builds from a [`Setup`], and what it needs to
@@ -87,6 +95,151 @@ pub fn load_setup(setup: &Setup) -> anyhow::Result<LoadedSetup> {
     })
 }
 
+/// Loads the problem and robot of `setup` from files fetched by hash (a
+/// worker on another host): `fetch` returns a file's bytes, already checked
+/// against its SHA-256.
+pub fn load_remote_setup(
+    setup: &Setup,
+    fetch: &dyn Fn(&FileRef) -> anyhow::Result<Vec<u8>>,
+) -> anyhow::Result<LoadedSetup> {
+    let files = &setup.files;
+    let text = |f: &FileRef| -> anyhow::Result<String> {
+        String::from_utf8(fetch(f)?).map_err(|_| anyhow::anyhow!("{}: not UTF-8 text", f.name))
+    };
+    let problem: Problem = match &files.problem {
+        Some(f) => {
+            if f.sha256 != setup.problem.sha256 {
+                anyhow::bail!(
+                    "{}: the setup names two different hashes for the problem",
+                    f.name
+                );
+            }
+            read_problem_str(&text(f)?, std::path::Path::new(&f.name))?
+        }
+        None => {
+            let loaded = load_problem(None)?;
+            if loaded.reference.sha256 != setup.problem.sha256 {
+                anyhow::bail!(
+                    "the embedded default structure differs from the coordinator's (another filament version?)"
+                );
+            }
+            loaded.problem
+        }
+    };
+    let robot = match &files.urdf {
+        Some(urdf) => {
+            let urdf_text = text(urdf)?;
+            if Some(&urdf.sha256) != setup.robot_sha256.as_ref() {
+                anyhow::bail!(
+                    "{}: the setup names two different hashes for the URDF",
+                    urdf.name
+                );
+            }
+            let srdf = files
+                .srdf
+                .as_ref()
+                .map(|f| text(f).map(|t| (t, f.name.clone())))
+                .transpose()?;
+            let meshes = files
+                .meshes
+                .iter()
+                .map(|f| fetch(f).map(|b| (f.name.clone(), b)))
+                .collect::<anyhow::Result<Vec<_>>>()?;
+            let named: Vec<(&str, &[u8])> = meshes
+                .iter()
+                .map(|(n, b)| (n.as_str(), b.as_slice()))
+                .collect();
+            Robot::from_urdf_parts(
+                &urdf_text,
+                std::path::Path::new(&urdf.name),
+                MeshSource::Embedded(&named),
+                srdf.as_ref()
+                    .map(|(t, n)| (t.as_str(), std::path::Path::new(n.as_str()))),
+                DEFAULT_TCP_LINK,
+            )?
+        }
+        None => {
+            let here = filament::robot::urdf_sha256(None)?;
+            if setup.robot_sha256.as_ref().is_some_and(|s| *s != here) {
+                anyhow::bail!("the setup names a URDF robot but sends no URDF");
+            }
+            Robot::default_robot()?
+        }
+    };
+    let planner = setup.robot.extrusion_planner_with(&problem, robot)?;
+    let evaluator = plan_evaluator(
+        &problem,
+        Arc::new(StiffnessModel::new(&problem)),
+        &planner,
+        setup.tolerance_m,
+        setup.transit_settings,
+        setup.seed,
+    );
+    Ok(LoadedSetup {
+        setup: setup.clone(),
+        evaluator,
+        bounds: Bounds {
+            elements: problem.elements.len(),
+            nodes: problem.nodes.len(),
+        },
+    })
+}
+
+/// A worker's connection to its run: iceoryx2 on the coordinator's host,
+/// Zenoh from another.
+enum Link {
+    Local(Endpoint),
+    Remote(Box<WorkerLink>),
+}
+
+impl Link {
+    fn send(&mut self, id: u64, session: u64, msg: &ToCoordinator) -> anyhow::Result<()> {
+        match self {
+            Link::Local(ep) => ep.send(id, session, msg),
+            Link::Remote(r) => r.send(id, session, msg),
+        }
+    }
+
+    fn wait(&mut self, timeout: Duration) -> Result<(), Terminate> {
+        match self {
+            Link::Local(ep) => ep.wait(timeout),
+            Link::Remote(r) => r.wait(timeout),
+        }
+    }
+
+    fn receive(&mut self, me: u64, out: &mut Vec<Received<ToWorker>>) -> anyhow::Result<()> {
+        match self {
+            Link::Local(ep) => ep.receive(Some(me), out),
+            Link::Remote(r) => {
+                r.receive(out);
+                Ok(())
+            }
+        }
+    }
+
+    fn coordinator_alive(&self, setup: &Setup) -> bool {
+        match self {
+            Link::Local(_) => process_alive(setup.coordinator_pid),
+            Link::Remote(r) => r.coordinator_alive(),
+        }
+    }
+
+    fn load(&self, setup: &Setup) -> anyhow::Result<LoadedSetup> {
+        match self {
+            Link::Local(_) => load_setup(setup),
+            Link::Remote(r) => load_remote_setup(setup, &|f| r.fetch(f)),
+        }
+    }
+}
+
+/// The heartbeat thread's sender.
+enum Heartbeat {
+    /// Opens its own iceoryx2 endpoint in the thread (ports stay in the
+    /// thread that made them).
+    Local(String),
+    Remote(WorkerSender),
+}
+
 fn worker_id() -> u64 {
     let nanos = std::time::SystemTime::now()
         .duration_since(std::time::UNIX_EPOCH)
@@ -114,7 +267,14 @@ const DIE_AFTER_ENV: &str = "FILAMENT_TEST_WORKER_DIE_AFTER";
 /// coordinator's death.
 pub fn run_worker(opts: &WorkerOptions) -> anyhow::Result<ExitCode> {
     let id = worker_id();
-    let mut ep = Endpoint::open(&opts.run, Side::Worker)?;
+    let mut link = match &opts.remote {
+        None => Link::Local(Endpoint::open(&opts.run, Side::Worker)?),
+        Some(c) => Link::Remote(Box::new(WorkerLink::connect(&opts.run, id, c)?)),
+    };
+    let beat = match &link {
+        Link::Local(_) => Heartbeat::Local(opts.run.clone()),
+        Link::Remote(r) => Heartbeat::Remote(r.sender()),
+    };
     let log = |msg: &str| tracing::info!("worker {id:016x} (run {}): {msg}", opts.run);
     let die_after: Option<u64> = std::env::var(DIE_AFTER_ENV)
         .ok()
@@ -132,19 +292,35 @@ pub fn run_worker(opts: &WorkerOptions) -> anyhow::Result<ExitCode> {
     // The job being evaluated (0: none), told in every heartbeat.
     let holding = Arc::new(AtomicU64::new(0));
     let heartbeat = {
-        let (stop, session, run) = (stop.clone(), session.clone(), opts.run.clone());
+        let (stop, session) = (stop.clone(), session.clone());
         let holding = holding.clone();
         std::thread::spawn(move || -> anyhow::Result<()> {
-            let mut hb = Endpoint::open(&run, Side::Worker)?;
+            let mut local = match &beat {
+                Heartbeat::Local(run) => Some(Endpoint::open(run, Side::Worker)?),
+                Heartbeat::Remote(_) => None,
+            };
+            let mut remote = match beat {
+                Heartbeat::Remote(s) => Some(s),
+                Heartbeat::Local(_) => None,
+            };
             let mut sink = Vec::new();
             while !stop.load(Ordering::Relaxed) {
-                // This endpoint only publishes: drop what reaches it.
-                hb.receive::<ToWorker>(Some(u64::MAX), &mut sink)?;
-                sink.clear();
                 let s = session.load(Ordering::Relaxed);
-                if s != 0 {
-                    let job = holding.load(Ordering::Relaxed);
-                    hb.send(id, s, &ToCoordinator::Heartbeat { job })?;
+                let beat = ToCoordinator::Heartbeat {
+                    job: holding.load(Ordering::Relaxed),
+                };
+                if let Some(hb) = local.as_mut() {
+                    // This endpoint only publishes: drop what reaches it.
+                    hb.receive::<ToWorker>(Some(u64::MAX), &mut sink)?;
+                    sink.clear();
+                    if s != 0 {
+                        hb.send(id, s, &beat)?;
+                    }
+                }
+                if let (Some(hb), true) = (remote.as_mut(), s != 0) {
+                    // A link that is down (a partition) is not fatal: the
+                    // beats resume when it heals.
+                    let _ = hb.send(id, s, &beat);
                 }
                 std::thread::sleep(HEARTBEAT_INTERVAL);
             }
@@ -152,15 +328,15 @@ pub fn run_worker(opts: &WorkerOptions) -> anyhow::Result<ExitCode> {
         })
     };
 
-    let result = serve(&mut ep, id, &session, &holding, opts, &log, die_after);
+    let result = serve(&mut link, id, &session, &holding, opts, &log, die_after);
     stop.store(true, Ordering::Relaxed);
     let _ = heartbeat.join();
-    let _ = ep.send(id, session.load(Ordering::Relaxed), &ToCoordinator::Bye);
+    let _ = link.send(id, session.load(Ordering::Relaxed), &ToCoordinator::Bye);
     result
 }
 
 fn serve(
-    ep: &mut Endpoint,
+    ep: &mut Link,
     id: u64,
     session: &AtomicU64,
     holding: &AtomicU64,
@@ -202,13 +378,13 @@ fn serve(
         if last_liveness.elapsed() >= Duration::from_secs(1) {
             last_liveness = Instant::now();
             if let Some(l) = &loaded {
-                if !process_alive(l.setup.coordinator_pid) {
+                if !ep.coordinator_alive(&l.setup) {
                     log("the coordinator is gone; leaving");
                     return Ok(ExitCode::SUCCESS);
                 }
             }
         }
-        ep.receive::<ToWorker>(Some(id), &mut inbox)?;
+        ep.receive(id, &mut inbox)?;
         for received in inbox.drain(..) {
             // Once it serves a coordinator, a worker hears nobody else
             // (another start under the same run name, a forger).
@@ -230,17 +406,22 @@ fn serve(
                 ToWorker::Setup(setup) => {
                     // Only a setup addressed to this worker, in the session
                     // its header names, starts the service.
-                    if loaded.is_some()
-                        || received.worker != id
-                        || received.session != setup.session
-                    {
+                    if received.worker != id || received.session != setup.session {
+                        continue;
+                    }
+                    if let Some(l) = &loaded {
+                        // The coordinator gave this worker up (a partition,
+                        // a stall) and takes it back: it is ready as before.
+                        if l.setup.session == setup.session {
+                            ep.send(id, setup.session, &ToCoordinator::Ready)?;
+                        }
                         continue;
                     }
                     // Heartbeats go out from now on: loading a large
                     // problem or mesh robot may take longer than the
                     // coordinator's heartbeat timeout.
                     session.store(setup.session, Ordering::Relaxed);
-                    match load_setup(&setup) {
+                    match ep.load(&setup) {
                         Ok(l) => {
                             loaded = Some(l);
                             ep.send(id, setup.session, &ToCoordinator::Ready)?;
@@ -283,7 +464,7 @@ fn serve(
                     // the next job at once, and while this one ran the
                     // queue filled with jobs for other workers; one that
                     // finds it full is dropped.
-                    ep.receive::<ToWorker>(Some(id), &mut pending)?;
+                    ep.receive(id, &mut pending)?;
                     ep.send(
                         id,
                         l.setup.session,

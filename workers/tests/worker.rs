@@ -19,6 +19,7 @@ fn setup(problem: &str, sha256: &str) -> Setup {
         seed: 0,
         transit_settings: TransitSettings::default(),
         coordinator_pid: std::process::id(),
+        files: Default::default(),
     }
 }
 

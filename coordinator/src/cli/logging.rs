@@ -12,7 +12,15 @@ pub fn init(verbose: u8, info: bool) {
         (1, _) => "debug",
         _ => "trace",
     };
-    let filter = EnvFilter::try_from_default_env().unwrap_or_else(|_| EnvFilter::new(default));
+    // Zenoh's own log lines (session ids, refused links) are its business:
+    // filament says what failed in its own words; -v or RUST_LOG show them.
+    let zenoh = if verbose == 0 {
+        ",zenoh=off,zenoh_transport=off,zenoh_link_tcp=off"
+    } else {
+        ""
+    };
+    let filter = EnvFilter::try_from_default_env()
+        .unwrap_or_else(|_| EnvFilter::new(format!("{default}{zenoh}")));
     let _ = tracing_subscriber::fmt()
         .with_env_filter(filter)
         .with_writer(std::io::stderr)

@@ -51,6 +51,25 @@ pub struct PlanArgs {
     /// A worker silent for this many seconds is given up (its jobs re-issued).
     #[arg(long, default_value_t = 5.0, value_parser = super::positive)]
     pub heartbeat_timeout: f64,
+    /// Also let workers on other hosts join, over Zenoh, on this endpoint
+    /// (`tcp/ADDR:PORT`, e.g. tcp/0.0.0.0:7447): `filament worker --connect
+    /// tcp/THIS_HOST:PORT --run NAME --secret-file FILE`. Local workers keep
+    /// using shared memory; one run can mix both.
+    #[arg(long, value_name = "ENDPOINT")]
+    pub listen: Option<String>,
+    /// The run's secret for remote workers (first line of the file, at
+    /// least 16 characters); default: a new one, printed once.
+    #[arg(long, requires = "listen")]
+    pub secret_file: Option<PathBuf>,
+    /// Start searching only once this many workers (local and remote) are
+    /// ready, so that a benchmark's clock starts with all of them (waits at
+    /// most --timeout).
+    #[arg(long, default_value_t = 0)]
+    pub wait_for_workers: usize,
+    /// Let Zenoh's multicast scouting find and announce peers (off by
+    /// default: only the explicit endpoint is used).
+    #[arg(long, requires = "listen")]
+    pub scouting: bool,
     /// Record every consumed outcome here, so `--resume` can continue the
     /// run (default with --workers: the plan file's name with `.checkpoint`;
     /// removed when the plan completes).
@@ -120,12 +139,12 @@ struct Prepared {
 /// `plan` (threads or `--workers N`) and `coordinator` (workers join by hand).
 pub fn run(a: PlanArgs, coordinator: bool) -> anyhow::Result<ExitCode> {
     check_args(&a, coordinator)?;
-    let distributed = coordinator || a.workers.is_some();
+    let distributed = coordinator || a.workers.is_some() || a.listen.is_some();
     let mut a = a;
     if distributed && a.run.is_none() {
         a.run = Some(unique_run_name());
     }
-    if distributed && a.workers.unwrap_or(0) == 0 {
+    if distributed && a.workers.unwrap_or(0) == 0 && a.listen.is_none() {
         let run = a.run.as_deref().unwrap_or_default();
         eprintln!(
             "waiting for workers: start them with `filament worker --run {run}` (in other terminals, any time){}",
@@ -271,6 +290,37 @@ fn execute(
     let setup = Setup::new(&run, session, &p.loaded.reference, a.robot.spec(), &p.req)?;
     let program = std::env::current_exe()
         .map_err(|e| anyhow::anyhow!("cannot locate the running executable: {e}"))?;
+    let listen = match &a.listen {
+        None => None,
+        Some(endpoint) => {
+            filament_worker::remote::check_endpoint(endpoint, "--listen")?;
+            let (secret, how) = match &a.secret_file {
+                Some(f) => (
+                    filament_worker::remote::read_secret(f)?,
+                    format!("--secret-file {}", f.display()),
+                ),
+                None => {
+                    let s = filament_worker::remote::generate_secret();
+                    eprintln!("the run's secret (shown once; give it to remote workers in a file or FILAMENT_SECRET): {s}");
+                    (s, "--secret-file FILE".to_string())
+                }
+            };
+            eprintln!(
+                "remote workers: filament worker --connect {} --run {run} {how}{}",
+                endpoint.replace("0.0.0.0", "THIS_HOST"),
+                if a.workers.unwrap_or(0) == 0 && a.timeout.is_none() {
+                    " (there is no --timeout, so this waits until they come or Ctrl-C)"
+                } else {
+                    ""
+                }
+            );
+            Some(filament_worker::remote::ListenOptions {
+                endpoint: endpoint.clone(),
+                secret,
+                scouting: a.scouting,
+            })
+        }
+    };
     let (result, stats) = plan_on_workers(WorkerRun {
         problem: &p.loaded.problem,
         planner: &p.planner,
@@ -282,6 +332,9 @@ fn execute(
             args: vec!["worker".into()],
         },
         heartbeat_timeout: Duration::from_secs_f64(a.heartbeat_timeout),
+        listen,
+        wait_for_workers: a.wait_for_workers,
+        wait_limit: a.timeout.map(Duration::from_secs_f64),
         journal,
         replay,
         progress: &mut |s, e| progress.update(s, Some(e)),

@@ -1,0 +1,633 @@
+//! The Zenoh transport, for workers on other hosts. The coordinator is a
+//! Zenoh peer listening on an explicit endpoint (`tcp/ADDR:PORT`); each
+//! remote worker is a Zenoh client connecting to it. Multicast scouting and
+//! gossip are off unless asked for, so nothing is discovered or routed
+//! beyond that one link. Per run NAME:
+//!
+//! - `filament/NAME/to-worker/ID` (hex) and `filament/NAME/to-worker/all`:
+//!   coordinator → worker, the same [`MessageHeader`] + bincode payload as
+//!   over iceoryx2, in one buffer ([`MessageHeader::to_bytes`]);
+//! - `filament/NAME/to-coordinator`: worker → coordinator;
+//! - `filament/NAME/file/SHA256`: a queryable that serves the run's files
+//!   (problem, URDF, SRDF, meshes) by content hash;
+//! - `filament/NAME/coordinator`: a liveliness token, so that a worker
+//!   notices its coordinator is gone.
+//!
+//! Who may connect is Zenoh's own user/password authentication (an HMAC
+//! challenge on every new link): the coordinator accepts the one user
+//! `filament` with the run's secret; a peer without it cannot open a
+//! session, so it can neither receive jobs nor publish outcomes.
+
+use std::collections::HashMap;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::mpsc;
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+use serde::de::DeserializeOwned;
+use zenoh::qos::CongestionControl;
+use zenoh::sample::SampleKind;
+use zenoh::Wait;
+
+use filament::protocol::{self, FileRef, ToCoordinator, ToWorker, MAX_MESSAGE_BYTES};
+
+use crate::ipc::{open_message, MessageHeader, Received, Terminate, Waker};
+
+/// The user name every worker authenticates as; the secret is the password.
+const USER: &str = "filament";
+
+/// How long a worker waits for a file it asked the coordinator for.
+const FILE_TIMEOUT: Duration = Duration::from_secs(60);
+
+/// A worker whose coordinator's liveliness token has been gone this long
+/// leaves (a short partition heals well within it, and the worker rejoins).
+pub const COORDINATOR_LOST_GRACE: Duration = Duration::from_secs(30);
+
+/// A Zenoh endpoint as the command line gives it: `tcp/HOST:PORT`.
+pub fn check_endpoint(endpoint: &str, flag: &str) -> anyhow::Result<()> {
+    let Some(addr) = endpoint.strip_prefix("tcp/") else {
+        anyhow::bail!(
+            "{flag} {endpoint}: expected tcp/HOST:PORT (e.g. tcp/192.168.1.10:7447); only TCP is built in"
+        );
+    };
+    let port_ok = addr
+        .rsplit_once(':')
+        .is_some_and(|(host, port)| !host.is_empty() && port.parse::<u16>().is_ok());
+    if !port_ok {
+        anyhow::bail!("{flag} {endpoint}: expected tcp/HOST:PORT with a port number");
+    }
+    Ok(())
+}
+
+/// Reads a run secret: the first line of `path`, at least 16 characters.
+pub fn read_secret(path: &Path) -> anyhow::Result<String> {
+    let text = std::fs::read_to_string(path)
+        .map_err(|e| anyhow::anyhow!("{}: cannot read the secret: {e}", path.display()))?;
+    let secret = text.lines().next().unwrap_or("").trim().to_string();
+    if secret.len() < 16 || secret.contains(':') {
+        anyhow::bail!(
+            "{}: the secret must be one line of at least 16 characters without `:`",
+            path.display()
+        );
+    }
+    Ok(secret)
+}
+
+/// A new random secret: 32 bytes, hex.
+pub fn generate_secret() -> String {
+    let bytes: [u8; 32] = rand_bytes();
+    bytes.iter().map(|b| format!("{b:02x}")).collect()
+}
+
+fn rand_bytes() -> [u8; 32] {
+    // /dev/urandom: the secret must not come from a seeded generator.
+    let mut b = [0u8; 32];
+    if let Ok(mut f) = std::fs::File::open("/dev/urandom") {
+        use std::io::Read;
+        if f.read_exact(&mut b).is_ok() {
+            return b;
+        }
+    }
+    // No /dev/urandom: hash what differs between starts.
+    use sha2::{Digest, Sha256};
+    let mut h = Sha256::new();
+    h.update(std::process::id().to_le_bytes());
+    h.update(format!("{:?}", std::time::SystemTime::now()).as_bytes());
+    h.update(format!("{:?}", Instant::now()).as_bytes());
+    h.finalize().into()
+}
+
+fn key(run: &str, what: &str) -> String {
+    format!("filament/{run}/{what}")
+}
+
+fn worker_key(run: &str, worker: u64) -> String {
+    if worker == 0 {
+        key(run, "to-worker/all")
+    } else {
+        key(run, &format!("to-worker/{worker:016x}"))
+    }
+}
+
+fn zerr(what: &str, e: impl std::fmt::Display) -> anyhow::Error {
+    anyhow::anyhow!("{what}: {e}")
+}
+
+/// The Zenoh settings both ends share: explicit endpoints only, no
+/// multicast scouting (unless `scouting`), no gossip.
+fn base_config(mode: &str, scouting: bool) -> anyhow::Result<zenoh::Config> {
+    let mut c = zenoh::Config::default();
+    let set = |c: &mut zenoh::Config, k: &str, v: &str| {
+        c.insert_json5(k, v)
+            .map_err(|e| anyhow::anyhow!("zenoh setting {k} = {v}: {e}"))
+    };
+    set(&mut c, "mode", &format!("\"{mode}\""))?;
+    set(&mut c, "scouting/multicast/enabled", &scouting.to_string())?;
+    set(&mut c, "scouting/gossip/enabled", "false")?;
+    // Zenoh's own admin space and timestamps are not used.
+    set(&mut c, "adminspace/enabled", "false")?;
+    set(&mut c, "timestamping/enabled", "false")?;
+    Ok(c)
+}
+
+fn frame(session: u64, worker: u64, payload: &[u8]) -> Vec<u8> {
+    let mut out = Vec::with_capacity(MessageHeader::ENCODED_LEN + payload.len());
+    out.extend_from_slice(&MessageHeader::new(session, worker, payload.len()).to_bytes());
+    out.extend_from_slice(payload);
+    out
+}
+
+/// Opens a received buffer: the header, then the checks every transport applies.
+fn unframe<T: DeserializeOwned>(bytes: &[u8]) -> Received<T> {
+    if bytes.len() > MessageHeader::ENCODED_LEN + MAX_MESSAGE_BYTES {
+        return Received {
+            worker: 0,
+            session: 0,
+            body: Err(protocol::DecodeError::TooLarge(bytes.len())),
+        };
+    }
+    match MessageHeader::split(bytes) {
+        None => Received {
+            worker: 0,
+            session: 0,
+            body: Err(protocol::DecodeError::Malformed(format!(
+                "{} bytes, shorter than a header",
+                bytes.len()
+            ))),
+        },
+        Some((h, payload)) => Received {
+            worker: h.worker,
+            session: h.session,
+            body: open_message(&h, payload),
+        },
+    }
+}
+
+/// The coordinator's end: listens, serves the run's files, and hands what
+/// workers send to the coordinator's thread (waking it through iceoryx2,
+/// which it already waits on).
+pub struct CoordinatorLink {
+    session: zenoh::Session,
+    run: String,
+    inbox: mpsc::Receiver<Vec<u8>>,
+    forwarder: Option<std::thread::JoinHandle<()>>,
+    _token: zenoh::liveliness::LivelinessToken,
+    _files: zenoh::query::Queryable<()>,
+    buf: Vec<u8>,
+}
+
+/// What a coordinator listens on and who it lets in.
+pub struct ListenOptions {
+    pub endpoint: String,
+    pub secret: String,
+    pub scouting: bool,
+}
+
+impl CoordinatorLink {
+    /// Listens on `opts.endpoint` for run `run`; `files`: the run's files by
+    /// SHA-256, served to workers that ask.
+    pub fn listen(
+        run: &str,
+        opts: &ListenOptions,
+        files: HashMap<String, Arc<Vec<u8>>>,
+    ) -> anyhow::Result<Self> {
+        check_endpoint(&opts.endpoint, "--listen")?;
+        let mut c = base_config("peer", opts.scouting)?;
+        c.insert_json5("listen/endpoints", &format!("[\"{}\"]", opts.endpoint))
+            .map_err(|e| zerr("--listen", e))?;
+        // Zenoh reads the accepted credentials from a file: one written
+        // only for this process, removed once the session is open.
+        let dict_dir = tempfile_dir()?;
+        let dict = dict_dir.join("credentials");
+        {
+            let mut f = create_private(&dict)?;
+            writeln!(f, "{USER}:{}", opts.secret)
+                .map_err(|e| anyhow::anyhow!("{}: {e}", dict.display()))?;
+        }
+        let path_json = serde_json::to_string(&dict.display().to_string()).expect("a string");
+        c.insert_json5("transport/auth/usrpwd/dictionary_file", &path_json)
+            .map_err(|e| zerr("authentication", e))?;
+        let opened = zenoh::open(c).wait();
+        let _ = std::fs::remove_file(&dict);
+        let _ = std::fs::remove_dir(&dict_dir);
+        let session = opened.map_err(|e| {
+            anyhow::anyhow!(
+                "--listen {}: cannot listen: {e} (is the address this host's, and the port free?)",
+                opts.endpoint
+            )
+        })?;
+        let token = session
+            .liveliness()
+            .declare_token(key(run, "coordinator"))
+            .wait()
+            .map_err(|e| zerr("liveliness token", e))?;
+        let files = Arc::new(files);
+        let prefix = key(run, "file/");
+        let queryable = session
+            .declare_queryable(key(run, "file/*"))
+            .callback(move |query| {
+                let k = query.key_expr().as_str().to_string();
+                let sha = k.strip_prefix(&prefix).unwrap_or("");
+                let _ = match files.get(sha) {
+                    Some(bytes) => query
+                        .reply(query.key_expr().clone(), bytes.as_slice())
+                        .wait(),
+                    None => query.reply_err("no such file in this run").wait(),
+                };
+            })
+            .wait()
+            .map_err(|e| zerr("file queryable", e))?;
+        let subscriber = session
+            .declare_subscriber(key(run, "to-coordinator"))
+            .wait()
+            .map_err(|e| zerr("subscriber", e))?;
+        let (tx, rx) = mpsc::channel();
+        let waker_run = run.to_string();
+        let forwarder = std::thread::Builder::new()
+            .name("zenoh-inbox".into())
+            .spawn(move || {
+                let Ok(waker) = Waker::open(&waker_run) else {
+                    return;
+                };
+                while let Ok(sample) = subscriber.recv() {
+                    if tx.send(sample.payload().to_bytes().into_owned()).is_err() {
+                        break;
+                    }
+                    waker.wake();
+                }
+            })
+            .map_err(|e| anyhow::anyhow!("cannot start a thread: {e}"))?;
+        Ok(CoordinatorLink {
+            session,
+            run: run.to_string(),
+            inbox: rx,
+            forwarder: Some(forwarder),
+            _token: token,
+            _files: queryable,
+            buf: Vec::new(),
+        })
+    }
+
+    /// Sends `msg` to remote worker `to` (0: every remote worker).
+    pub fn send(&mut self, to: u64, session: u64, msg: &ToWorker) -> anyhow::Result<()> {
+        protocol::encode(msg, &mut self.buf);
+        let bytes = frame(session, to, &self.buf);
+        self.session
+            .put(worker_key(&self.run, to), bytes)
+            .congestion_control(CongestionControl::Block)
+            .express(true)
+            .wait()
+            .map_err(|e| zerr("zenoh put", e))
+    }
+
+    /// Every message that arrived, decoded or with why not.
+    pub fn receive(&mut self, out: &mut Vec<Received<ToCoordinator>>) {
+        while let Ok(bytes) = self.inbox.try_recv() {
+            out.push(unframe(&bytes));
+        }
+    }
+}
+
+impl Drop for CoordinatorLink {
+    fn drop(&mut self) {
+        let _ = self.session.close().wait();
+        if let Some(t) = self.forwarder.take() {
+            let _ = t.join();
+        }
+    }
+}
+
+fn tempfile_dir() -> anyhow::Result<PathBuf> {
+    let base = std::env::temp_dir();
+    for _ in 0..16 {
+        let name = format!("filament-{}-{:016x}", std::process::id(), rand_u64());
+        let p = base.join(name);
+        if std::fs::create_dir(&p).is_ok() {
+            #[cfg(unix)]
+            {
+                use std::os::unix::fs::PermissionsExt;
+                let _ = std::fs::set_permissions(&p, std::fs::Permissions::from_mode(0o700));
+            }
+            return Ok(p);
+        }
+    }
+    anyhow::bail!("cannot create a directory in {}", base.display())
+}
+
+fn rand_u64() -> u64 {
+    u64::from_le_bytes(rand_bytes()[..8].try_into().expect("8 bytes"))
+}
+
+fn create_private(path: &Path) -> anyhow::Result<std::fs::File> {
+    let mut o = std::fs::OpenOptions::new();
+    o.write(true).create_new(true);
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::OpenOptionsExt;
+        o.mode(0o600);
+    }
+    o.open(path)
+        .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))
+}
+
+/// Where a remote worker connects and how it proves it may.
+#[derive(Clone, Debug)]
+pub struct ConnectOptions {
+    pub endpoint: String,
+    pub secret: String,
+    pub scouting: bool,
+    /// Fetched files are kept here, by SHA-256 (checked again when read).
+    pub cache_dir: PathBuf,
+}
+
+/// A remote worker's end.
+pub struct WorkerLink {
+    session: zenoh::Session,
+    run: String,
+    subscriber:
+        zenoh::pubsub::Subscriber<zenoh::handlers::FifoChannelHandler<zenoh::sample::Sample>>,
+    broadcast:
+        zenoh::pubsub::Subscriber<zenoh::handlers::FifoChannelHandler<zenoh::sample::Sample>>,
+    pending: Vec<Vec<u8>>,
+    buf: Vec<u8>,
+    coordinator: CoordinatorWatch,
+    _watch: zenoh::pubsub::Subscriber<()>,
+    cache_dir: PathBuf,
+}
+
+/// Whether the coordinator's liveliness token is present, and since when not.
+#[derive(Clone)]
+struct CoordinatorWatch {
+    present: Arc<AtomicBool>,
+    /// Milliseconds since `epoch` when it went away (0: never seen, or present).
+    lost_ms: Arc<AtomicU64>,
+    epoch: Instant,
+}
+
+impl WorkerLink {
+    /// Connects to the coordinator at `opts.endpoint` for run `run`, as worker `id`.
+    pub fn connect(run: &str, id: u64, opts: &ConnectOptions) -> anyhow::Result<Self> {
+        check_endpoint(&opts.endpoint, "--connect")?;
+        let mut c = base_config("client", opts.scouting)?;
+        c.insert_json5("connect/endpoints", &format!("[\"{}\"]", opts.endpoint))
+            .map_err(|e| zerr("--connect", e))?;
+        let user = serde_json::to_string(USER).expect("a string");
+        let password = serde_json::to_string(&opts.secret).expect("a string");
+        c.insert_json5("transport/auth/usrpwd/user", &user)
+            .map_err(|e| zerr("authentication", e))?;
+        c.insert_json5("transport/auth/usrpwd/password", &password)
+            .map_err(|e| zerr("authentication", e))?;
+        let session = zenoh::open(c).wait().map_err(|e| {
+            let addr = opts.endpoint.trim_start_matches("tcp/");
+            if tcp_reachable(addr) {
+                anyhow::anyhow!(
+                    "--connect {}: the coordinator there refused this worker: the secret (--secret-file or FILAMENT_SECRET) is not the run's ({e})",
+                    opts.endpoint
+                )
+            } else {
+                anyhow::anyhow!(
+                    "--connect {}: nothing answers there: start the coordinator with --listen {} first, or check the address and port",
+                    opts.endpoint,
+                    opts.endpoint
+                )
+            }
+        })?;
+        let sub = |k: String| {
+            session
+                .declare_subscriber(k)
+                .wait()
+                .map_err(|e| zerr("subscriber", e))
+        };
+        let subscriber = sub(worker_key(run, id))?;
+        let broadcast = sub(worker_key(run, 0))?;
+        let watch = CoordinatorWatch {
+            present: Arc::new(AtomicBool::new(false)),
+            lost_ms: Arc::new(AtomicU64::new(0)),
+            epoch: Instant::now(),
+        };
+        let w = watch.clone();
+        let watcher = session
+            .liveliness()
+            .declare_subscriber(key(run, "coordinator"))
+            .history(true)
+            .callback(move |s| match s.kind() {
+                SampleKind::Put => {
+                    w.present.store(true, Ordering::Relaxed);
+                    w.lost_ms.store(0, Ordering::Relaxed);
+                }
+                SampleKind::Delete => {
+                    w.present.store(false, Ordering::Relaxed);
+                    w.lost_ms.store(w.now_ms().max(1), Ordering::Relaxed);
+                }
+            })
+            .wait()
+            .map_err(|e| zerr("liveliness", e))?;
+        Ok(WorkerLink {
+            session,
+            run: run.to_string(),
+            subscriber,
+            broadcast,
+            pending: Vec::new(),
+            buf: Vec::new(),
+            coordinator: watch,
+            _watch: watcher,
+            cache_dir: opts.cache_dir.clone(),
+        })
+    }
+
+    /// A second handle on the same session, for the heartbeat thread.
+    pub fn sender(&self) -> WorkerSender {
+        WorkerSender {
+            session: self.session.clone(),
+            key: key(&self.run, "to-coordinator"),
+            buf: Vec::new(),
+        }
+    }
+
+    pub fn send(&mut self, id: u64, session: u64, msg: &ToCoordinator) -> anyhow::Result<()> {
+        protocol::encode(msg, &mut self.buf);
+        let bytes = frame(session, id, &self.buf);
+        self.session
+            .put(key(&self.run, "to-coordinator"), bytes)
+            .congestion_control(CongestionControl::Block)
+            .express(true)
+            .wait()
+            .map_err(|e| zerr("zenoh put", e))
+    }
+
+    /// Sends arbitrary bytes to the coordinator (tests inject garbage).
+    pub fn send_raw(&mut self, bytes: Vec<u8>) -> anyhow::Result<()> {
+        self.session
+            .put(key(&self.run, "to-coordinator"), bytes)
+            .congestion_control(CongestionControl::Block)
+            .wait()
+            .map_err(|e| zerr("zenoh put", e))
+    }
+
+    fn drain(&mut self) {
+        for s in [&self.subscriber, &self.broadcast] {
+            while let Ok(Some(sample)) = s.try_recv() {
+                self.pending.push(sample.payload().to_bytes().into_owned());
+            }
+        }
+    }
+
+    /// Blocks until a message is waiting or `timeout` passes.
+    pub fn wait(&mut self, timeout: Duration) -> Result<(), Terminate> {
+        self.drain();
+        if self.pending.is_empty() {
+            // The addressed subscriber carries nearly everything; a
+            // broadcast (shutdown) is picked up at the next drain.
+            if let Ok(Some(sample)) = self
+                .subscriber
+                .recv_timeout(timeout.min(Duration::from_millis(100)))
+            {
+                self.pending.push(sample.payload().to_bytes().into_owned());
+            }
+            self.drain();
+        }
+        Ok(())
+    }
+
+    pub fn receive(&mut self, out: &mut Vec<Received<ToWorker>>) {
+        self.drain();
+        for bytes in self.pending.drain(..) {
+            out.push(unframe(&bytes));
+        }
+    }
+
+    /// False once the coordinator's token has been gone for
+    /// [`COORDINATOR_LOST_GRACE`].
+    pub fn coordinator_alive(&self) -> bool {
+        let lost = self.coordinator.lost_ms.load(Ordering::Relaxed);
+        lost == 0
+            || self.coordinator.present.load(Ordering::Relaxed)
+            || self.coordinator.now_ms().saturating_sub(lost)
+                < COORDINATOR_LOST_GRACE.as_millis() as u64
+    }
+
+    /// The bytes of `file`: from the cache when it holds them with the
+    /// right hash, else from the coordinator (then cached). `Err` when the
+    /// coordinator does not have it, or what came has another hash.
+    pub fn fetch(&self, file: &FileRef) -> anyhow::Result<Vec<u8>> {
+        fetch_file(&self.session, &self.run, &self.cache_dir, file)
+    }
+}
+
+impl CoordinatorWatch {
+    fn now_ms(&self) -> u64 {
+        self.epoch.elapsed().as_millis() as u64
+    }
+}
+
+/// A worker's second sender (heartbeats), on the same Zenoh session.
+pub struct WorkerSender {
+    session: zenoh::Session,
+    key: String,
+    buf: Vec<u8>,
+}
+
+impl WorkerSender {
+    pub fn send(&mut self, id: u64, session: u64, msg: &ToCoordinator) -> anyhow::Result<()> {
+        protocol::encode(msg, &mut self.buf);
+        let bytes = frame(session, id, &self.buf);
+        self.session
+            .put(&self.key, bytes)
+            .congestion_control(CongestionControl::Block)
+            .wait()
+            .map_err(|e| zerr("zenoh put", e))
+    }
+}
+
+/// Whether a TCP connection to `addr` (HOST:PORT) opens within a second.
+fn tcp_reachable(addr: &str) -> bool {
+    use std::net::ToSocketAddrs;
+    addr.to_socket_addrs().is_ok_and(|mut it| {
+        it.any(|a| std::net::TcpStream::connect_timeout(&a, Duration::from_secs(1)).is_ok())
+    })
+}
+
+fn valid_sha(s: &str) -> bool {
+    s.len() == 64
+        && s.bytes()
+            .all(|b| b.is_ascii_hexdigit() && !b.is_ascii_uppercase())
+}
+
+fn fetch_file(
+    session: &zenoh::Session,
+    run: &str,
+    cache_dir: &Path,
+    file: &FileRef,
+) -> anyhow::Result<Vec<u8>> {
+    if !valid_sha(&file.sha256) {
+        anyhow::bail!(
+            "{}: announced hash `{}` is not a SHA-256",
+            file.name,
+            file.sha256
+        );
+    }
+    let cached = cache_dir.join("files").join(&file.sha256);
+    if let Ok(bytes) = std::fs::read(&cached) {
+        if filament::problem::sha256_hex(&bytes) == file.sha256 {
+            return Ok(bytes);
+        }
+        // A damaged cache entry is fetched again, never used.
+        let _ = std::fs::remove_file(&cached);
+    }
+    let replies = session
+        .get(key(run, &format!("file/{}", file.sha256)))
+        .timeout(FILE_TIMEOUT)
+        .wait()
+        .map_err(|e| zerr(&format!("{}: cannot ask the coordinator", file.name), e))?;
+    let mut why = "no answer".to_string();
+    while let Ok(reply) = replies.recv() {
+        match reply.result() {
+            Ok(sample) => {
+                let bytes = sample.payload().to_bytes().into_owned();
+                let got = filament::problem::sha256_hex(&bytes);
+                if got != file.sha256 {
+                    anyhow::bail!(
+                        "{}: the coordinator sent content with SHA-256 {got}, not the announced {}",
+                        file.name,
+                        file.sha256
+                    );
+                }
+                store(cache_dir, &file.sha256, &bytes);
+                return Ok(bytes);
+            }
+            Err(e) => why = String::from_utf8_lossy(&e.payload().to_bytes()).into_owned(),
+        }
+    }
+    anyhow::bail!(
+        "{}: the coordinator did not send it within {} s ({why})",
+        file.name,
+        FILE_TIMEOUT.as_secs()
+    )
+}
+
+/// Caches `bytes` under their hash; a cache that cannot be written only
+/// costs a fetch next time.
+fn store(cache_dir: &Path, sha: &str, bytes: &[u8]) {
+    let dir = cache_dir.join("files");
+    if std::fs::create_dir_all(&dir).is_err() {
+        return;
+    }
+    let tmp = dir.join(format!(".{sha}.{}", std::process::id()));
+    if std::fs::write(&tmp, bytes).is_ok() {
+        let _ = std::fs::rename(&tmp, dir.join(sha));
+    }
+}
+
+/// The default cache: `$XDG_CACHE_HOME/filament`, else `~/.cache/filament`,
+/// else the temporary directory's `filament-cache`.
+pub fn default_cache_dir() -> PathBuf {
+    if let Some(x) = std::env::var_os("XDG_CACHE_HOME").filter(|v| !v.is_empty()) {
+        return PathBuf::from(x).join("filament");
+    }
+    if let Some(h) = std::env::var_os("HOME").filter(|v| !v.is_empty()) {
+        return PathBuf::from(h).join(".cache").join("filament");
+    }
+    std::env::temp_dir().join("filament-cache")
+}
