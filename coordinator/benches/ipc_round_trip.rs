@@ -128,7 +128,7 @@ fn zenoh_echo(run: &str, endpoint: &str) {
         scouting: false,
         cache_dir: std::env::temp_dir().join("filament-bench-cache"),
     };
-    let mut link = WorkerLink::connect(run, 1, &opts).unwrap();
+    let mut link = WorkerLink::connect(run, 1, &opts, Duration::from_secs(30)).unwrap();
     let reply = outcome();
     let mut inbox = Vec::new();
     let t0 = Instant::now();

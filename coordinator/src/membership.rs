@@ -84,6 +84,11 @@ struct Job {
 const LOST_AFTER_HEARTBEATS: u32 = 2;
 const LOST_GRACE: Duration = Duration::from_secs(1);
 
+/// Jobs in flight per remote worker: while it evaluates one, the next is
+/// already on its way, so a link's latency is hidden behind the work (a
+/// local worker, a few µs away, holds one).
+pub const REMOTE_IN_FLIGHT: usize = 2;
+
 struct Worker {
     pid: u32,
     /// Joined over the network: its pid says nothing on this host, and its
@@ -92,11 +97,30 @@ struct Worker {
     /// Taken back after it was given up: its join is not counted again.
     rejoined: bool,
     ready: bool,
-    busy: Option<Job>,
+    /// Jobs sent and not answered, oldest first (at most [`Worker::capacity`]).
+    busy: Vec<Job>,
     last_heard: Instant,
     stats: WorkerStats,
     /// The slot of the process this coordinator started, if it did.
     slot: Option<usize>,
+}
+
+impl Worker {
+    fn capacity(&self) -> usize {
+        if self.remote {
+            REMOTE_IN_FLIGHT
+        } else {
+            1
+        }
+    }
+
+    fn free(&self) -> usize {
+        if self.ready {
+            self.capacity().saturating_sub(self.busy.len())
+        } else {
+            0
+        }
+    }
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -198,12 +222,10 @@ impl Membership {
         self.setup.session
     }
 
-    /// Workers that can take a job now.
+    /// Jobs the workers can take now (a remote worker takes up to
+    /// [`REMOTE_IN_FLIGHT`]).
     pub fn idle(&self) -> usize {
-        self.workers
-            .values()
-            .filter(|w| w.ready && w.busy.is_none())
-            .count()
+        self.workers.values().map(Worker::free).sum()
     }
 
     /// Workers that joined (idle or busy).
@@ -217,7 +239,7 @@ impl Membership {
     }
 
     pub fn in_flight(&self) -> usize {
-        self.workers.values().filter(|w| w.busy.is_some()).count()
+        self.workers.values().map(|w| w.busy.len()).sum()
     }
 
     pub fn jobs_sent(&self) -> u64 {
@@ -246,13 +268,15 @@ impl Membership {
         out.append(&mut self.events);
     }
 
-    /// Chooses an idle worker for `task` and the message to send it. The
-    /// job counts as sent only once the IO layer reports [`Self::sent`].
+    /// Chooses a worker for `task` (one with nothing to do first, then one
+    /// that can queue it) and the message to send it. The job counts as
+    /// sent only once the IO layer reports [`Self::sent`].
     pub fn assign(&mut self, task: &Task) -> Option<(u64, ToWorker)> {
         let (&id, _) = self
             .workers
             .iter()
-            .find(|(_, w)| w.ready && w.busy.is_none())?;
+            .filter(|(_, w)| w.free() > 0)
+            .min_by_key(|(_, w)| w.busy.len())?;
         let job = self.next_job;
         self.next_job = self.next_job.wrapping_add(2);
         Some((
@@ -271,7 +295,7 @@ impl Membership {
         };
         if let Some(w) = self.workers.get_mut(&to) {
             self.stats.jobs_sent += 1;
-            w.busy = Some(Job {
+            w.busy.push(Job {
                 id,
                 task,
                 sent: now,
@@ -367,7 +391,7 @@ impl Membership {
                     remote,
                     rejoined: false,
                     ready: false,
-                    busy: None,
+                    busy: Vec::new(),
                     last_heard: now,
                     stats: WorkerStats::default(),
                     slot,
@@ -389,7 +413,7 @@ impl Membership {
             }
             ToCoordinator::Refused { reason } => self.refused(from, reason),
             ToCoordinator::Done { id, outcome, stats } => self.done(now, from, id, outcome, stats),
-            ToCoordinator::Heartbeat { job } => self.heartbeat(now, from, job),
+            ToCoordinator::Heartbeat { jobs } => self.heartbeat(now, from, &jobs),
             ToCoordinator::Bye => self.drop_worker(from, "left"),
         }
     }
@@ -403,7 +427,7 @@ impl Membership {
                 remote,
                 rejoined: true,
                 ready: false,
-                busy: None,
+                busy: Vec::new(),
                 last_heard: now,
                 stats: self.departed.remove(&from).unwrap_or_default(),
                 slot: None,
@@ -417,33 +441,35 @@ impl Membership {
         });
     }
 
-    /// A heartbeat saying the worker holds `held` (0: nothing). A job it
-    /// should hold but does not, heartbeat after heartbeat, never arrived:
-    /// it is sent again, under the same id.
-    fn heartbeat(&mut self, now: Instant, from: u64, held: u64) {
+    /// A heartbeat saying the worker holds `held` (evaluating or queued).
+    /// A job it should hold but does not, heartbeat after heartbeat, never
+    /// arrived: it is sent again, under the same id.
+    fn heartbeat(&mut self, now: Instant, from: u64, held: &[u64]) {
         let w = self.workers.get_mut(&from).expect("checked above");
-        let Some(job) = w.busy.as_mut() else {
-            return;
-        };
-        if held == job.id || now.duration_since(job.sent) < LOST_GRACE {
+        let mut resend = Vec::new();
+        for job in &mut w.busy {
+            if held.contains(&job.id) || now.duration_since(job.sent) < LOST_GRACE {
+                job.not_held = 0;
+                continue;
+            }
+            job.not_held += 1;
+            if job.not_held < LOST_AFTER_HEARTBEATS {
+                continue;
+            }
             job.not_held = 0;
-            return;
+            job.sent = now;
+            resend.push((job.id, job.task.clone()));
         }
-        job.not_held += 1;
-        if job.not_held < LOST_AFTER_HEARTBEATS {
-            return;
+        for (id, task) in resend {
+            self.stats.jobs_resent += 1;
+            self.actions.push(Action::Send {
+                to: from,
+                msg: ToWorker::Job { id, task },
+            });
+            self.warn(format!(
+                "worker {from:016x} never received job {id}; sent again"
+            ));
         }
-        job.not_held = 0;
-        job.sent = now;
-        let (id, task) = (job.id, job.task.clone());
-        self.stats.jobs_resent += 1;
-        self.actions.push(Action::Send {
-            to: from,
-            msg: ToWorker::Job { id, task },
-        });
-        self.warn(format!(
-            "worker {from:016x} never received job {id}; sent again"
-        ));
     }
 
     fn refused(&mut self, from: u64, reason: String) {
@@ -468,15 +494,15 @@ impl Membership {
 
     fn done(&mut self, now: Instant, from: u64, id: u64, outcome: TaskOutcome, stats: WorkerStats) {
         let w = self.workers.get_mut(&from).expect("checked above");
-        // Only the answer to the job this worker holds counts.
-        if w.busy.as_ref().is_none_or(|j| j.id != id) {
+        // Only the answer to a job this worker holds counts.
+        let Some(k) = w.busy.iter().position(|j| j.id == id) else {
             if self.lost_jobs.contains(&id) {
                 self.stats.late_outcomes += 1;
                 return;
             }
             return self.malformed(from, "an outcome of a job it was not given");
-        }
-        let job = w.busy.take().expect("checked");
+        };
+        let job = w.busy.remove(k);
         let eval_s = stats.busy_seconds - w.stats.busy_seconds;
         w.stats = stats;
         match (self.verify)(&job.task, &outcome) {
@@ -495,7 +521,7 @@ impl Membership {
                     "rejected an outcome of worker {from:016x}: {why}; the job is re-issued"
                 ));
                 let w = self.workers.get_mut(&from).expect("present");
-                w.busy = Some(job);
+                w.busy.insert(0, job);
                 self.banned.insert(from);
                 self.drop_worker(from, "answered a job wrongly");
             }
@@ -540,7 +566,7 @@ impl Membership {
             return;
         };
         self.departed.insert(id, w.stats.clone());
-        if let Some(job) = w.busy {
+        for job in w.busy {
             self.lost_jobs.insert(job.id);
             self.stats.jobs_reissued += 1;
             self.events.push(BackendEvent::Lost(job.task));
@@ -760,7 +786,7 @@ mod tests {
             later,
             idle,
             SESSION,
-            ToCoordinator::Heartbeat { job: 0 },
+            ToCoordinator::Heartbeat { jobs: vec![] },
         );
         m.handle(later, Input::Tick);
         assert!(matches!(events(&mut m).as_slice(), [BackendEvent::Lost(t)] if *t == task(1)));
@@ -785,7 +811,13 @@ mod tests {
         let (_, id) = give(&mut m, t0, &task(1));
         m.take_actions();
         let beat = |m: &mut Membership, at: Instant, job: u64| {
-            msg(m, at, 7, SESSION, ToCoordinator::Heartbeat { job });
+            msg(
+                m,
+                at,
+                7,
+                SESSION,
+                ToCoordinator::Heartbeat { jobs: vec![job] },
+            );
             m.take_actions()
         };
         // Holding it, or too soon after sending to tell: nothing happens.
@@ -934,7 +966,7 @@ mod tests {
             later,
             7,
             SESSION,
-            ToCoordinator::Heartbeat { job: id },
+            ToCoordinator::Heartbeat { jobs: vec![id] },
         );
         assert!(matches!(
             m.take_actions().as_slice(),
@@ -947,7 +979,7 @@ mod tests {
             ]
         ));
         remote_msg(&mut m, later, 7, SESSION, ToCoordinator::Ready);
-        assert_eq!((m.connected(), m.idle()), (1, 1));
+        assert_eq!((m.connected(), m.idle()), (1, REMOTE_IN_FLIGHT));
         // …and the answer to the re-issued job, arriving now, is late.
         remote_msg(&mut m, later, 7, SESSION, answer(id));
         assert!(events(&mut m).is_empty());
@@ -973,12 +1005,83 @@ mod tests {
         let (_, id) = give(&mut m, now, &task(9));
         remote_msg(&mut m, now, 7, SESSION, answer(id));
         m.take_actions();
-        remote_msg(&mut m, now, 7, SESSION, ToCoordinator::Heartbeat { job: 0 });
+        remote_msg(
+            &mut m,
+            now,
+            7,
+            SESSION,
+            ToCoordinator::Heartbeat { jobs: vec![] },
+        );
         assert!(m
             .take_actions()
             .iter()
             .all(|a| !matches!(a, Action::Send { .. })));
         assert_eq!(m.connected(), 0);
         assert_eq!(m.finish().workers_rejoined, 0);
+    }
+
+    #[test]
+    fn a_remote_worker_holds_two_jobs_and_its_queued_one_is_not_sent_again() {
+        let (mut m, t0) = (membership(), Instant::now());
+        join(&mut m, t0, 5, 40);
+        remote_msg(&mut m, t0, 7, 0, ToCoordinator::Hello { pid: 1 });
+        remote_msg(&mut m, t0, 7, SESSION, ToCoordinator::Ready);
+        assert_eq!(m.idle(), 1 + REMOTE_IN_FLIGHT);
+        // Workers with nothing to do come first, then the remote queue.
+        let (a, _) = give(&mut m, t0, &task(1));
+        let (b, first) = give(&mut m, t0, &task(2));
+        let (c, second) = give(&mut m, t0, &task(3));
+        assert_eq!((a, b, c), (5, 7, 7));
+        assert!(m.assign(&task(4)).is_none());
+        assert_eq!((m.idle(), m.in_flight()), (0, 3));
+        m.take_actions();
+        // Long after: the remote worker evaluates one and has the other queued.
+        let later = t0 + Duration::from_secs(3);
+        for k in 0..3 {
+            let at = later + Duration::from_millis(250 * k);
+            remote_msg(
+                &mut m,
+                at,
+                7,
+                SESSION,
+                ToCoordinator::Heartbeat {
+                    jobs: vec![first, second],
+                },
+            );
+            msg(
+                &mut m,
+                at,
+                5,
+                SESSION,
+                ToCoordinator::Heartbeat { jobs: vec![] },
+            );
+        }
+        // The local one never got its job: sent again; the remote ones stay.
+        let resent: Vec<u64> = m
+            .take_actions()
+            .into_iter()
+            .filter_map(|a| match a {
+                Action::Send {
+                    to,
+                    msg: ToWorker::Job { .. },
+                } => Some(to),
+                _ => None,
+            })
+            .collect();
+        assert_eq!(resent, vec![5]);
+        // Answers in any order; each frees its place.
+        remote_msg(&mut m, later, 7, SESSION, answer(second));
+        remote_msg(&mut m, later, 7, SESSION, answer(first));
+        assert_eq!(events(&mut m).len(), 2);
+        assert_eq!(m.idle(), REMOTE_IN_FLIGHT);
+        // A remote worker lost with two jobs loses both.
+        let (_, _) = give(&mut m, later, &task(5));
+        let (_, _) = give(&mut m, later, &task(6));
+        m.handle(later + HEARTBEAT * 2, Input::Tick);
+        let lost = events(&mut m)
+            .into_iter()
+            .filter(|e| matches!(e, BackendEvent::Lost(_)))
+            .count();
+        assert_eq!(lost, 3, "both remote jobs and the local one");
     }
 }

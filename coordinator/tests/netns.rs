@@ -273,6 +273,7 @@ fn one_local_and_two_remote_workers_across_a_veth_pair_plan_like_one_thread() {
         essence(&want)
     );
     let e = &read(&dir.path().join("stats.json"))["engine"];
+    eprintln!("engine: {e}");
     assert_eq!(e["remote_workers_joined"], 2, "{e}");
     assert_eq!(e["malformed_messages"], 0, "{e}");
 }
@@ -299,6 +300,7 @@ fn a_remote_worker_killed_mid_run_has_its_job_reissued_and_nothing_is_lost() {
         essence(&want)
     );
     let e = &read(&dir.path().join("stats.json"))["engine"];
+    eprintln!("engine: {e}");
     assert!(e["workers_lost"].as_u64().unwrap() >= 1, "{e}");
     assert!(e["jobs_reissued"].as_u64().unwrap() >= 1, "{e}");
     assert_eq!(e["rejected_outcomes"], 0, "{e}");
@@ -324,6 +326,7 @@ fn a_partition_that_heals_lets_the_remote_worker_rejoin_with_the_same_plan() {
         essence(&want)
     );
     let e = &read(&dir.path().join("stats.json"))["engine"];
+    eprintln!("engine: {e}");
     assert!(e["workers_lost"].as_u64().unwrap() >= 1, "{e}");
     assert!(e["workers_rejoined"].as_u64().unwrap() >= 1, "{e}");
     assert_eq!(e["rejected_outcomes"], 0, "{e}");

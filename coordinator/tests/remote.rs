@@ -107,9 +107,7 @@ fn mixed_run_plans_like_one_thread(robot: &[&str]) {
         .stderr(Stdio::piped())
         .spawn()
         .unwrap();
-    // Remote workers come once the coordinator listens (a worker that
-    // finds nobody there fails at once, which the next test checks).
-    std::thread::sleep(Duration::from_millis(800));
+    // Remote workers may come before the coordinator listens: they retry.
     let caches: Vec<_> = (0..2)
         .map(|k| dir.path().join(format!("cache{k}")))
         .collect();
@@ -213,6 +211,7 @@ fn a_worker_pointed_at_nothing_says_so() {
     let endpoint = format!("tcp/127.0.0.1:{}", free_port());
     let o = filament()
         .args(["worker", "--connect", &endpoint, "--run", "nobody"])
+        .args(["--join-timeout", "1"])
         .arg("--secret-file")
         .arg(&secret)
         .output()
@@ -270,7 +269,7 @@ fn garbage_from_an_authenticated_peer_is_dropped_and_counted() {
         scouting: false,
         cache_dir: dir.path().join("cache"),
     };
-    let mut peer = WorkerLink::connect(&run, 99, &opts).unwrap();
+    let mut peer = WorkerLink::connect(&run, 99, &opts, Duration::from_secs(60)).unwrap();
     let good_header = |len: usize| MessageHeader::new(0, 99, len).to_bytes().to_vec();
     let mut wrong_magic = good_header(3);
     wrong_magic[0] ^= 0xff;

@@ -159,9 +159,10 @@ pub enum ToCoordinator {
         stats: WorkerStats,
     },
     /// Sent periodically from a separate thread while the worker lives,
-    /// with the job it is evaluating (0: none). A coordinator that waits for
-    /// a job the worker does not hold learns that the job never arrived.
-    Heartbeat { job: u64 },
+    /// with the jobs it holds: the one it evaluates, then those queued. A
+    /// coordinator that waits for a job the worker does not hold learns
+    /// that the job never arrived.
+    Heartbeat { jobs: Vec<u64> },
     /// The worker leaves (Ctrl-C, or shutdown).
     Bye,
 }

@@ -7,9 +7,10 @@
 pub mod ipc;
 pub mod remote;
 
+use std::collections::VecDeque;
 use std::process::ExitCode;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
-use std::sync::Arc;
+use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 use filament::problem::{load_problem, read_problem_str, Problem};
@@ -240,6 +241,19 @@ enum Heartbeat {
     Remote(WorkerSender),
 }
 
+/// Records the jobs this worker holds for its heartbeats: `current`, then
+/// the jobs waiting in `queue`.
+fn set_held(holding: &Mutex<Vec<u64>>, current: Option<u64>, queue: &VecDeque<Received<ToWorker>>) {
+    let queued = queue.iter().filter_map(|r| match &r.body {
+        Ok(ToWorker::Job { id, .. }) => Some(*id),
+        _ => None,
+    });
+    if let Ok(mut h) = holding.lock() {
+        h.clear();
+        h.extend(current.into_iter().chain(queued));
+    }
+}
+
 fn worker_id() -> u64 {
     let nanos = std::time::SystemTime::now()
         .duration_since(std::time::UNIX_EPOCH)
@@ -269,7 +283,12 @@ pub fn run_worker(opts: &WorkerOptions) -> anyhow::Result<ExitCode> {
     let id = worker_id();
     let mut link = match &opts.remote {
         None => Link::Local(Endpoint::open(&opts.run, Side::Worker)?),
-        Some(c) => Link::Remote(Box::new(WorkerLink::connect(&opts.run, id, c)?)),
+        Some(c) => Link::Remote(Box::new(WorkerLink::connect(
+            &opts.run,
+            id,
+            c,
+            opts.join_timeout,
+        )?)),
     };
     let beat = match &link {
         Link::Local(_) => Heartbeat::Local(opts.run.clone()),
@@ -289,8 +308,9 @@ pub fn run_worker(opts: &WorkerOptions) -> anyhow::Result<ExitCode> {
     let stop = Arc::new(AtomicBool::new(false));
     // The session of the coordinator this worker serves (0 until its setup).
     let session = Arc::new(AtomicU64::new(0));
-    // The job being evaluated (0: none), told in every heartbeat.
-    let holding = Arc::new(AtomicU64::new(0));
+    // The jobs this worker holds (the one it evaluates, then those queued),
+    // told in every heartbeat.
+    let holding: Arc<Mutex<Vec<u64>>> = Arc::default();
     let heartbeat = {
         let (stop, session) = (stop.clone(), session.clone());
         let holding = holding.clone();
@@ -307,7 +327,7 @@ pub fn run_worker(opts: &WorkerOptions) -> anyhow::Result<ExitCode> {
             while !stop.load(Ordering::Relaxed) {
                 let s = session.load(Ordering::Relaxed);
                 let beat = ToCoordinator::Heartbeat {
-                    job: holding.load(Ordering::Relaxed),
+                    jobs: holding.lock().map(|h| h.clone()).unwrap_or_default(),
                 };
                 if let Some(hb) = local.as_mut() {
                     // This endpoint only publishes: drop what reaches it.
@@ -339,7 +359,7 @@ fn serve(
     ep: &mut Link,
     id: u64,
     session: &AtomicU64,
-    holding: &AtomicU64,
+    holding: &Mutex<Vec<u64>>,
     opts: &WorkerOptions,
     log: &dyn Fn(&str),
     die_after: Option<u64>,
@@ -347,7 +367,9 @@ fn serve(
     let mut loaded: Option<LoadedSetup> = None;
     let mut stats = WorkerStats::default();
     let mut inbox = Vec::new();
-    let mut pending = Vec::new();
+    // Received and not yet served, in order (a remote worker is sent its
+    // next job while it evaluates one).
+    let mut queue: VecDeque<Received<ToWorker>> = VecDeque::new();
     let started = Instant::now();
     let mut last_hello = None::<Instant>;
     let mut last_liveness = Instant::now();
@@ -371,7 +393,7 @@ fn serve(
             last_hello = Some(Instant::now());
         }
         // Messages read while answering the last job are served at once.
-        if inbox.is_empty() && ep.wait(Duration::from_millis(100)).is_err() {
+        if queue.is_empty() && ep.wait(Duration::from_millis(100)).is_err() {
             log("interrupted");
             return Ok(ExitCode::SUCCESS);
         }
@@ -385,7 +407,9 @@ fn serve(
             }
         }
         ep.receive(id, &mut inbox)?;
-        for received in inbox.drain(..) {
+        queue.extend(inbox.drain(..));
+        set_held(holding, None, &queue);
+        while let Some(received) = queue.pop_front() {
             // Once it serves a coordinator, a worker hears nobody else
             // (another start under the same run name, a forger).
             let mine = session.load(Ordering::Relaxed);
@@ -448,7 +472,7 @@ fn serve(
                         log(&format!("dropped job {job}: {e}"));
                         continue;
                     }
-                    holding.store(job, Ordering::Relaxed);
+                    set_held(holding, Some(job), &queue);
                     let t0 = Instant::now();
                     let outcome = l.evaluator.run(&task);
                     stats.jobs += 1;
@@ -464,7 +488,9 @@ fn serve(
                     // the next job at once, and while this one ran the
                     // queue filled with jobs for other workers; one that
                     // finds it full is dropped.
-                    ep.receive(id, &mut pending)?;
+                    ep.receive(id, &mut inbox)?;
+                    queue.extend(inbox.drain(..));
+                    set_held(holding, Some(job), &queue);
                     ep.send(
                         id,
                         l.setup.session,
@@ -474,7 +500,7 @@ fn serve(
                             stats: stats.clone(),
                         },
                     )?;
-                    holding.store(0, Ordering::Relaxed);
+                    set_held(holding, None, &queue);
                 }
                 ToWorker::Shutdown => {
                     log(&format!("shut down after {} jobs", stats.jobs));
@@ -482,6 +508,5 @@ fn serve(
                 }
             }
         }
-        inbox.append(&mut pending);
     }
 }

@@ -367,8 +367,14 @@ struct CoordinatorWatch {
 }
 
 impl WorkerLink {
-    /// Connects to the coordinator at `opts.endpoint` for run `run`, as worker `id`.
-    pub fn connect(run: &str, id: u64, opts: &ConnectOptions) -> anyhow::Result<Self> {
+    /// Connects to the coordinator at `opts.endpoint` for run `run`, as
+    /// worker `id`, trying for up to `join_timeout` while nothing answers.
+    pub fn connect(
+        run: &str,
+        id: u64,
+        opts: &ConnectOptions,
+        join_timeout: Duration,
+    ) -> anyhow::Result<Self> {
         check_endpoint(&opts.endpoint, "--connect")?;
         let mut c = base_config("client", opts.scouting)?;
         c.insert_json5("connect/endpoints", &format!("[\"{}\"]", opts.endpoint))
@@ -379,21 +385,33 @@ impl WorkerLink {
             .map_err(|e| zerr("authentication", e))?;
         c.insert_json5("transport/auth/usrpwd/password", &password)
             .map_err(|e| zerr("authentication", e))?;
-        let session = zenoh::open(c).wait().map_err(|e| {
-            let addr = opts.endpoint.trim_start_matches("tcp/");
-            if tcp_reachable(addr) {
-                anyhow::anyhow!(
-                    "--connect {}: the coordinator there refused this worker: the secret (--secret-file or FILAMENT_SECRET) is not the run's ({e})",
-                    opts.endpoint
-                )
-            } else {
-                anyhow::anyhow!(
-                    "--connect {}: nothing answers there: start the coordinator with --listen {} first, or check the address and port",
-                    opts.endpoint,
-                    opts.endpoint
-                )
+        // A worker may start before its coordinator: nothing answering is
+        // retried until `join_timeout`; a coordinator that answers and
+        // refuses (the wrong secret) is final.
+        let started = Instant::now();
+        let session = loop {
+            match zenoh::open(c.clone()).wait() {
+                Ok(s) => break s,
+                Err(e) => {
+                    let addr = opts.endpoint.trim_start_matches("tcp/");
+                    if tcp_reachable(addr) {
+                        anyhow::bail!(
+                            "--connect {}: the coordinator there refused this worker: the secret (--secret-file or FILAMENT_SECRET) is not the run's ({e})",
+                            opts.endpoint
+                        );
+                    }
+                    if started.elapsed() >= join_timeout {
+                        anyhow::bail!(
+                            "--connect {}: nothing answers there (tried for {:.0} s): start the coordinator with --listen {} first, or check the address and port",
+                            opts.endpoint,
+                            join_timeout.as_secs_f64(),
+                            opts.endpoint
+                        );
+                    }
+                    std::thread::sleep(Duration::from_millis(250));
+                }
             }
-        })?;
+        };
         let sub = |k: String| {
             session
                 .declare_subscriber(k)
