@@ -66,6 +66,8 @@ pub struct WorkerRun<'a> {
     pub heartbeat_timeout: Duration,
     /// Also let workers on other hosts join, over Zenoh.
     pub listen: Option<ListenOptions>,
+    /// Jobs in flight per remote worker.
+    pub remote_jobs: usize,
     /// Start the search only once this many workers are ready (or `wait_limit` passed).
     pub wait_for_workers: usize,
     pub wait_limit: Option<Duration>,
@@ -108,6 +110,7 @@ pub fn plan_on_workers(
         live.clone(),
         remote,
     )?;
+    workers.m.set_remote_jobs(r.remote_jobs);
     if r.wait_for_workers > 0 {
         let t0 = Instant::now();
         let mut events = Vec::new();

@@ -84,9 +84,9 @@ struct Job {
 const LOST_AFTER_HEARTBEATS: u32 = 2;
 const LOST_GRACE: Duration = Duration::from_secs(1);
 
-/// Jobs in flight per remote worker: while it evaluates one, the next is
-/// already on its way, so a link's latency is hidden behind the work (a
-/// local worker, a few µs away, holds one).
+/// Jobs in flight per remote worker by default: while it evaluates one,
+/// the next is already on its way, so a link's latency is hidden behind
+/// the work (a local worker, a few µs away, holds one).
 pub const REMOTE_IN_FLIGHT: usize = 2;
 
 struct Worker {
@@ -106,17 +106,11 @@ struct Worker {
 }
 
 impl Worker {
-    fn capacity(&self) -> usize {
-        if self.remote {
-            REMOTE_IN_FLIGHT
-        } else {
-            1
-        }
-    }
-
-    fn free(&self) -> usize {
+    /// Jobs it may hold: `remote_jobs` over the network, else one.
+    fn free(&self, remote_jobs: usize) -> usize {
+        let capacity = if self.remote { remote_jobs } else { 1 };
         if self.ready {
-            self.capacity().saturating_sub(self.busy.len())
+            capacity.saturating_sub(self.busy.len())
         } else {
             0
         }
@@ -152,6 +146,8 @@ pub struct Membership {
     fatal: Option<String>,
     /// Ctrl-C reached this process: no restarts.
     ending: bool,
+    /// Jobs in flight per remote worker.
+    remote_jobs: usize,
     /// Workers given up for a wrong answer: never taken back.
     banned: std::collections::BTreeSet<u64>,
     /// Jobs of workers given up (re-issued): an answer that comes after all
@@ -194,11 +190,17 @@ impl Membership {
             early_deaths: 0,
             fatal: None,
             ending: false,
+            remote_jobs: REMOTE_IN_FLIGHT,
             banned: Default::default(),
             lost_jobs: Default::default(),
             actions: Vec::new(),
             events: Vec::new(),
         }
+    }
+
+    /// Jobs in flight per remote worker (at least 1; default [`REMOTE_IN_FLIGHT`]).
+    pub fn set_remote_jobs(&mut self, n: usize) {
+        self.remote_jobs = n.max(1);
     }
 
     /// The IO layer started a worker process in a new slot.
@@ -222,10 +224,12 @@ impl Membership {
         self.setup.session
     }
 
-    /// Jobs the workers can take now (a remote worker takes up to
-    /// [`REMOTE_IN_FLIGHT`]).
+    /// Jobs the workers can take now (a remote worker takes several).
     pub fn idle(&self) -> usize {
-        self.workers.values().map(Worker::free).sum()
+        self.workers
+            .values()
+            .map(|w| w.free(self.remote_jobs))
+            .sum()
     }
 
     /// Workers that joined (idle or busy).
@@ -275,7 +279,7 @@ impl Membership {
         let (&id, _) = self
             .workers
             .iter()
-            .filter(|(_, w)| w.free() > 0)
+            .filter(|(_, w)| w.free(self.remote_jobs) > 0)
             .min_by_key(|(_, w)| w.busy.len())?;
         let job = self.next_job;
         self.next_job = self.next_job.wrapping_add(2);
@@ -673,13 +677,24 @@ mod tests {
     }
 
     fn msg(m: &mut Membership, now: Instant, from: u64, session: u64, msg: ToCoordinator) {
+        msg_via(m, now, from, session, msg, false);
+    }
+
+    fn msg_via(
+        m: &mut Membership,
+        now: Instant,
+        from: u64,
+        session: u64,
+        msg: ToCoordinator,
+        remote: bool,
+    ) {
         m.handle(
             now,
             Input::Message {
                 from,
                 session,
                 msg,
-                remote: false,
+                remote,
             },
         );
     }
@@ -915,15 +930,7 @@ mod tests {
     }
 
     fn remote_msg(m: &mut Membership, now: Instant, from: u64, session: u64, msg: ToCoordinator) {
-        m.handle(
-            now,
-            Input::Message {
-                from,
-                session,
-                msg,
-                remote: true,
-            },
-        );
+        msg_via(m, now, from, session, msg, true);
     }
 
     #[test]

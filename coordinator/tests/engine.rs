@@ -11,13 +11,11 @@ use serde_json::Value;
 const TINY: &str = "../../shared/problems/extrusion/topopt-101_tiny.json";
 const SIMPLE: &str = "../../shared/problems/extrusion/simple_frame.json";
 
-/// `filament` itself: the coordinator and the workers are subcommands of it.
-fn coordinator() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_filament"))
-}
+mod common;
+use common::{essence, filament, read, stderr};
 
-fn filament() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_filament"))
+fn coordinator() -> Command {
+    filament()
 }
 
 fn plan(mut cmd: Command, problem: &str, out: &Path, extra: &[&str]) -> Output {
@@ -26,23 +24,6 @@ fn plan(mut cmd: Command, problem: &str, out: &Path, extra: &[&str]) -> Output {
         .args(extra)
         .output()
         .expect("runs")
-}
-
-fn read(path: &Path) -> Value {
-    serde_json::from_str(&std::fs::read_to_string(path).expect("plan written")).expect("JSON")
-}
-
-/// The part of a plan that must not depend on the executor.
-fn essence(v: &Value) -> (Value, Value, Value) {
-    (
-        v["sequence"].clone(),
-        v["motions"].clone(),
-        v["complete"].clone(),
-    )
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
 }
 
 fn reference(dir: &Path, problem: &str) -> Value {

@@ -18,21 +18,8 @@ fn bin() -> &'static str {
     env!("CARGO_BIN_EXE_filament")
 }
 
-fn read(path: &Path) -> Value {
-    serde_json::from_str(&std::fs::read_to_string(path).expect("written")).expect("JSON")
-}
-
-fn essence(v: &Value) -> (Value, Value, Value) {
-    (
-        v["sequence"].clone(),
-        v["motions"].clone(),
-        v["complete"].clone(),
-    )
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
-}
+mod common;
+use common::{essence, read, stderr, threads1_plan};
 
 fn ip(args: &[&str]) -> bool {
     Command::new("ip")
@@ -159,14 +146,7 @@ impl Drop for Net {
 }
 
 fn reference(dir: &Path, problem: &str) -> Value {
-    let out = dir.join("threads1.json");
-    let o = Command::new(bin())
-        .args(["plan", problem, "--quiet", "--threads", "1", "-o"])
-        .arg(&out)
-        .output()
-        .unwrap();
-    assert!(o.status.success(), "{}", stderr(&o));
-    read(&out)
+    threads1_plan(dir, problem, &[])
 }
 
 fn secret_file(dir: &Path) -> PathBuf {

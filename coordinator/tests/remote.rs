@@ -6,33 +6,14 @@
 
 use std::net::TcpListener;
 use std::path::Path;
-use std::process::{Child, Command, Output, Stdio};
+use std::process::{Child, Stdio};
 use std::time::{Duration, Instant};
-
-use serde_json::Value;
 
 const TINY: &str = "../../shared/problems/extrusion/topopt-101_tiny.json";
 const MESH_ROBOT: &str = "../../shared/robots/kuka_kr6_r900/urdf/kuka_kr6_r900_extrusion.urdf";
 
-fn filament() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_filament"))
-}
-
-fn read(path: &Path) -> Value {
-    serde_json::from_str(&std::fs::read_to_string(path).expect("written")).expect("JSON")
-}
-
-fn essence(v: &Value) -> (Value, Value, Value) {
-    (
-        v["sequence"].clone(),
-        v["motions"].clone(),
-        v["complete"].clone(),
-    )
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
-}
+mod common;
+use common::{essence, filament, read, stderr, threads1_plan, wait_exit};
 
 /// A loopback port nobody listens on now.
 fn free_port() -> u16 {
@@ -63,31 +44,12 @@ fn remote_worker(endpoint: &str, run: &str, secret: &Path, cache: &Path) -> Chil
         .unwrap()
 }
 
-fn wait_exit(c: &mut Child, limit: Duration) -> Option<std::process::ExitStatus> {
-    let t = Instant::now();
-    while t.elapsed() < limit {
-        if let Some(s) = c.try_wait().unwrap() {
-            return Some(s);
-        }
-        std::thread::sleep(Duration::from_millis(50));
-    }
-    None
-}
-
 /// Plans `TINY` with `robot` (extra args) on one thread, then with one
 /// local and two remote workers; both plans must be the same, and the
 /// remote workers must have fetched every file into their caches.
 fn mixed_run_plans_like_one_thread(robot: &[&str]) {
     let dir = tempfile::tempdir().unwrap();
-    let want_path = dir.path().join("threads1.json");
-    let o = filament()
-        .args(["plan", TINY, "--quiet", "--threads", "1", "-o"])
-        .arg(&want_path)
-        .args(robot)
-        .output()
-        .unwrap();
-    assert!(o.status.success(), "{}", stderr(&o));
-    let want = read(&want_path);
+    let want = threads1_plan(dir.path(), TINY, robot);
     assert_eq!(want["complete"], true);
 
     let endpoint = format!("tcp/127.0.0.1:{}", free_port());
@@ -237,13 +199,7 @@ fn garbage_from_an_authenticated_peer_is_dropped_and_counted() {
     use filament_worker::ipc::MessageHeader;
     use filament_worker::remote::{ConnectOptions, WorkerLink};
     let dir = tempfile::tempdir().unwrap();
-    let want_path = dir.path().join("threads1.json");
-    let o = filament()
-        .args(["plan", TINY, "--quiet", "--threads", "1", "-o"])
-        .arg(&want_path)
-        .output()
-        .unwrap();
-    assert!(o.status.success(), "{}", stderr(&o));
+    let want = threads1_plan(dir.path(), TINY, &[]);
     let endpoint = format!("tcp/127.0.0.1:{}", free_port());
     let run = format!("garbage-{}", std::process::id());
     let secret_text = "garbage-test-secret-0123456789";
@@ -293,8 +249,97 @@ fn garbage_from_an_authenticated_peer_is_dropped_and_counted() {
     let o = coord.wait_with_output().unwrap();
     let _ = wait_exit(&mut worker, Duration::from_secs(15));
     assert!(o.status.success(), "{}", stderr(&o));
-    assert_eq!(essence(&read(&out)), essence(&read(&want_path)));
+    assert_eq!(essence(&read(&out)), essence(&want));
     let e = &read(&stats)["engine"];
     assert!(e["malformed_messages"].as_u64().unwrap() >= 5, "{e}");
     assert_eq!(e["rejected_outcomes"], 0, "{e}");
+}
+
+/// A TCP proxy on loopback that delays every byte by `delay` in each
+/// direction (order kept): a slow link without `tc netem`, which not every
+/// kernel has. Returns the port it listens on.
+fn delaying_proxy(target: u16, delay: Duration) -> u16 {
+    use std::io::{Read, Write};
+    use std::net::TcpStream;
+    let listener = TcpListener::bind("127.0.0.1:0").unwrap();
+    let port = listener.local_addr().unwrap().port();
+    let pump = move |mut from: TcpStream, mut to: TcpStream| {
+        let (tx, rx) = std::sync::mpsc::channel::<(Instant, Vec<u8>)>();
+        std::thread::spawn(move || {
+            let mut buf = vec![0u8; 1 << 16];
+            while let Ok(n) = from.read(&mut buf) {
+                if n == 0 || tx.send((Instant::now(), buf[..n].to_vec())).is_err() {
+                    break;
+                }
+            }
+        });
+        std::thread::spawn(move || {
+            for (t, bytes) in rx {
+                let due = t + delay;
+                if let Some(wait) = due.checked_duration_since(Instant::now()) {
+                    std::thread::sleep(wait);
+                }
+                if to.write_all(&bytes).is_err() {
+                    break;
+                }
+            }
+            let _ = to.shutdown(std::net::Shutdown::Write);
+        });
+    };
+    std::thread::spawn(move || {
+        for client in listener.incoming().flatten() {
+            let Ok(upstream) = TcpStream::connect(("127.0.0.1", target)) else {
+                continue;
+            };
+            let _ = client.set_nodelay(true);
+            let _ = upstream.set_nodelay(true);
+            pump(client.try_clone().unwrap(), upstream.try_clone().unwrap());
+            pump(upstream, client);
+        }
+    });
+    port
+}
+
+#[test]
+fn remote_workers_behind_a_slow_link_plan_the_same() {
+    let dir = tempfile::tempdir().unwrap();
+    let want = threads1_plan(dir.path(), TINY, &[]);
+    let port = free_port();
+    let endpoint = format!("tcp/127.0.0.1:{port}");
+    // 5 ms each way: a 10 ms round trip on every message.
+    let slow = format!(
+        "tcp/127.0.0.1:{}",
+        delaying_proxy(port, Duration::from_millis(5))
+    );
+    let run = format!("slow-{}", std::process::id());
+    let secret = write_secret(dir.path(), "secret", "slow-link-secret-0123456789");
+    let out = dir.path().join("plan.json");
+    let stats = dir.path().join("stats.json");
+    let coord = filament()
+        .args([
+            "plan", TINY, "--quiet", "--run", &run, "--listen", &endpoint,
+        ])
+        .arg("--secret-file")
+        .arg(&secret)
+        .args(["--wait-for-workers", "2", "--timeout", "120", "-o"])
+        .arg(&out)
+        .arg("--stats-json")
+        .arg(&stats)
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut workers: Vec<Child> = (0..2)
+        .map(|k| remote_worker(&slow, &run, &secret, &dir.path().join(format!("c{k}"))))
+        .collect();
+    let o = coord.wait_with_output().unwrap();
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_eq!(essence(&read(&out)), essence(&want));
+    let e = &read(&stats)["engine"];
+    assert_eq!(e["remote_workers_joined"], 2, "{e}");
+    assert_eq!(e["jobs_reissued"], 0, "{e}");
+    // Every job crossed the slow link both ways.
+    assert!(e["mean_round_trip_us"].as_f64().unwrap() > 10_000.0, "{e}");
+    for w in &mut workers {
+        assert!(wait_exit(w, Duration::from_secs(15)).is_some_and(|s| s.success()));
+    }
 }

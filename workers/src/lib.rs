@@ -77,10 +77,16 @@ pub fn load_setup(setup: &Setup) -> anyhow::Result<LoadedSetup> {
         );
     }
     let problem = loaded.problem;
-    let planner = setup.robot.extrusion_planner(&problem)?;
+    let robot = setup.robot.load_robot()?;
+    evaluator_for(setup, &problem, robot)
+}
+
+/// The evaluator of `setup` on `problem` with `robot`, however they were loaded.
+fn evaluator_for(setup: &Setup, problem: &Problem, robot: Robot) -> anyhow::Result<LoadedSetup> {
+    let planner = setup.robot.extrusion_planner_with(problem, robot)?;
     let evaluator = plan_evaluator(
-        &problem,
-        Arc::new(StiffnessModel::new(&problem)),
+        problem,
+        Arc::new(StiffnessModel::new(problem)),
         &planner,
         setup.tolerance_m,
         setup.transit_settings,
@@ -167,23 +173,7 @@ pub fn load_remote_setup(
             Robot::default_robot()?
         }
     };
-    let planner = setup.robot.extrusion_planner_with(&problem, robot)?;
-    let evaluator = plan_evaluator(
-        &problem,
-        Arc::new(StiffnessModel::new(&problem)),
-        &planner,
-        setup.tolerance_m,
-        setup.transit_settings,
-        setup.seed,
-    );
-    Ok(LoadedSetup {
-        setup: setup.clone(),
-        evaluator,
-        bounds: Bounds {
-            elements: problem.elements.len(),
-            nodes: problem.nodes.len(),
-        },
-    })
+    evaluator_for(setup, &problem, robot)
 }
 
 /// A worker's connection to its run: iceoryx2 on the coordinator's host,

@@ -41,6 +41,10 @@ const USER: &str = "filament";
 /// How long a worker waits for a file it asked the coordinator for.
 const FILE_TIMEOUT: Duration = Duration::from_secs(60);
 
+/// A worker that reaches the coordinator's port but cannot open a session
+/// for this long was refused (the wrong secret).
+const REFUSED_AFTER: Duration = Duration::from_secs(5);
+
 /// A worker whose coordinator's liveliness token has been gone this long
 /// leaves (a short partition heals well within it, and the worker rejoins).
 pub const COORDINATOR_LOST_GRACE: Duration = Duration::from_secs(30);
@@ -394,7 +398,11 @@ impl WorkerLink {
                 Ok(s) => break s,
                 Err(e) => {
                     let addr = opts.endpoint.trim_start_matches("tcp/");
-                    if tcp_reachable(addr) {
+                    // Something accepts TCP there but the session failed:
+                    // the coordinator refused the secret, or (through a
+                    // proxy or while it starts) is not up yet; a few
+                    // seconds of retries tell them apart.
+                    if tcp_reachable(addr) && started.elapsed() >= REFUSED_AFTER.min(join_timeout) {
                         anyhow::bail!(
                             "--connect {}: the coordinator there refused this worker: the secret (--secret-file or FILAMENT_SECRET) is not the run's ({e})",
                             opts.endpoint

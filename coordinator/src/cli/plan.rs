@@ -61,6 +61,10 @@ pub struct PlanArgs {
     /// least 16 characters); default: a new one, printed once.
     #[arg(long, requires = "listen")]
     pub secret_file: Option<PathBuf>,
+    /// Jobs in flight per remote worker: the next one travels while one is
+    /// evaluated, hiding the link's latency (local workers hold one).
+    #[arg(long, default_value_t = filament_coordinator::membership::REMOTE_IN_FLIGHT, requires = "listen")]
+    pub remote_jobs: usize,
     /// Start searching only once this many workers (local and remote) are
     /// ready, so that a benchmark's clock starts with all of them (waits at
     /// most --timeout).
@@ -333,6 +337,7 @@ fn execute(
         },
         heartbeat_timeout: Duration::from_secs_f64(a.heartbeat_timeout),
         listen,
+        remote_jobs: a.remote_jobs,
         wait_for_workers: a.wait_for_workers,
         wait_limit: a.timeout.map(Duration::from_secs_f64),
         journal,
