@@ -228,6 +228,15 @@ fn join_remote(net: &Net, dir: &Path, k: usize, env: &[(&str, &str)]) -> Child {
     }
 }
 
+/// Checks that the run succeeded with `want`'s plan; its engine statistics.
+fn same_plan(dir: &Path, o: &Output, want: &Value) -> Value {
+    assert!(o.status.success(), "{}", stderr(o));
+    assert_eq!(essence(&read(&dir.join("plan.json"))), essence(want));
+    let e = read(&dir.join("stats.json"))["engine"].clone();
+    eprintln!("engine: {e}");
+    e
+}
+
 fn finish(coord: Child, workers: &mut [Child]) -> Output {
     let o = coord.wait_with_output().unwrap();
     for w in workers {
@@ -247,13 +256,7 @@ fn one_local_and_two_remote_workers_across_a_veth_pair_plan_like_one_thread() {
         .map(|k| join_remote(&net, dir.path(), k, &[]))
         .collect();
     let o = finish(coord, &mut workers);
-    assert!(o.status.success(), "{}", stderr(&o));
-    assert_eq!(
-        essence(&read(&dir.path().join("plan.json"))),
-        essence(&want)
-    );
-    let e = &read(&dir.path().join("stats.json"))["engine"];
-    eprintln!("engine: {e}");
+    let e = &same_plan(dir.path(), &o, &want);
     assert_eq!(e["remote_workers_joined"], 2, "{e}");
     assert_eq!(e["malformed_messages"], 0, "{e}");
 }
@@ -274,13 +277,7 @@ fn a_remote_worker_killed_mid_run_has_its_job_reissued_and_nothing_is_lost() {
     );
     let steady = join_remote(&net, dir.path(), 1, &[]);
     let o = finish(coord, &mut [dying, steady]);
-    assert!(o.status.success(), "{}", stderr(&o));
-    assert_eq!(
-        essence(&read(&dir.path().join("plan.json"))),
-        essence(&want)
-    );
-    let e = &read(&dir.path().join("stats.json"))["engine"];
-    eprintln!("engine: {e}");
+    let e = &same_plan(dir.path(), &o, &want);
     assert!(e["workers_lost"].as_u64().unwrap() >= 1, "{e}");
     assert!(e["jobs_reissued"].as_u64().unwrap() >= 1, "{e}");
     assert_eq!(e["rejected_outcomes"], 0, "{e}");
@@ -300,13 +297,7 @@ fn a_partition_that_heals_lets_the_remote_worker_rejoin_with_the_same_plan() {
     std::thread::sleep(Duration::from_secs(3));
     net.set_link(true);
     let o = finish(coord, &mut [worker]);
-    assert!(o.status.success(), "{}", stderr(&o));
-    assert_eq!(
-        essence(&read(&dir.path().join("plan.json"))),
-        essence(&want)
-    );
-    let e = &read(&dir.path().join("stats.json"))["engine"];
-    eprintln!("engine: {e}");
+    let e = &same_plan(dir.path(), &o, &want);
     assert!(e["workers_lost"].as_u64().unwrap() >= 1, "{e}");
     assert!(e["workers_rejoined"].as_u64().unwrap() >= 1, "{e}");
     assert_eq!(e["rejected_outcomes"], 0, "{e}");

@@ -30,6 +30,29 @@ fn write_secret(dir: &Path, name: &str, secret: &str) -> std::path::PathBuf {
     p
 }
 
+/// `filament plan TINY` for `run`, listening on `endpoint` with `secret`,
+/// writing `dir/plan.json` and `dir/stats.json`.
+fn listening_coordinator(
+    dir: &Path,
+    run: &str,
+    endpoint: &str,
+    secret: &Path,
+    extra: &[&str],
+) -> Child {
+    filament()
+        .args(["plan", TINY, "--quiet", "--run", run, "--listen", endpoint])
+        .arg("--secret-file")
+        .arg(secret)
+        .arg("-o")
+        .arg(dir.join("plan.json"))
+        .arg("--stats-json")
+        .arg(dir.join("stats.json"))
+        .args(extra)
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap()
+}
+
 /// `filament worker --connect` to `endpoint` for `run`.
 fn remote_worker(endpoint: &str, run: &str, secret: &Path, cache: &Path) -> Child {
     filament()
@@ -55,20 +78,26 @@ fn mixed_run_plans_like_one_thread(robot: &[&str]) {
     let endpoint = format!("tcp/127.0.0.1:{}", free_port());
     let run = format!("remote-{}-{}", std::process::id(), robot.len());
     let secret = write_secret(dir.path(), "secret", "0123456789abcdef0123456789abcdef");
-    let out = dir.path().join("mixed.json");
-    let stats = dir.path().join("mixed.stats.json");
-    let coord = filament()
-        .args(["plan", TINY, "--quiet", "--workers", "1", "--run", &run])
-        .args(["--listen", &endpoint, "--secret-file"])
-        .arg(&secret)
-        .args(["--wait-for-workers", "3", "--timeout", "120", "-o"])
-        .arg(&out)
-        .arg("--stats-json")
-        .arg(&stats)
-        .args(robot)
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
+    let out = dir.path().join("plan.json");
+    let stats = dir.path().join("stats.json");
+    let coord = listening_coordinator(
+        dir.path(),
+        &run,
+        &endpoint,
+        &secret,
+        &[
+            &[
+                "--workers",
+                "1",
+                "--wait-for-workers",
+                "3",
+                "--timeout",
+                "120",
+            ],
+            robot,
+        ]
+        .concat(),
+    );
     // Remote workers may come before the coordinator listens: they retry.
     let caches: Vec<_> = (0..2)
         .map(|k| dir.path().join(format!("cache{k}")))
@@ -129,19 +158,7 @@ fn a_worker_without_the_secret_is_refused_and_cannot_take_part() {
     let out = dir.path().join("plan.json");
     let stats = dir.path().join("stats.json");
     // No local worker: only a remote one with the secret can plan.
-    let coord = filament()
-        .args([
-            "plan", TINY, "--quiet", "--run", &run, "--listen", &endpoint,
-        ])
-        .arg("--secret-file")
-        .arg(&secret)
-        .args(["--timeout", "60", "-o"])
-        .arg(&out)
-        .arg("--stats-json")
-        .arg(&stats)
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
+    let coord = listening_coordinator(dir.path(), &run, &endpoint, &secret, &["--timeout", "60"]);
     std::thread::sleep(Duration::from_millis(800));
     let mut intruder = remote_worker(&endpoint, &run, &wrong, &dir.path().join("c0"));
     let status = wait_exit(&mut intruder, Duration::from_secs(30)).expect("refused promptly");
@@ -207,17 +224,7 @@ fn garbage_from_an_authenticated_peer_is_dropped_and_counted() {
     let out = dir.path().join("plan.json");
     let stats = dir.path().join("stats.json");
     // No worker yet: the run waits until the garbage is in.
-    let coord = filament()
-        .args(["plan", TINY, "--quiet", "--run", &run])
-        .args(["--listen", &endpoint, "--secret-file"])
-        .arg(&secret)
-        .arg("-o")
-        .arg(&out)
-        .arg("--stats-json")
-        .arg(&stats)
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
+    let coord = listening_coordinator(dir.path(), &run, &endpoint, &secret, &[]);
     std::thread::sleep(Duration::from_millis(800));
     let opts = ConnectOptions {
         endpoint: endpoint.clone(),
@@ -315,19 +322,13 @@ fn remote_workers_behind_a_slow_link_plan_the_same() {
     let secret = write_secret(dir.path(), "secret", "slow-link-secret-0123456789");
     let out = dir.path().join("plan.json");
     let stats = dir.path().join("stats.json");
-    let coord = filament()
-        .args([
-            "plan", TINY, "--quiet", "--run", &run, "--listen", &endpoint,
-        ])
-        .arg("--secret-file")
-        .arg(&secret)
-        .args(["--wait-for-workers", "2", "--timeout", "120", "-o"])
-        .arg(&out)
-        .arg("--stats-json")
-        .arg(&stats)
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
+    let coord = listening_coordinator(
+        dir.path(),
+        &run,
+        &endpoint,
+        &secret,
+        &["--wait-for-workers", "2", "--timeout", "120"],
+    );
     let mut workers: Vec<Child> = (0..2)
         .map(|k| remote_worker(&slow, &run, &secret, &dir.path().join(format!("c{k}"))))
         .collect();
