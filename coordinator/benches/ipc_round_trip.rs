@@ -20,7 +20,7 @@ use filament::protocol::{
     validate_outcome, validate_task, Bounds, ToCoordinator, ToWorker, WorkerStats,
 };
 use filament::search::{Direction, Extrusion, Job, Outcome, Task, TaskOutcome};
-use filament_worker::ipc::{Endpoint, Side};
+use filament_worker::ipc::{Endpoint, Received, Side};
 use filament_worker::remote::{ConnectOptions, CoordinatorLink, ListenOptions, WorkerLink};
 
 const BENCH_SECRET: &str = "ipc-round-trip-bench-secret";
@@ -160,6 +160,92 @@ fn zenoh_echo(run: &str, endpoint: &str) {
     }
 }
 
+/// The coordinator's end of one transport, for [`drive`].
+trait CoordinatorSide {
+    fn send(&mut self, msg: &ToWorker);
+    /// Waits a little for messages and appends what arrived.
+    fn poll(&mut self, out: &mut Vec<Received<ToCoordinator>>);
+}
+
+struct IceoryxSide<'a>(&'a mut Endpoint);
+
+impl CoordinatorSide for IceoryxSide<'_> {
+    fn send(&mut self, msg: &ToWorker) {
+        self.0.send(0, 0, msg).unwrap();
+    }
+    fn poll(&mut self, out: &mut Vec<Received<ToCoordinator>>) {
+        let _ = self.0.wait(Duration::from_millis(200));
+        self.0.receive::<ToCoordinator>(None, out).unwrap();
+    }
+}
+
+struct ZenohSide<'a> {
+    /// What Zenoh's inbox wakes.
+    ep: &'a Endpoint,
+    link: &'a mut CoordinatorLink,
+}
+
+impl CoordinatorSide for ZenohSide<'_> {
+    fn send(&mut self, msg: &ToWorker) {
+        let to = if matches!(msg, ToWorker::Shutdown) {
+            0
+        } else {
+            1
+        };
+        self.link.send(to, 0, msg).unwrap();
+    }
+    fn poll(&mut self, out: &mut Vec<Received<ToCoordinator>>) {
+        let _ = self.ep.wait(Duration::from_millis(200));
+        self.link.receive(out);
+    }
+}
+
+/// Waits for the echo's hello, then times job/outcome round trips (the
+/// first 200 connect the ports and are not timed), then shuts it down.
+fn drive(task: &Task, child: &mut std::process::Child, side: &mut dyn CoordinatorSide) -> Vec<f64> {
+    let mut inbox = Vec::new();
+    'hello: loop {
+        side.poll(&mut inbox);
+        if inbox
+            .drain(..)
+            .any(|r| matches!(r.body, Ok(ToCoordinator::Hello { .. })))
+        {
+            break 'hello;
+        }
+        if let Some(status) = child.try_wait().unwrap() {
+            panic!("the echo process ended: {status}");
+        }
+    }
+    let mut times = Vec::with_capacity(ROUND_TRIPS);
+    for i in 0..(ROUND_TRIPS + 200) as u64 {
+        let t0 = Instant::now();
+        side.send(&ToWorker::Job {
+            id: i,
+            task: task.clone(),
+        });
+        'wait: loop {
+            side.poll(&mut inbox);
+            for r in inbox.drain(..) {
+                if let Ok(ToCoordinator::Done { id, outcome, .. }) = r.body {
+                    if id == i {
+                        validate_outcome(task, &outcome, BOUNDS).unwrap();
+                        break 'wait;
+                    }
+                }
+            }
+            if let Some(status) = child.try_wait().unwrap() {
+                panic!("the echo process ended: {status}");
+            }
+        }
+        if i >= 200 {
+            times.push(t0.elapsed().as_secs_f64() * 1e6);
+        }
+    }
+    side.send(&ToWorker::Shutdown);
+    let _ = child.wait();
+    times
+}
+
 /// Round trips over Zenoh to an echo in another process.
 fn zenoh_round_trips(task: &Task) -> Vec<f64> {
     let run = format!("zenoh-bench-{}", std::process::id());
@@ -192,49 +278,14 @@ fn zenoh_round_trips(task: &Task) -> Vec<f64> {
         .env("FILAMENT_ZENOH_ECHO", format!("{run} {endpoint}"))
         .spawn()
         .unwrap();
-    let mut inbox = Vec::new();
-    'hello: loop {
-        let _ = ep.wait(Duration::from_millis(200));
-        link.receive(&mut inbox);
-        if inbox
-            .drain(..)
-            .any(|r| matches!(r.body, Ok(ToCoordinator::Hello { .. })))
-        {
-            break 'hello;
-        }
-        if let Some(status) = child.try_wait().unwrap() {
-            panic!("the echo process ended: {status}");
-        }
-    }
-    let mut times = Vec::with_capacity(ROUND_TRIPS);
-    for i in 0..(ROUND_TRIPS + 200) as u64 {
-        let t0 = Instant::now();
-        let job = ToWorker::Job {
-            id: i,
-            task: task.clone(),
-        };
-        link.send(1, 0, &job).unwrap();
-        'wait: loop {
-            let _ = ep.wait(Duration::from_millis(200));
-            link.receive(&mut inbox);
-            for r in inbox.drain(..) {
-                if let Ok(ToCoordinator::Done { id, outcome, .. }) = r.body {
-                    if id == i {
-                        validate_outcome(task, &outcome, BOUNDS).unwrap();
-                        break 'wait;
-                    }
-                }
-            }
-            if let Some(status) = child.try_wait().unwrap() {
-                panic!("the echo process ended: {status}");
-            }
-        }
-        if i >= 200 {
-            times.push(t0.elapsed().as_secs_f64() * 1e6);
-        }
-    }
-    link.send(0, 0, &ToWorker::Shutdown).unwrap();
-    let _ = child.wait();
+    let times = drive(
+        task,
+        &mut child,
+        &mut ZenohSide {
+            ep: &ep,
+            link: &mut link,
+        },
+    );
     times
 }
 
@@ -289,55 +340,7 @@ fn main() {
         buf.len()
     );
 
-    let mut inbox = Vec::new();
-    // Wait for the echo process to be connected.
-    'hello: loop {
-        let _ = ep.wait(Duration::from_millis(200));
-        ep.receive::<ToCoordinator>(None, &mut inbox).unwrap();
-        if inbox
-            .drain(..)
-            .any(|r| matches!(r.body, Ok(ToCoordinator::Hello { .. })))
-        {
-            break 'hello;
-        }
-        if let Some(status) = child.try_wait().unwrap() {
-            panic!("the echo process ended: {status}");
-        }
-    }
-    let mut times = Vec::with_capacity(ROUND_TRIPS);
-    // The first round trips connect the ports: not timed.
-    for i in 0..(ROUND_TRIPS + 200) as u64 {
-        let t0 = Instant::now();
-        ep.send(
-            0,
-            0,
-            &ToWorker::Job {
-                id: i,
-                task: task.clone(),
-            },
-        )
-        .unwrap();
-        'wait: loop {
-            let _ = ep.wait(Duration::from_millis(200));
-            if let Some(status) = child.try_wait().unwrap() {
-                panic!("the echo process ended: {status}");
-            }
-            ep.receive::<ToCoordinator>(None, &mut inbox).unwrap();
-            for r in inbox.drain(..) {
-                if let Ok(ToCoordinator::Done { id, outcome, .. }) = r.body {
-                    if id == i {
-                        validate_outcome(&task, &outcome, BOUNDS).unwrap();
-                        break 'wait;
-                    }
-                }
-            }
-        }
-        if i >= 200 {
-            times.push(t0.elapsed().as_secs_f64() * 1e6);
-        }
-    }
-    ep.send(0, 0, &ToWorker::Shutdown).unwrap();
-    let _ = child.wait();
+    let times = drive(&task, &mut child, &mut IceoryxSide(&mut ep));
     summary("iceoryx2, two processes", times);
     let zenoh = zenoh_round_trips(&task);
     let over = std::env::var("FILAMENT_BENCH_LISTEN").map_or("loopback".to_string(), |e| e);
