@@ -207,22 +207,13 @@ pub fn run_files(
         };
     let mut files = SetupFiles::default();
     if let Some(p) = setup.problem.path.clone() {
-        let name = p
-            .file_name()
-            .map_or("problem.json".into(), |n| n.to_string_lossy().into_owned());
-        files.problem = Some(add(name, &p, Some(&setup.problem.sha256))?);
+        files.problem = Some(add(file_name(&p), &p, Some(&setup.problem.sha256))?);
     }
     if let Some(urdf) = setup.robot.urdf.clone() {
-        let name = urdf
-            .file_name()
-            .map_or("robot.urdf".into(), |n| n.to_string_lossy().into_owned());
-        files.urdf = Some(add(name, &urdf, setup.robot_sha256.as_deref())?);
+        files.urdf = Some(add(file_name(&urdf), &urdf, setup.robot_sha256.as_deref())?);
         let (srdf, meshes) = filament::robot::urdf_files(&urdf, setup.robot.srdf.as_deref())?;
         if let Some(s) = srdf {
-            let name = s
-                .file_name()
-                .map_or("robot.srdf".into(), |n| n.to_string_lossy().into_owned());
-            files.srdf = Some(add(name, &s, None)?);
+            files.srdf = Some(add(file_name(&s), &s, None)?);
         }
         for (reference, path) in meshes {
             files.meshes.push(add(reference, &path, None)?);
@@ -230,6 +221,14 @@ pub fn run_files(
     }
     setup.files = files;
     Ok(store)
+}
+
+/// How a file is named to remote workers: its last component.
+fn file_name(p: &std::path::Path) -> String {
+    p.file_name().map_or_else(
+        || p.display().to_string(),
+        |n| n.to_string_lossy().into_owned(),
+    )
 }
 
 /// What the progress display shows, updated by the backend.

@@ -97,7 +97,7 @@ struct Worker {
     /// Taken back after it was given up: its join is not counted again.
     rejoined: bool,
     ready: bool,
-    /// Jobs sent and not answered, oldest first (at most [`Worker::capacity`]).
+    /// Jobs sent and not answered, oldest first (see [`Worker::free`]).
     busy: Vec<Job>,
     last_heard: Instant,
     stats: WorkerStats,
@@ -371,15 +371,11 @@ impl Membership {
             if matches!(msg, ToCoordinator::Heartbeat { .. }) && !self.banned.contains(&from) {
                 return self.rejoin(now, from, remote);
             }
-            match msg {
-                ToCoordinator::Done { id, .. } if self.lost_jobs.contains(&id) => {
-                    self.stats.late_outcomes += 1;
-                    return;
-                }
-                ToCoordinator::Bye => return,
-                _ => {}
-            }
-            return self.malformed(from, "from a worker that did not join this run");
+            return match msg {
+                ToCoordinator::Done { id, .. } => self.stray_outcome(from, id),
+                ToCoordinator::Bye => {}
+                _ => self.malformed(from, "from a worker that did not join this run"),
+            };
         }
         if let Some(w) = self.workers.get_mut(&from) {
             w.last_heard = now;
@@ -500,11 +496,7 @@ impl Membership {
         let w = self.workers.get_mut(&from).expect("checked above");
         // Only the answer to a job this worker holds counts.
         let Some(k) = w.busy.iter().position(|j| j.id == id) else {
-            if self.lost_jobs.contains(&id) {
-                self.stats.late_outcomes += 1;
-                return;
-            }
-            return self.malformed(from, "an outcome of a job it was not given");
+            return self.stray_outcome(from, id);
         };
         let job = w.busy.remove(k);
         let eval_s = stats.busy_seconds - w.stats.busy_seconds;
@@ -529,6 +521,16 @@ impl Membership {
                 self.banned.insert(from);
                 self.drop_worker(from, "answered a job wrongly");
             }
+        }
+    }
+
+    /// An outcome of job `id` that its sender does not hold now: late when
+    /// the job was re-issued (its worker was given up), else malformed.
+    fn stray_outcome(&mut self, from: u64, id: u64) {
+        if self.lost_jobs.contains(&id) {
+            self.stats.late_outcomes += 1;
+        } else {
+            self.malformed(from, "an outcome of a job it was not given");
         }
     }
 

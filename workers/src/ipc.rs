@@ -93,6 +93,25 @@ fn service_name(run: &str, what: &str) -> anyhow::Result<ServiceName> {
     ServiceName::new(&name).map_err(|e| anyhow::anyhow!("service name `{name}`: {e:?}"))
 }
 
+/// Nodes one run's services admit: every worker's two endpoints, and spares.
+const MAX_NODES: usize = 2 * MAX_WORKERS + 16;
+
+/// Event service `what` of run `run`, opened or created with the same limits
+/// by every endpoint (iceoryx2 refuses an open that asks for more).
+fn event_service(
+    node: &Node<ipc::Service>,
+    run: &str,
+    what: &str,
+) -> anyhow::Result<iceoryx2::service::port_factory::event::PortFactory<ipc::Service>> {
+    node.service_builder(&service_name(run, what)?)
+        .event()
+        .max_notifiers(2 * MAX_WORKERS + 8)
+        .max_listeners(MAX_WORKERS + 8)
+        .max_nodes(MAX_NODES)
+        .open_or_create()
+        .map_err(|e| anyhow::anyhow!("event {what} of run {run}: {e:?}"))
+}
+
 /// Quiet iceoryx2's own logging (it warns when no config file exists).
 pub fn quiet_logs() {
     set_log_level_from_env_or(LogLevel::Error);
@@ -126,7 +145,7 @@ impl Endpoint {
         let node = builder
             .create::<ipc::Service>()
             .map_err(|e| anyhow::anyhow!("iceoryx2 node: {e:?}"))?;
-        let nodes = 2 * MAX_WORKERS + 16;
+        let nodes = MAX_NODES;
         let pubsub = |what: &str, publishers: usize, subscribers: usize, buffer: usize| {
             node.service_builder(&service_name(run, what)?)
                 .publish_subscribe::<[u8]>()
@@ -147,17 +166,8 @@ impl Endpoint {
         // so it stays small: connections are allocated in full in /dev/shm.
         let to_workers = pubsub("to-workers", 4, MAX_WORKERS + 4, CONNECTION_BUFFER)?;
         let to_coordinator = pubsub("to-coordinator", 2 * MAX_WORKERS + 4, 4, CONNECTION_BUFFER)?;
-        let event = |what: &str| {
-            node.service_builder(&service_name(run, what)?)
-                .event()
-                .max_notifiers(2 * MAX_WORKERS + 8)
-                .max_listeners(MAX_WORKERS + 8)
-                .max_nodes(nodes)
-                .open_or_create()
-                .map_err(|e| anyhow::anyhow!("event {what} of run {run}: {e:?}"))
-        };
-        let wake_workers = event("wake-workers")?;
-        let wake_coordinator = event("wake-coordinator")?;
+        let wake_workers = event_service(&node, run, "wake-workers")?;
+        let wake_coordinator = event_service(&node, run, "wake-coordinator")?;
         let (out, inp, wake_out, wake_in) = match side {
             Side::Coordinator => (
                 &to_workers,
@@ -327,7 +337,7 @@ impl MessageHeader {
     }
 
     /// Bytes of [`Self::to_bytes`].
-    pub const ENCODED_LEN: usize = 28;
+    pub const ENCODED_LEN: usize = 32;
 
     /// Little-endian, fixed layout: for transports that carry bytes only.
     pub fn to_bytes(&self) -> [u8; Self::ENCODED_LEN] {
@@ -337,7 +347,7 @@ impl MessageHeader {
         b[6..8].copy_from_slice(&self.reserved.to_le_bytes());
         b[8..16].copy_from_slice(&self.session.to_le_bytes());
         b[16..24].copy_from_slice(&self.worker.to_le_bytes());
-        b[24..28].copy_from_slice(&(self.payload_len as u32).to_le_bytes());
+        b[24..32].copy_from_slice(&self.payload_len.to_le_bytes());
         b
     }
 
@@ -353,7 +363,7 @@ impl MessageHeader {
             reserved: u16::from_le_bytes(bytes[6..8].try_into().expect("2 bytes")),
             session: u64_at(8),
             worker: u64_at(16),
-            payload_len: u32::from_le_bytes(bytes[24..28].try_into().expect("4 bytes")) as u64,
+            payload_len: u64_at(24),
         };
         Some((h, &bytes[Self::ENCODED_LEN..]))
     }
@@ -372,14 +382,7 @@ impl Waker {
         let node = NodeBuilder::new()
             .create::<ipc::Service>()
             .map_err(|e| anyhow::anyhow!("iceoryx2 node: {e:?}"))?;
-        let notifier = node
-            .service_builder(&service_name(run, "wake-coordinator")?)
-            .event()
-            .max_notifiers(2 * MAX_WORKERS + 8)
-            .max_listeners(MAX_WORKERS + 8)
-            .max_nodes(2 * MAX_WORKERS + 16)
-            .open_or_create()
-            .map_err(|e| anyhow::anyhow!("event wake-coordinator of run {run}: {e:?}"))?
+        let notifier = event_service(&node, run, "wake-coordinator")?
             .notifier_builder()
             .create()
             .map_err(|e| anyhow::anyhow!("notifier: {e:?}"))?;

@@ -223,11 +223,16 @@ impl Link {
     }
 }
 
-/// The heartbeat thread's sender.
+/// What the heartbeat thread is handed: iceoryx2 ports stay in the thread
+/// that made them, so a local one opens its own endpoint there.
 enum Heartbeat {
-    /// Opens its own iceoryx2 endpoint in the thread (ports stay in the
-    /// thread that made them).
     Local(String),
+    Remote(WorkerSender),
+}
+
+/// The heartbeat thread's sender, once opened.
+enum HeartbeatPort {
+    Local(Endpoint),
     Remote(WorkerSender),
 }
 
@@ -305,32 +310,30 @@ pub fn run_worker(opts: &WorkerOptions) -> anyhow::Result<ExitCode> {
         let (stop, session) = (stop.clone(), session.clone());
         let holding = holding.clone();
         std::thread::spawn(move || -> anyhow::Result<()> {
-            let mut local = match &beat {
-                Heartbeat::Local(run) => Some(Endpoint::open(run, Side::Worker)?),
-                Heartbeat::Remote(_) => None,
-            };
-            let mut remote = match beat {
-                Heartbeat::Remote(s) => Some(s),
-                Heartbeat::Local(_) => None,
+            let mut port = match beat {
+                Heartbeat::Local(run) => HeartbeatPort::Local(Endpoint::open(&run, Side::Worker)?),
+                Heartbeat::Remote(s) => HeartbeatPort::Remote(s),
             };
             let mut sink = Vec::new();
             while !stop.load(Ordering::Relaxed) {
                 let s = session.load(Ordering::Relaxed);
-                let beat = ToCoordinator::Heartbeat {
-                    jobs: holding.lock().map(|h| h.clone()).unwrap_or_default(),
-                };
-                if let Some(hb) = local.as_mut() {
-                    // This endpoint only publishes: drop what reaches it.
-                    hb.receive::<ToWorker>(Some(u64::MAX), &mut sink)?;
-                    sink.clear();
-                    if s != 0 {
-                        hb.send(id, s, &beat)?;
+                let jobs = holding.lock().map(|h| h.clone()).unwrap_or_default();
+                let beat = ToCoordinator::Heartbeat { jobs };
+                match &mut port {
+                    HeartbeatPort::Local(hb) => {
+                        // This endpoint only publishes: drop what reaches it.
+                        hb.receive::<ToWorker>(Some(u64::MAX), &mut sink)?;
+                        sink.clear();
+                        if s != 0 {
+                            hb.send(id, s, &beat)?;
+                        }
                     }
-                }
-                if let (Some(hb), true) = (remote.as_mut(), s != 0) {
                     // A link that is down (a partition) is not fatal: the
                     // beats resume when it heals.
-                    let _ = hb.send(id, s, &beat);
+                    HeartbeatPort::Remote(hb) if s != 0 => {
+                        let _ = hb.send(id, s, &beat);
+                    }
+                    HeartbeatPort::Remote(_) => {}
                 }
                 std::thread::sleep(HEARTBEAT_INTERVAL);
             }

@@ -21,12 +21,11 @@
 use std::collections::HashMap;
 use std::io::Write;
 use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
-use std::sync::mpsc;
-use std::sync::Arc;
+use std::sync::{mpsc, Arc, Mutex};
 use std::time::{Duration, Instant};
 
 use serde::de::DeserializeOwned;
+use serde::Serialize;
 use zenoh::qos::CongestionControl;
 use zenoh::sample::SampleKind;
 use zenoh::Wait;
@@ -79,28 +78,10 @@ pub fn read_secret(path: &Path) -> anyhow::Result<String> {
     Ok(secret)
 }
 
-/// A new random secret: 32 bytes, hex.
+/// A new random secret: 32 bytes from the OS-seeded CSPRNG, hex.
 pub fn generate_secret() -> String {
-    let bytes: [u8; 32] = rand_bytes();
+    let bytes: [u8; 32] = rand::random();
     bytes.iter().map(|b| format!("{b:02x}")).collect()
-}
-
-fn rand_bytes() -> [u8; 32] {
-    // /dev/urandom: the secret must not come from a seeded generator.
-    let mut b = [0u8; 32];
-    if let Ok(mut f) = std::fs::File::open("/dev/urandom") {
-        use std::io::Read;
-        if f.read_exact(&mut b).is_ok() {
-            return b;
-        }
-    }
-    // No /dev/urandom: hash what differs between starts.
-    use sha2::{Digest, Sha256};
-    let mut h = Sha256::new();
-    h.update(std::process::id().to_le_bytes());
-    h.update(format!("{:?}", std::time::SystemTime::now()).as_bytes());
-    h.update(format!("{:?}", Instant::now()).as_bytes());
-    h.finalize().into()
 }
 
 fn key(run: &str, what: &str) -> String {
@@ -136,11 +117,30 @@ fn base_config(mode: &str, scouting: bool) -> anyhow::Result<zenoh::Config> {
     Ok(c)
 }
 
-fn frame(session: u64, worker: u64, payload: &[u8]) -> Vec<u8> {
-    let mut out = Vec::with_capacity(MessageHeader::ENCODED_LEN + payload.len());
-    out.extend_from_slice(&MessageHeader::new(session, worker, payload.len()).to_bytes());
-    out.extend_from_slice(payload);
-    out
+/// Encodes `msg` behind its header (into `buf`, reused) and puts it on
+/// `key`: reliable, blocking rather than dropping when the link is full,
+/// and sent at once (no batching: a job waits for its answer).
+fn put_message<T: Serialize>(
+    z: &zenoh::Session,
+    key: &str,
+    buf: &mut Vec<u8>,
+    session: u64,
+    worker: u64,
+    msg: &T,
+) -> anyhow::Result<()> {
+    protocol::encode(msg, buf);
+    let mut bytes = Vec::with_capacity(MessageHeader::ENCODED_LEN + buf.len());
+    bytes.extend_from_slice(&MessageHeader::new(session, worker, buf.len()).to_bytes());
+    bytes.extend_from_slice(buf);
+    put_bytes(z, key, bytes)
+}
+
+fn put_bytes(z: &zenoh::Session, key: &str, bytes: Vec<u8>) -> anyhow::Result<()> {
+    z.put(key, bytes)
+        .congestion_control(CongestionControl::Block)
+        .express(true)
+        .wait()
+        .map_err(|e| zerr("zenoh put", e))
 }
 
 /// Opens a received buffer: the header, then the checks every transport applies.
@@ -201,21 +201,19 @@ impl CoordinatorLink {
         let mut c = base_config("peer", opts.scouting)?;
         c.insert_json5("listen/endpoints", &format!("[\"{}\"]", opts.endpoint))
             .map_err(|e| zerr("--listen", e))?;
-        // Zenoh reads the accepted credentials from a file: one written
-        // only for this process, removed once the session is open.
-        let dict_dir = tempfile_dir()?;
-        let dict = dict_dir.join("credentials");
-        {
-            let mut f = create_private(&dict)?;
-            writeln!(f, "{USER}:{}", opts.secret)
-                .map_err(|e| anyhow::anyhow!("{}: {e}", dict.display()))?;
-        }
-        let path_json = serde_json::to_string(&dict.display().to_string()).expect("a string");
+        // Zenoh reads the accepted credentials from a file: one only this
+        // user can read (mode 0600), removed once the session is open.
+        let mut dict = tempfile::NamedTempFile::new()
+            .map_err(|e| anyhow::anyhow!("a file for the run's credentials: {e}"))?;
+        writeln!(dict, "{USER}:{}", opts.secret)
+            .and_then(|_| dict.flush())
+            .map_err(|e| anyhow::anyhow!("{}: {e}", dict.path().display()))?;
+        let path_json =
+            serde_json::to_string(&dict.path().display().to_string()).expect("a string");
         c.insert_json5("transport/auth/usrpwd/dictionary_file", &path_json)
             .map_err(|e| zerr("authentication", e))?;
         let opened = zenoh::open(c).wait();
-        let _ = std::fs::remove_file(&dict);
-        let _ = std::fs::remove_dir(&dict_dir);
+        drop(dict);
         let session = opened.map_err(|e| {
             anyhow::anyhow!(
                 "--listen {}: cannot listen: {e} (is the address this host's, and the port free?)",
@@ -276,14 +274,8 @@ impl CoordinatorLink {
 
     /// Sends `msg` to remote worker `to` (0: every remote worker).
     pub fn send(&mut self, to: u64, session: u64, msg: &ToWorker) -> anyhow::Result<()> {
-        protocol::encode(msg, &mut self.buf);
-        let bytes = frame(session, to, &self.buf);
-        self.session
-            .put(worker_key(&self.run, to), bytes)
-            .congestion_control(CongestionControl::Block)
-            .express(true)
-            .wait()
-            .map_err(|e| zerr("zenoh put", e))
+        let key = worker_key(&self.run, to);
+        put_message(&self.session, &key, &mut self.buf, session, to, msg)
     }
 
     /// Every message that arrived, decoded or with why not.
@@ -301,39 +293,6 @@ impl Drop for CoordinatorLink {
             let _ = t.join();
         }
     }
-}
-
-fn tempfile_dir() -> anyhow::Result<PathBuf> {
-    let base = std::env::temp_dir();
-    for _ in 0..16 {
-        let name = format!("filament-{}-{:016x}", std::process::id(), rand_u64());
-        let p = base.join(name);
-        if std::fs::create_dir(&p).is_ok() {
-            #[cfg(unix)]
-            {
-                use std::os::unix::fs::PermissionsExt;
-                let _ = std::fs::set_permissions(&p, std::fs::Permissions::from_mode(0o700));
-            }
-            return Ok(p);
-        }
-    }
-    anyhow::bail!("cannot create a directory in {}", base.display())
-}
-
-fn rand_u64() -> u64 {
-    u64::from_le_bytes(rand_bytes()[..8].try_into().expect("8 bytes"))
-}
-
-fn create_private(path: &Path) -> anyhow::Result<std::fs::File> {
-    let mut o = std::fs::OpenOptions::new();
-    o.write(true).create_new(true);
-    #[cfg(unix)]
-    {
-        use std::os::unix::fs::OpenOptionsExt;
-        o.mode(0o600);
-    }
-    o.open(path)
-        .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))
 }
 
 /// Where a remote worker connects and how it proves it may.
@@ -355,20 +314,15 @@ pub struct WorkerLink {
     broadcast:
         zenoh::pubsub::Subscriber<zenoh::handlers::FifoChannelHandler<zenoh::sample::Sample>>,
     pending: Vec<Vec<u8>>,
-    buf: Vec<u8>,
+    sender: WorkerSender,
     coordinator: CoordinatorWatch,
     _watch: zenoh::pubsub::Subscriber<()>,
     cache_dir: PathBuf,
 }
 
-/// Whether the coordinator's liveliness token is present, and since when not.
-#[derive(Clone)]
-struct CoordinatorWatch {
-    present: Arc<AtomicBool>,
-    /// Milliseconds since `epoch` when it went away (0: never seen, or present).
-    lost_ms: Arc<AtomicU64>,
-    epoch: Instant,
-}
+/// Since when the coordinator's liveliness token has been gone (`None`:
+/// present, or not seen yet).
+type CoordinatorWatch = Arc<Mutex<Option<Instant>>>;
 
 impl WorkerLink {
     /// Connects to the coordinator at `opts.endpoint` for run `run`, as
@@ -428,68 +382,56 @@ impl WorkerLink {
         };
         let subscriber = sub(worker_key(run, id))?;
         let broadcast = sub(worker_key(run, 0))?;
-        let watch = CoordinatorWatch {
-            present: Arc::new(AtomicBool::new(false)),
-            lost_ms: Arc::new(AtomicU64::new(0)),
-            epoch: Instant::now(),
-        };
-        let w = watch.clone();
+        let lost_since = CoordinatorWatch::default();
+        let w = lost_since.clone();
         let watcher = session
             .liveliness()
             .declare_subscriber(key(run, "coordinator"))
             .history(true)
-            .callback(move |s| match s.kind() {
-                SampleKind::Put => {
-                    w.present.store(true, Ordering::Relaxed);
-                    w.lost_ms.store(0, Ordering::Relaxed);
-                }
-                SampleKind::Delete => {
-                    w.present.store(false, Ordering::Relaxed);
-                    w.lost_ms.store(w.now_ms().max(1), Ordering::Relaxed);
+            .callback(move |s| {
+                if let Ok(mut lost) = w.lock() {
+                    *lost = match s.kind() {
+                        SampleKind::Put => None,
+                        SampleKind::Delete => Some(Instant::now()),
+                    };
                 }
             })
             .wait()
             .map_err(|e| zerr("liveliness", e))?;
+        let sender = WorkerSender {
+            session: session.clone(),
+            key: key(run, "to-coordinator"),
+            buf: Vec::new(),
+        };
         Ok(WorkerLink {
             session,
             run: run.to_string(),
             subscriber,
             broadcast,
             pending: Vec::new(),
-            buf: Vec::new(),
-            coordinator: watch,
+            sender,
+            coordinator: lost_since,
             _watch: watcher,
             cache_dir: opts.cache_dir.clone(),
         })
     }
 
-    /// A second handle on the same session, for the heartbeat thread.
+    /// A second sender on the same session, for the heartbeat thread.
     pub fn sender(&self) -> WorkerSender {
         WorkerSender {
             session: self.session.clone(),
-            key: key(&self.run, "to-coordinator"),
+            key: self.sender.key.clone(),
             buf: Vec::new(),
         }
     }
 
     pub fn send(&mut self, id: u64, session: u64, msg: &ToCoordinator) -> anyhow::Result<()> {
-        protocol::encode(msg, &mut self.buf);
-        let bytes = frame(session, id, &self.buf);
-        self.session
-            .put(key(&self.run, "to-coordinator"), bytes)
-            .congestion_control(CongestionControl::Block)
-            .express(true)
-            .wait()
-            .map_err(|e| zerr("zenoh put", e))
+        self.sender.send(id, session, msg)
     }
 
     /// Sends arbitrary bytes to the coordinator (tests inject garbage).
     pub fn send_raw(&mut self, bytes: Vec<u8>) -> anyhow::Result<()> {
-        self.session
-            .put(key(&self.run, "to-coordinator"), bytes)
-            .congestion_control(CongestionControl::Block)
-            .wait()
-            .map_err(|e| zerr("zenoh put", e))
+        put_bytes(&self.session, &self.sender.key, bytes)
     }
 
     fn drain(&mut self) {
@@ -527,11 +469,9 @@ impl WorkerLink {
     /// False once the coordinator's token has been gone for
     /// [`COORDINATOR_LOST_GRACE`].
     pub fn coordinator_alive(&self) -> bool {
-        let lost = self.coordinator.lost_ms.load(Ordering::Relaxed);
-        lost == 0
-            || self.coordinator.present.load(Ordering::Relaxed)
-            || self.coordinator.now_ms().saturating_sub(lost)
-                < COORDINATOR_LOST_GRACE.as_millis() as u64
+        self.coordinator.lock().map_or(true, |l| {
+            l.is_none_or(|t| t.elapsed() < COORDINATOR_LOST_GRACE)
+        })
     }
 
     /// The bytes of `file`: from the cache when it holds them with the
@@ -539,12 +479,6 @@ impl WorkerLink {
     /// coordinator does not have it, or what came has another hash.
     pub fn fetch(&self, file: &FileRef) -> anyhow::Result<Vec<u8>> {
         fetch_file(&self.session, &self.run, &self.cache_dir, file)
-    }
-}
-
-impl CoordinatorWatch {
-    fn now_ms(&self) -> u64 {
-        self.epoch.elapsed().as_millis() as u64
     }
 }
 
@@ -557,13 +491,7 @@ pub struct WorkerSender {
 
 impl WorkerSender {
     pub fn send(&mut self, id: u64, session: u64, msg: &ToCoordinator) -> anyhow::Result<()> {
-        protocol::encode(msg, &mut self.buf);
-        let bytes = frame(session, id, &self.buf);
-        self.session
-            .put(&self.key, bytes)
-            .congestion_control(CongestionControl::Block)
-            .wait()
-            .map_err(|e| zerr("zenoh put", e))
+        put_message(&self.session, &self.key, &mut self.buf, session, id, msg)
     }
 }
 
