@@ -4,7 +4,7 @@ use std::sync::Arc;
 
 use filament::geometry::{
     convert, BodyShape, CheckMethod, CollisionChecker, CollisionSettings, ElementBodies,
-    ElementBodySettings, Obstacle,
+    ElementBodySettings, Obstacle, StepCache,
 };
 use filament::motion::{
     max_joint_gap_rad, plan_motion, DrawWindow, ExtrusionFailure, ExtrusionPlanner,
@@ -120,6 +120,56 @@ fn bvh_filtered_check_equals_brute_force_narrow_phase() {
     assert!(
         hits > 20 && misses > 20,
         "both cases exercised: {hits} hits, {misses} misses"
+    );
+}
+
+#[test]
+fn stepped_checks_along_a_motion_give_the_plain_checks_answers() {
+    // Consecutive configurations of extrusions (1 mm apart), among random
+    // printed sets: one StepCache per motion must give exactly the contact
+    // (and the set of bars touched) that the uncached checks give, at every step.
+    let problem = default_problem();
+    let c = checker(&problem, -0.002);
+    let p = ExtrusionPlanner::new(&problem, c.clone(), ExtrusionSettings::default());
+    let m = problem.elements.len();
+    let empty = PrintedSet::empty(m);
+    let mut rng = ChaCha8Rng::seed_from_u64(5);
+    let (mut steps, mut hits, mut touched) = (0, 0, 0);
+    for e in 0..m {
+        let [a, b] = problem.elements[e].nodes;
+        let Ok(t) = p.sample_extrusion_from(e, &[a, b], &empty, 1, e as u64).0 else {
+            continue;
+        };
+        let mut printed = PrintedSet::empty(m);
+        for x in 0..m {
+            if x != e && rng.random_bool(0.7) {
+                printed.insert(x);
+            }
+        }
+        let (mut cache, mut touch_cache) = (StepCache::default(), StepCache::default());
+        let (mut plain_touched, mut stepped_touched) = (Vec::new(), Vec::new());
+        for q in t.configurations() {
+            let plain = c.collision(q, &printed);
+            assert_eq!(
+                c.collision_stepped(q, &printed, &mut cache),
+                plain,
+                "{e} at {q:?}"
+            );
+            plain_touched.clear();
+            stepped_touched.clear();
+            c.touched_elements(q, &printed, &mut plain_touched);
+            c.touched_elements_stepped(q, &printed, &mut stepped_touched, &mut touch_cache);
+            plain_touched.sort_unstable();
+            stepped_touched.sort_unstable();
+            assert_eq!(stepped_touched, plain_touched, "{e} at {q:?}");
+            steps += 1;
+            hits += plain.is_some() as usize;
+            touched += plain_touched.len();
+        }
+    }
+    assert!(
+        steps > 1000 && hits > 50 && hits < steps && touched > hits,
+        "{hits} contacts ({touched} bars touched) in {steps} steps"
     );
 }
 

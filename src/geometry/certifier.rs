@@ -126,6 +126,9 @@ impl<'a> Certifier<'a> {
         for (body, &r) in checker.bodies().bodies.iter().zip(&self.rates) {
             self.link_rates[body.link] = self.link_rates[body.link].max(r);
         }
+        // A group's links close in no faster than the sum of their rates,
+        // nor than the joints that move only one of them allow (which holds
+        // for the whole segment; per unit of its parameter).
         self.group_rates.clear();
         let link_rates = &self.link_rates;
         self.group_rates.extend(
@@ -133,7 +136,12 @@ impl<'a> Certifier<'a> {
                 .bodies()
                 .self_groups
                 .iter()
-                .map(|g| link_rates[g.links.0] + link_rates[g.links.1]),
+                .zip(checker.group_levers_mm())
+                .map(|(g, lever)| {
+                    let relative: f64 = (0..DOF).map(|k| lever[k] as f64 * dq[k].abs()).sum();
+                    let relative = (relative * (1.0 + 1e-6)) as f32;
+                    (link_rates[g.links.0] + link_rates[g.links.1]).min(relative)
+                }),
         );
     }
 
@@ -323,5 +331,105 @@ impl CollisionChecker {
             c.advance(q).map_err(|(t, n)| (w, t, n))?;
         }
         Ok(c.clearance)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use std::sync::Arc;
+
+    use rand::{Rng, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    use super::super::clearance::body_body_mm;
+    use super::super::{CollisionChecker, CollisionSettings, ElementBodies, ElementBodySettings};
+    use super::convert;
+    use crate::problem::generate::default_problem;
+    use crate::robot::{Robot, DOF};
+
+    /// Along straight joint motions, finely sampled, no checked self pair
+    /// comes closer (or moves apart) faster than its group's levers allow:
+    /// the bound CERTIFYPATH steps self pairs by. Both the primitive robot
+    /// and, where ../shared has it, the reference mesh robot.
+    #[test]
+    fn self_pairs_close_in_no_faster_than_their_group_levers() {
+        let mesh = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("../shared/robots/kuka_kr6_r900/urdf/kuka_kr6_r900_extrusion.urdf");
+        let mut robots = vec![Robot::default_robot().unwrap()];
+        if mesh.exists() {
+            robots.push(Robot::from_urdf_file(&mesh, None).unwrap());
+        }
+        let problem = default_problem();
+        let elements = Arc::new(ElementBodies::new(&problem, ElementBodySettings::default()));
+        let mut rng = ChaCha8Rng::seed_from_u64(11);
+        for robot in robots {
+            let c = CollisionChecker::new(
+                Arc::new(robot),
+                elements.clone(),
+                CollisionSettings::default(),
+            )
+            .unwrap();
+            let (robot, bodies) = (c.robot().clone(), c.bodies());
+            let mut tighter = false;
+            let (mut worst, mut links) = (0.0f64, Vec::new());
+            for _ in 0..60 {
+                let a: [f64; DOF] = std::array::from_fn(|k| {
+                    let l = &robot.limits[k];
+                    rng.random_range(l.lower_rad..=l.upper_rad)
+                });
+                let dq: [f64; DOF] = std::array::from_fn(|_| rng.random_range(-0.6..=0.6));
+                let steps = 80;
+                let mut last: Option<Vec<f32>> = None;
+                for s in 0..=steps {
+                    let t = s as f64 / steps as f64;
+                    let q: [f64; DOF] = std::array::from_fn(|k| a[k] + dq[k] * t);
+                    robot.link_poses_into(&q, &mut links);
+                    let pose = |i: usize| {
+                        convert::pose(&(links[bodies.bodies[i].link] * bodies.bodies[i].origin))
+                    };
+                    let d: Vec<f32> = bodies
+                        .self_groups
+                        .iter()
+                        .flat_map(|g| g.pairs.iter())
+                        .map(|&(i, j)| {
+                            body_body_mm(&bodies.bodies[i], &pose(i), &bodies.bodies[j], &pose(j))
+                        })
+                        .collect();
+                    if let Some(prev) = &last {
+                        let mut p = 0;
+                        for (g, lever) in bodies.self_groups.iter().zip(c.group_levers_mm()) {
+                            let rate: f64 = (0..DOF).map(|k| lever[k] as f64 * dq[k].abs()).sum();
+                            let allowed = rate / steps as f64;
+                            for _ in &g.pairs {
+                                let change = (d[p] - prev[p]).abs() as f64;
+                                // GJK's error on millimetre distances.
+                                assert!(
+                                    change <= allowed + 0.02,
+                                    "links {:?}: {change} mm in a step that allows {allowed} mm",
+                                    g.links
+                                );
+                                worst = worst.max(change / allowed.max(1e-9));
+                                p += 1;
+                            }
+                        }
+                    }
+                    last = Some(d);
+                }
+            }
+            // The bound is not vacuous: some changes come near it.
+            assert!(worst > 0.2, "largest change only {worst} of the bound");
+            // And it is tighter than the two links' own levers summed for
+            // some group (the joints that move both cancel).
+            for (g, lever) in bodies.self_groups.iter().zip(c.group_levers_mm()) {
+                let own: f32 = g
+                    .pairs
+                    .iter()
+                    .flat_map(|&(i, j)| [i, j])
+                    .map(|b| c.levers_mm()[b].iter().sum::<f32>())
+                    .fold(0.0, f32::max);
+                tighter |= lever.iter().sum::<f32>() < own;
+            }
+            assert!(tighter);
+        }
     }
 }

@@ -122,6 +122,9 @@ pub struct CollisionChecker {
     resolution_rad: [f64; DOF],
     /// Per body, per joint: the bound on how far a point of it moves per radian (mm).
     levers_mm: Vec<[f32; DOF]>,
+    /// Per self-pair group, per joint: the bound on how fast its two links
+    /// close in per radian (mm).
+    group_levers_mm: Vec<[f32; DOF]>,
     /// For rates measured at a segment's start (tighter than the levers).
     joint_axes: Option<super::motion_bound::JointAxes>,
     /// Per body: the clearance it must keep (mm); 0 for the nozzle tip.
@@ -185,6 +188,63 @@ fn coarse_to_fine(n: usize) -> impl Iterator<Item = usize> {
         .flat_map(move |stride| (stride..n).step_by(2 * stride))
 }
 
+/// How much larger than a link's bounds the box is whose bars
+/// [`StepCache`] keeps (mm): SAMPLEEXTRUSION's waypoints are 1 mm apart, so
+/// the nozzle stays inside for several of them. Measured on the duck (see
+/// the commit): 4 mm beat 8 and 16.
+const STEP_BOX_MARGIN_MM: f32 = 4.0;
+
+/// What consecutive collision checks of one motion in small steps reuse
+/// ([`CollisionChecker::collision_stepped`]): per link, every bar near a
+/// box a little larger than the link's bounds, so that one BVH query serves
+/// while the link stays inside it. It changes no answer: the bars are a
+/// superset of the BVH query's, in the same tree order (a depth-first walk
+/// of one tree), and a bar outside the link's bounds fails the bounds test
+/// that follows. One cache serves one checker; it holds no printed set.
+#[derive(Default)]
+pub struct StepCache {
+    /// Per body (or link, by its first body): a box grown around its
+    /// bounds at some step, and every bar overlapping it. Any bounds inside
+    /// the box may use its bars.
+    near: Vec<Option<(Aabb, Vec<usize>)>>,
+}
+
+impl StepCache {
+    /// Every bar whose bounds overlap a box around `bound` (the bounds of
+    /// body `slot`, or of the link whose bodies start there), in BVH order.
+    fn near(
+        &mut self,
+        slot: usize,
+        n_bodies: usize,
+        bound: &Aabb,
+        elements: &ElementBodies,
+    ) -> &[usize] {
+        if self.near.len() < n_bodies {
+            self.near.resize(n_bodies, None);
+        }
+        let slot = &mut self.near[slot];
+        if !slot
+            .as_ref()
+            .is_some_and(|(grown, _)| grown.contains(bound))
+        {
+            let grown = bound.loosened(STEP_BOX_MARGIN_MM);
+            let mut bars = match slot.take() {
+                Some((_, mut v)) => {
+                    v.clear();
+                    v
+                }
+                None => Vec::new(),
+            };
+            elements.any_overlapping(&grown, |e| {
+                bars.push(e);
+                false
+            });
+            *slot = Some((grown, bars));
+        }
+        &slot.as_ref().expect("just filled").1
+    }
+}
+
 impl CollisionChecker {
     pub fn new(
         robot: Arc<Robot>,
@@ -201,6 +261,7 @@ impl CollisionChecker {
             }
         });
         let levers_mm = bodies.body_levers_mm(&robot);
+        let group_levers_mm = bodies.group_levers_mm(&robot, &levers_mm);
         let joint_axes = super::motion_bound::JointAxes::new(&robot, &bodies);
         let tip = bodies.tip_bodies(&robot, settings.tip_zone_m);
         let required_mm = tip
@@ -220,6 +281,7 @@ impl CollisionChecker {
             settings,
             resolution_rad,
             levers_mm,
+            group_levers_mm,
             joint_axes,
             required_mm,
             tip,
@@ -229,6 +291,12 @@ impl CollisionChecker {
     /// Per body, per joint: how far a point of the body can move per radian (mm).
     pub fn levers_mm(&self) -> &[[f32; DOF]] {
         &self.levers_mm
+    }
+
+    /// Per self-pair group (see [`RobotBodies::self_groups`]), per joint:
+    /// how fast its two links can close in on each other per radian (mm).
+    pub fn group_levers_mm(&self) -> &[[f32; DOF]] {
+        &self.group_levers_mm
     }
 
     /// Per body, how fast (mm per unit of the parameter) any of its points
@@ -302,7 +370,26 @@ impl CollisionChecker {
         SCRATCH.with(|s| {
             let mut s = s.borrow_mut();
             self.place_bodies(q, &mut s);
-            self.collision_at(&s.poses, &s.aabbs, printed)
+            self.collision_at(&s.poses, &s.aabbs, printed, None)
+        })
+    }
+
+    /// [`Self::collision`] for one of a run of nearby configurations (a
+    /// motion in small steps): the same answer, with the BVH queries of the
+    /// earlier steps in `cache` reused.
+    pub fn collision_stepped(
+        &self,
+        q: &Configuration,
+        printed: &PrintedSet,
+        cache: &mut StepCache,
+    ) -> Option<Contact> {
+        if self.settings.clearance_m > 0.0 {
+            return self.collision(q, printed);
+        }
+        SCRATCH.with(|s| {
+            let mut s = s.borrow_mut();
+            self.place_bodies(q, &mut s);
+            self.collision_at(&s.poses, &s.aabbs, printed, Some(cache))
         })
     }
 
@@ -328,6 +415,7 @@ impl CollisionChecker {
         poses: &[Pose],
         aabbs: &[Aabb],
         printed: &PrintedSet,
+        mut cache: Option<&mut StepCache>,
     ) -> Option<Contact> {
         let floor = convert::length(self.settings.floor_z_m);
         let bodies = &self.bodies.bodies;
@@ -383,12 +471,20 @@ impl CollisionChecker {
                     .iter()
                     .fold(aabbs[group.start], |m, a| m.merged(a));
                 near.clear();
-                self.elements.any_overlapping(&bound, |e| {
-                    if printed.contains(e) {
-                        near.push(e);
+                match cache.as_deref_mut() {
+                    Some(c) => {
+                        let around = c.near(group.start, bodies.len(), &bound, &self.elements);
+                        near.extend(around.iter().copied().filter(|&e| printed.contains(e)));
                     }
-                    false
-                });
+                    None => {
+                        self.elements.any_overlapping(&bound, |e| {
+                            if printed.contains(e) {
+                                near.push(e);
+                            }
+                            false
+                        });
+                    }
+                }
                 for i in group {
                     if near.is_empty() {
                         break;
@@ -463,6 +559,29 @@ impl CollisionChecker {
     /// itself are not checked. Touching only: with a clearance, use
     /// [`Self::collision`] (what is nearer than the clearance fails).
     pub fn touched_elements(&self, q: &Configuration, printed: &PrintedSet, out: &mut Vec<usize>) {
+        self.touched_elements_in(q, printed, out, None)
+    }
+
+    /// [`Self::touched_elements`] for one of a run of nearby configurations:
+    /// the same elements, with the BVH queries of the earlier steps in
+    /// `cache` reused.
+    pub fn touched_elements_stepped(
+        &self,
+        q: &Configuration,
+        printed: &PrintedSet,
+        out: &mut Vec<usize>,
+        cache: &mut StepCache,
+    ) {
+        self.touched_elements_in(q, printed, out, Some(cache))
+    }
+
+    fn touched_elements_in(
+        &self,
+        q: &Configuration,
+        printed: &PrintedSet,
+        out: &mut Vec<usize>,
+        mut cache: Option<&mut StepCache>,
+    ) {
         if printed.is_empty() {
             return;
         }
@@ -471,20 +590,32 @@ impl CollisionChecker {
             self.place_bodies(q, &mut s);
             let Scratch { poses, aabbs, .. } = &*s;
             let first = out.len();
+            let n_bodies = self.bodies.bodies.len();
             // One BVH query per body: with every element an obstacle, a
             // link's merged bounds hold many bars that none of its bodies
             // comes near.
             for (i, b) in self.bodies.bodies.iter().enumerate() {
                 let probe = BodyProbe::new(b, &poses[i], &aabbs[i]);
-                self.elements.any_overlapping(&aabbs[i], |e| {
+                let mut visit = |e: usize| {
                     if printed.contains(e)
                         && !out[first..].contains(&e)
                         && self.probe_touches(&probe, e)
                     {
                         out.push(e);
                     }
-                    false
-                });
+                };
+                match cache.as_deref_mut() {
+                    Some(c) => c
+                        .near(i, n_bodies, &aabbs[i], &self.elements)
+                        .iter()
+                        .for_each(|&e| visit(e)),
+                    None => {
+                        self.elements.any_overlapping(&aabbs[i], |e| {
+                            visit(e);
+                            false
+                        });
+                    }
+                }
             }
         })
     }

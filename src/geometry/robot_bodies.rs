@@ -161,6 +161,61 @@ impl RobotBodies {
     }
 }
 
+impl RobotBodies {
+    /// For every self-pair group and actuated joint, an upper bound on how
+    /// fast the group's two links close in on each other per radian of the
+    /// joint (mm), over **all** configurations: a joint that moves both
+    /// links (or neither) moves them rigidly together and changes no
+    /// distance between them; a joint that moves one of them moves its
+    /// points by at most their lever ([`Self::body_levers_mm`]). On a
+    /// serial arm the upper arm and the forearm's bodies then close in
+    /// only through the elbow and the joints between them, not through the
+    /// base's turn, which the world-frame rates of both links count twice.
+    pub fn group_levers_mm(&self, robot: &Robot, body_levers_mm: &[[f32; DOF]]) -> Vec<[f32; DOF]> {
+        let moved_by = |link: usize| {
+            let mut moved = [false; DOF];
+            let mut l = link;
+            while let Some(p) = &robot.links[l].parent {
+                if let JointMotion::Revolute { index, .. } = p.motion {
+                    moved[index] = true;
+                }
+                l = p.link;
+            }
+            moved
+        };
+        self.self_groups
+            .iter()
+            .map(|g| {
+                let (ma, mb) = (moved_by(g.links.0), moved_by(g.links.1));
+                // The largest lever of the group's bodies on each link.
+                let (mut la, mut lb) = ([0.0f32; DOF], [0.0f32; DOF]);
+                for &(i, j) in &g.pairs {
+                    for b in [i, j] {
+                        let side = if self.bodies[b].link == g.links.0 {
+                            &mut la
+                        } else {
+                            &mut lb
+                        };
+                        for k in 0..DOF {
+                            side[k] = side[k].max(body_levers_mm[b][k]);
+                        }
+                    }
+                }
+                std::array::from_fn(|k| {
+                    let mut lever = 0.0;
+                    if ma[k] && !mb[k] {
+                        lever += la[k];
+                    }
+                    if mb[k] && !ma[k] {
+                        lever += lb[k];
+                    }
+                    lever
+                })
+            })
+            .collect()
+    }
+}
+
 /// Random configurations behind [`RobotBodies::joint_levers_m`].
 const LEVER_SAMPLES: usize = 500;
 

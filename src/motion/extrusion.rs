@@ -14,7 +14,7 @@ use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
 
 use super::max_joint_gap_rad;
-use crate::geometry::{CheckMethod, CollisionChecker, Contact, Obstacle};
+use crate::geometry::{CheckMethod, CollisionChecker, Contact, Obstacle, StepCache};
 use crate::problem::PrintedSet;
 use crate::problem::Problem;
 use crate::robot::Configuration;
@@ -523,7 +523,10 @@ impl ExtrusionPlanner {
         // Every waypoint first, with the cheap contact test: most branches
         // fail there. Only a branch that passes is then proven clear
         // between its waypoints (or, sampled, checked at the joint steps).
-        if let Some(c) = self.checker.collision(q0, printed) {
+        // Waypoints are 1 mm apart: each check reuses the last one's
+        // BVH queries (the same answers).
+        let mut cache = StepCache::default();
+        if let Some(c) = self.checker.collision_stepped(q0, printed, &mut cache) {
             return Branch::Collision(c, 0);
         }
         let mut path = Vec::with_capacity(poses.len());
@@ -538,7 +541,7 @@ impl ExtrusionPlanner {
             if max_joint_gap_rad(&q, &prev) > self.settings.max_joint_step_rad {
                 return Branch::Discontinuous;
             }
-            if let Some(c) = self.checker.collision(&q, obstacles) {
+            if let Some(c) = self.checker.collision_stepped(&q, obstacles, &mut cache) {
                 return Branch::Collision(c, j);
             }
             if !certify {

@@ -13,7 +13,7 @@ use rand_chacha::ChaCha8Rng;
 
 use super::extrusion::ExtrusionPlanner;
 use super::max_joint_gap_rad;
-use crate::geometry::Obstacle;
+use crate::geometry::{Obstacle, StepCache};
 use crate::problem::PrintedSet;
 use crate::robot::Configuration;
 
@@ -257,15 +257,17 @@ impl ExtrusionPlanner {
             let mut others = PrintedSet::full(m).without(element);
             let just = PrintedSet::empty(m).with(element);
             let mut touched = Vec::new();
+            // Waypoints 1 mm apart: each reuses the last one's BVH queries.
+            let mut cache = StepCache::default();
             for (j, q) in path.iter().enumerate() {
                 touched.clear();
                 if j >= retreat_start {
-                    checker.touched_elements(q, &just, &mut touched);
+                    checker.touched_elements_stepped(q, &just, &mut touched, &mut cache);
                     if !touched.is_empty() {
                         return None;
                     }
                 }
-                checker.touched_elements(q, &others, &mut touched);
+                checker.touched_elements_stepped(q, &others, &mut touched, &mut cache);
                 for &x in &touched {
                     others.remove(x);
                     hits.push(x);

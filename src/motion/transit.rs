@@ -7,6 +7,8 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
 
+use nalgebra::{Translation3, Vector3};
+
 use super::max_joint_gap_rad;
 use crate::geometry::{CheckMethod, CollisionChecker, Contact};
 use crate::problem::PrintedSet;
@@ -41,6 +43,8 @@ pub struct TransitStats {
     pub shortcuts: usize,
     /// The straight joint-space motion was proven clear: no search.
     pub direct: bool,
+    /// One of the fixed detours of [`via_paths`] was proven clear: no search.
+    pub via: bool,
     /// RRT-Connect searched with quick edge checks and the path was proven
     /// after (else each edge was proven as it was added).
     pub proven_after: bool,
@@ -186,12 +190,32 @@ pub fn plan_motion(
     if !robot.within_limits(goal) {
         return (Err(TransitFailure::GoalInvalid(None)), stats);
     }
-    if checker.segment_collision(start, goal, printed).is_none() {
-        stats.direct = true;
-        return (Ok(vec![*start, *goal]), stats);
-    }
     if let Some(c) = checker.collision(goal, printed) {
         return (Err(TransitFailure::GoalInvalid(Some(c))), stats);
+    }
+    // The straight motion, then a few fixed detours, before any search.
+    // Each is screened with the quick sampled check (a fraction of a
+    // proof's cost, and on the duck it rejected every motion that a proof
+    // would) and proven only when it passes.
+    let screened = |path: &[Configuration]| {
+        path.iter().all(|q| robot.within_limits(q))
+            && path.windows(2).all(|w| {
+                checker
+                    .quick_segment_collision(&w[0], &w[1], printed)
+                    .is_none()
+            })
+            && checker.path_collision(path, printed).is_none()
+    };
+    let direct = [*start, *goal];
+    if screened(&direct) {
+        stats.direct = true;
+        return (Ok(direct.to_vec()), stats);
+    }
+    for path in via_paths(checker, start, goal) {
+        if screened(&path) {
+            stats.via = true;
+            return (Ok(path), stats);
+        }
     }
     let budget = settings.iterations_per_attempt * (attempt as usize + 1);
     // Searching with quick edge checks and proving the one path found costs
@@ -220,6 +244,65 @@ pub fn plan_motion(
         Some(path) => (Ok(path), stats),
         None => (Err(TransitFailure::Exhausted), stats),
     }
+}
+
+/// Heights (m) of the lifts that [`via_paths`] tries, lowest first.
+const LIFT_M: [f64; 3] = [0.05, 0.10, 0.15];
+
+/// How far (m) [`via_paths`] backs the tool off along its axis.
+const BACK_OFF_M: f64 = 0.10;
+
+/// Fixed detours from `start` to `goal`, shortest first, for the common
+/// transit that the straight joint motion cannot make: the wrist turns
+/// first, then the arm moves (or the other way round); the tool is lifted
+/// straight up (world z) at both ends, crosses over and comes down; it
+/// backs off along its own axis; or it lifts and turns the wrist up there.
+/// A transit starts and ends 10 mm from the structure with the wrist often
+/// half a turn apart: turning it there sweeps the extruder through the
+/// bars. On the duck (REGRESSION, default robot) the straight motion
+/// makes 192 of 910 transits and these 634 more.
+fn via_paths(
+    checker: &CollisionChecker,
+    start: &Configuration,
+    goal: &Configuration,
+) -> Vec<Vec<Configuration>> {
+    let robot = checker.robot();
+    let ik = robot.ik();
+    // The configuration closest to `q` with the TCP moved by `d` (m), its
+    // orientation kept.
+    let moved = |q: &Configuration, d: Vector3<f64>| {
+        let tcp = ik.tcp_pose(q);
+        ik.closest(&(Translation3::from(d) * tcp), &robot.limits, q)
+    };
+    let back = |q: &Configuration| {
+        let axis = ik.tcp_pose(q).rotation * Vector3::z();
+        moved(q, -axis * BACK_OFF_M)
+    };
+    // `a` with the wrist joints (or the arm joints) already at `b`'s.
+    let split = |a: &Configuration, b: &Configuration, arm_first: bool| {
+        let mut w = *a;
+        let (from, to) = if arm_first { (0, 3) } else { (3, DOF) };
+        w[from..to].copy_from_slice(&b[from..to]);
+        w
+    };
+    let mut out = vec![
+        vec![*start, split(start, goal, false), *goal],
+        vec![*start, split(start, goal, true), *goal],
+    ];
+    let lifts: Vec<_> = LIFT_M
+        .iter()
+        .map(|&h| moved(start, Vector3::z() * h).zip(moved(goal, Vector3::z() * h)))
+        .collect();
+    for (a, b) in lifts.iter().flatten() {
+        out.push(vec![*start, *a, *b, *goal]);
+    }
+    if let Some((a, b)) = back(start).zip(back(goal)) {
+        out.push(vec![*start, a, b, *goal]);
+    }
+    if let Some((a, b)) = lifts[1] {
+        out.push(vec![*start, a, split(&a, &b, false), b, *goal]);
+    }
+    out
 }
 
 /// RRT-Connect from `start` to `goal` with `budget` iterations, then

@@ -37,6 +37,7 @@ pub struct PlanStats {
     pub transits_planned: u64,
     /// How the transits were found (see `RobotEvaluatorStats`).
     pub transits_direct: u64,
+    pub transits_via: u64,
     pub transits_proven_after: u64,
     pub transits_fallback: u64,
     pub transits_failed: u64,
@@ -169,6 +170,7 @@ impl PlanStats {
             extrusion_samples: r.evaluator.extrusion_samples,
             transits_planned: r.evaluator.transits,
             transits_direct: r.evaluator.transits_direct,
+            transits_via: r.evaluator.transits_via,
             transits_proven_after: r.evaluator.transits_proven_after,
             transits_fallback: r.evaluator.transits_fallback,
             transits_failed: r.evaluator.transits_failed,

@@ -20,7 +20,7 @@ use crate::search::{Direction, Job, Outcome, RobotEvaluatorStats, Task, TaskOutc
 use crate::search::{EvaluatorStats, Joints, PlanRequest};
 
 /// Bumped whenever a message changes shape; peers with another version refuse each other.
-pub const PROTOCOL_VERSION: u16 = 5;
+pub const PROTOCOL_VERSION: u16 = 6;
 
 /// Largest encoded message accepted, in bytes (a long transit path is
 /// ~100 KB; anything near this is corrupt).

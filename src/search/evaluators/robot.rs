@@ -28,10 +28,13 @@ pub struct RobotEvaluatorStats {
     pub transits: u64,
     pub transit_seconds: f64,
     /// Of the transits: the straight joint motion proven clear (no search);
-    /// found by RRT-Connect with quick checks and proven after; found only
-    /// by the fallback that proves every edge; not found.
+    /// one of the fixed detours proven clear (no search); found by
+    /// RRT-Connect with quick checks and proven after; found only by the
+    /// fallback that proves every edge; not found.
     #[serde(default)]
     pub transits_direct: u64,
+    #[serde(default)]
+    pub transits_via: u64,
     #[serde(default)]
     pub transits_proven_after: u64,
     #[serde(default)]
@@ -59,6 +62,7 @@ impl RobotEvaluatorStats {
         self.transits += s.transits;
         self.transit_seconds += s.transit_seconds;
         self.transits_direct += s.transits_direct;
+        self.transits_via += s.transits_via;
         self.transits_proven_after += s.transits_proven_after;
         self.transits_fallback += s.transits_fallback;
         self.transits_failed += s.transits_failed;
@@ -266,10 +270,11 @@ impl RobotEvaluator {
         );
         self.stats.transits += 1;
         self.stats.transit_seconds += t.elapsed().as_secs_f64();
-        let counter = match (&path, stats.direct, stats.proven_after) {
+        let counter = match (&path, stats.direct, stats.via, stats.proven_after) {
             (Err(_), ..) => &mut self.stats.transits_failed,
-            (Ok(_), true, _) => &mut self.stats.transits_direct,
-            (Ok(_), _, true) => &mut self.stats.transits_proven_after,
+            (Ok(_), true, ..) => &mut self.stats.transits_direct,
+            (Ok(_), _, true, _) => &mut self.stats.transits_via,
+            (Ok(_), _, _, true) => &mut self.stats.transits_proven_after,
             (Ok(_), ..) => &mut self.stats.transits_fallback,
         };
         *counter += 1;
