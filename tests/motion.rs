@@ -174,6 +174,69 @@ fn stepped_checks_along_a_motion_give_the_plain_checks_answers() {
 }
 
 #[test]
+fn stepped_checks_through_self_collisions_give_the_plain_checks_answers() {
+    // Small steps through configurations where the arm folds into itself:
+    // with one StepCache for the motion, the stepped check must report
+    // exactly the contacts the plain check does, entering and leaving each
+    // self collision at the same step. Both robots.
+    let problem = bars(&[([-600.0, 0.0, 0.0], [-600.0, 0.0, 100.0])]);
+    let mesh = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../shared/robots/kuka_kr6_r900/urdf/kuka_kr6_r900_extrusion.urdf");
+    let mut robots = vec![Robot::default_robot().unwrap()];
+    if mesh.exists() {
+        robots.push(Robot::from_urdf_file(&mesh, None).unwrap());
+    }
+    let bodies = Arc::new(ElementBodies::new(&problem, ElementBodySettings::default()));
+    let empty = PrintedSet::empty(1);
+    let mut rng = ChaCha8Rng::seed_from_u64(17);
+    for robot in robots {
+        let c = CollisionChecker::new(
+            Arc::new(robot),
+            bodies.clone(),
+            CollisionSettings {
+                floor_z_m: -1.0,
+                ..CollisionSettings::default()
+            },
+        )
+        .unwrap();
+        let robot = c.robot().clone();
+        let (mut motions, mut changes, mut steps) = (0, 0, 0);
+        for _ in 0..20_000 {
+            let mid: Configuration = std::array::from_fn(|k| {
+                let l = &robot.limits[k];
+                rng.random_range(l.lower_rad..=l.upper_rad)
+            });
+            if !matches!(c.collision(&mid, &empty), Some(hit) if matches!(hit.obstacle, Obstacle::Link(_)))
+            {
+                continue;
+            }
+            let dir: Configuration = std::array::from_fn(|_| rng.random_range(-0.01..=0.01));
+            let mut cache = StepCache::default();
+            let mut last = None;
+            for s in -150i32..=150 {
+                let q: Configuration = std::array::from_fn(|k| mid[k] + dir[k] * s as f64);
+                if !robot.within_limits(&q) {
+                    continue;
+                }
+                let plain = c.collision(&q, &empty);
+                assert_eq!(c.collision_stepped(&q, &empty, &mut cache), plain, "{q:?}");
+                changes += (last.is_some() && last != Some(plain.is_some())) as usize;
+                last = Some(plain.is_some());
+                steps += 1;
+            }
+            motions += 1;
+            if motions == 40 {
+                break;
+            }
+        }
+        assert!(
+            motions == 40 && changes >= 8,
+            "{motions} motions, {changes} changes in {steps} steps"
+        );
+    }
+}
+
+#[test]
 fn floor_and_self_collisions_are_found() {
     let problem = default_problem();
     let c = checker(&problem, -0.002);
