@@ -312,6 +312,57 @@ fn plan_motion_goes_around_an_obstacle_and_is_deterministic() {
 }
 
 #[test]
+fn transits_between_extrusions_take_proven_detours_before_any_search() {
+    // The default tower printed bar by bar: each transit from one
+    // extrusion's retreat to the next one's approach. A detour is taken
+    // only where the straight motion is blocked, without search, and every
+    // path returned is proven clear among what is printed then.
+    let problem = default_problem();
+    let p = planner(&problem);
+    let c = p.checker();
+    let m = problem.elements.len();
+    let settings = TransitSettings::default();
+    let mut printed = PrintedSet::empty(m);
+    let mut last: Option<Configuration> = None;
+    let (mut direct, mut via, mut searched) = (0, 0, 0);
+    for e in 0..m {
+        let [a, b] = problem.elements[e].nodes;
+        let Ok(t) = p.sample_extrusion_from(e, &[a, b], &printed, 2, e as u64).0 else {
+            printed.insert(e);
+            last = None;
+            continue;
+        };
+        if let Some(s) = last {
+            let g = *t.first();
+            let (r, stats) = plan_motion(c, &s, &g, &printed, 0, e as u64, &settings);
+            let path = r.expect("a transit between two extrusions");
+            assert_eq!((path.first(), path.last()), (Some(&s), Some(&g)));
+            assert!(path.iter().all(|q| c.robot().within_limits(q)));
+            assert_eq!(c.path_collision(&path, &printed), None, "transit to {e}");
+            if stats.direct {
+                direct += 1;
+                assert_eq!(path.len(), 2);
+            } else if stats.via {
+                via += 1;
+                assert_eq!(stats.iterations, 0, "no search");
+                assert!(
+                    c.segment_collision(&s, &g, &printed).is_some(),
+                    "straight was free"
+                );
+            } else {
+                searched += 1;
+            }
+        }
+        printed.insert(e);
+        last = Some(*t.last());
+    }
+    assert!(
+        via > 0 && direct + via > searched,
+        "{direct} direct, {via} detours, {searched} searched"
+    );
+}
+
+#[test]
 fn plan_motion_refuses_a_goal_in_collision() {
     let (problem, a, _) = bar_across_the_sweep();
     let c = checker(&problem, -0.002);
