@@ -92,6 +92,18 @@ pub(crate) struct RunPoint {
     pub seconds: f64,
 }
 
+/// Makes sure the results file `csv` can be written before a benchmark
+/// runs for minutes: its folder is created, and one that cannot be is
+/// reported now, naming it, rather than after the runs.
+pub(crate) fn prepare_output(csv: &std::path::Path) -> anyhow::Result<()> {
+    if let Some(dir) = csv.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir).map_err(|e| {
+            anyhow::anyhow!("{}: cannot create the folder for --csv: {e}", dir.display())
+        })?;
+    }
+    Ok(())
+}
+
 /// `CSV`'s path with its extension replaced by `_SUFFIX.svg`.
 pub(crate) fn plot_path(csv: &std::path::Path, suffix: &str) -> PathBuf {
     let stem = csv.file_stem().unwrap_or_default().to_string_lossy();

@@ -99,6 +99,7 @@ pub fn run(a: BenchPlanArgs) -> anyhow::Result<ExitCode> {
         anyhow::bail!("--threads: give at least one thread count");
     }
     let files = a.suite.files()?;
+    super::prepare_output(&a.csv)?;
     let robot = Arc::new(a.robot.load_robot()?);
     let mut rows = Vec::new();
     for f in &files {

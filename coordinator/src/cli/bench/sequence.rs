@@ -53,6 +53,7 @@ struct Row {
 
 pub fn run(a: BenchSequenceArgs) -> anyhow::Result<ExitCode> {
     let files = a.suite.files()?;
+    super::prepare_output(&a.csv)?;
     let mut rows = Vec::new();
     for f in &files {
         let stem = f.file_stem().unwrap().to_string_lossy().to_string();
@@ -141,11 +142,6 @@ pub fn run(a: BenchSequenceArgs) -> anyhow::Result<ExitCode> {
                     rows.push(row);
                 }
             }
-        }
-    }
-    if let Some(dir) = a.csv.parent() {
-        if !dir.as_os_str().is_empty() {
-            std::fs::create_dir_all(dir)?;
         }
     }
     let mut csv = String::from("problem,elements,algorithm,heuristic,seed,result,seconds,evaluated,backtracks,stiffness_checks,valid\n");

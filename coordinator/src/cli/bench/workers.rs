@@ -116,9 +116,7 @@ pub fn run(a: BenchWorkersArgs) -> anyhow::Result<ExitCode> {
     let files = a.suite.files()?;
     let tmp = std::env::temp_dir().join(format!("filament-bench-workers-{}", std::process::id()));
     std::fs::create_dir_all(&tmp)?;
-    if let Some(dir) = a.csv.parent().filter(|d| !d.as_os_str().is_empty()) {
-        std::fs::create_dir_all(dir)?;
-    }
+    super::prepare_output(&a.csv)?;
     let mut csv = std::fs::File::create(&a.csv)
         .map_err(|e| anyhow::anyhow!("{}: cannot write: {e}", a.csv.display()))?;
     writeln!(csv, "problem,algorithm,workers,complete,seconds,speedup,hit_rate,round_trip_us,overhead_us,jobs,evaluated,plan_sha,coordinator_peak_kib,worker_peak_kib")?;
