@@ -597,7 +597,8 @@ impl SequenceSearch {
     /// Jobs the search is likely to ask for after the one in flight, most
     /// likely first (DESIGN.md "The search is written once"): the predicted
     /// greedy chain below it (assuming each step succeeds) interleaved with
-    /// the next open-list entries (needed when it fails). `known` gives the
+    /// the next open-list entries (needed when it fails), the likelier
+    /// first by the search's success rate so far. `known` gives the
     /// outcomes already evaluated: a known failure ends the chain, a known
     /// success supplies the robot configuration eager transits need.
     pub fn predict(&mut self, known: &dyn Fn(&Job) -> Option<Outcome>, limit: usize) -> Vec<Job> {
@@ -614,12 +615,22 @@ impl SequenceSearch {
             .filter(|j| !self.visited.contains_key(&self.successor_set(j)))
             .filter(|j| self.dead_end(j).is_none())
             .collect();
+        // Most likely first: while more evaluations have failed than
+        // succeeded, the open list's next entry is what the search asks for
+        // after the one in flight more often than the chain below it is
+        // (REGRESSION on the duck: about 3 in 4 fail).
+        let failures_first = 2 * self.stats.successes < self.stats.evaluated;
         let mut out = Vec::with_capacity(limit);
         let (mut c, mut s) = (chain.into_iter(), siblings.into_iter());
         while out.len() < limit {
-            match (c.next(), s.next()) {
-                (None, None) => break,
-                (a, b) => out.extend(a.into_iter().chain(b)),
+            let (a, b) = (c.next(), s.next());
+            if a.is_none() && b.is_none() {
+                break;
+            }
+            if failures_first {
+                out.extend(b.into_iter().chain(a));
+            } else {
+                out.extend(a.into_iter().chain(b));
             }
         }
         out.truncate(limit);
