@@ -159,9 +159,7 @@ impl RobotBodies {
             })
             .collect()
     }
-}
 
-impl RobotBodies {
     /// For every self-pair group and actuated joint, an upper bound on how
     /// fast the group's two links close in on each other per radian of the
     /// joint (mm), over **all** configurations: a joint that moves both

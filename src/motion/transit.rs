@@ -1,13 +1,13 @@
-//! PLANMOTION(q, q', P; i): RRT-Connect in joint space, then shortcut
-//! smoothing. Every edge is checked by the collision model's motion check
-//! (proven clear by conservative advancement by default) against P, the
-//! floor and the robot itself.
+//! PLANMOTION(q, q', P; i): the straight joint-space motion or one of a
+//! few fixed detours when one is clear, else RRT-Connect in joint space,
+//! then shortcut smoothing. Every edge is checked by the collision model's
+//! motion check (proven clear by conservative advancement by default)
+//! against P, the floor and the robot itself.
 
+use nalgebra::{Translation3, Vector3};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
-
-use nalgebra::{Translation3, Vector3};
 
 use super::max_joint_gap_rad;
 use crate::geometry::{CheckMethod, CollisionChecker, Contact};
