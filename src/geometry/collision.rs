@@ -194,6 +194,13 @@ fn coarse_to_fine(n: usize) -> impl Iterator<Item = usize> {
 /// the commit): 4 mm beat 8 and 16.
 const STEP_BOX_MARGIN_MM: f32 = 4.0;
 
+/// The relative and absolute (mm) margin taken off a GJK distance before
+/// [`StepCache`] counts on it: GJK stops within about 10⁻³ of the distance.
+const SELF_GAP_TOLERANCE: f32 = 1e-2;
+
+/// From which step of a motion [`StepCache`] measures self-pair distances.
+const SELF_GAP_FROM_STEP: usize = 3;
+
 /// What consecutive collision checks of one motion in small steps reuse
 /// ([`CollisionChecker::collision_stepped`]): per link, every bar near a
 /// box a little larger than the link's bounds, so that one BVH query serves
@@ -201,12 +208,22 @@ const STEP_BOX_MARGIN_MM: f32 = 4.0;
 /// superset of the BVH query's, in the same tree order (a depth-first walk
 /// of one tree), and a bar outside the link's bounds fails the bounds test
 /// that follows. One cache serves one checker; it holds no printed set.
+///
+/// It also keeps, per self-pair group, a configuration at which the
+/// group's bodies were a known distance apart: while the joints have moved
+/// too little since for the group's levers to close that gap, the group
+/// cannot touch and is not tested again (the same answer, without GJK).
 #[derive(Default)]
 pub struct StepCache {
     /// Per body (or link, by its first body): a box grown around its
     /// bounds at some step, and every bar overlapping it. Any bounds inside
     /// the box may use its bars.
     near: Vec<Option<(Aabb, Vec<usize>)>>,
+    /// Per self-pair group: where it was last tested, and a lower bound on
+    /// its pairs' distances there (mm).
+    self_clear: Vec<Option<(Configuration, f32)>>,
+    /// Configurations checked so far with this cache.
+    steps: usize,
 }
 
 impl StepCache {
@@ -389,8 +406,77 @@ impl CollisionChecker {
         SCRATCH.with(|s| {
             let mut s = s.borrow_mut();
             self.place_bodies(q, &mut s);
-            self.collision_at(&s.poses, &s.aabbs, printed, Some(cache))
+            self.collision_at(&s.poses, &s.aabbs, printed, Some((q, cache)))
         })
+    }
+
+    /// Whether some self pair may touch at `q`: `false` when every group is
+    /// either proven apart by the distance it kept since its last test
+    /// (`cache`) or tested clear now (and its distance kept for the next
+    /// steps). A pair touches only if `true`; the caller then looks for the
+    /// first contact in pair order, as without the cache.
+    fn self_pairs_may_touch(
+        &self,
+        q: &Configuration,
+        poses: &[Pose],
+        aabbs: &[Aabb],
+        cache: &mut StepCache,
+    ) -> bool {
+        let groups = &self.bodies.self_groups;
+        if cache.self_clear.len() < groups.len() {
+            cache.self_clear.resize(groups.len(), None);
+        }
+        let bodies = &self.bodies.bodies;
+        // Most branches stop within their first few waypoints: a distance
+        // costs more than a touch test and pays only over later steps.
+        let measure = cache.steps >= SELF_GAP_FROM_STEP;
+        cache.steps += 1;
+        for ((g, lever), kept) in groups
+            .iter()
+            .zip(&self.group_levers_mm)
+            .zip(cache.self_clear.iter_mut())
+        {
+            if let Some((at, gap_mm)) = kept {
+                let closed_mm: f32 = (0..DOF)
+                    .map(|k| lever[k] * (q[k] - at[k]).abs() as f32)
+                    .sum();
+                if closed_mm < *gap_mm {
+                    continue;
+                }
+            }
+            let mut gap_mm = f32::INFINITY;
+            for &(i, j) in &g.pairs {
+                let (a, b) = (&bodies[i], &bodies[j]);
+                let d_mm = if !aabbs[i].intersects(&aabbs[j]) {
+                    super::clearance::aabb_gap_mm(&aabbs[i], &aabbs[j])
+                } else if self.pair_touches(i, j, poses) {
+                    return true;
+                } else if !measure {
+                    0.0
+                } else {
+                    super::clearance::body_body_mm(a, &poses[i], b, &poses[j])
+                };
+                gap_mm = gap_mm.min(d_mm);
+            }
+            // GJK's distance converges from above: a margin keeps the bound below it.
+            *kept = Some((*q, gap_mm * (1.0 - SELF_GAP_TOLERANCE) - SELF_GAP_TOLERANCE));
+        }
+        false
+    }
+
+    /// Whether self pair `i`–`j` touches at `poses`, bounds aside.
+    fn pair_touches(&self, i: usize, j: usize, poses: &[Pose]) -> bool {
+        let bodies = &self.bodies.bodies;
+        match (&bodies[i].shape, &bodies[j].shape) {
+            (BodyShape::Capsule(ca), BodyShape::Capsule(cb)) => {
+                capsules_touch(ca, &poses[i], &cb.transform_by(&poses[j]))
+            }
+            _ => intersection_test_support_map_support_map(
+                &poses[i].inv_mul(&poses[j]),
+                bodies[i].support_map(),
+                bodies[j].support_map(),
+            ),
+        }
     }
 
     /// Every body's pose and bounds at `q`, into `s`.
@@ -415,43 +501,67 @@ impl CollisionChecker {
         poses: &[Pose],
         aabbs: &[Aabb],
         printed: &PrintedSet,
+        stepped: Option<(&Configuration, &mut StepCache)>,
+    ) -> Option<Contact> {
+        if let Some(c) = self.floor_contact(poses) {
+            return Some(c);
+        }
+        let mut cache = None;
+        let may_touch = match stepped {
+            Some((q, c)) => {
+                let may = self.self_pairs_may_touch(q, poses, aabbs, c);
+                cache = Some(c);
+                may
+            }
+            None => true,
+        };
+        if may_touch {
+            if let Some(c) = self.self_contact(poses, aabbs) {
+                return Some(c);
+            }
+        }
+        self.element_contact(poses, aabbs, printed, cache)
+    }
+
+    /// The first moving body below the floor.
+    fn floor_contact(&self, poses: &[Pose]) -> Option<Contact> {
+        let floor = convert::length(self.settings.floor_z_m);
+        self.bodies
+            .bodies
+            .iter()
+            .zip(poses)
+            .find(|(b, pose)| !b.is_static && b.min_z(pose, floor) <= floor)
+            .map(|(b, _)| Contact {
+                link: b.link,
+                obstacle: Obstacle::Floor,
+            })
+    }
+
+    /// The first checked self pair that touches, in pair order.
+    fn self_contact(&self, poses: &[Pose], aabbs: &[Aabb]) -> Option<Contact> {
+        let bodies = &self.bodies.bodies;
+        self.bodies
+            .self_pairs
+            .iter()
+            .find(|&&(i, j)| aabbs[i].intersects(&aabbs[j]) && self.pair_touches(i, j, poses))
+            .map(|&(i, j)| Contact {
+                link: bodies[i].link,
+                obstacle: Obstacle::Link(bodies[j].link),
+            })
+    }
+
+    /// The first printed element a body touches, link by link.
+    fn element_contact(
+        &self,
+        poses: &[Pose],
+        aabbs: &[Aabb],
+        printed: &PrintedSet,
         mut cache: Option<&mut StepCache>,
     ) -> Option<Contact> {
-        let floor = convert::length(self.settings.floor_z_m);
-        let bodies = &self.bodies.bodies;
-        for (b, pose) in bodies.iter().zip(poses) {
-            if !b.is_static && b.min_z(pose, floor) <= floor {
-                return Some(Contact {
-                    link: b.link,
-                    obstacle: Obstacle::Floor,
-                });
-            }
-        }
-        for &(i, j) in &self.bodies.self_pairs {
-            let (a, b) = (&bodies[i], &bodies[j]);
-            if !aabbs[i].intersects(&aabbs[j]) {
-                continue;
-            }
-            let hit = match (&a.shape, &b.shape) {
-                (BodyShape::Capsule(ca), BodyShape::Capsule(cb)) => {
-                    capsules_touch(ca, &poses[i], &cb.transform_by(&poses[j]))
-                }
-                _ => intersection_test_support_map_support_map(
-                    &poses[i].inv_mul(&poses[j]),
-                    a.support_map(),
-                    b.support_map(),
-                ),
-            };
-            if hit {
-                return Some(Contact {
-                    link: a.link,
-                    obstacle: Obstacle::Link(b.link),
-                });
-            }
-        }
         if printed.is_empty() {
             return None;
         }
+        let bodies = &self.bodies.bodies;
         // One BVH query per link (its bodies' bounds merged), then each body
         // against the printed bars found: a hotend of 21 bodies walks the
         // tree once, not 21 times.

@@ -335,7 +335,14 @@ impl ExtrusionPlanner {
                 let q0 = solutions[(k + offset) % solutions.len()];
                 stats.branches += 1;
                 let retreat_start = poses.approach_len + poses.extrusion_len - 2;
-                match self.follow(&q0, &poses.all, retreat_start, printed, &after) {
+                match self.follow(
+                    &q0,
+                    &poses.all,
+                    retreat_start,
+                    printed,
+                    &after,
+                    &mut StepCache::default(),
+                ) {
                     Branch::Found(path) => {
                         let t = trajectory_of(element, from, to, orientation, &poses, &path);
                         return (Ok(t), stats);
@@ -418,7 +425,14 @@ impl ExtrusionPlanner {
             let mut free_here = false;
             for q0 in &solutions {
                 d.branches += 1;
-                match self.follow(q0, &poses.all, retreat_start, printed, &after) {
+                match self.follow(
+                    q0,
+                    &poses.all,
+                    retreat_start,
+                    printed,
+                    &after,
+                    &mut StepCache::default(),
+                ) {
                     Branch::Found(_) => free_here = true,
                     Branch::Unreachable => d.unreachable += 1,
                     Branch::Discontinuous => d.discontinuous += 1,
@@ -477,7 +491,14 @@ impl ExtrusionPlanner {
         let poses = self.waypoints(self.positions[from], self.positions[to], orientation);
         let retreat_start = poses.approach_len + poses.extrusion_len - 2;
         let after = printed.with(element);
-        match self.follow(q0, &poses.all, retreat_start, printed, &after) {
+        match self.follow(
+            q0,
+            &poses.all,
+            retreat_start,
+            printed,
+            &after,
+            &mut StepCache::default(),
+        ) {
             Branch::Found(path) => Some(trajectory_of(
                 element,
                 from,
@@ -517,6 +538,7 @@ impl ExtrusionPlanner {
         retreat_start: usize,
         printed: &PrintedSet,
         after: &PrintedSet,
+        cache: &mut StepCache,
     ) -> Branch {
         let robot = self.checker.robot();
         let certify = self.checker.settings().method == CheckMethod::ConservativeAdvancement;
@@ -525,8 +547,7 @@ impl ExtrusionPlanner {
         // between its waypoints (or, sampled, checked at the joint steps).
         // Waypoints are 1 mm apart: each check reuses the last one's
         // BVH queries (the same answers).
-        let mut cache = StepCache::default();
-        if let Some(c) = self.checker.collision_stepped(q0, printed, &mut cache) {
+        if let Some(c) = self.checker.collision_stepped(q0, printed, cache) {
             return Branch::Collision(c, 0);
         }
         let mut path = Vec::with_capacity(poses.len());
@@ -541,7 +562,7 @@ impl ExtrusionPlanner {
             if max_joint_gap_rad(&q, &prev) > self.settings.max_joint_step_rad {
                 return Branch::Discontinuous;
             }
-            if let Some(c) = self.checker.collision_stepped(&q, obstacles, &mut cache) {
+            if let Some(c) = self.checker.collision_stepped(&q, obstacles, cache) {
                 return Branch::Collision(c, j);
             }
             if !certify {
@@ -587,6 +608,10 @@ impl ExtrusionPlanner {
         let dir = (p2 - p1).try_normalize(1e-12)?;
         let robot = self.checker.robot();
         let mut current = start;
+        // Each step starts near the last one's branch: the BVH queries and
+        // self-pair distances kept for one serve the next (any answer kept
+        // holds for any configuration it is used at).
+        let mut cache = StepCache::default();
         for k in 0..steps {
             // Steps of up to 12°, then up to 5° for the second half.
             let max_angle = if 2 * k < steps { 0.2 } else { 0.08 };
@@ -614,7 +639,7 @@ impl ExtrusionPlanner {
                 continue;
             };
             let retreat_start = poses.approach_len + poses.extrusion_len - 2;
-            match self.follow(&q0, &poses.all, retreat_start, printed, after) {
+            match self.follow(&q0, &poses.all, retreat_start, printed, after, &mut cache) {
                 Branch::Found(path) => {
                     return Some(trajectory_of(element, from, to, orientation, &poses, &path))
                 }
