@@ -335,14 +335,8 @@ impl ExtrusionPlanner {
                 let q0 = solutions[(k + offset) % solutions.len()];
                 stats.branches += 1;
                 let retreat_start = poses.approach_len + poses.extrusion_len - 2;
-                match self.follow(
-                    &q0,
-                    &poses.all,
-                    retreat_start,
-                    printed,
-                    &after,
-                    &mut StepCache::default(),
-                ) {
+                let mut cache = StepCache::default();
+                match self.follow(&q0, &poses.all, retreat_start, printed, &after, &mut cache) {
                     Branch::Found(path) => {
                         let t = trajectory_of(element, from, to, orientation, &poses, &path);
                         return (Ok(t), stats);
@@ -425,14 +419,8 @@ impl ExtrusionPlanner {
             let mut free_here = false;
             for q0 in &solutions {
                 d.branches += 1;
-                match self.follow(
-                    q0,
-                    &poses.all,
-                    retreat_start,
-                    printed,
-                    &after,
-                    &mut StepCache::default(),
-                ) {
+                let mut cache = StepCache::default();
+                match self.follow(q0, &poses.all, retreat_start, printed, &after, &mut cache) {
                     Branch::Found(_) => free_here = true,
                     Branch::Unreachable => d.unreachable += 1,
                     Branch::Discontinuous => d.discontinuous += 1,
@@ -491,14 +479,8 @@ impl ExtrusionPlanner {
         let poses = self.waypoints(self.positions[from], self.positions[to], orientation);
         let retreat_start = poses.approach_len + poses.extrusion_len - 2;
         let after = printed.with(element);
-        match self.follow(
-            q0,
-            &poses.all,
-            retreat_start,
-            printed,
-            &after,
-            &mut StepCache::default(),
-        ) {
+        let mut cache = StepCache::default();
+        match self.follow(q0, &poses.all, retreat_start, printed, &after, &mut cache) {
             Branch::Found(path) => Some(trajectory_of(
                 element,
                 from,
