@@ -368,6 +368,59 @@ fn partial_refactorisation_gives_the_bits_of_a_full_one() {
 }
 
 #[test]
+fn updated_assembly_gives_the_bits_of_a_whole_one() {
+    // A walk over sets that each differ from the last by one to three
+    // elements (removed or added back), now and then a far jump or an
+    // unsorted slice: one checker that updates its assembly must give, at
+    // every step, the very report and displacement bits of a fresh checker.
+    let p = lattice_tower(6, 60.0, 40.0);
+    let m = p.elements.len();
+    let mut member = vec![true; m];
+    let mut state = 12345u64;
+    let mut next = |n: usize| {
+        state = state
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        ((state >> 33) as usize) % n
+    };
+    let mut long_lived = checker_for(&p, 1.0);
+    let (mut stiff, mut not_stiff) = (0, 0);
+    for step in 0..300 {
+        if step % 50 == 49 {
+            for x in member.iter_mut() {
+                *x = next(4) != 0;
+            }
+        } else {
+            for _ in 0..1 + next(3) {
+                let e = next(m);
+                member[e] = !member[e];
+            }
+        }
+        let mut set: Vec<usize> = (0..m).filter(|&e| member[e]).collect();
+        if step % 37 == 36 {
+            set.reverse();
+        }
+        let mut fresh = checker_for(&p, 1.0);
+        let (a, b) = (long_lived.check(&set), fresh.check(&set));
+        assert_eq!(a, b, "step {step}");
+        let bits = |c: &StiffnessChecker| -> Vec<u64> {
+            c.displacements()
+                .iter()
+                .flatten()
+                .map(|v| v.to_bits())
+                .collect()
+        };
+        assert_eq!(bits(&long_lived), bits(&fresh), "step {step}");
+        if a.stiff {
+            stiff += 1;
+        } else {
+            not_stiff += 1;
+        }
+    }
+    assert!(stiff > 50, "{stiff} stiff, {not_stiff} not");
+}
+
+#[test]
 fn a_singular_set_between_two_good_ones_leaves_no_stale_factor() {
     // Node 0 is a pin (translations fixed), node 1 fully fixed. Without the
     // bar to node 1 the frame swings about the pin: singular. Node 1 has no

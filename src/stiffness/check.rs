@@ -111,8 +111,17 @@ pub struct StiffnessChecker {
     system_cache: usize,
     whole_pattern: bool,
     key: Vec<u64>,
+    /// The elements `values` and `rhs` hold, when they were assembled in
+    /// increasing element order (see `assemble`), and a spare of the same size.
+    assembled: Option<Vec<bool>>,
+    members: Vec<bool>,
+    changed: Vec<usize>,
     stats: CheckerStats,
 }
+
+/// At most this share of the elements may differ from the last assembly for
+/// `assemble` to update only their entries.
+const UPDATE_SHARE: usize = 8;
 
 impl StiffnessChecker {
     pub fn new(model: Arc<StiffnessModel>) -> Self {
@@ -139,6 +148,9 @@ impl StiffnessChecker {
             system_cache: DEFAULT_SYSTEM_CACHE,
             whole_pattern: false,
             key: vec![0; n_nodes.div_ceil(64)],
+            assembled: None,
+            members: Vec::new(),
+            changed: Vec::new(),
             stats: CheckerStats::default(),
             model,
         }
@@ -285,18 +297,7 @@ impl StiffnessChecker {
 
         // Assemble on the whole structure's pattern, then cut out the
         // system of the active nodes.
-        self.values.fill(0.0);
-        self.rhs.fill(0.0);
-        for &e in printed {
-            let (lo, hi) = (m.entry_ptr[e], m.entry_ptr[e + 1]);
-            for (&p, &v) in m.entry_pos[lo..hi].iter().zip(&m.entry_val[lo..hi]) {
-                self.values[p as usize] += v;
-            }
-            let (lo, hi) = (m.load_ptr[e], m.load_ptr[e + 1]);
-            for (&d, &v) in m.load_dof[lo..hi].iter().zip(&m.load_val[lo..hi]) {
-                self.rhs[d as usize] += v;
-            }
-        }
+        self.assemble(printed);
         let system = self.active_system();
         if system.dofs() > 0 {
             self.local_values.clear();
@@ -371,6 +372,71 @@ impl StiffnessChecker {
             report.failure = Some(NotStiff::Deflection);
         }
         report
+    }
+
+    /// K and the load of `printed` into `values` and `rhs`. A sorted set
+    /// close to the last one assembled updates only the entries of the
+    /// elements that differ, each summed anew over its printed elements in
+    /// increasing order: the very additions, in the very order, of a whole
+    /// assembly, so the same bits whatever was checked before.
+    fn assemble(&mut self, printed: &[usize]) {
+        let m = Arc::clone(&self.model);
+        let n_el = m.element_nodes.len();
+        let sorted = printed.windows(2).all(|w| w[0] < w[1]);
+        let mut now = std::mem::take(&mut self.members);
+        now.clear();
+        now.resize(n_el, false);
+        for &e in printed {
+            now[e] = true;
+        }
+        self.changed.clear();
+        if let (true, Some(before)) = (sorted, &self.assembled) {
+            self.changed.extend(
+                (0..n_el)
+                    .filter(|&e| now[e] != before[e])
+                    .take(n_el / UPDATE_SHARE + 1),
+            );
+        }
+        if sorted && self.assembled.is_some() && self.changed.len() <= n_el / UPDATE_SHARE {
+            for &e in &self.changed {
+                for &p in &m.entry_pos[m.entry_ptr[e]..m.entry_ptr[e + 1]] {
+                    let p = p as usize;
+                    let mut v = 0.0;
+                    for &(x, k) in &m.by_pos[m.by_pos_ptr[p]..m.by_pos_ptr[p + 1]] {
+                        if now[x as usize] {
+                            v += m.entry_val[k as usize];
+                        }
+                    }
+                    self.values[p] = v;
+                }
+                for &d in &m.load_dof[m.load_ptr[e]..m.load_ptr[e + 1]] {
+                    let d = d as usize;
+                    let mut v = 0.0;
+                    for &(x, k) in &m.by_dof[m.by_dof_ptr[d]..m.by_dof_ptr[d + 1]] {
+                        if now[x as usize] {
+                            v += m.load_val[k as usize];
+                        }
+                    }
+                    self.rhs[d] = v;
+                }
+            }
+        } else {
+            self.values.fill(0.0);
+            self.rhs.fill(0.0);
+            for &e in printed {
+                let (lo, hi) = (m.entry_ptr[e], m.entry_ptr[e + 1]);
+                for (&p, &v) in m.entry_pos[lo..hi].iter().zip(&m.entry_val[lo..hi]) {
+                    self.values[p as usize] += v;
+                }
+                let (lo, hi) = (m.load_ptr[e], m.load_ptr[e + 1]);
+                for (&d, &v) in m.load_dof[lo..hi].iter().zip(&m.load_val[lo..hi]) {
+                    self.rhs[d as usize] += v;
+                }
+            }
+        }
+        // Only a sorted assembly is one that updates can continue.
+        self.members = self.assembled.take().unwrap_or_default();
+        self.assembled = sorted.then_some(now);
     }
 
     /// Factorises (partially when the last call used the same system) and

@@ -44,6 +44,14 @@ pub struct StiffnessModel {
     pub(crate) load_ptr: Vec<usize>,
     pub(crate) load_dof: Vec<u32>,
     pub(crate) load_val: Vec<f64>,
+    /// The same entries by where they add to: value position p gets
+    /// `entry_val[k]` for each `(e, k)` in `by_pos[by_pos_ptr[p]..by_pos_ptr[p+1]]`,
+    /// in increasing e (and k), the order a whole assembly adds them in.
+    pub(crate) by_pos_ptr: Vec<usize>,
+    pub(crate) by_pos: Vec<(u32, u32)>,
+    /// The loads likewise, by DOF.
+    pub(crate) by_dof_ptr: Vec<usize>,
+    pub(crate) by_dof: Vec<(u32, u32)>,
     /// Lower triangle of the whole structure's matrix pattern, permuted
     /// (rows sorted in each column): what assembly writes into.
     pub(crate) lower: SymbolicSparseColMat<usize>,
@@ -191,6 +199,8 @@ impl StiffnessModel {
             // Only for a structure without free DOFs.
             SymbolicCholeskyRaw::Simplicial(_) => SupernodalStructure::empty(),
         };
+        let (by_pos_ptr, by_pos) = by_target(&entry_ptr, &entry_pos, lower.row_idx().len());
+        let (by_dof_ptr, by_dof) = by_target(&load_ptr, &load_dof, n_free);
         let model = StiffnessModel {
             n_nodes,
             element_nodes: problem.elements.iter().map(|e| e.nodes).collect(),
@@ -207,6 +217,10 @@ impl StiffnessModel {
             load_ptr,
             load_dof,
             load_val,
+            by_pos_ptr,
+            by_pos,
+            by_dof_ptr,
+            by_dof,
             complete: Arc::new(ActiveSystem::complete(
                 &lower,
                 structure.clone(),
@@ -269,4 +283,27 @@ fn amd_order(a: SymbolicSparseColMatRef<'_, usize>) -> (Vec<usize>, Vec<usize>) 
     )
     .expect("AMD ordering");
     (perm, perm_inv)
+}
+
+/// Per-element entries (`ptr`, `target`) regrouped by target (a value
+/// position or a DOF among `n`): for each target, its `(element, entry)`
+/// pairs in increasing element and entry order.
+fn by_target(ptr: &[usize], target: &[u32], n: usize) -> (Vec<usize>, Vec<(u32, u32)>) {
+    let mut start = vec![0usize; n + 1];
+    for &t in target {
+        start[t as usize + 1] += 1;
+    }
+    for i in 0..n {
+        start[i + 1] += start[i];
+    }
+    let mut next = start.clone();
+    let mut out = vec![(0u32, 0u32); target.len()];
+    for e in 0..ptr.len() - 1 {
+        for k in ptr[e]..ptr[e + 1] {
+            let t = target[k] as usize;
+            out[next[t]] = (e as u32, k as u32);
+            next[t] += 1;
+        }
+    }
+    (start, out)
 }
