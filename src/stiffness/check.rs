@@ -119,6 +119,19 @@ pub struct StiffnessChecker {
     stats: CheckerStats,
 }
 
+/// What target `t` (a value position or a DOF) sums to over the printed
+/// elements `now`: its `(element, entry)` pairs in `by[ptr[t]..ptr[t + 1]]`,
+/// added from 0 in their order, increasing element (as a whole assembly).
+fn printed_sum(ptr: &[usize], by: &[(u32, u32)], val: &[f64], now: &[bool], t: usize) -> f64 {
+    let mut v = 0.0;
+    for &(x, k) in &by[ptr[t]..ptr[t + 1]] {
+        if now[x as usize] {
+            v += val[k as usize];
+        }
+    }
+    v
+}
+
 /// At most this share of the elements may differ from the last assembly for
 /// `assemble` to update only their entries.
 const UPDATE_SHARE: usize = 8;
@@ -401,23 +414,11 @@ impl StiffnessChecker {
             for &e in &self.changed {
                 for &p in &m.entry_pos[m.entry_ptr[e]..m.entry_ptr[e + 1]] {
                     let p = p as usize;
-                    let mut v = 0.0;
-                    for &(x, k) in &m.by_pos[m.by_pos_ptr[p]..m.by_pos_ptr[p + 1]] {
-                        if now[x as usize] {
-                            v += m.entry_val[k as usize];
-                        }
-                    }
-                    self.values[p] = v;
+                    self.values[p] = printed_sum(&m.by_pos_ptr, &m.by_pos, &m.entry_val, &now, p);
                 }
                 for &d in &m.load_dof[m.load_ptr[e]..m.load_ptr[e + 1]] {
                     let d = d as usize;
-                    let mut v = 0.0;
-                    for &(x, k) in &m.by_dof[m.by_dof_ptr[d]..m.by_dof_ptr[d + 1]] {
-                        if now[x as usize] {
-                            v += m.load_val[k as usize];
-                        }
-                    }
-                    self.rhs[d] = v;
+                    self.rhs[d] = printed_sum(&m.by_dof_ptr, &m.by_dof, &m.load_val, &now, d);
                 }
             }
         } else {
