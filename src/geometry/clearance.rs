@@ -7,7 +7,7 @@
 //! body `d` from its nearest obstacle cannot come closer than the required
 //! clearance `c` before `(d − c)` of that is spent.
 
-use parry3d::bounding_volume::{Aabb, BoundingVolume};
+use parry3d::bounding_volume::Aabb;
 use parry3d::math::{Pose, Vector};
 use parry3d::query::details::distance_support_map_support_map;
 use parry3d::shape::Capsule;
@@ -158,6 +158,7 @@ impl CollisionChecker {
         let elements = self.elements();
         let (centre, radius) = b.bounding_sphere(pose);
         let inverse = pose.inverse();
+        let obb = b.oriented_box(pose);
         // Near the structure the nearest bar is usually within a few
         // millimetres: search that close first, and the whole cap only if
         // nothing is (a bar outside the loosened bounds is farther away).
@@ -166,11 +167,10 @@ impl CollisionChecker {
                 break;
             }
             let limit = reach.min(best.distance_mm);
-            let search = aabb.loosened(limit);
             CANDIDATES.with(|c| {
                 let mut candidates = c.borrow_mut();
                 candidates.clear();
-                elements.any_overlapping(&search, |e| {
+                elements.for_each_near_body(aabb, &obb, limit, |e| {
                     if printed.contains(e) {
                         let bar = elements.capsules[e].as_ref().expect("leaves have bodies");
                         let lower = segment_segment_distance_sq(
@@ -196,7 +196,6 @@ impl CollisionChecker {
                             candidates.push((lower, e));
                         }
                     }
-                    false
                 });
                 // Nearest bound first: the first exact distances prune the rest.
                 candidates.sort_unstable_by(|a, b| a.0.total_cmp(&b.0));
@@ -259,3 +258,4 @@ impl CollisionChecker {
             .map_err(|(w, t, n)| (if w == 0 { 0.0 } else { t }, n))
     }
 }
+

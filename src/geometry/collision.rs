@@ -587,12 +587,22 @@ impl CollisionChecker {
                         near.extend(around.iter().copied().filter(|&e| printed.contains(e)));
                     }
                     None => {
-                        self.elements.any_overlapping(&bound, |e| {
+                        let mut keep = |e: usize| {
                             if printed.contains(e) {
                                 near.push(e);
                             }
-                            false
-                        });
+                        };
+                        // A link of one body prunes by its turned box too.
+                        if group.len() == 1 {
+                            let i = group.start;
+                            let obb = bodies[i].oriented_box(&poses[i]);
+                            self.elements.for_each_near_body(&bound, &obb, 0.0, keep);
+                        } else {
+                            self.elements.any_overlapping(&bound, |e| {
+                                keep(e);
+                                false
+                            });
+                        }
                     }
                 }
                 for i in group {
@@ -720,10 +730,9 @@ impl CollisionChecker {
                         .iter()
                         .for_each(|&e| visit(e)),
                     None => {
-                        self.elements.any_overlapping(&aabbs[i], |e| {
-                            visit(e);
-                            false
-                        });
+                        let obb = b.oriented_box(&poses[i]);
+                        self.elements
+                            .for_each_near_body(&aabbs[i], &obb, 0.0, visit);
                     }
                 }
             }

@@ -1,11 +1,12 @@
 //! Collision bodies of the structure's elements and the static BVH over them.
 
-use parry3d::bounding_volume::Aabb;
+use parry3d::bounding_volume::{Aabb, BoundingVolume};
 use parry3d::math::Pose;
-use parry3d::partitioning::{Bvh, BvhBuildStrategy};
+use parry3d::partitioning::{Bvh, BvhBuildStrategy, BvhNode};
 use parry3d::shape::Capsule;
 
 use super::convert;
+use super::oriented_box::OrientedBox;
 use crate::problem::Problem;
 
 /// Element body shape (DESIGN.md, "Robot and geometry").
@@ -95,6 +96,31 @@ impl ElementBodies {
         }
     }
 
+    /// Calls `f` with every element (with a body) whose AABB may lie
+    /// within `within_mm` of a body with world bounds `aabb` and oriented
+    /// box `obb`: BVH subtrees farther from either are pruned (the turned
+    /// box of a long link prunes most of what its world box overlaps).
+    pub fn for_each_near_body(
+        &self,
+        aabb: &Aabb,
+        obb: &OrientedBox,
+        within_mm: f32,
+        mut f: impl FnMut(usize),
+    ) {
+        if self.leaf_element.is_empty() {
+            return;
+        }
+        // The world-box test as a node (parry's vectorised node test).
+        let search = BvhNode::leaf(aabb.loosened(within_mm), 0);
+        // f32 round-off in the gap must not prune a bar that is just within.
+        let limit = within_mm + OBB_GAP_TOLERANCE_MM;
+        let keep =
+            |node: &BvhNode| node.intersects(&search) && obb.gap_to_aabb_mm(&node.aabb()) < limit;
+        for leaf in self.bvh.leaves(keep) {
+            f(self.leaf_element[leaf as usize]);
+        }
+    }
+
     /// Calls `f` with every element (with a body) whose AABB overlaps `aabb`, until `f` returns true.
     pub fn any_overlapping(&self, aabb: &Aabb, mut f: impl FnMut(usize) -> bool) -> bool {
         if self.leaf_element.is_empty() {
@@ -108,6 +134,10 @@ impl ElementBodies {
         false
     }
 }
+
+/// How much more than its computed gap (mm) an oriented box may be near a
+/// BVH node and still be kept: far above f32 round-off at metre scale.
+const OBB_GAP_TOLERANCE_MM: f32 = 1e-2;
 
 /// Axis-aligned bounds of a world-frame capsule.
 pub fn capsule_aabb(c: &Capsule) -> Aabb {

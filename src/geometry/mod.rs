@@ -16,6 +16,7 @@ mod enclosure;
 mod envelope;
 pub mod kdop;
 mod motion_bound;
+mod oriented_box;
 pub mod polytope;
 mod robot_bodies;
 mod segment_distance;
@@ -33,3 +34,4 @@ pub use enclosure::{check_enclosure, EnclosureReport, LinkEnclosure};
 pub use envelope::{enclose_hull, envelope_robot, EnvelopeSettings, KdopFit, POLYTOPE_DIR};
 pub use robot_bodies::{Body, BodyShape, RobotBodies, SelfPairGroup};
 pub use segment_distance::segment_segment_distance_sq;
+

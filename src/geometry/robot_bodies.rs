@@ -77,6 +77,11 @@ impl Body {
         )
     }
 
+    /// The body's local bounding box placed at `pose` (world, mm).
+    pub fn oriented_box(&self, pose: &Pose) -> super::oriented_box::OrientedBox {
+        super::oriented_box::OrientedBox::new(&self.local_aabb, pose)
+    }
+
     /// Lowest world z of the body at `pose`, in millimetres, exact.
     pub fn lowest_z(&self, pose: &Pose) -> f32 {
         match &self.shape {

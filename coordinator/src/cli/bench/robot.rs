@@ -34,6 +34,14 @@ pub struct BenchRobotArgs {
     /// Transit problems for the PLANMOTION timing.
     #[arg(long, default_value_t = 20)]
     transits: usize,
+    /// Also replay PLANMOTION over this plan's own transits (start, goal and
+    /// printed set as in the plan): the lazy transit phase of a real run,
+    /// timed per path kind (direct, fixed detour, RRT-Connect).
+    #[arg(long)]
+    plan: Option<PathBuf>,
+    /// Replay every Nth transit of `--plan` only.
+    #[arg(long, default_value_t = 1)]
+    plan_every: usize,
     #[arg(long, default_value_t = 1)]
     seed: u64,
     #[arg(long)]
@@ -150,6 +158,16 @@ pub fn run(a: BenchRobotArgs) -> anyhow::Result<ExitCode> {
         transit_ok += r.is_ok() as usize;
     }
     let n_transit = transit.len();
+    let replay = match &a.plan {
+        Some(path) => Some(replay_transits(
+            &crate::cli::validate::read_plan(path)?,
+            checker,
+            m,
+            a.plan_every.max(1),
+            &settings,
+        )?),
+        None => None,
+    };
     let result = json!({
         "problem": problem.name,
         "elements": m,
@@ -170,10 +188,14 @@ pub fn run(a: BenchRobotArgs) -> anyhow::Result<ExitCode> {
         "plan_motion_solved": transit_ok,
         "plan_motion_problems": n_transit,
         "swept_check_resolution_rad": checker.resolution_rad(),
+        "plan_transits": replay,
     });
     if a.json {
         println!("{result}");
     } else {
+        if let Some(r) = &replay {
+            println!("plan transits replayed: {}", serde_json::to_string_pretty(r)?);
+        }
         println!(
             "random q, first contact: floor {hit_floor}, self {hit_self}, elements {hit_element}"
         );
@@ -228,4 +250,70 @@ pub fn run(a: BenchRobotArgs) -> anyhow::Result<ExitCode> {
         );
     }
     Ok(ExitCode::SUCCESS)
+}
+
+/// PLANMOTION over the transits of `plan` (its start, goal and printed set),
+/// with the time and count of each kind of path found.
+fn replay_transits(
+    plan: &filament::plan::PlanFile,
+    checker: &filament::geometry::CollisionChecker,
+    m: usize,
+    every: usize,
+    settings: &TransitSettings,
+) -> anyhow::Result<serde_json::Value> {
+    use filament::motion::MotionKind;
+    let mut printed = PrintedSet::empty(m);
+    // kind -> (count, total ms, all ms)
+    let mut by_kind: std::collections::BTreeMap<&str, (usize, f64, Vec<f64>)> = Default::default();
+    let mut total_ms = 0.0;
+    let mut k = 0usize;
+    for (i, motion) in plan.motions.iter().enumerate() {
+        match motion.kind {
+            MotionKind::Extrusion => {
+                let e = motion
+                    .element
+                    .filter(|&e| e < m)
+                    .ok_or_else(|| anyhow::anyhow!("motion {i}: extrusion without a valid element"))?;
+                printed.insert(e);
+            }
+            MotionKind::Transit => {
+                k += 1;
+                if (k - 1) % every != 0 {
+                    continue;
+                }
+                let path = motion
+                    .configurations()
+                    .ok_or_else(|| anyhow::anyhow!("motion {i}: waypoints of the wrong length"))?;
+                let (Some(s), Some(g)) = (path.first(), path.last()) else {
+                    continue;
+                };
+                let t = Instant::now();
+                let (r, stats) = plan_motion(checker, s, g, &printed, 0, i as u64, settings);
+                let ms = t.elapsed().as_secs_f64() * 1e3;
+                total_ms += ms;
+                let kind = match (&r, stats.direct, stats.via, stats.proven_after) {
+                    (Err(_), ..) => "failed",
+                    (Ok(_), true, ..) => "direct",
+                    (Ok(_), _, true, _) => "via",
+                    (Ok(_), _, _, true) => "rrt_proven_after",
+                    (Ok(_), ..) => "rrt_proven_edges",
+                };
+                let slot = by_kind.entry(kind).or_default();
+                slot.0 += 1;
+                slot.1 += ms;
+                slot.2.push(ms);
+            }
+            _ => {}
+        }
+    }
+    let kinds: serde_json::Map<String, serde_json::Value> = by_kind
+        .into_iter()
+        .map(|(kind, (n, ms, mut all))| {
+            (
+                kind.to_string(),
+                json!({"count": n, "total_ms": ms, "median_ms": median(&mut all)}),
+            )
+        })
+        .collect();
+    Ok(json!({"replayed": k.div_ceil(every), "total_ms": total_ms, "by_kind": kinds}))
 }
