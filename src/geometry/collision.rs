@@ -8,7 +8,12 @@ use std::sync::Arc;
 use nalgebra::Isometry3;
 use parry3d::bounding_volume::{Aabb, BoundingVolume};
 use parry3d::math::Pose;
-use parry3d::query::details::intersection_test_support_map_support_map;
+use parry3d::math::Vector;
+use parry3d::query::details::{
+    intersection_test_support_map_support_map, intersection_test_support_map_support_map_with_params,
+};
+use parry3d::query::gjk::VoronoiSimplex;
+use parry3d::shape::SupportMap;
 use parry3d::shape::Capsule;
 
 use super::clearance::PLANNER_MIN_SLACK_MM;
@@ -145,6 +150,10 @@ struct Scratch {
 
 thread_local! {
     static SCRATCH: RefCell<Scratch> = RefCell::new(Scratch::default());
+    /// Per ordered self pair (`i · bodies + j`), the axis that last
+    /// separated it (body `i`'s frame, towards `j`); zero when none. Only a
+    /// hint: [`separates`] proves it each time it is used.
+    static SEPARATING_AXES: RefCell<Vec<Vector>> = const { RefCell::new(Vec::new()) };
     /// The printed elements near one link.
     static NEAR_ELEMENTS: RefCell<Vec<usize>> = const { RefCell::new(Vec::new()) };
 }
@@ -171,6 +180,16 @@ impl<'a> BodyProbe<'a> {
             inverse: pose.inverse(),
         }
     }
+}
+
+/// Whether `axis` (frame of `a`, pointing towards `b`) separates `a` from
+/// `b` at relative pose `pos12`: `a`'s farthest point along it lies short
+/// of `b`'s nearest by more than round-off (mm).
+fn separates(pos12: &Pose, a: &dyn SupportMap, b: &dyn SupportMap, axis: Vector) -> bool {
+    const MARGIN_MM: f32 = 1e-3;
+    let far_a = a.local_support_point(axis).dot(axis);
+    let near_b = (pos12 * b.local_support_point(pos12.rotation.inverse() * -axis)).dot(axis);
+    near_b - far_a > MARGIN_MM * axis.length()
 }
 
 /// Whether a world-frame capsule and a body capsule at `pose` overlap.
@@ -465,17 +484,44 @@ impl CollisionChecker {
     }
 
     /// Whether self pair `i`–`j` touches at `poses`, bounds aside.
+    ///
+    /// The axis that last separated the pair is tried first: along a
+    /// motion the pair's relative pose changes little, so that axis usually
+    /// still separates, a proof of two support points against GJK's dozen.
+    /// It only decides "apart" (a separating axis is exact); otherwise GJK
+    /// decides, started from that axis, and its new axis is kept.
     fn pair_touches(&self, i: usize, j: usize, poses: &[Pose]) -> bool {
         let bodies = &self.bodies.bodies;
         match (&bodies[i].shape, &bodies[j].shape) {
             (BodyShape::Capsule(ca), BodyShape::Capsule(cb)) => {
                 capsules_touch(ca, &poses[i], &cb.transform_by(&poses[j]))
             }
-            _ => intersection_test_support_map_support_map(
-                &poses[i].inv_mul(&poses[j]),
-                bodies[i].support_map(),
-                bodies[j].support_map(),
-            ),
+            _ => {
+                let pos12 = poses[i].inv_mul(&poses[j]);
+                let (a, b) = (bodies[i].support_map(), bodies[j].support_map());
+                let slot = i * bodies.len() + j;
+                SEPARATING_AXES.with(|axes| {
+                    let mut axes = axes.borrow_mut();
+                    if axes.len() < bodies.len() * bodies.len() {
+                        axes.resize(bodies.len() * bodies.len(), Vector::ZERO);
+                    }
+                    let axis = axes[slot];
+                    if axis != Vector::ZERO && separates(&pos12, a, b, axis) {
+                        return false;
+                    }
+                    let (touch, found) = intersection_test_support_map_support_map_with_params(
+                        &pos12,
+                        a,
+                        b,
+                        &mut VoronoiSimplex::new(),
+                        (axis != Vector::ZERO).then_some(axis),
+                    );
+                    if !touch {
+                        axes[slot] = found;
+                    }
+                    touch
+                })
+            }
         }
     }
 
@@ -858,7 +904,74 @@ impl CollisionChecker {
 
 #[cfg(test)]
 mod tests {
-    use super::coarse_to_fine;
+    use std::sync::Arc;
+
+    use rand::{Rng, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    use super::*;
+    use crate::geometry::ElementBodySettings;
+    use crate::problem::generate::default_problem;
+
+    /// Along motions in small steps through self collisions, a self-pair
+    /// test that starts from the last separating axis answers as plain GJK
+    /// does, for both robots, touching and apart.
+    #[test]
+    fn kept_separating_axes_give_gjks_answers() {
+        let mesh = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("../shared/robots/kuka_kr6_r900/urdf/kuka_kr6_r900_extrusion.urdf");
+        let mut robots = vec![Robot::default_robot().unwrap()];
+        if mesh.exists() {
+            robots.push(Robot::from_urdf_file(&mesh, None).unwrap());
+        }
+        let elements = Arc::new(ElementBodies::new(
+            &default_problem(),
+            ElementBodySettings::default(),
+        ));
+        let mut rng = ChaCha8Rng::seed_from_u64(5);
+        for robot in robots {
+            let c = CollisionChecker::new(Arc::new(robot), elements.clone(), Default::default())
+                .unwrap();
+            let bodies = &c.bodies().bodies;
+            let pairs: Vec<(usize, usize)> = c
+                .bodies()
+                .self_groups
+                .iter()
+                .flat_map(|g| g.pairs.iter().copied())
+                .collect();
+            let (mut touching, mut apart) = (0usize, 0usize);
+            let mut s = Scratch::default();
+            for _ in 0..40 {
+                let a: Configuration = std::array::from_fn(|k| {
+                    let l = &c.robot().limits[k];
+                    rng.random_range(l.lower_rad..=l.upper_rad)
+                });
+                let dq: [f64; DOF] = std::array::from_fn(|_| rng.random_range(-1.5..=1.5));
+                for step in 0..=60 {
+                    let t = step as f64 / 60.0;
+                    let q: Configuration = std::array::from_fn(|k| a[k] + dq[k] * t);
+                    c.place_bodies(&q, &mut s);
+                    for &(i, j) in &pairs {
+                        let plain = match (&bodies[i].shape, &bodies[j].shape) {
+                            (BodyShape::Capsule(_), BodyShape::Capsule(_)) => continue,
+                            _ => intersection_test_support_map_support_map(
+                                &s.poses[i].inv_mul(&s.poses[j]),
+                                bodies[i].support_map(),
+                                bodies[j].support_map(),
+                            ),
+                        };
+                        assert_eq!(c.pair_touches(i, j, &s.poses), plain, "pair {i}-{j} at {q:?}");
+                        if plain {
+                            touching += 1;
+                        } else {
+                            apart += 1;
+                        }
+                    }
+                }
+            }
+            assert!(touching > 50 && apart > 1000, "{touching} touching, {apart} apart");
+        }
+    }
 
     #[test]
     fn coarse_to_fine_visits_every_interior_step_once() {
