@@ -89,15 +89,6 @@ pub struct MotionClearance {
     pub steps: usize,
 }
 
-/// The first, near search around a body (mm).
-const NEAR_SEARCH_MM: f32 = 8.0;
-
-thread_local! {
-    /// Elements near a body with a lower bound on their distance (mm).
-    static CANDIDATES: std::cell::RefCell<Vec<(f32, usize)>> =
-        const { std::cell::RefCell::new(Vec::new()) };
-}
-
 /// Distance (mm) between two bodies at their poses; 0 if they overlap.
 pub(super) fn body_body_mm(a: &Body, pa: &Pose, b: &Body, pb: &Pose) -> f32 {
     if let (BodyShape::Capsule(ca), BodyShape::Capsule(cb)) = (&a.shape, &b.shape) {
@@ -159,75 +150,51 @@ impl CollisionChecker {
         let (centre, radius) = b.bounding_sphere(pose);
         let inverse = pose.inverse();
         let obb = b.oriented_box(pose);
-        // Near the structure the nearest bar is usually within a few
-        // millimetres: search that close first, and the whole cap only if
-        // nothing is (a bar outside the loosened bounds is farther away).
-        for reach in [NEAR_SEARCH_MM.min(cap_mm), cap_mm] {
-            if best.distance_mm <= NEAR_SEARCH_MM && reach > NEAR_SEARCH_MM {
-                break;
+        // Best first over the BVH: subtrees in order of how near the body's
+        // turned box may be to them, each pruned once the nearest bar found
+        // so far is nearer than that bound.
+        let leaf_mm = |e: usize, within_mm: f32| -> Option<f32> {
+            if !printed.contains(e) {
+                return None;
             }
-            let limit = reach.min(best.distance_mm);
-            CANDIDATES.with(|c| {
-                let mut candidates = c.borrow_mut();
-                candidates.clear();
-                elements.for_each_near_body(aabb, &obb, limit, |e| {
-                    if printed.contains(e) {
-                        let bar = elements.capsules[e].as_ref().expect("leaves have bodies");
-                        let lower = segment_segment_distance_sq(
-                            centre,
-                            centre,
-                            bar.segment.a,
-                            bar.segment.b,
-                        )
-                        .sqrt()
-                            - radius
-                            - bar.radius;
-                        // The polytope's face planes bound it far tighter
-                        // than its sphere.
-                        let lower = match &b.polytope {
-                            Some(p) if lower < limit => lower.max(p.plane_gap_mm(
-                                inverse * bar.segment.a,
-                                inverse * bar.segment.b,
-                                bar.radius,
-                            )),
-                            _ => lower,
-                        };
-                        if lower < limit {
-                            candidates.push((lower, e));
-                        }
-                    }
-                });
-                // Nearest bound first: the first exact distances prune the rest.
-                candidates.sort_unstable_by(|a, b| a.0.total_cmp(&b.0));
-                for &(lower, e) in candidates.iter() {
-                    if lower >= best.distance_mm {
-                        break;
-                    }
-                    let bar = elements.capsules[e].as_ref().expect("leaves have bodies");
-                    let d = match &b.shape {
-                        BodyShape::Capsule(c) => {
-                            let w = c.transform_by(pose);
-                            let s = segment_segment_distance_sq(
-                                w.segment.a,
-                                w.segment.b,
-                                bar.segment.a,
-                                bar.segment.b,
-                            )
-                            .sqrt();
-                            (s - w.radius - bar.radius).max(0.0)
-                        }
-                        BodyShape::Shape(_) => {
-                            let (cpose, capsule) =
-                                elements.canonical[e].as_ref().expect("leaves have bodies");
-                            body_bar_mm(b, pose, cpose, capsule)
-                        }
-                    };
-                    if d < best.distance_mm {
-                        best.distance_mm = d;
-                        best.contact.obstacle = Obstacle::Element(e);
-                    }
+            let bar = elements.capsules[e].as_ref().expect("leaves have bodies");
+            let lower = segment_segment_distance_sq(centre, centre, bar.segment.a, bar.segment.b)
+                .sqrt()
+                - radius
+                - bar.radius;
+            if lower >= within_mm {
+                return None;
+            }
+            // The polytope's face planes bound it far tighter than its sphere.
+            if let Some(p) = &b.polytope {
+                let gap = p.plane_gap_mm(inverse * bar.segment.a, inverse * bar.segment.b, bar.radius);
+                if gap >= within_mm {
+                    return None;
                 }
-            });
+            }
+            let d = match &b.shape {
+                BodyShape::Capsule(c) => {
+                    let w = c.transform_by(pose);
+                    let s = segment_segment_distance_sq(
+                        w.segment.a,
+                        w.segment.b,
+                        bar.segment.a,
+                        bar.segment.b,
+                    )
+                    .sqrt();
+                    (s - w.radius - bar.radius).max(0.0)
+                }
+                BodyShape::Shape(_) => {
+                    let (cpose, capsule) =
+                        elements.canonical[e].as_ref().expect("leaves have bodies");
+                    body_bar_mm(b, pose, cpose, capsule)
+                }
+            };
+            (d < within_mm).then_some(d)
+        };
+        if let Some((e, d)) = elements.nearest_to_body(aabb, &obb, best.distance_mm, leaf_mm) {
+            best.distance_mm = d;
+            best.contact.obstacle = Obstacle::Element(e);
         }
         best
     }

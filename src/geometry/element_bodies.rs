@@ -115,10 +115,45 @@ impl ElementBodies {
         // f32 round-off in the gap must not prune a bar that is just within.
         let limit = within_mm + OBB_GAP_TOLERANCE_MM;
         let keep =
-            |node: &BvhNode| node.intersects(&search) && obb.gap_to_aabb_mm(&node.aabb()) < limit;
+            |node: &BvhNode| node.intersects(&search) && obb.gap_to_box_mm(node.mins(), node.maxs()) < limit;
         for leaf in self.bvh.leaves(keep) {
             f(self.leaf_element[leaf as usize]);
         }
+    }
+
+    /// The element nearest a body (world bounds `aabb`, oriented box `obb`)
+    /// by `leaf_mm`, among those nearer than `within_mm`, with its
+    /// distance: best first over the BVH, a subtree visited only while the
+    /// body's boxes may come nearer to it than the nearest found so far.
+    /// `leaf_mm(e, bound)` gives element `e`'s distance when it is below
+    /// `bound`, else `None`.
+    pub fn nearest_to_body(
+        &self,
+        aabb: &Aabb,
+        obb: &OrientedBox,
+        within_mm: f32,
+        leaf_mm: impl Fn(usize, f32) -> Option<f32>,
+    ) -> Option<(usize, f32)> {
+        if self.leaf_element.is_empty() {
+            return None;
+        }
+        let (lo, hi) = (aabb.mins, aabb.maxs);
+        let node_mm = |node: &BvhNode, _best: f32| {
+            // The world box's gap, then the turned box's, whichever is wider.
+            let (nlo, nhi) = (node.mins(), node.maxs());
+            let apart = (nlo - hi).max(lo - nhi).max(parry3d::math::Vector::ZERO);
+            let world = apart.length();
+            let turned = obb.gap_to_box_mm(nlo, nhi) - OBB_GAP_TOLERANCE_MM;
+            if world > turned {
+                world
+            } else {
+                turned
+            }
+        };
+        let (leaf, d) = self.bvh.find_best(within_mm, node_mm, |leaf, bound| {
+            leaf_mm(self.leaf_element[leaf as usize], bound)
+        })?;
+        Some((self.leaf_element[leaf as usize], d))
     }
 
     /// Calls `f` with every element (with a body) whose AABB overlaps `aabb`, until `f` returns true.

@@ -15,6 +15,9 @@ use parry3d::math::{Pose, Vector};
 pub struct OrientedBox {
     centre: Vector,
     axes: [Vector; 3],
+    /// The axes' components made positive: the reach of an AABB's half
+    /// extents along an axis is their dot product with it.
+    abs_axes: [Vector; 3],
     half_mm: Vector,
     /// Half extents of the box along the world axes (its world AABB's).
     world_half_mm: Vector,
@@ -29,11 +32,13 @@ impl OrientedBox {
             pose.rotation * Vector::Y,
             pose.rotation * Vector::Z,
         ];
+        let abs_axes = axes.map(|u| u.abs());
         let half_mm = local.half_extents();
-        let world_half_mm = axes[0].abs() * half_mm.x + axes[1].abs() * half_mm.y + axes[2].abs() * half_mm.z;
+        let world_half_mm = abs_axes[0] * half_mm.x + abs_axes[1] * half_mm.y + abs_axes[2] * half_mm.z;
         OrientedBox {
             centre,
             axes,
+            abs_axes,
             half_mm,
             world_half_mm,
         }
@@ -44,16 +49,22 @@ impl OrientedBox {
     /// box's own (projection onto a unit axis never lengthens a distance);
     /// ≤ 0 when no such axis separates them.
     pub fn gap_to_aabb_mm(&self, aabb: &Aabb) -> f32 {
-        let c = aabb.center();
-        let h = aabb.half_extents();
+        self.gap_to_box_mm(aabb.mins, aabb.maxs)
+    }
+
+    /// [`Self::gap_to_aabb_mm`] for the box from `mins` to `maxs`.
+    #[inline]
+    pub fn gap_to_box_mm(&self, mins: Vector, maxs: Vector) -> f32 {
+        let c = (mins + maxs) * 0.5;
+        let h = (maxs - mins) * 0.5;
         let d = c - self.centre;
-        // World axes: the box's world extents against the AABB's.
+        // Plain comparisons: `f32::max`'s NaN handling costs here.
+        let wider = |a: f32, b: f32| if a > b { a } else { b };
         let world = d.abs() - self.world_half_mm - h;
-        let mut gap = world.x.max(world.y).max(world.z);
+        let mut gap = wider(wider(world.x, world.y), world.z);
         for k in 0..3 {
-            let u = self.axes[k];
-            let reach = h.dot(u.abs());
-            gap = gap.max(d.dot(u).abs() - self.half_mm[k] - reach);
+            let along = d.dot(self.axes[k]).abs() - self.half_mm[k] - h.dot(self.abs_axes[k]);
+            gap = wider(gap, along);
         }
         gap
     }
