@@ -13,7 +13,6 @@ use parry3d::query::details::{
     intersection_test_support_map_support_map, intersection_test_support_map_support_map_with_params,
 };
 use parry3d::query::gjk::VoronoiSimplex;
-use parry3d::shape::SupportMap;
 use parry3d::shape::Capsule;
 
 use super::clearance::PLANNER_MIN_SLACK_MM;
@@ -150,10 +149,6 @@ struct Scratch {
 
 thread_local! {
     static SCRATCH: RefCell<Scratch> = RefCell::new(Scratch::default());
-    /// Per ordered self pair (`i · bodies + j`), the axis that last
-    /// separated it (body `i`'s frame, towards `j`); zero when none. Only a
-    /// hint: [`separates`] proves it each time it is used.
-    static SEPARATING_AXES: RefCell<Vec<Vector>> = const { RefCell::new(Vec::new()) };
     /// The printed elements near one link.
     static NEAR_ELEMENTS: RefCell<Vec<usize>> = const { RefCell::new(Vec::new()) };
 }
@@ -180,16 +175,6 @@ impl<'a> BodyProbe<'a> {
             inverse: pose.inverse(),
         }
     }
-}
-
-/// Whether `axis` (frame of `a`, pointing towards `b`) separates `a` from
-/// `b` at relative pose `pos12`: `a`'s farthest point along it lies short
-/// of `b`'s nearest by more than round-off (mm).
-fn separates(pos12: &Pose, a: &dyn SupportMap, b: &dyn SupportMap, axis: Vector) -> bool {
-    const MARGIN_MM: f32 = 1e-3;
-    let far_a = a.local_support_point(axis).dot(axis);
-    let near_b = (pos12 * b.local_support_point(pos12.rotation.inverse() * -axis)).dot(axis);
-    near_b - far_a > MARGIN_MM * axis.length()
 }
 
 /// Whether a world-frame capsule and a body capsule at `pose` overlap.
@@ -465,7 +450,6 @@ impl CollisionChecker {
             }
             let mut gap_mm = f32::INFINITY;
             for &(i, j) in &g.pairs {
-                let (a, b) = (&bodies[i], &bodies[j]);
                 let d_mm = if !aabbs[i].intersects(&aabbs[j]) {
                     super::clearance::aabb_gap_mm(&aabbs[i], &aabbs[j])
                 } else if self.pair_touches(i, j, poses) {
@@ -473,7 +457,7 @@ impl CollisionChecker {
                 } else if !measure {
                     0.0
                 } else {
-                    super::clearance::body_body_mm(a, &poses[i], b, &poses[j])
+                    super::clearance::body_body_mm(&bodies[i], &poses[i], &bodies[j], &poses[j])
                 };
                 gap_mm = gap_mm.min(d_mm);
             }
@@ -499,14 +483,9 @@ impl CollisionChecker {
             _ => {
                 let pos12 = poses[i].inv_mul(&poses[j]);
                 let (a, b) = (bodies[i].support_map(), bodies[j].support_map());
-                let slot = i * bodies.len() + j;
-                SEPARATING_AXES.with(|axes| {
-                    let mut axes = axes.borrow_mut();
-                    if axes.len() < bodies.len() * bodies.len() {
-                        axes.resize(bodies.len() * bodies.len(), Vector::ZERO);
-                    }
-                    let axis = axes[slot];
-                    if axis != Vector::ZERO && separates(&pos12, a, b, axis) {
+                super::separating_axes::with_axis(i, j, bodies.len(), |axis| {
+                    if *axis != Vector::ZERO && super::separating_axes::separates(&pos12, a, b, *axis)
+                    {
                         return false;
                     }
                     let (touch, found) = intersection_test_support_map_support_map_with_params(
@@ -514,10 +493,10 @@ impl CollisionChecker {
                         a,
                         b,
                         &mut VoronoiSimplex::new(),
-                        (axis != Vector::ZERO).then_some(axis),
+                        (*axis != Vector::ZERO).then_some(*axis),
                     );
                     if !touch {
-                        axes[slot] = found;
+                        *axis = found;
                     }
                     touch
                 })

@@ -138,11 +138,15 @@ impl ElementBodies {
             return None;
         }
         let (lo, hi) = (aabb.mins, aabb.maxs);
-        let node_mm = |node: &BvhNode, _best: f32| {
-            // The world box's gap, then the turned box's, whichever is wider.
+        let node_mm = |node: &BvhNode, best_mm: f32| {
+            // The world box's gap, then the turned box's, whichever is wider
+            // (the second only when the first does not already prune).
             let (nlo, nhi) = (node.mins(), node.maxs());
             let apart = (nlo - hi).max(lo - nhi).max(parry3d::math::Vector::ZERO);
             let world = apart.length();
+            if world >= best_mm {
+                return world;
+            }
             let turned = obb.gap_to_box_mm(nlo, nhi) - OBB_GAP_TOLERANCE_MM;
             if world > turned {
                 world

@@ -20,6 +20,7 @@ mod oriented_box;
 pub mod polytope;
 mod robot_bodies;
 mod segment_distance;
+mod separating_axes;
 
 pub use certifier::Certifier;
 pub use clearance::{

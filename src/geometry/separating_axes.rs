@@ -1,0 +1,42 @@
+//! SEPARATING AXES: per ordered self pair, the axis that last separated
+//! the pair, kept per thread as a hint for the next query of that pair.
+//!
+//! Along a motion a pair's relative pose changes little, so the last axis
+//! usually still separates it: two support points prove "apart" where GJK
+//! takes a dozen. A hint
+//! never decides an answer on its own: [`separates`] proves it each time,
+//! and a wrong or stale hint (another checker, a far configuration) only
+//! costs those two support points.
+
+use std::cell::RefCell;
+
+use parry3d::math::{Pose, Vector};
+use parry3d::shape::SupportMap;
+
+thread_local! {
+    /// Slot `i · bodies + j`: the axis in body `i`'s frame, pointing
+    /// towards `j`; zero when none is known.
+    static AXES: RefCell<Vec<Vector>> = const { RefCell::new(Vec::new()) };
+}
+
+/// Runs `f` with the kept axis of ordered pair `i`–`j` among `bodies`
+/// bodies (zero when none), which `f` may replace.
+pub(super) fn with_axis<R>(i: usize, j: usize, bodies: usize, f: impl FnOnce(&mut Vector) -> R) -> R {
+    AXES.with(|axes| {
+        let mut axes = axes.borrow_mut();
+        if axes.len() < bodies * bodies {
+            axes.resize(bodies * bodies, Vector::ZERO);
+        }
+        f(&mut axes[i * bodies + j])
+    })
+}
+
+/// Whether `axis` (frame of `a`, pointing towards `b`) separates `a` from
+/// `b` at relative pose `pos12`: `a`'s farthest point along it lies short
+/// of `b`'s nearest by more than round-off (mm).
+pub(super) fn separates(pos12: &Pose, a: &dyn SupportMap, b: &dyn SupportMap, axis: Vector) -> bool {
+    const MARGIN_MM: f32 = 1e-3;
+    let far_a = a.local_support_point(axis).dot(axis);
+    let near_b = (pos12 * b.local_support_point(pos12.rotation.inverse() * -axis)).dot(axis);
+    near_b - far_a > MARGIN_MM * axis.length()
+}
