@@ -54,9 +54,22 @@ impl Polytope {
     }
 }
 
-/// The distinct face planes of the hull of `vertices_mm`, each offset to
-/// the farthest vertex so that it bounds the polytope whatever round-off
-/// did to its normal; none if the hull is flat.
+/// At most this many face planes are kept for the rejection tests: a hull
+/// of a tessellated mesh has thousands (the reference robot's link 1:
+/// 13 391), and a bar test over all of them costs more than GJK. Any subset
+/// of bounding planes still bounds the hull; a spread of 48 normals bounds
+/// a smooth hull to within a few per cent of its size.
+const MAX_PLANES: usize = 48;
+
+/// A normal within this angle's cosine of a kept one adds nothing worth its
+/// cost (about 3°).
+const SAME_NORMAL_COS: f32 = 0.9986;
+
+/// Face planes of the hull of `vertices_mm`, each offset to the farthest
+/// vertex so that it bounds the polytope whatever round-off did to its
+/// normal; none if the hull is flat. When the hull has more distinct
+/// normals than [`MAX_PLANES`], a spread of them is kept: greedily, the
+/// normal farthest from every one kept so far.
 fn face_planes(vertices_mm: &[Vector]) -> Vec<(Vector, f32)> {
     let pts: Vec<nalgebra::Vector3<f64>> = vertices_mm
         .iter()
@@ -65,19 +78,46 @@ fn face_planes(vertices_mm: &[Vector]) -> Vec<(Vector, f32)> {
     let Some(hull) = super::convex_hull::convex_hull(&pts) else {
         return Vec::new();
     };
-    let mut planes: Vec<(Vector, f32)> = Vec::new();
-    for (n, _) in hull.planes() {
-        let n32 = Vector::new(n.x as f32, n.y as f32, n.z as f32);
-        if planes.iter().any(|(m, _)| m.dot(n32) > 1.0 - 1e-6) {
-            continue;
+    let normals: Vec<Vector> = hull
+        .planes()
+        .into_iter()
+        .map(|(n, _)| Vector::new(n.x as f32, n.y as f32, n.z as f32))
+        .collect();
+    // Per normal, its largest cosine to a kept one (how well it is covered).
+    let mut covered = vec![f32::NEG_INFINITY; normals.len()];
+    let mut kept: Vec<Vector> = Vec::new();
+    let mut next = 0;
+    while kept.len() < MAX_PLANES && next < normals.len() {
+        let n = normals[next];
+        kept.push(n);
+        for (c, m) in covered.iter_mut().zip(&normals) {
+            *c = c.max(m.dot(n));
         }
-        let h = vertices_mm
+        // The least covered normal next, unless all are as good as kept.
+        let (least, cos) = covered
             .iter()
-            .map(|v| n32.dot(*v))
-            .fold(f32::NEG_INFINITY, f32::max);
-        planes.push((n32, h));
+            .enumerate()
+            .fold((normals.len(), f32::INFINITY), |best, (i, &c)| {
+                if c < best.1 {
+                    (i, c)
+                } else {
+                    best
+                }
+            });
+        if cos > SAME_NORMAL_COS {
+            break;
+        }
+        next = least;
     }
-    planes
+    kept.into_iter()
+        .map(|n| {
+            let h = vertices_mm
+                .iter()
+                .map(|v| n.dot(*v))
+                .fold(f32::NEG_INFINITY, f32::max);
+            (n, h)
+        })
+        .collect()
 }
 
 impl SupportMap for Polytope {
@@ -130,16 +170,52 @@ mod tests {
         assert!(Polytope::new(&[]).is_none());
     }
 
+    /// A finely tessellated ellipsoid: far more hull faces than are kept.
+    fn ellipsoid(n: usize) -> Vec<Vector> {
+        (0..n)
+            .map(|i| {
+                let (u, v) = (i as f32 * 2.399_963, (i as f32 + 0.5) / n as f32);
+                let z = 1.0 - 2.0 * v;
+                let r = (1.0 - z * z).sqrt();
+                Vector::new(30.0 * r * u.cos(), 18.0 * r * u.sin(), 12.0 * z)
+            })
+            .collect()
+    }
+
+    #[test]
+    fn a_smooth_hull_keeps_a_spread_of_its_planes() {
+        let p = Polytope::new(&ellipsoid(2000)).unwrap();
+        assert_eq!(p.planes.len(), MAX_PLANES);
+        // Every kept plane bounds every vertex.
+        for v in ellipsoid(2000) {
+            for (n, h) in &p.planes {
+                assert!(n.dot(v) <= h + 1e-4);
+            }
+        }
+        // Spread: no two kept normals within 10°.
+        for (i, (a, _)) in p.planes.iter().enumerate() {
+            for (b, _) in &p.planes[i + 1..] {
+                assert!(a.dot(*b) < 0.985, "{a:?} and {b:?}");
+            }
+        }
+    }
+
     #[test]
     fn the_plane_gap_never_exceeds_the_distance_and_separates_far_bars() {
-        let pts: Vec<Vector> = (0..40)
+        let ring: Vec<Vector> = (0..40)
             .map(|i| {
                 let a = i as f32 * 0.9;
                 Vector::new(25.0 * a.cos(), 15.0 * a.sin(), (i % 7) as f32 * 2.0)
             })
             .collect();
-        let hull = ConvexPolyhedron::from_convex_hull(&pts).unwrap();
-        let p = Polytope::new(hull.points()).unwrap();
+        for pts in [ring, ellipsoid(2000)] {
+            let hull = ConvexPolyhedron::from_convex_hull(&pts).unwrap();
+            let p = Polytope::new(hull.points()).unwrap();
+            gaps_bound_distances(&p);
+        }
+    }
+
+    fn gaps_bound_distances(p: &Polytope) {
         let mut separated = 0;
         for k in 0..300 {
             let t = k as f32 * 0.61;
@@ -153,7 +229,7 @@ mod tests {
             let segment = parry3d::shape::Segment::new(a, b);
             let d = parry3d::query::details::distance_support_map_support_map(
                 &parry3d::math::Pose::IDENTITY,
-                &p,
+                p,
                 &segment,
             ) - r;
             let gap = p.plane_gap_mm(a, b, r);

@@ -3,10 +3,9 @@
 //!
 //! Along a motion a pair's relative pose changes little, so the last axis
 //! usually still separates it: two support points prove "apart" where GJK
-//! takes a dozen. A hint
-//! never decides an answer on its own: [`separates`] proves it each time,
-//! and a wrong or stale hint (another checker, a far configuration) only
-//! costs those two support points.
+//! takes a dozen. A hint never decides an answer on its own: [`separates`]
+//! proves it each time, and a wrong or stale hint (another checker, a far
+//! configuration) only costs those two support points.
 
 use std::cell::RefCell;
 
