@@ -13,6 +13,7 @@ use std::f64::consts::PI;
 use std::path::Path;
 
 use nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion, Vector3};
+#[cfg(test)]
 use rs_opw_kinematics::glam::{DQuat, DVec3};
 use rs_opw_kinematics::kinematic_traits::{Kinematics, Pose};
 use rs_opw_kinematics::kinematics_impl::OPWKinematics;
@@ -40,6 +41,7 @@ pub struct OpwSolver {
 /// Positions closer than this count as equal when checking the chain's form.
 const FORM_TOLERANCE: f64 = 1e-9;
 
+#[cfg(test)]
 fn to_opw(p: &Isometry3<f64>) -> Pose {
     let t = p.translation.vector;
     let q = p.rotation.quaternion();
@@ -226,6 +228,7 @@ impl OpwSolver {
         self.link6_pose(q) * self.tcp_in_link6
     }
 
+    #[cfg(test)]
     fn flange_target(&self, tcp: &Isometry3<f64>) -> Option<Pose> {
         let t = self.world_in_base * tcp * self.flange_in_tcp;
         let v = t.translation.vector;
@@ -233,6 +236,14 @@ impl OpwSolver {
             return None;
         }
         Some(to_opw(&t))
+    }
+
+    /// The flange pose in the arm's base frame that puts the TCP at `tcp`;
+    /// `None` if it is not finite.
+    fn flange_in_base(&self, tcp: &Isometry3<f64>) -> Option<Isometry3<f64>> {
+        let t = self.world_in_base * tcp * self.flange_in_tcp;
+        let v = t.translation.vector;
+        (v.x.is_finite() && v.y.is_finite() && v.z.is_finite()).then_some(t)
     }
 
     /// Every configuration within `limits` that puts the TCP at `tcp`
@@ -244,11 +255,13 @@ impl OpwSolver {
         out: &mut Vec<Configuration>,
     ) {
         out.clear();
-        let Some(target) = self.flange_target(tcp) else {
+        let Some(flange) = self.flange_in_base(tcp) else {
             return;
         };
-        for q in self.kinematics.inverse(&target) {
-            push_turns(&q, limits, out);
+        let mut branches = Vec::with_capacity(8);
+        super::opw::solutions(&self.parameters, &flange, None, &mut branches);
+        for q in &branches {
+            push_turns(q, limits, out);
         }
     }
 
@@ -261,16 +274,37 @@ impl OpwSolver {
         limits: &[JointLimit; DOF],
         reference: &Configuration,
     ) -> Option<Configuration> {
-        let target = self.flange_target(tcp)?;
+        let flange = self.flange_in_base(tcp)?;
+        let mut branches = Vec::with_capacity(8);
+        super::opw::solutions(&self.parameters, &flange, Some(reference), &mut branches);
         let mut all = Vec::new();
-        for q in self.kinematics.inverse_continuing(&target, reference) {
-            push_turns(&q, limits, &mut all);
+        for q in &branches {
+            push_turns(q, limits, &mut all);
         }
         all.into_iter().min_by(|a, b| {
             distance_sq(a, reference)
                 .partial_cmp(&distance_sq(b, reference))
                 .unwrap_or(std::cmp::Ordering::Equal)
         })
+    }
+
+    /// [`Self::solve`] by `rs-opw-kinematics` (which checks each solution
+    /// by forward kinematics): the reference our own solver is tested
+    /// against.
+    #[cfg(test)]
+    pub(crate) fn solve_by_crate(
+        &self,
+        tcp: &Isometry3<f64>,
+        limits: &[JointLimit; DOF],
+        out: &mut Vec<Configuration>,
+    ) {
+        out.clear();
+        let Some(target) = self.flange_target(tcp) else {
+            return;
+        };
+        for q in self.kinematics.inverse(&target) {
+            push_turns(&q, limits, out);
+        }
     }
 }
 
@@ -313,6 +347,65 @@ fn push_turns(q: &Configuration, limits: &[JointLimit; DOF], out: &mut Vec<Confi
             }
             idx[k] = 0;
             k += 1;
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use rand::{Rng, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    use super::*;
+    use crate::robot::Robot;
+
+    fn same_set(a: &[Configuration], b: &[Configuration]) -> bool {
+        let near = |x: &Configuration, y: &Configuration| {
+            x.iter().zip(y).all(|(u, v)| (u - v).abs() < 1e-7)
+        };
+        a.iter().all(|x| b.iter().any(|y| near(x, y))) && b.iter().all(|y| a.iter().any(|x| near(x, y)))
+    }
+
+    /// Our closed form finds exactly the solutions `rs-opw-kinematics`
+    /// finds (and validates), over random configurations of both robots,
+    /// wrist singularities included.
+    #[test]
+    fn our_solutions_are_the_crates() {
+        let mesh = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("../shared/robots/kuka_kr6_r900/urdf/kuka_kr6_r900_extrusion.urdf");
+        let mut robots = vec![Robot::default_robot().unwrap()];
+        if mesh.exists() {
+            robots.push(Robot::from_urdf_file(&mesh, None).unwrap());
+        }
+        let mut rng = ChaCha8Rng::seed_from_u64(7);
+        let (mut ours, mut theirs) = (Vec::new(), Vec::new());
+        for r in robots {
+            let mut compared = 0;
+            for n in 0..3000 {
+                let mut q: Configuration = std::array::from_fn(|k| {
+                    let l = &r.limits[k];
+                    rng.random_range(l.lower_rad..=l.upper_rad)
+                });
+                if n % 10 == 0 {
+                    q[4] = 0.0; // the wrist singularity
+                }
+                let tcp = r.tcp_pose(&q);
+                r.ik().solve(&tcp, &r.limits, &mut ours);
+                if n % 10 == 0 {
+                    // Only q4 + q6 is fixed there: the crate's split may
+                    // differ, but every solution must reach the pose and
+                    // `closest` must give q back.
+                    let back = r.ik().closest(&tcp, &r.limits, &q).unwrap();
+                    let gap = r.tcp_pose(&back).inverse() * tcp;
+                    assert!(gap.translation.vector.norm() < 1e-9 && gap.rotation.angle() < 1e-9);
+                    assert!(distance_sq(&back, &q) < 1e-12, "{back:?} for {q:?}");
+                    continue;
+                }
+                r.ik().solve_by_crate(&tcp, &r.limits, &mut theirs);
+                assert!(same_set(&ours, &theirs), "{q:?}: ours {ours:?}, theirs {theirs:?}");
+                compared += 1;
+            }
+            assert!(compared > 2500);
         }
     }
 }

@@ -8,6 +8,7 @@
 mod error;
 mod ik;
 mod kinematics;
+mod opw;
 mod srdf;
 pub mod stl;
 mod urdf;
