@@ -345,7 +345,7 @@ mod tests {
     use super::super::{CollisionChecker, CollisionSettings, ElementBodies, ElementBodySettings};
     use super::convert;
     use crate::problem::generate::default_problem;
-    use crate::robot::{Robot, DOF};
+    use crate::robot::DOF;
 
     /// Along straight joint motions, finely sampled, no checked self pair
     /// comes closer (or moves apart) faster than its group's levers allow:
@@ -353,12 +353,7 @@ mod tests {
     /// and, where ../shared has it, the reference mesh robot.
     #[test]
     fn self_pairs_close_in_no_faster_than_their_group_levers() {
-        let mesh = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
-            .join("../shared/robots/kuka_kr6_r900/urdf/kuka_kr6_r900_extrusion.urdf");
-        let mut robots = vec![Robot::default_robot().unwrap()];
-        if mesh.exists() {
-            robots.push(Robot::from_urdf_file(&mesh, None).unwrap());
-        }
+        let robots = crate::robot::test_robots();
         let problem = default_problem();
         let elements = Arc::new(ElementBodies::new(&problem, ElementBodySettings::default()));
         let mut rng = ChaCha8Rng::seed_from_u64(11);

@@ -897,12 +897,7 @@ mod tests {
     /// does, for both robots, touching and apart.
     #[test]
     fn kept_separating_axes_give_gjks_answers() {
-        let mesh = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
-            .join("../shared/robots/kuka_kr6_r900/urdf/kuka_kr6_r900_extrusion.urdf");
-        let mut robots = vec![Robot::default_robot().unwrap()];
-        if mesh.exists() {
-            robots.push(Robot::from_urdf_file(&mesh, None).unwrap());
-        }
+        let robots = crate::robot::test_robots();
         let elements = Arc::new(ElementBodies::new(
             &default_problem(),
             ElementBodySettings::default(),

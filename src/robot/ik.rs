@@ -357,7 +357,6 @@ mod tests {
     use rand_chacha::ChaCha8Rng;
 
     use super::*;
-    use crate::robot::Robot;
 
     fn same_set(a: &[Configuration], b: &[Configuration]) -> bool {
         let near = |x: &Configuration, y: &Configuration| {
@@ -371,12 +370,7 @@ mod tests {
     /// wrist singularities included.
     #[test]
     fn our_solutions_are_the_crates() {
-        let mesh = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
-            .join("../shared/robots/kuka_kr6_r900/urdf/kuka_kr6_r900_extrusion.urdf");
-        let mut robots = vec![Robot::default_robot().unwrap()];
-        if mesh.exists() {
-            robots.push(Robot::from_urdf_file(&mesh, None).unwrap());
-        }
+        let robots = crate::robot::test_robots();
         let mut rng = ChaCha8Rng::seed_from_u64(7);
         let (mut ours, mut theirs) = (Vec::new(), Vec::new());
         for r in robots {

@@ -376,3 +376,16 @@ impl Robot {
         &self.ik
     }
 }
+
+/// The robots unit tests run on: the embedded default, and the reference
+/// mesh robot when `../shared` is beside the checkout.
+#[cfg(test)]
+pub(crate) fn test_robots() -> Vec<Robot> {
+    let mesh = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../shared/robots/kuka_kr6_r900/urdf/kuka_kr6_r900_extrusion.urdf");
+    let mut robots = vec![Robot::default_robot().unwrap()];
+    if mesh.exists() {
+        robots.push(Robot::from_urdf_file(&mesh, None).unwrap());
+    }
+    robots
+}
