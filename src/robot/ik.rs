@@ -1,13 +1,14 @@
 //! Analytic inverse kinematics for 6-axis spherical-wrist arms (the OPW
-//! form of Brandstötter et al., 2014), through `rs-opw-kinematics`.
+//! form of Brandstötter et al., 2014).
 //!
-//! Why the crate: it is maintained, handles the wrist and shoulder
-//! singularities, and round-trips exactly (DEPENDENCIES.md). What it does
-//! not know is our URDF: the OPW parameters, the frame of the arm's base
-//! and the fixed offsets from its flange to our TCP are read off the
-//! kinematic tree here, and checked against our own forward kinematics at
-//! load time, so a chain that is not of this form is refused instead of
-//! giving wrong answers.
+//! The OPW parameters, the frame of the arm's base and the fixed offsets
+//! from its flange to our TCP are read off the kinematic tree here, and
+//! `rs-opw-kinematics`' forward model with those parameters is checked
+//! against our own forward kinematics at load time, so a chain that is not
+//! of this form is refused instead of giving wrong answers. The solutions
+//! themselves come from our closed form (`super::opw`): the crate's inverse
+//! checks every candidate by forward kinematics on every call, and stays
+//! the reference it is tested against.
 
 use std::f64::consts::PI;
 use std::path::Path;
