@@ -167,7 +167,8 @@ impl CollisionChecker {
             }
             // The polytope's face planes bound it far tighter than its sphere.
             if let Some(p) = &b.polytope {
-                let gap = p.plane_gap_mm(inverse * bar.segment.a, inverse * bar.segment.b, bar.radius);
+                let gap =
+                    p.plane_gap_mm(inverse * bar.segment.a, inverse * bar.segment.b, bar.radius);
                 if gap >= within_mm {
                     return None;
                 }
@@ -225,4 +226,3 @@ impl CollisionChecker {
             .map_err(|(w, t, n)| (if w == 0 { 0.0 } else { t }, n))
     }
 }
-

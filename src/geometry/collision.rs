@@ -10,7 +10,8 @@ use parry3d::bounding_volume::{Aabb, BoundingVolume};
 use parry3d::math::Pose;
 use parry3d::math::Vector;
 use parry3d::query::details::{
-    intersection_test_support_map_support_map, intersection_test_support_map_support_map_with_params,
+    intersection_test_support_map_support_map,
+    intersection_test_support_map_support_map_with_params,
 };
 use parry3d::query::gjk::VoronoiSimplex;
 use parry3d::shape::Capsule;
@@ -484,7 +485,8 @@ impl CollisionChecker {
                 let pos12 = poses[i].inv_mul(&poses[j]);
                 let (a, b) = (bodies[i].support_map(), bodies[j].support_map());
                 super::separating_axes::with_axis(i, j, bodies.len(), |axis| {
-                    if *axis != Vector::ZERO && super::separating_axes::separates(&pos12, a, b, *axis)
+                    if *axis != Vector::ZERO
+                        && super::separating_axes::separates(&pos12, a, b, *axis)
                     {
                         return false;
                     }
@@ -934,7 +936,11 @@ mod tests {
                                 bodies[j].support_map(),
                             ),
                         };
-                        assert_eq!(c.pair_touches(i, j, &s.poses), plain, "pair {i}-{j} at {q:?}");
+                        assert_eq!(
+                            c.pair_touches(i, j, &s.poses),
+                            plain,
+                            "pair {i}-{j} at {q:?}"
+                        );
                         if plain {
                             touching += 1;
                         } else {
@@ -943,7 +949,10 @@ mod tests {
                     }
                 }
             }
-            assert!(touching > 50 && apart > 1000, "{touching} touching, {apart} apart");
+            assert!(
+                touching > 50 && apart > 1000,
+                "{touching} touching, {apart} apart"
+            );
         }
     }
 

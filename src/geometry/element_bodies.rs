@@ -114,8 +114,9 @@ impl ElementBodies {
         let search = BvhNode::leaf(aabb.loosened(within_mm), 0);
         // f32 round-off in the gap must not prune a bar that is just within.
         let limit = within_mm + OBB_GAP_TOLERANCE_MM;
-        let keep =
-            |node: &BvhNode| node.intersects(&search) && obb.gap_to_box_mm(node.mins(), node.maxs()) < limit;
+        let keep = |node: &BvhNode| {
+            node.intersects(&search) && obb.gap_to_box_mm(node.mins(), node.maxs()) < limit
+        };
         for leaf in self.bvh.leaves(keep) {
             f(self.leaf_element[leaf as usize]);
         }

@@ -35,4 +35,3 @@ pub use enclosure::{check_enclosure, EnclosureReport, LinkEnclosure};
 pub use envelope::{enclose_hull, envelope_robot, EnvelopeSettings, KdopFit, POLYTOPE_DIR};
 pub use robot_bodies::{Body, BodyShape, RobotBodies, SelfPairGroup};
 pub use segment_distance::segment_segment_distance_sq;
-

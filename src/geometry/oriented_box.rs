@@ -34,7 +34,8 @@ impl OrientedBox {
         ];
         let abs_axes = axes.map(|u| u.abs());
         let half_mm = local.half_extents();
-        let world_half_mm = abs_axes[0] * half_mm.x + abs_axes[1] * half_mm.y + abs_axes[2] * half_mm.z;
+        let world_half_mm =
+            abs_axes[0] * half_mm.x + abs_axes[1] * half_mm.y + abs_axes[2] * half_mm.z;
         OrientedBox {
             centre,
             axes,
@@ -130,6 +131,9 @@ mod tests {
                 beaten += 1;
             }
         }
-        assert!(beaten > 25, "the box's own axes separated only {beaten} overlapping world boxes");
+        assert!(
+            beaten > 25,
+            "the box's own axes separated only {beaten} overlapping world boxes"
+        );
     }
 }

@@ -94,16 +94,17 @@ fn face_planes(vertices_mm: &[Vector]) -> Vec<(Vector, f32)> {
             *c = c.max(m.dot(n));
         }
         // The least covered normal next, unless all are as good as kept.
-        let (least, cos) = covered
-            .iter()
-            .enumerate()
-            .fold((normals.len(), f32::INFINITY), |best, (i, &c)| {
-                if c < best.1 {
-                    (i, c)
-                } else {
-                    best
-                }
-            });
+        let (least, cos) =
+            covered
+                .iter()
+                .enumerate()
+                .fold((normals.len(), f32::INFINITY), |best, (i, &c)| {
+                    if c < best.1 {
+                        (i, c)
+                    } else {
+                        best
+                    }
+                });
         if cos > SAME_NORMAL_COS {
             break;
         }

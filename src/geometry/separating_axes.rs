@@ -20,7 +20,12 @@ thread_local! {
 
 /// Runs `f` with the kept axis of ordered pair `i`–`j` among `bodies`
 /// bodies (zero when none), which `f` may replace.
-pub(super) fn with_axis<R>(i: usize, j: usize, bodies: usize, f: impl FnOnce(&mut Vector) -> R) -> R {
+pub(super) fn with_axis<R>(
+    i: usize,
+    j: usize,
+    bodies: usize,
+    f: impl FnOnce(&mut Vector) -> R,
+) -> R {
     AXES.with(|axes| {
         let mut axes = axes.borrow_mut();
         if axes.len() < bodies * bodies {
@@ -33,7 +38,12 @@ pub(super) fn with_axis<R>(i: usize, j: usize, bodies: usize, f: impl FnOnce(&mu
 /// Whether `axis` (frame of `a`, pointing towards `b`) separates `a` from
 /// `b` at relative pose `pos12`: `a`'s farthest point along it lies short
 /// of `b`'s nearest by more than round-off (mm).
-pub(super) fn separates(pos12: &Pose, a: &dyn SupportMap, b: &dyn SupportMap, axis: Vector) -> bool {
+pub(super) fn separates(
+    pos12: &Pose,
+    a: &dyn SupportMap,
+    b: &dyn SupportMap,
+    axis: Vector,
+) -> bool {
     const MARGIN_MM: f32 = 1e-3;
     let far_a = a.local_support_point(axis).dot(axis);
     let near_b = (pos12 * b.local_support_point(pos12.rotation.inverse() * -axis)).dot(axis);

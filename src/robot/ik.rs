@@ -363,7 +363,8 @@ mod tests {
         let near = |x: &Configuration, y: &Configuration| {
             x.iter().zip(y).all(|(u, v)| (u - v).abs() < 1e-7)
         };
-        a.iter().all(|x| b.iter().any(|y| near(x, y))) && b.iter().all(|y| a.iter().any(|x| near(x, y)))
+        a.iter().all(|x| b.iter().any(|y| near(x, y)))
+            && b.iter().all(|y| a.iter().any(|x| near(x, y)))
     }
 
     /// Our closed form finds exactly the solutions `rs-opw-kinematics`
@@ -397,7 +398,10 @@ mod tests {
                     continue;
                 }
                 r.ik().solve_by_crate(&tcp, &r.limits, &mut theirs);
-                assert!(same_set(&ours, &theirs), "{q:?}: ours {ours:?}, theirs {theirs:?}");
+                assert!(
+                    same_set(&ours, &theirs),
+                    "{q:?}: ours {ours:?}, theirs {theirs:?}"
+                );
                 compared += 1;
             }
             assert!(compared > 2500);

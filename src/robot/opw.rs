@@ -52,7 +52,11 @@ pub(super) fn solutions(
     // centre then lies nx1 + 2·a1 from joint 2).
     let shoulders = [
         (toward - lean, nx1, nx1.atan2(dz)),
-        (toward + lean - PI, nx1 + 2.0 * p.a1, -(nx1 + 2.0 * p.a1).atan2(dz)),
+        (
+            toward + lean - PI,
+            nx1 + 2.0 * p.a1,
+            -(nx1 + 2.0 * p.a1).atan2(dz),
+        ),
     ];
     let reference_q4 = reference.map(|q| q[3] * p.sign_corrections[3] as f64 - p.offsets[3]);
     for (q1, reach, phi) in shoulders {

@@ -194,7 +194,10 @@ pub fn run(a: BenchRobotArgs) -> anyhow::Result<ExitCode> {
         println!("{result}");
     } else {
         if let Some(r) = &replay {
-            println!("plan transits replayed: {}", serde_json::to_string_pretty(r)?);
+            println!(
+                "plan transits replayed: {}",
+                serde_json::to_string_pretty(r)?
+            );
         }
         println!(
             "random q, first contact: floor {hit_floor}, self {hit_self}, elements {hit_element}"
@@ -270,10 +273,9 @@ fn replay_transits(
     for (i, motion) in plan.motions.iter().enumerate() {
         match motion.kind {
             MotionKind::Extrusion => {
-                let e = motion
-                    .element
-                    .filter(|&e| e < m)
-                    .ok_or_else(|| anyhow::anyhow!("motion {i}: extrusion without a valid element"))?;
+                let e = motion.element.filter(|&e| e < m).ok_or_else(|| {
+                    anyhow::anyhow!("motion {i}: extrusion without a valid element")
+                })?;
                 printed.insert(e);
             }
             MotionKind::Transit => {
