@@ -623,7 +623,7 @@ impl CollisionChecker {
                         if group.len() == 1 {
                             let i = group.start;
                             let obb = bodies[i].oriented_box(&poses[i]);
-                            self.elements.for_each_near_body(&bound, &obb, 0.0, keep);
+                            self.elements.for_each_overlapping_body(&bound, &obb, keep);
                         } else {
                             self.elements.any_overlapping(&bound, |e| {
                                 keep(e);
@@ -759,7 +759,7 @@ impl CollisionChecker {
                     None => {
                         let obb = b.oriented_box(&poses[i]);
                         self.elements
-                            .for_each_near_body(&aabbs[i], &obb, 0.0, visit);
+                            .for_each_overlapping_body(&aabbs[i], &obb, visit);
                     }
                 }
             }

@@ -1,6 +1,6 @@
 //! Collision bodies of the structure's elements and the static BVH over them.
 
-use parry3d::bounding_volume::{Aabb, BoundingVolume};
+use parry3d::bounding_volume::Aabb;
 use parry3d::math::Pose;
 use parry3d::partitioning::{Bvh, BvhBuildStrategy, BvhNode};
 use parry3d::shape::Capsule;
@@ -96,26 +96,25 @@ impl ElementBodies {
         }
     }
 
-    /// Calls `f` with every element (with a body) whose AABB may lie
-    /// within `within_mm` of a body with world bounds `aabb` and oriented
-    /// box `obb`: BVH subtrees farther from either are pruned (the turned
-    /// box of a long link prunes most of what its world box overlaps).
-    pub fn for_each_near_body(
+    /// Calls `f` with every element (with a body) whose AABB overlaps both
+    /// the world bounds `aabb` of a body and its oriented box `obb`: BVH
+    /// subtrees apart from either are pruned (the turned box of a long link
+    /// prunes most of what its world box overlaps).
+    pub fn for_each_overlapping_body(
         &self,
         aabb: &Aabb,
         obb: &OrientedBox,
-        within_mm: f32,
         mut f: impl FnMut(usize),
     ) {
         if self.leaf_element.is_empty() {
             return;
         }
         // The world-box test as a node (parry's vectorised node test).
-        let search = BvhNode::leaf(aabb.loosened(within_mm), 0);
-        // f32 round-off in the gap must not prune a bar that is just within.
-        let limit = within_mm + OBB_GAP_TOLERANCE_MM;
+        let search = BvhNode::leaf(*aabb, 0);
+        // f32 round-off in the gap must not prune a bar that just touches.
         let keep = |node: &BvhNode| {
-            node.intersects(&search) && obb.gap_to_box_mm(node.mins(), node.maxs()) < limit
+            node.intersects(&search)
+                && obb.gap_to_box_mm(node.mins(), node.maxs()) < OBB_GAP_TOLERANCE_MM
         };
         for leaf in self.bvh.leaves(keep) {
             f(self.leaf_element[leaf as usize]);

@@ -259,11 +259,9 @@ impl OpwSolver {
         let Some(flange) = self.flange_in_base(tcp) else {
             return;
         };
-        let mut branches = Vec::with_capacity(8);
-        super::opw::solutions(&self.parameters, &flange, None, &mut branches);
-        for q in &branches {
-            push_turns(q, limits, out);
-        }
+        super::opw::solutions(&self.parameters, &flange, None, |q| {
+            push_turns(q, limits, |t| out.push(t))
+        });
     }
 
     /// The solution within `limits` closest to `reference` (Euclidean in
@@ -276,17 +274,18 @@ impl OpwSolver {
         reference: &Configuration,
     ) -> Option<Configuration> {
         let flange = self.flange_in_base(tcp)?;
-        let mut branches = Vec::with_capacity(8);
-        super::opw::solutions(&self.parameters, &flange, Some(reference), &mut branches);
-        let mut all = Vec::new();
-        for q in &branches {
-            push_turns(q, limits, &mut all);
-        }
-        all.into_iter().min_by(|a, b| {
-            distance_sq(a, reference)
-                .partial_cmp(&distance_sq(b, reference))
-                .unwrap_or(std::cmp::Ordering::Equal)
-        })
+        // The nearest so far, with its squared distance: no list is built
+        // (this runs at every waypoint).
+        let mut best: Option<(f64, Configuration)> = None;
+        super::opw::solutions(&self.parameters, &flange, Some(reference), |q| {
+            push_turns(q, limits, |t| {
+                let d = distance_sq(&t, reference);
+                if best.is_none_or(|(b, _)| d < b) {
+                    best = Some((d, t));
+                }
+            })
+        });
+        best.map(|(_, q)| q)
     }
 
     /// [`Self::solve`] by `rs-opw-kinematics` (which checks each solution
@@ -304,7 +303,7 @@ impl OpwSolver {
             return;
         };
         for q in self.kinematics.inverse(&target) {
-            push_turns(&q, limits, out);
+            push_turns(&q, limits, |t| out.push(t));
         }
     }
 }
@@ -314,8 +313,9 @@ pub fn distance_sq(a: &Configuration, b: &Configuration) -> f64 {
     a.iter().zip(b).map(|(x, y)| (x - y) * (x - y)).sum()
 }
 
-/// Adds `q` and every variant shifted by whole turns that lies within `limits`.
-fn push_turns(q: &Configuration, limits: &[JointLimit; DOF], out: &mut Vec<Configuration>) {
+/// Passes `q` and every variant shifted by whole turns that lies within
+/// `limits` to `out`.
+fn push_turns(q: &Configuration, limits: &[JointLimit; DOF], mut out: impl FnMut(Configuration)) {
     let mut options: [[f64; 3]; DOF] = [[f64::NAN; 3]; DOF];
     let mut counts = [0usize; DOF];
     for k in 0..DOF {
@@ -336,7 +336,7 @@ fn push_turns(q: &Configuration, limits: &[JointLimit; DOF], out: &mut Vec<Confi
         for k in 0..DOF {
             c[k] = options[k][idx[k]];
         }
-        out.push(c);
+        out(c);
         let mut k = 0;
         loop {
             if k == DOF {

@@ -25,13 +25,13 @@ const WRIST_SINGULAR: f64 = 1e-9;
 const COS_ROUND_OFF: f64 = 1e-12;
 
 /// Every solution (up to 8, in joint angles wrapped to (−π, π]) that puts
-/// the flange at `flange` (in the arm's base frame, metres), appended to
-/// `out`. `reference` picks q4 at a wrist singularity.
+/// the flange at `flange` (in the arm's base frame, metres), each passed to
+/// `emit`. `reference` picks q4 at a wrist singularity.
 pub(super) fn solutions(
     p: &Parameters,
     flange: &Isometry3<f64>,
     reference: Option<&Configuration>,
-    out: &mut Vec<Configuration>,
+    mut emit: impl FnMut(&Configuration),
 ) {
     let r = flange.rotation.to_rotation_matrix();
     let r = r.matrix();
@@ -103,7 +103,7 @@ pub(super) fn solutions(
                     q[j] = wrap((internal[j] + p.offsets[j]) * p.sign_corrections[j] as f64);
                 }
                 if q.iter().all(|v| v.is_finite()) {
-                    out.push(q);
+                    emit(&q);
                 }
             }
         }
