@@ -709,7 +709,11 @@ fn explain_says_what_blocks_a_stuck_run() {
         assert!(counted <= s["branches"].as_u64().unwrap());
     }
     let svg = std::fs::read_to_string(dir.path().join("why.svg")).unwrap();
-    assert!(svg.contains("stuck (5)") && svg.contains("why regression got stuck"));
+    // The default portfolio's member that got deepest is named.
+    assert!(
+        svg.contains("stuck (5)") && svg.contains("why auto (regression/euclidean) got stuck"),
+        "{svg}"
+    );
     // A complete plan has nothing to explain.
     let done = dir.path().join("done.plan.json");
     let (o, _) = plan(Path::new(&problem), &done, &["--threads", "1"]);
@@ -789,7 +793,12 @@ fn crossing_bars_are_reported_as_a_blocking_core() {
     let (o, _) = plan(&problem, &out, &args);
     assert_eq!(o.status.code(), Some(3));
     assert!(!stderr(&o).contains("likely no plan"), "{}", stderr(&o));
-    // ... and, not knowing better, suggests the portfolio.
+    assert!(!stderr(&o).contains("try: --algorithm auto"), "{}", stderr(&o));
+    // REGRESSION alone, not knowing better, suggests the portfolio.
+    args.extend(["--algorithm", "regression"]);
+    let (o, _) = plan(&problem, &out, &args);
+    assert_eq!(o.status.code(), Some(3));
+    assert!(!stderr(&o).contains("likely no plan"), "{}", stderr(&o));
     assert!(
         stderr(&o).contains("try: --algorithm auto"),
         "{}",
@@ -825,4 +834,34 @@ fn auto_hands_over_and_plans_the_same_for_every_thread_count() {
         bodies[0] == bodies[1],
         "--threads 2 planned differently from --threads 0"
     );
+}
+
+/// `plan`'s default is `auto`, and on a structure that REGRESSION plans
+/// without walling itself in, the portfolio never hands over: the default
+/// plans exactly what `--algorithm regression` does, and says which member.
+#[test]
+fn the_default_portfolio_plans_what_regression_plans_where_regression_plans() {
+    let Some(path) = catalogue("topopt-101_tiny.json") else {
+        return;
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let default_out = dir.path().join("default.plan.json");
+    let (o, default) = plan(&path, &default_out, &["--threads", "2"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_eq!(default["settings"]["algorithm"], "auto");
+    assert_eq!(default["settings"]["planner"], "regression/euclidean");
+    let (o, regression) = plan(
+        &path,
+        &dir.path().join("regression.plan.json"),
+        &["--threads", "2", "--algorithm", "regression"],
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_eq!(regression["settings"]["algorithm"], "regression");
+    assert!(regression["settings"]["planner"].is_null());
+    assert!(
+        plan_body(&default) == plan_body(&regression),
+        "the default planned differently from REGRESSION"
+    );
+    let o = filament(&["validate", default_out.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stdout));
 }

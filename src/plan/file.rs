@@ -140,6 +140,15 @@ fn sampled() -> CheckMethod {
 }
 
 impl PlanSettings {
+    /// What planned, for a person: `regression/euclidean`, or for `auto`
+    /// the member that planned, `auto (regression/euclidean)`.
+    pub fn planner_label(&self) -> String {
+        match &self.planner {
+            Some(p) => format!("{} ({p})", self.algorithm),
+            None => format!("{}/{}", self.algorithm, self.heuristic),
+        }
+    }
+
     /// The algorithm that decided the sequence: the `auto` member's, or the one asked for.
     pub fn search_algorithm(&self) -> &str {
         self.planner

@@ -196,7 +196,7 @@ pub fn explain(a: ExplainArgs) -> anyhow::Result<ExitCode> {
         println!(
             "{}",
             json!({
-                "problem": problem.name, "algorithm": plan.settings.algorithm, "decided": decided.len(), "elements": m,
+                "problem": problem.name, "algorithm": plan.settings.algorithm, "planner": plan.settings.planner, "decided": decided.len(), "elements": m,
                 "stuck": items,
                 "blocking_elements": blockers.iter().take(20).map(|(e, n)| json!({"element": e, "branches": n})).collect::<Vec<_>>(),
             })
@@ -205,7 +205,7 @@ pub fn explain(a: ExplainArgs) -> anyhow::Result<ExitCode> {
         println!(
             "{}: {} stopped with {} of {m} bars decided ({}); examining {} of the {} it could not add next, {} tool orientations each:",
             problem.name,
-            plan.settings.algorithm,
+            plan.settings.planner_label(),
             decided.len(),
             if regression { "the last ones printed" } else { "the first ones printed" },
             stuck.len(),
@@ -296,7 +296,7 @@ pub fn explain(a: ExplainArgs) -> anyhow::Result<ExitCode> {
             view: View::Iso,
             width_px: 1200,
             height_px: 900,
-            title: format!("{} — why {} got stuck", problem.name, plan.settings.algorithm),
+            title: format!("{} — why {} got stuck", problem.name, plan.settings.planner_label()),
             subtitle: format!("{} of {m} bars decided; stuck bars in red, the printed bars they hit most in orange", decided.len()),
             colouring: Colouring::Groups(vec![
                 Group { label: if regression { "standing".into() } else { "printed".into() }, colour: [0x55, 0x55, 0x55], elements: printed_before.clone() },

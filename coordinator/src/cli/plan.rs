@@ -27,8 +27,11 @@ use super::{load_problem, write_file, EXIT_NO_RESULT};
 pub struct PlanArgs {
     /// Problem file (assembly_instances JSON); the embedded default tower when omitted.
     pub problem: Option<PathBuf>,
-    /// progression | forwardcheck | regression
-    #[arg(long, default_value = "regression")]
+    /// auto | regression | forwardcheck | progression. `auto` (the default)
+    /// is REGRESSION with the heuristic for as long as it makes progress:
+    /// where REGRESSION alone plans, its plan is REGRESSION's; where it
+    /// walks into a dead end it hands over (see `Algorithm::Auto`).
+    #[arg(long, default_value = "auto")]
     pub algorithm: Algorithm,
     /// random | euclidean | graph | stiffplan
     #[arg(long, default_value = "euclidean")]

@@ -145,9 +145,8 @@ fn read_input(path: &Path, problem: Option<&Path>) -> anyhow::Result<Input> {
 
 fn plan_how(plan: &PlanFile) -> String {
     format!(
-        "{} / {}, {:.1} s{}",
-        plan.settings.algorithm,
-        plan.settings.heuristic,
+        "{}, {:.1} s{}",
+        plan.settings.planner_label(),
         plan.stats.seconds,
         if plan.complete { "" } else { ", partial plan" }
     )
