@@ -793,7 +793,11 @@ fn crossing_bars_are_reported_as_a_blocking_core() {
     let (o, _) = plan(&problem, &out, &args);
     assert_eq!(o.status.code(), Some(3));
     assert!(!stderr(&o).contains("likely no plan"), "{}", stderr(&o));
-    assert!(!stderr(&o).contains("try: --algorithm auto"), "{}", stderr(&o));
+    assert!(
+        !stderr(&o).contains("try: --algorithm auto"),
+        "{}",
+        stderr(&o)
+    );
     // REGRESSION alone, not knowing better, suggests the portfolio.
     args.extend(["--algorithm", "regression"]);
     let (o, _) = plan(&problem, &out, &args);

@@ -456,3 +456,45 @@ fn a_forward_check_dead_end_passes_over_every_node_that_holds_its_conflict() {
     });
     assert_eq!((c.element, c.attempt, skips), (a, 0, 0));
 }
+
+/// StiffPlan's stiffness-only search spread over a pool plans what it
+/// plans inline, and the pool's STIFF calls are counted in the caller's
+/// evaluator. compas_fea_beam_tree's PROGRESSION rejects more nodes than
+/// it accepts (about 600 evaluated for 190 bars), so an outcome consumed
+/// out of order would change the plan.
+#[test]
+fn stiff_plan_on_a_pool_is_the_inline_stiff_plan() {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../shared/problems/extrusion/compas_fea_beam_tree.json");
+    let generated = lattice_tower(6, 60.0, 40.0);
+    let catalogue = path
+        .exists()
+        .then(|| filament::problem::read_problem_file(&path).unwrap());
+    if catalogue.is_none() {
+        eprintln!(
+            "skipping the catalogue structure: {} not present",
+            path.display()
+        );
+    }
+    for p in std::iter::once(&generated).chain(catalogue.as_ref()) {
+        let limits = Limits::default();
+        let mut plans = Vec::new();
+        for threads in [1, 3] {
+            let mut ev = StiffnessEvaluator::new(p, checker_for(p, 1.5e-3));
+            let order = filament::search::heuristic::stiff_plan(p, &mut ev, &limits, threads)
+                .expect("a stiff plan exists");
+            let calls = ev.stats().stiffness_checks + ev.stats().stiffness_cache_hits;
+            assert!(
+                calls >= p.elements.len() as u64,
+                "{}: {calls} STIFF answers counted with {threads} threads",
+                p.name
+            );
+            plans.push(order);
+        }
+        assert_eq!(
+            plans[0], plans[1],
+            "{}: the pool planned differently",
+            p.name
+        );
+    }
+}

@@ -9,7 +9,8 @@ use rand_chacha::ChaCha8Rng;
 use crate::problem::{DirectedElement, Problem};
 use crate::search::core::{Direction, SearchConfig, SequenceSearch};
 use crate::search::evaluators::StiffnessEvaluator;
-use crate::search::executors::{run_inline, Limits, Termination};
+use crate::search::executors::{run_inline, run_pool, Limits, Termination};
+use crate::stiffness::StiffnessChecker;
 
 /// Which tiebreaker orders the successors of a state.
 #[derive(
@@ -149,36 +150,63 @@ pub fn ground_distances_m(problem: &Problem) -> Vec<f64> {
 }
 
 /// h(e) for every element; StiffPlan runs its stiffness-only search with
-/// `evaluator` (`Err`: how that search ended without a plan).
+/// `evaluator`, or with `threads` ≥ 2 on a pool of that many evaluators
+/// like it (the same plan: see [`stiff_plan`]). `Err`: how that search
+/// ended without a plan.
 pub fn build_heuristic(
     problem: &Problem,
     kind: HeuristicKind,
     seed: u64,
     evaluator: &mut StiffnessEvaluator,
     limits: &Limits,
+    threads: usize,
 ) -> Result<Heuristic, Termination> {
     Ok(match kind {
         HeuristicKind::Random => Heuristic::random(problem, seed),
         HeuristicKind::EuclideanDist => Heuristic::euclidean(problem),
         HeuristicKind::GraphDist => Heuristic::graph(problem),
         HeuristicKind::StiffPlan => {
-            let order = stiff_plan(problem, evaluator, limits)?;
+            let order = stiff_plan(problem, evaluator, limits, threads)?;
             let order: Vec<usize> = order.iter().map(|d| d.element).collect();
             Heuristic::from_sequence(problem.elements.len(), &order)
         }
     })
 }
 
-/// The StiffPlan heuristic's plan: PROGRESSION with EuclideanDist, stiffness only.
+/// The StiffPlan heuristic's plan: PROGRESSION with EuclideanDist, stiffness
+/// only. With `threads` ≥ 2 its STIFF calls are spread over a pool of
+/// evaluators with `evaluator`'s model and tolerance (their counters are
+/// added to `evaluator`'s). The search consumes outcomes in its own order
+/// and a verdict does not depend on what a checker saw before, so the plan
+/// is the same for any thread count; on the knot this search backtracks
+/// thousands of times, and StiffPlan's build was most of `auto`'s time.
 pub fn stiff_plan(
     problem: &Problem,
     evaluator: &mut StiffnessEvaluator,
     limits: &Limits,
+    threads: usize,
 ) -> Result<Vec<DirectedElement>, Termination> {
     let h = Heuristic::euclidean(problem);
     let config = SearchConfig::stiffness_only(Direction::Progression);
     let mut search = SequenceSearch::new(problem, &h.values, config);
-    match run_inline(&mut search, evaluator, limits, &mut |_| {}, None) {
+    let termination = if threads >= 2 {
+        let model = evaluator.checker_mut().model().clone();
+        let tolerance_m = evaluator.checker_mut().tolerance_m();
+        let make = |_| {
+            StiffnessEvaluator::new(
+                problem,
+                StiffnessChecker::new(model.clone()).with_tolerance(tolerance_m),
+            )
+        };
+        let (t, evaluators, _) = run_pool(&mut search, threads, make, limits, &mut |_| {}, None);
+        for e in &evaluators {
+            evaluator.absorb(e.stats());
+        }
+        t
+    } else {
+        run_inline(&mut search, evaluator, limits, &mut |_| {}, None)
+    };
+    match termination {
         Termination::Solved => Ok(search.solution().expect("solved")),
         other => Err(other),
     }

@@ -62,6 +62,11 @@ impl StiffnessEvaluator {
         &mut self.checker
     }
 
+    /// Adds the counters of evaluators that worked for this one (a pool's).
+    pub fn absorb(&mut self, s: &EvaluatorStats) {
+        self.stats.add(s);
+    }
+
     /// STIFF(G, P), memoised on P.
     pub fn verdict(&mut self, set: &PrintedSet) -> Verdict {
         if let Some(&v) = self.cache.get(set) {

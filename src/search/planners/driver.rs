@@ -50,15 +50,24 @@ impl Driver {
         })
     }
 
-    /// h(e) of `kind`, timed into `heuristic_seconds`.
+    /// h(e) of `kind`, timed into `heuristic_seconds`; StiffPlan's search
+    /// on `threads` evaluators (the same plan for any count).
     pub fn heuristic(
         &mut self,
         problem: &Problem,
         kind: HeuristicKind,
         seed: u64,
+        threads: usize,
     ) -> Result<Heuristic, SequenceError> {
         let t = Instant::now();
-        let h = build_heuristic(problem, kind, seed, &mut self.evaluator, &self.limits);
+        let h = build_heuristic(
+            problem,
+            kind,
+            seed,
+            &mut self.evaluator,
+            &self.limits,
+            threads,
+        );
         self.heuristic_seconds += t.elapsed().as_secs_f64();
         h.map_err(SequenceError::StiffPlanUnavailable)
     }

@@ -317,7 +317,7 @@ pub fn plan_extrusion_with(
         ));
     }
     let reach_seconds = t_reach.elapsed().as_secs_f64();
-    let heuristic = d.heuristic(problem, req.heuristic, req.seed)?;
+    let heuristic = d.heuristic(problem, req.heuristic, req.seed, req.threads)?;
     let (t0, limits, model) = (d.t0, d.limits, d.model.clone());
     let initial = planner.checker().robot().initial_configuration;
     let member_search = |algorithm: Algorithm, kind: HeuristicKind, h: &[f64]| {
@@ -355,7 +355,8 @@ pub fn plan_extrusion_with(
                 let (seconds, member_search) = (&lazy_heuristic_seconds, &member_search);
                 members.push(Member::new(l, allowance(a, m), move || {
                     let t = Instant::now();
-                    let built = build_heuristic(problem, h, req.seed, &mut ev, &limits);
+                    let built =
+                        build_heuristic(problem, h, req.seed, &mut ev, &limits, req.threads);
                     seconds.set(seconds.get() + t.elapsed().as_secs_f64());
                     built.ok().map(|built| member_search(a, h, &built.values))
                 }));

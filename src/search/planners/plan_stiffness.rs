@@ -60,7 +60,7 @@ pub fn plan_stiffness(
     req: &SequenceRequest,
 ) -> Result<SequenceReport, SequenceError> {
     let mut d = Driver::start(problem, req.tolerance_m, req.timeout, req.max_evaluations)?;
-    let heuristic = d.heuristic(problem, req.heuristic, req.seed)?;
+    let heuristic = d.heuristic(problem, req.heuristic, req.seed, 1)?;
     let config = SearchConfig::stiffness_only(req.direction);
     let mut search = SequenceSearch::new(problem, &heuristic.values, config);
     let termination = run_inline(&mut search, &mut d.evaluator, &d.limits, &mut |_| {}, None);

@@ -103,7 +103,10 @@ pub fn run(a: BenchPlanArgs) -> anyhow::Result<ExitCode> {
     if let Some(dir) = &a.plans {
         // Found out before the first run, not after it.
         std::fs::create_dir_all(dir).map_err(|e| {
-            anyhow::anyhow!("{}: cannot create the folder for --plans: {e}", dir.display())
+            anyhow::anyhow!(
+                "{}: cannot create the folder for --plans: {e}",
+                dir.display()
+            )
         })?;
     }
     let robot = Arc::new(a.robot.load_robot()?);
