@@ -473,8 +473,13 @@ impl CollisionChecker {
     /// The axis that last separated the pair is tried first: along a
     /// motion the pair's relative pose changes little, so that axis usually
     /// still separates, a proof of two support points against GJK's dozen.
-    /// It only decides "apart" (a separating axis is exact); otherwise GJK
-    /// decides, started from that axis, and its new axis is kept.
+    /// It only decides "apart", by more than round-off (a separating axis
+    /// is exact), where GJK would say the same; otherwise GJK decides,
+    /// started cold, and its new axis is kept. Started from the kept axis,
+    /// GJK answered pairs that skim contact differently from a cold start,
+    /// so an outcome depended on which thread had evaluated what before:
+    /// two `--threads 2` runs of the knot planned differently
+    /// (`tests/evaluation_history.rs`).
     fn pair_touches(&self, i: usize, j: usize, poses: &[Pose]) -> bool {
         let bodies = &self.bodies.bodies;
         match (&bodies[i].shape, &bodies[j].shape) {
@@ -495,7 +500,7 @@ impl CollisionChecker {
                         a,
                         b,
                         &mut VoronoiSimplex::new(),
-                        (*axis != Vector::ZERO).then_some(*axis),
+                        None,
                     );
                     if !touch {
                         *axis = found;

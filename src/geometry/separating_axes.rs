@@ -4,8 +4,11 @@
 //! Along a motion a pair's relative pose changes little, so the last axis
 //! usually still separates it: two support points prove "apart" where GJK
 //! takes a dozen. A hint never decides an answer on its own: [`separates`]
-//! proves it each time, and a wrong or stale hint (another checker, a far
-//! configuration) only costs those two support points.
+//! proves it each time, with a margin far above GJK's error so that GJK
+//! would say "apart" too, and a wrong or stale hint (another checker, a far
+//! configuration) only costs those two support points. Nor does it steer
+//! GJK: a GJK started from it could answer a pair that skims contact
+//! differently, and the answer would depend on the thread's history.
 
 use std::cell::RefCell;
 
