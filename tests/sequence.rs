@@ -191,6 +191,92 @@ fn open_list_orders_by_attempts_then_remaining_then_doubt_then_h() {
     assert_eq!(order, vec![12, 13, 11, 14, 10]);
 }
 
+/// A state's successors pushed as one batch pop exactly as if each had
+/// been pushed alone: a random mix of batches, single pushes (persistence's
+/// re-queues), pops and look-aheads, with ties in h and doubtful members,
+/// against a list that gets every node on its own.
+#[test]
+fn batched_successors_pop_in_the_order_of_single_pushes() {
+    use rand::{Rng, SeedableRng};
+    let n_elements = 40;
+    for seed in 0..20u64 {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+        // Few distinct h values, so that ties are decided by the element.
+        let priority: Vec<f64> = (0..n_elements)
+            .map(|_| rng.random_range(0..6) as f64 * 0.5 - 1.0)
+            .collect();
+        let mut batched = OpenList::with_priority(priority.clone());
+        let mut single = OpenList::new();
+        let key = |n: &filament::search::core::open_list::SearchNode| {
+            let k = n.key;
+            (
+                k.attempts,
+                k.remaining,
+                k.doubtful,
+                k.h.to_bits(),
+                k.element,
+                n.state,
+                n.element,
+            )
+        };
+        let mut popped = 0;
+        for step in 0..300 {
+            match rng.random_range(0..10) {
+                0..=2 => {
+                    let state = step as u32;
+                    let remaining = rng.random_range(0..4);
+                    let mut elements: Vec<usize> = (0..n_elements).collect();
+                    elements.retain(|_| rng.random_bool(0.4));
+                    let successors: Vec<(usize, bool)> = elements
+                        .iter()
+                        .map(|&e| (e, rng.random_bool(0.2)))
+                        .collect();
+                    batched.push_successors(remaining, state, &successors);
+                    for &(e, doubtful) in &successors {
+                        single.push(0, remaining, doubtful, priority[e], state, e);
+                    }
+                }
+                3 => {
+                    let (attempts, remaining) = (rng.random_range(0..3), rng.random_range(0..4));
+                    let (e, doubtful) = (rng.random_range(0..n_elements), rng.random_bool(0.2));
+                    let state = rng.random_range(0..(step as u32 + 1));
+                    batched.push(attempts, remaining, doubtful, priority[e], state, e);
+                    single.push(attempts, remaining, doubtful, priority[e], state, e);
+                }
+                4 => {
+                    let k = rng.random_range(1..6);
+                    let a: Vec<_> = batched.peek_sorted(k).iter().map(key).collect();
+                    let b: Vec<_> = single.peek_sorted(k).iter().map(key).collect();
+                    assert_eq!(a, b, "seed {seed} step {step}: look-ahead");
+                }
+                _ => {
+                    let (a, b) = (batched.pop(), single.pop());
+                    assert_eq!(
+                        a.as_ref().map(key),
+                        b.as_ref().map(key),
+                        "seed {seed} step {step}"
+                    );
+                    popped += a.is_some() as usize;
+                }
+            }
+            assert_eq!(batched.len(), single.len());
+            assert_eq!(batched.peek().map(key), single.peek().map(key));
+        }
+        while let Some(b) = single.pop() {
+            assert_eq!(
+                batched.pop().as_ref().map(key),
+                Some(key(&b)),
+                "seed {seed}: the rest"
+            );
+            popped += 1;
+        }
+        assert!(
+            batched.is_empty() && popped > 100,
+            "seed {seed}: {popped} popped"
+        );
+    }
+}
+
 /// Fails every element's first attempt (as a sampler would), then delegates.
 struct FlakyEvaluator {
     inner: StiffnessEvaluator,

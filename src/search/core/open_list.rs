@@ -67,16 +67,75 @@ impl PartialOrd for SearchNode {
     }
 }
 
+/// One entry of the heap: a node, or the head of a batch of untried
+/// successors of one state (see [`OpenList::push_successors`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+struct Entry {
+    node: SearchNode,
+    batch: Option<u32>,
+}
+
+impl Ord for Entry {
+    fn cmp(&self, o: &Self) -> Ordering {
+        self.node.cmp(&o.node)
+    }
+}
+
+impl PartialOrd for Entry {
+    fn partial_cmp(&self, o: &Self) -> Option<Ordering> {
+        Some(self.cmp(o))
+    }
+}
+
+/// The successors of one state, lowest key first, that are not in the
+/// heap yet: only the head is. Keys share the state's attempts (0),
+/// remaining and insertion number; each member is its element with its
+/// `doubtful` flag in the top bit (4 bytes, not a 48-byte node).
+#[derive(Debug, Clone)]
+struct Batch {
+    state: StateId,
+    remaining: u32,
+    seq: u64,
+    members: Vec<u32>,
+    next: usize,
+}
+
+const DOUBTFUL_BIT: u32 = 1 << 31;
+
 /// Min-priority queue of search nodes.
+///
+/// A state's successors go in as one batch whose head alone sits in the
+/// heap: REGRESSION pushes every printed element of every state it
+/// expands, and with one heap node each the list held 20 M nodes (1 GB)
+/// by the end of DJMM_bridge while the search took a few thousand of
+/// them. The order of the nodes popped is the same as with one heap node
+/// each: a batch's members are sorted by their keys, they differ in their
+/// elements (so insertion numbers never decide between them), and the
+/// batch's one insertion number orders them against every other node as
+/// each member's own did.
 #[derive(Default, Debug, Clone)]
 pub struct OpenList {
-    heap: BinaryHeap<SearchNode>,
+    heap: BinaryHeap<Entry>,
+    batches: Vec<Batch>,
+    /// Batches emptied, to be reused.
+    free: Vec<u32>,
+    /// h(e) of the batches' members (see [`Self::with_priority`]).
+    priority: Vec<f64>,
+    len: usize,
     next_seq: u64,
 }
 
 impl OpenList {
     pub fn new() -> Self {
         Self::default()
+    }
+
+    /// An open list whose batches of successors take h(e) = `priority[e]`.
+    pub fn with_priority(priority: Vec<f64>) -> Self {
+        OpenList {
+            priority,
+            ..Self::default()
+        }
     }
 
     pub fn push(
@@ -97,42 +156,140 @@ impl OpenList {
             seq: self.next_seq,
         };
         self.next_seq += 1;
-        self.heap.push(SearchNode {
-            key,
+        self.len += 1;
+        self.heap.push(Entry {
+            node: SearchNode {
+                key,
+                state,
+                element,
+            },
+            batch: None,
+        });
+    }
+
+    /// Pushes the first-attempt nodes ⟨`state`, e⟩ for each `(e,
+    /// doubtful)` of `successors` (distinct elements), with h(e) from
+    /// [`Self::with_priority`]: the same nodes, popped in the same order,
+    /// as one [`Self::push`] each.
+    pub fn push_successors(
+        &mut self,
+        remaining: u32,
+        state: StateId,
+        successors: &[(usize, bool)],
+    ) {
+        if successors.is_empty() {
+            return;
+        }
+        let p = &self.priority;
+        let mut members: Vec<u32> = match self.free.last() {
+            Some(&b) => std::mem::take(&mut self.batches[b as usize].members),
+            None => Vec::new(),
+        };
+        members.clear();
+        members.extend(successors.iter().map(|&(e, doubtful)| {
+            debug_assert!((e as u32) < DOUBTFUL_BIT, "element index fits");
+            e as u32 | if doubtful { DOUBTFUL_BIT } else { 0 }
+        }));
+        let key_of = |m: u32| {
+            (
+                (m & DOUBTFUL_BIT) != 0,
+                p[(m & !DOUBTFUL_BIT) as usize],
+                m & !DOUBTFUL_BIT,
+            )
+        };
+        members.sort_unstable_by(|&a, &b| {
+            let (x, y) = (key_of(a), key_of(b));
+            x.0.cmp(&y.0).then(x.1.total_cmp(&y.1)).then(x.2.cmp(&y.2))
+        });
+        let batch = Batch {
             state,
+            remaining,
+            seq: self.next_seq,
+            members,
+            next: 0,
+        };
+        self.next_seq += successors.len() as u64;
+        self.len += successors.len();
+        let b = match self.free.pop() {
+            Some(b) => {
+                self.batches[b as usize] = batch;
+                b
+            }
+            None => {
+                self.batches.push(batch);
+                (self.batches.len() - 1) as u32
+            }
+        };
+        self.push_head(b);
+    }
+
+    /// The heap entry of batch `b`'s next member, or the batch freed.
+    fn push_head(&mut self, b: u32) {
+        let batch = &self.batches[b as usize];
+        let Some(&m) = batch.members.get(batch.next) else {
+            self.free.push(b);
+            return;
+        };
+        let element = (m & !DOUBTFUL_BIT) as usize;
+        let node = SearchNode {
+            key: Key {
+                attempts: 0,
+                remaining: batch.remaining,
+                doubtful: m & DOUBTFUL_BIT != 0,
+                h: self.priority[element],
+                element: element as u32,
+                seq: batch.seq,
+            },
+            state: batch.state,
             element,
+        };
+        self.heap.push(Entry {
+            node,
+            batch: Some(b),
         });
     }
 
     pub fn pop(&mut self) -> Option<SearchNode> {
-        self.heap.pop()
+        let entry = self.heap.pop()?;
+        self.len -= 1;
+        if let Some(b) = entry.batch {
+            self.batches[b as usize].next += 1;
+            self.push_head(b);
+        }
+        Some(entry.node)
     }
 
     pub fn peek(&self) -> Option<&SearchNode> {
-        self.heap.peek()
+        self.heap.peek().map(|e| &e.node)
     }
 
     pub fn len(&self) -> usize {
-        self.heap.len()
+        self.len
     }
 
     pub fn is_empty(&self) -> bool {
-        self.heap.is_empty()
+        self.len == 0
     }
 }
 
 impl OpenList {
-    /// The `k` lowest-keyed nodes, lowest first, leaving the list as it was.
+    /// The `k` lowest-keyed nodes, lowest first, leaving the list as it
+    /// was (the same nodes in the same order; those taken from batches go
+    /// back as nodes of their own, with their keys).
     pub fn peek_sorted(&mut self, k: usize) -> Vec<SearchNode> {
         let mut out = Vec::with_capacity(k);
         while out.len() < k {
-            match self.heap.pop() {
+            match self.pop() {
                 Some(n) => out.push(n),
                 None => break,
             }
         }
         for n in &out {
-            self.heap.push(*n);
+            self.len += 1;
+            self.heap.push(Entry {
+                node: *n,
+                batch: None,
+            });
         }
         out
     }

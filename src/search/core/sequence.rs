@@ -155,7 +155,7 @@ impl SequenceSearch {
             priority: h.iter().map(|v| sign * v).collect(),
             states: Vec::new(),
             visited: HashMap::new(),
-            open: OpenList::new(),
+            open: OpenList::with_priority(h.iter().map(|v| sign * v).collect()),
             in_flight: None,
             last_depth: None,
             status: SearchStatus::Running,
@@ -586,12 +586,16 @@ impl SequenceSearch {
     fn push_successors(&mut self, s: StateId) {
         let r = self.remaining(s);
         let printed = self.states[s as usize].printed.clone();
-        for e in self.candidates(&printed) {
-            let doubtful = self.behind(e, &printed, 0);
+        let successors: Vec<(usize, bool)> = self
+            .candidates(&printed)
+            .into_iter()
+            .map(|e| (e, self.behind(e, &printed, 0)))
+            .collect();
+        for &(_, doubtful) in &successors {
             self.stats.deferred += doubtful as u64;
-            self.open.push(0, r, doubtful, self.priority[e], s, e);
-            self.stats.pushed += 1;
         }
+        self.stats.pushed += successors.len() as u64;
+        self.open.push_successors(r, s, &successors);
     }
 
     /// Jobs the search is likely to ask for after the one in flight, most
