@@ -194,11 +194,13 @@ fn open_list_orders_by_attempts_then_remaining_then_doubt_then_h() {
 /// A state's successors pushed as one batch pop exactly as if each had
 /// been pushed alone: a random mix of batches, single pushes (persistence's
 /// re-queues), pops and look-aheads, with ties in h and doubtful members,
-/// against a list that gets every node on its own.
+/// small batches and large (kept as a list or as bits), against a list that
+/// gets every node on its own.
 #[test]
 fn batched_successors_pop_in_the_order_of_single_pushes() {
     use rand::{Rng, SeedableRng};
-    let n_elements = 40;
+    // Batches of under 200 / 32 members are kept as lists, larger ones as bits.
+    let n_elements = 200;
     for seed in 0..20u64 {
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
         // Few distinct h values, so that ties are decided by the element.
@@ -226,7 +228,8 @@ fn batched_successors_pop_in_the_order_of_single_pushes() {
                     let state = step as u32;
                     let remaining = rng.random_range(0..4);
                     let mut elements: Vec<usize> = (0..n_elements).collect();
-                    elements.retain(|_| rng.random_bool(0.4));
+                    let density = [0.01, 0.03, 0.2, 0.6][rng.random_range(0..4)];
+                    elements.retain(|_| rng.random_bool(density));
                     let successors: Vec<(usize, bool)> = elements
                         .iter()
                         .map(|&e| (e, rng.random_bool(0.2)))

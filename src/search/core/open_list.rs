@@ -87,17 +87,31 @@ impl PartialOrd for Entry {
     }
 }
 
-/// The successors of one state, lowest key first, that are not in the
-/// heap yet: only the head is. Keys share the state's attempts (0),
-/// remaining and insertion number; each member is its element with its
-/// `doubtful` flag in the top bit (4 bytes, not a 48-byte node).
+/// The successors of one state that are not in the heap yet: only the
+/// head is. Their keys share the state's attempts (0), remaining and
+/// insertion number.
 #[derive(Debug, Clone)]
 struct Batch {
     state: StateId,
     remaining: u32,
     seq: u64,
-    members: Vec<u32>,
+    members: Members,
+    /// The head: an index into `List`, or for `Bits` a position in the
+    /// list's element order (below its length) or, past it, in `doubtful`.
     next: usize,
+}
+
+/// A batch's members, in the smaller of two forms.
+#[derive(Debug, Clone)]
+enum Members {
+    /// Sorted by key, each its element with its `doubtful` flag in the top
+    /// bit: 4 bytes a member (few successors, as in PROGRESSION).
+    List(Vec<u32>),
+    /// The members that are not doubtful as one bit per element, visited
+    /// in [`OpenList`]'s fixed element order by (h, element), then the
+    /// doubtful ones, sorted: n / 8 bytes (REGRESSION, whose successors
+    /// are most of the printed elements).
+    Bits { bits: Vec<u64>, doubtful: Vec<u32> },
 }
 
 const DOUBTFUL_BIT: u32 = 1 << 31;
@@ -108,7 +122,7 @@ const DOUBTFUL_BIT: u32 = 1 << 31;
 /// heap: REGRESSION pushes every printed element of every state it
 /// expands, and with one heap node each the list held 20 M nodes (1 GB)
 /// by the end of DJMM_bridge while the search took a few thousand of
-/// them. The order of the nodes popped is the same as with one heap node
+/// them; as bits, 5 MB. The order of the nodes popped is the same as with one heap node
 /// each: a batch's members are sorted by their keys, they differ in their
 /// elements (so insertion numbers never decide between them), and the
 /// batch's one insertion number orders them against every other node as
@@ -121,6 +135,8 @@ pub struct OpenList {
     free: Vec<u32>,
     /// h(e) of the batches' members (see [`Self::with_priority`]).
     priority: Vec<f64>,
+    /// Every element, by (h, element): the order of a `Bits` batch.
+    order: Vec<u32>,
     len: usize,
     next_seq: u64,
 }
@@ -132,8 +148,15 @@ impl OpenList {
 
     /// An open list whose batches of successors take h(e) = `priority[e]`.
     pub fn with_priority(priority: Vec<f64>) -> Self {
+        let mut order: Vec<u32> = (0..priority.len() as u32).collect();
+        order.sort_unstable_by(|&a, &b| {
+            priority[a as usize]
+                .total_cmp(&priority[b as usize])
+                .then(a.cmp(&b))
+        });
         OpenList {
             priority,
+            order,
             ..Self::default()
         }
     }
@@ -181,26 +204,38 @@ impl OpenList {
             return;
         }
         let p = &self.priority;
-        let mut members: Vec<u32> = match self.free.last() {
-            Some(&b) => std::mem::take(&mut self.batches[b as usize].members),
-            None => Vec::new(),
-        };
-        members.clear();
-        members.extend(successors.iter().map(|&(e, doubtful)| {
-            debug_assert!((e as u32) < DOUBTFUL_BIT, "element index fits");
-            e as u32 | if doubtful { DOUBTFUL_BIT } else { 0 }
-        }));
-        let key_of = |m: u32| {
-            (
-                (m & DOUBTFUL_BIT) != 0,
-                p[(m & !DOUBTFUL_BIT) as usize],
-                m & !DOUBTFUL_BIT,
-            )
-        };
-        members.sort_unstable_by(|&a, &b| {
-            let (x, y) = (key_of(a), key_of(b));
+        let n = p.len();
+        let by_key = |a: &u32, b: &u32| {
+            let key = |m: u32| {
+                let e = m & !DOUBTFUL_BIT;
+                ((m & DOUBTFUL_BIT) != 0, p[e as usize], e)
+            };
+            let (x, y) = (key(*a), key(*b));
             x.0.cmp(&y.0).then(x.1.total_cmp(&y.1)).then(x.2.cmp(&y.2))
-        });
+        };
+        let members = if 32 * successors.len() > n {
+            let mut bits = vec![0u64; n.div_ceil(64)];
+            let mut doubtful = Vec::new();
+            for &(e, d) in successors {
+                if d {
+                    doubtful.push(e as u32);
+                } else {
+                    bits[e / 64] |= 1 << (e % 64);
+                }
+            }
+            doubtful.sort_unstable_by(by_key);
+            Members::Bits { bits, doubtful }
+        } else {
+            let mut list: Vec<u32> = successors
+                .iter()
+                .map(|&(e, d)| {
+                    debug_assert!((e as u32) < DOUBTFUL_BIT, "element index fits");
+                    e as u32 | if d { DOUBTFUL_BIT } else { 0 }
+                })
+                .collect();
+            list.sort_unstable_by(by_key);
+            Members::List(list)
+        };
         let batch = Batch {
             state,
             remaining,
@@ -223,19 +258,40 @@ impl OpenList {
         self.push_head(b);
     }
 
-    /// The heap entry of batch `b`'s next member, or the batch freed.
+    /// The heap entry of batch `b`'s member at or after its `next`, or
+    /// the batch freed when none is left.
     fn push_head(&mut self, b: u32) {
-        let batch = &self.batches[b as usize];
-        let Some(&m) = batch.members.get(batch.next) else {
+        let batch = &mut self.batches[b as usize];
+        let head = match &batch.members {
+            Members::List(list) => list
+                .get(batch.next)
+                .map(|&m| (m & !DOUBTFUL_BIT, m & DOUBTFUL_BIT != 0)),
+            Members::Bits { bits, doubtful } => {
+                let n = self.order.len();
+                while batch.next < n {
+                    let e = self.order[batch.next] as usize;
+                    if bits[e / 64] & (1 << (e % 64)) != 0 {
+                        break;
+                    }
+                    batch.next += 1;
+                }
+                match batch.next.checked_sub(n) {
+                    None => Some((self.order[batch.next], false)),
+                    Some(j) => doubtful.get(j).map(|&e| (e, true)),
+                }
+            }
+        };
+        let Some((element, doubtful)) = head else {
+            batch.members = Members::List(Vec::new());
             self.free.push(b);
             return;
         };
-        let element = (m & !DOUBTFUL_BIT) as usize;
+        let element = element as usize;
         let node = SearchNode {
             key: Key {
                 attempts: 0,
                 remaining: batch.remaining,
-                doubtful: m & DOUBTFUL_BIT != 0,
+                doubtful,
                 h: self.priority[element],
                 element: element as u32,
                 seq: batch.seq,
