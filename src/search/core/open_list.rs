@@ -96,7 +96,7 @@ struct Batch {
     remaining: u32,
     seq: u64,
     members: Members,
-    /// The head: an index into `List`, or for `Bits` a position in the
+    /// The head: an index into `List`; for `Bits`, a position in the open
     /// list's element order (below its length) or, past it, in `doubtful`.
     next: usize,
 }
@@ -122,11 +122,11 @@ const DOUBTFUL_BIT: u32 = 1 << 31;
 /// heap: REGRESSION pushes every printed element of every state it
 /// expands, and with one heap node each the list held 20 M nodes (1 GB)
 /// by the end of DJMM_bridge while the search took a few thousand of
-/// them; as bits, 5 MB. The order of the nodes popped is the same as with one heap node
-/// each: a batch's members are sorted by their keys, they differ in their
-/// elements (so insertion numbers never decide between them), and the
-/// batch's one insertion number orders them against every other node as
-/// each member's own did.
+/// them; as batches of bits, 5 MB. The nodes pop in the same order as
+/// with one heap node each: a batch's members are sorted by their keys,
+/// they differ in their elements (so insertion numbers never decide
+/// between them), and the batch's one insertion number orders them
+/// against every other node as each member's own did.
 #[derive(Default, Debug, Clone)]
 pub struct OpenList {
     heap: BinaryHeap<Entry>,
