@@ -67,26 +67,6 @@ impl PartialOrd for SearchNode {
     }
 }
 
-/// One entry of the heap: a node, or the head of a batch of untried
-/// successors of one state (see [`OpenList::push_successors`]).
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-struct Entry {
-    node: SearchNode,
-    batch: Option<u32>,
-}
-
-impl Ord for Entry {
-    fn cmp(&self, o: &Self) -> Ordering {
-        self.node.cmp(&o.node)
-    }
-}
-
-impl PartialOrd for Entry {
-    fn partial_cmp(&self, o: &Self) -> Option<Ordering> {
-        Some(self.cmp(o))
-    }
-}
-
 /// The successors of one state that are not in the heap yet: only the
 /// head is. Their keys share the state's attempts (0), remaining and
 /// insertion number.
@@ -129,7 +109,8 @@ const DOUBTFUL_BIT: u32 = 1 << 31;
 /// against every other node as each member's own did.
 #[derive(Default, Debug, Clone)]
 pub struct OpenList {
-    heap: BinaryHeap<Entry>,
+    /// Nodes, each with the batch it heads (`None`: pushed on its own).
+    heap: BinaryHeap<(SearchNode, Option<u32>)>,
     batches: Vec<Batch>,
     /// Batches emptied, to be reused.
     free: Vec<u32>,
@@ -144,6 +125,11 @@ pub struct OpenList {
 impl OpenList {
     pub fn new() -> Self {
         Self::default()
+    }
+
+    /// h(e) as the batches of successors take it.
+    pub fn priority(&self, e: usize) -> f64 {
+        self.priority[e]
     }
 
     /// An open list whose batches of successors take h(e) = `priority[e]`.
@@ -180,14 +166,14 @@ impl OpenList {
         };
         self.next_seq += 1;
         self.len += 1;
-        self.heap.push(Entry {
-            node: SearchNode {
+        self.heap.push((
+            SearchNode {
                 key,
                 state,
                 element,
             },
-            batch: None,
-        });
+            None,
+        ));
     }
 
     /// Pushes the first-attempt nodes ⟨`state`, e⟩ for each `(e,
@@ -299,24 +285,21 @@ impl OpenList {
             state: batch.state,
             element,
         };
-        self.heap.push(Entry {
-            node,
-            batch: Some(b),
-        });
+        self.heap.push((node, Some(b)));
     }
 
     pub fn pop(&mut self) -> Option<SearchNode> {
-        let entry = self.heap.pop()?;
+        let (node, batch) = self.heap.pop()?;
         self.len -= 1;
-        if let Some(b) = entry.batch {
+        if let Some(b) = batch {
             self.batches[b as usize].next += 1;
             self.push_head(b);
         }
-        Some(entry.node)
+        Some(node)
     }
 
     pub fn peek(&self) -> Option<&SearchNode> {
-        self.heap.peek().map(|e| &e.node)
+        self.heap.peek().map(|(node, _)| node)
     }
 
     pub fn len(&self) -> usize {
@@ -342,10 +325,7 @@ impl OpenList {
         }
         for n in &out {
             self.len += 1;
-            self.heap.push(Entry {
-                node: *n,
-                batch: None,
-            });
+            self.heap.push((*n, None));
         }
         out
     }

@@ -80,10 +80,9 @@ struct State {
 pub struct SequenceSearch {
     config: SearchConfig,
     element_nodes: Vec<[usize; 2]>,
-    /// h(e), negated for REGRESSION.
-    priority: Vec<f64>,
     states: Vec<State>,
     visited: HashMap<PrintedSet, StateId>,
+    /// Holds h(e), negated for REGRESSION (`OpenList::priority`).
     open: OpenList,
     in_flight: Option<(SearchNode, Job)>,
     last_depth: Option<u32>,
@@ -152,7 +151,6 @@ impl SequenceSearch {
         let root_robot_at = config.root_robot_at;
         let mut s = SequenceSearch {
             element_nodes: problem.elements.iter().map(|e| e.nodes).collect(),
-            priority: h.iter().map(|v| sign * v).collect(),
             states: Vec::new(),
             visited: HashMap::new(),
             open: OpenList::with_priority(h.iter().map(|v| sign * v).collect()),
@@ -591,9 +589,7 @@ impl SequenceSearch {
             .into_iter()
             .map(|e| (e, self.behind(e, &printed, 0)))
             .collect();
-        for &(_, doubtful) in &successors {
-            self.stats.deferred += doubtful as u64;
-        }
+        self.stats.deferred += successors.iter().filter(|&&(_, d)| d).count() as u64;
         self.stats.pushed += successors.len() as u64;
         self.open.push_successors(r, s, &successors);
     }
@@ -675,7 +671,7 @@ impl SequenceSearch {
                 .into_iter()
                 .map(|e| {
                     let doubtful = self.behind(e, &set, 0);
-                    (doubtful, self.priority[e], e)
+                    (doubtful, self.open.priority(e), e)
                 })
                 .min_by(|a, b| a.0.cmp(&b.0).then(a.1.total_cmp(&b.1)).then(a.2.cmp(&b.2)));
             let Some((doubtful, h, e)) = best else { break };
