@@ -1019,3 +1019,73 @@ fn forward_check_draws_know_what_blocks_them_and_their_conflicts_generalise() {
     }
     assert!(checked > 0);
 }
+
+/// FORWARDCHECK's refinement: where every fixed draw of a bar meets a
+/// printed bar, the walk from the branch that meets the fewest of them
+/// finds a free orientation (a duck bar by the floor whose three
+/// neighbours leave it a narrow cone: no free draw in the window, a free
+/// walk for 9 of 20 seeds at 100 steps, measured), its extrusion is
+/// collision-free between waypoints too, and it is the same for a seed.
+#[test]
+fn forward_check_refinement_finds_what_the_fixed_draws_miss() {
+    let Some((problem, _, _)) = duck_floor_star() else {
+        return;
+    };
+    let planner = planner(&problem);
+    let e = 114;
+    let mut printed = PrintedSet::empty(problem.elements.len());
+    for x in [74, 174, 178] {
+        printed.insert(x);
+    }
+    let starts: Vec<usize> = problem.elements[e]
+        .nodes
+        .into_iter()
+        .filter(|&n| planner.node_is_printed(n, &printed))
+        .collect();
+    let window = DrawWindow {
+        budget: 20,
+        max_draws: 200,
+    };
+    let mut stream = ObstructionStream::new(e, starts, 11);
+    assert!(stream.free_draw(&planner, &printed, window, 0).0.is_none());
+    let met = |hits: &[u32]| {
+        hits.iter()
+            .filter(|&&x| printed.contains(x as usize))
+            .count()
+    };
+    let (draw, q0) = stream.nearest_branch(&printed, window).expect("a branch");
+    let (draw, q0) = (draw.clone(), *q0);
+    let nearest = met(&draw.branches.iter().find(|(q, _)| *q == q0).unwrap().1);
+    // It meets no more printed bars than any other branch of the window.
+    let nothing = PrintedSet::empty(problem.elements.len());
+    let mut first = 0;
+    while let (Some((k, d)), _) = stream.free_draw(&planner, &nothing, window, first) {
+        assert!(d.branches.iter().all(|(_, h)| met(h) >= nearest));
+        first = k + 1;
+    }
+    assert!(first > 0 && nearest > 0);
+    let c = planner.checker();
+    let mut found = 0;
+    for seed in 0..20 {
+        let walk =
+            |seed| planner.refine_from(e, draw.from, &draw.orientation, &q0, 100, &printed, seed);
+        let t = walk(seed);
+        assert_eq!(
+            t,
+            walk(seed),
+            "seed {seed}: the walk is a function of its seed"
+        );
+        if let Some(t) = t {
+            let to_end: Vec<Configuration> = t
+                .approach
+                .iter()
+                .chain(t.extrusion.iter().skip(1))
+                .copied()
+                .collect();
+            assert!(c.certified_path(&to_end, &printed).is_ok());
+            assert!(c.certified_path(&t.retreat, &printed.with(e)).is_ok());
+            found += 1;
+        }
+    }
+    assert!(found >= 4, "refinement found {found} of 20");
+}

@@ -493,6 +493,45 @@ impl ExtrusionPlanner {
         }
     }
 
+    /// SAMPLEEXTRUSION's refinement on its own: `steps` steps of the walk
+    /// from the given candidate (`element` from `from` with `orientation`,
+    /// the IK branch through `q0`) among `printed`, each checked exactly
+    /// (between waypoints too), with its own sequence from `seed`. For
+    /// FORWARDCHECK, whose fixed draws miss the narrow free cones that
+    /// bars crowded at a node leave: the walk looks for one near the draw
+    /// that meets the fewest printed bars.
+    pub fn refine_from(
+        &self,
+        element: usize,
+        from: usize,
+        orientation: &UnitQuaternion<f64>,
+        q0: &Configuration,
+        steps: usize,
+        printed: &PrintedSet,
+        seed: u64,
+    ) -> Option<ExtrusionTrajectory> {
+        let [a, b] = self.element_nodes[element];
+        let to = if from == a { b } else { a };
+        let start = NearMiss {
+            from,
+            to,
+            orientation: *orientation,
+            q0: *q0,
+            reached: 0,
+        };
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let after = printed.with(element);
+        self.refine(
+            element,
+            start,
+            steps,
+            printed,
+            &after,
+            &mut rng,
+            &mut |_| {},
+        )
+    }
+
     /// The first collision of an extrusion trajectory: approach and
     /// extrusion among `printed`, the retreat among `printed` and the element.
     pub fn trajectory_collision(
@@ -586,9 +625,6 @@ impl ExtrusionPlanner {
         on_blocker: &mut dyn FnMut(usize),
     ) -> Option<ExtrusionTrajectory> {
         let NearMiss { from, to, .. } = start;
-        let (p1, p2) = (self.positions[from], self.positions[to]);
-        let dir = (p2 - p1).try_normalize(1e-12)?;
-        let robot = self.checker.robot();
         let mut current = start;
         // Each step starts near the last one's branch: the BVH queries and
         // self-pair distances kept for one serve the next (any answer kept
@@ -597,27 +633,14 @@ impl ExtrusionPlanner {
         for k in 0..steps {
             // Steps of up to 12°, then up to 5° for the second half.
             let max_angle = if 2 * k < steps { 0.2 } else { 0.08 };
-            let axis = loop {
-                let v = Vector3::new(
-                    rng.random_range(-1.0..1.0),
-                    rng.random_range(-1.0..1.0),
-                    rng.random_range(-1.0..1.0),
-                );
-                if let Some(a) = nalgebra::Unit::try_new(v, 1e-3) {
-                    break a;
-                }
-            };
-            let angle = rng.random_range(0.0..max_angle);
-            let orientation = UnitQuaternion::from_axis_angle(&axis, angle) * current.orientation;
-            // SAMPLEORIENTATION's hemisphere: the nozzle trails the print direction.
-            if (orientation * Vector3::z()).dot(&dir) > 0.0 {
-                continue;
-            }
-            let poses = self.waypoints(p1, p2, &orientation);
-            let Some(q0) = robot
-                .ik()
-                .closest(&poses.all[0], &robot.limits, &current.q0)
-            else {
+            let Some((orientation, poses, q0)) = self.perturbed_candidate(
+                from,
+                to,
+                &current.orientation,
+                &current.q0,
+                max_angle,
+                rng,
+            ) else {
                 continue;
             };
             let retreat_start = poses.approach_len + poses.extrusion_len - 2;
@@ -643,6 +666,43 @@ impl ExtrusionPlanner {
             }
         }
         None
+    }
+
+    /// One step of a random walk over tool orientations (refinement):
+    /// `orientation` turned about a random axis by up to `max_angle_rad`,
+    /// its waypoints from `from` to `to`, and the IK branch at the first
+    /// one nearest `near`. `None` when the step leaves SAMPLEORIENTATION's
+    /// hemisphere (the nozzle trails the print direction) or has no IK.
+    pub(super) fn perturbed_candidate(
+        &self,
+        from: usize,
+        to: usize,
+        orientation: &UnitQuaternion<f64>,
+        near: &Configuration,
+        max_angle_rad: f64,
+        rng: &mut ChaCha8Rng,
+    ) -> Option<(UnitQuaternion<f64>, Waypoints, Configuration)> {
+        let (p1, p2) = (self.positions[from], self.positions[to]);
+        let dir = (p2 - p1).try_normalize(1e-12)?;
+        let axis = loop {
+            let v = Vector3::new(
+                rng.random_range(-1.0..1.0),
+                rng.random_range(-1.0..1.0),
+                rng.random_range(-1.0..1.0),
+            );
+            if let Some(a) = nalgebra::Unit::try_new(v, 1e-3) {
+                break a;
+            }
+        };
+        let angle = rng.random_range(0.0..max_angle_rad);
+        let turned = UnitQuaternion::from_axis_angle(&axis, angle) * orientation;
+        if (turned * Vector3::z()).dot(&dir) > 0.0 {
+            return None;
+        }
+        let poses = self.waypoints(p1, p2, &turned);
+        let robot = self.checker.robot();
+        let q0 = robot.ik().closest(&poses.all[0], &robot.limits, near)?;
+        Some((turned, poses, q0))
     }
 
     /// TCP poses: retraction point → p1 (approach), p1 → p2, p2 → retraction point.

@@ -116,6 +116,29 @@ impl ObstructionStream {
         (None, computed)
     }
 
+    /// After [`Self::free_draw`] found none in `window` for `printed`: the
+    /// branch among the window's draws that meets the fewest printed
+    /// elements (the first among equals), where a refinement against
+    /// `printed` may start.
+    pub fn nearest_branch(
+        &self,
+        printed: &PrintedSet,
+        window: DrawWindow,
+    ) -> Option<(&ObstructedDraw, &Configuration)> {
+        let DrawWindow { budget, max_draws } = window;
+        self.draws
+            .iter()
+            .take(budget)
+            .take_while(|(index, _)| *index < max_draws)
+            .flat_map(|(_, d)| d.branches.iter().map(move |(q0, hits)| (d, q0, hits)))
+            .min_by_key(|(_, _, hits)| {
+                hits.iter()
+                    .filter(|&&x| printed.contains(x as usize))
+                    .count()
+            })
+            .map(|(d, q0, _)| (d, q0))
+    }
+
     /// After [`Self::free_draw`] found none in `window` for `printed`: a small set of
     /// printed elements that meets every branch of the same draws, in
     /// increasing order. With all of them printed (and the element's
@@ -208,7 +231,14 @@ impl ExtrusionPlanner {
     ) -> Option<Vec<u32>> {
         let checker = self.checker();
         let robot = checker.robot();
-        // The whole branch first: most that fail do so on reach or a jump,
+        let nothing = PrintedSet::empty(self.element_nodes().len());
+        // The first waypoint against the floor and the robot itself, before
+        // any IK: most draws by a bar on the floor fail there, with the tool
+        // in the floor (the same answer as after the IK, found sooner).
+        if checker.collision(q0, &nothing).is_some() {
+            return None;
+        }
+        // Then the whole branch: most that fail do so on reach or a jump,
         // with no collision check spent.
         let mut path = Vec::with_capacity(poses.len());
         path.push(*q0);
@@ -224,8 +254,10 @@ impl ExtrusionPlanner {
         // that fails there needs no element checked. Coarse to fine (the
         // ends, the middle, the quarters, …): a branch that dips into the
         // floor does so over a run of waypoints, found in a few checks.
-        let nothing = PrintedSet::empty(self.element_nodes().len());
-        if coarse_to_fine(path.len()).any(|j| checker.collision(&path[j], &nothing).is_some()) {
+        if coarse_to_fine(path.len())
+            .filter(|&j| j != 0)
+            .any(|j| checker.collision(&path[j], &nothing).is_some())
+        {
             return None;
         }
         let m = self.element_nodes().len();

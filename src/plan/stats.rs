@@ -44,6 +44,10 @@ pub struct PlanStats {
     pub forward_check_cache_hits: u64,
     /// Tool orientations FORWARDCHECK drew, each with what its branches run into.
     pub forward_check_draws: u64,
+    /// Refinements FORWARDCHECK ran where its draws found no free
+    /// orientation, and those that found one.
+    pub forward_check_refinements: u64,
+    pub forward_check_refined: u64,
     /// Summed over evaluator threads: with speculation these include work
     /// the search never consumed.
     pub phase_seconds: PhaseSeconds,
@@ -176,6 +180,8 @@ impl PlanStats {
             transits_failed: r.evaluator.transits_failed,
             forward_check_cache_hits: r.evaluator.forward_check_cache_hits,
             forward_check_draws: r.evaluator.forward_check_draws,
+            forward_check_refinements: r.evaluator.forward_check_refinements,
+            forward_check_refined: r.evaluator.forward_check_refined,
             phase_seconds: PhaseSeconds {
                 reach_check: r.reach_seconds,
                 blocking_check: r.blocking_check_seconds,

@@ -194,9 +194,11 @@ pub enum Outcome {
     Blocked(Vec<u32>),
     /// FORWARDCHECK failed at this attempt (a [`Failure::ForwardCheck`]):
     /// after the job's element, `element` could no longer be extruded,
-    /// and it cannot in any state that has every element of `conflict`
-    /// (increasing, all printed after the job) printed and the same ends
-    /// of `element` printed, at this attempt or a lower one. The search
+    /// and none of its look-ahead draws can in any state that has every
+    /// element of `conflict` (increasing, all printed after the job)
+    /// printed and the same ends of `element` printed, at this attempt or
+    /// a lower one (its refinement, seeded by the state, was tried here
+    /// only). The search
     /// skips such nodes without evaluating them (a nogood).
     DeadEnd { element: u32, conflict: Vec<u32> },
 }

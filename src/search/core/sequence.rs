@@ -105,7 +105,10 @@ pub struct SequenceSearch {
 /// element of `conflict`, not `element`, and the same ends of `element`
 /// (`ends`, a mask over its two nodes), FORWARDCHECK fails for `element`
 /// at attempts up to `attempt`: its look-ahead tries the same draws, and
-/// each still meets a printed element. Unlike [`Nogood`] this is exact, so
+/// each still meets a printed element (the refinement that follows the
+/// draws depends on the state and might pass there: for it the record is
+/// a prediction, kept because the draws dominate). Unlike [`Nogood`] it
+/// is exact for the draws, so
 /// the search skips the node as failed without evaluating it, and nodes in
 /// the dead end are passed over in a row: the search jumps back to the
 /// states that lack one of the conflict's elements.

@@ -8,7 +8,7 @@ mod stiffness;
 
 use std::sync::Arc;
 
-pub use robot::{RobotEvaluator, RobotEvaluatorStats};
+pub use robot::{ForwardCheckDraws, RobotEvaluator, RobotEvaluatorStats};
 pub use stiffness::{EvaluatorStats, StiffnessEvaluator, Verdict};
 
 use super::core::{Job, Outcome, Task, TaskOutcome, TransitJob};

@@ -4,7 +4,7 @@
 //! pure function of the problem, the robot, the task and the run seed.
 
 use std::collections::HashMap;
-use std::sync::Arc;
+use std::sync::{Arc, Mutex, PoisonError};
 use std::time::Instant;
 
 use serde::Serialize;
@@ -50,6 +50,9 @@ pub struct RobotEvaluatorStats {
     /// Tool orientations FORWARDCHECK drew and computed the hit sets of.
     #[serde(default)]
     pub forward_check_draws: u64,
+    /// Refinements run after the draws found nothing, and those that found an extrusion.
+    pub forward_check_refinements: u64,
+    pub forward_check_refined: u64,
     pub forward_check_seconds: f64,
 }
 
@@ -70,6 +73,8 @@ impl RobotEvaluatorStats {
         self.forward_check_elements += s.forward_check_elements;
         self.forward_check_cache_hits += s.forward_check_cache_hits;
         self.forward_check_draws += s.forward_check_draws;
+        self.forward_check_refinements += s.forward_check_refinements;
+        self.forward_check_refined += s.forward_check_refined;
         self.forward_check_seconds += s.forward_check_seconds;
     }
 }
@@ -82,8 +87,8 @@ pub struct RobotEvaluator {
     run_seed: u64,
     initial: Configuration,
     element_nodes: Vec<[usize; 2]>,
-    /// FORWARDCHECK's draws per element and allowed-start mask (see `extrudable`).
-    fc_streams: HashMap<(usize, u8), ObstructionStream>,
+    /// FORWARDCHECK's draws (see `extrudable`).
+    fc_streams: ForwardCheckDraws,
     stats: RobotEvaluatorStats,
 }
 
@@ -103,9 +108,15 @@ impl RobotEvaluator {
             run_seed,
             initial,
             element_nodes,
-            fc_streams: HashMap::new(),
+            fc_streams: ForwardCheckDraws::default(),
             stats: RobotEvaluatorStats::default(),
         }
+    }
+
+    /// Shares FORWARDCHECK's draws with the other evaluators that hold `draws`.
+    pub fn with_forward_check_draws(mut self, draws: ForwardCheckDraws) -> Self {
+        self.fc_streams = draws;
+        self
     }
 
     pub fn stats(&self) -> &RobotEvaluatorStats {
@@ -145,24 +156,19 @@ impl RobotEvaluator {
         }
     }
 
-    /// e's draws from its ends printed or grounded in `printed`, with the
-    /// planner they are computed with and the counters.
-    fn fc_stream(
-        &mut self,
-        e: usize,
-        printed: &PrintedSet,
-    ) -> (
-        &mut ObstructionStream,
-        &ExtrusionPlanner,
-        &mut RobotEvaluatorStats,
-    ) {
+    /// e's draws from its ends printed or grounded in `printed`.
+    fn fc_stream(&self, e: usize, printed: &PrintedSet) -> Arc<Mutex<ObstructionStream>> {
         let (starts, mask) = self.starts(e, printed);
         let seed = self.fc_seed(e);
-        let stream = self
+        let mut streams = self
             .fc_streams
+            .0
+            .lock()
+            .unwrap_or_else(PoisonError::into_inner);
+        streams
             .entry((e, mask))
-            .or_insert_with(|| ObstructionStream::new(e, starts, seed));
-        (stream, &self.planner, &mut self.stats)
+            .or_insert_with(|| Arc::new(Mutex::new(ObstructionStream::new(e, starts, seed))))
+            .clone()
     }
 
     /// Whether e can still be extruded under P at attempt i, as FORWARDCHECK
@@ -174,10 +180,12 @@ impl RobotEvaluator {
     /// whatever was asked before: outcomes stay pure.
     fn extrudable(&mut self, e: usize, printed: &PrintedSet, attempt: u32) -> Result<(), Vec<u32>> {
         let window = self.fc_window(attempt);
-        let (stream, planner, stats) = self.fc_stream(e, printed);
+        let stream = self.fc_stream(e, printed);
+        let mut stream = stream.lock().unwrap_or_else(PoisonError::into_inner);
+        let stats = &mut self.stats;
         stats.forward_check_elements += 1;
         let t = Instant::now();
-        let (found, computed) = stream.free_draw(planner, printed, window, 0);
+        let (found, computed) = stream.free_draw(&self.planner, printed, window, 0);
         let free = found.is_some();
         if computed == 0 {
             stats.forward_check_cache_hits += 1;
@@ -186,10 +194,47 @@ impl RobotEvaluator {
             stats.extrusion_seconds += t.elapsed().as_secs_f64();
         }
         if free {
-            Ok(())
-        } else {
-            Err(stream.conflict(printed, window))
+            return Ok(());
         }
+        let conflict = stream.conflict(printed, window);
+        drop(stream);
+        if self.refine_from_draws(e, printed, attempt).is_some() {
+            self.stats.forward_check_refined += 1;
+            return Ok(());
+        }
+        Err(conflict)
+    }
+
+    /// SAMPLEEXTRUSION's refinement against `printed`, from the branch of
+    /// e's FORWARDCHECK draws that meets the fewest printed bars, with
+    /// refinement's budget at `attempt` and a sequence of its own for e
+    /// and `printed`: so the look-ahead that keeps e alive in a state and
+    /// the expansion of e in that state find the same extrusion. The
+    /// free cones of bars crowded at a node are often a few parts in 10⁴,
+    /// out of reach of the fixed draws: without this the look-ahead walls
+    /// in a structure wherever such bars meet (the duck).
+    fn refine_from_draws(
+        &mut self,
+        e: usize,
+        printed: &PrintedSet,
+        attempt: u32,
+    ) -> Option<ExtrusionTrajectory> {
+        let window = self.fc_window(attempt);
+        let steps = self.planner.settings.refine_steps_per_attempt * (attempt as usize + 1);
+        let seed = refine_seed(self.fc_seed(e), printed);
+        let t = Instant::now();
+        let (from, orientation, q0) = {
+            let stream = self.fc_stream(e, printed);
+            let stream = stream.lock().unwrap_or_else(PoisonError::into_inner);
+            let (draw, q0) = stream.nearest_branch(printed, window)?;
+            (draw.from, draw.orientation, *q0)
+        };
+        let found = self
+            .planner
+            .refine_from(e, from, &orientation, &q0, steps, printed, seed);
+        self.stats.forward_check_refinements += 1;
+        self.stats.extrusion_seconds += t.elapsed().as_secs_f64();
+        found
     }
 
     /// The node's own element from FORWARDCHECK's draws, when
@@ -207,12 +252,16 @@ impl RobotEvaluator {
         attempt: u32,
     ) -> Option<ExtrusionTrajectory> {
         let window = self.fc_window(attempt);
-        let (stream, planner, stats) = self.fc_stream(e, printed);
+        let stream = self.fc_stream(e, printed);
+        let mut stream = stream.lock().unwrap_or_else(PoisonError::into_inner);
+        let planner = &self.planner;
         let mut first = 0;
         loop {
             let (found, computed) = stream.free_draw(planner, printed, window, first);
-            stats.forward_check_draws += computed as u64;
-            let (k, draw) = found?;
+            self.stats.forward_check_draws += computed as u64;
+            let Some((k, draw)) = found else {
+                break;
+            };
             let q0 = draw
                 .free_branch(printed)
                 .expect("a free draw has a free branch");
@@ -221,6 +270,8 @@ impl RobotEvaluator {
             }
             first = k + 1;
         }
+        drop(stream);
+        self.refine_from_draws(e, printed, attempt)
     }
 
     /// FORWARDCHECK(E, G, P'; i): every unprinted element with an end in
@@ -280,6 +331,21 @@ impl RobotEvaluator {
         *counter += 1;
         path.ok().map(Arc::new)
     }
+}
+
+/// FORWARDCHECK's draws per element and allowed-start mask, shared by the
+/// evaluators of one process: each stream is a pure function of its key
+/// and the run seed, so every evaluator gets the same answers whoever
+/// computed a draw, and the threads of a pool compute each draw once
+/// instead of once per thread.
+#[derive(Clone, Default)]
+pub struct ForwardCheckDraws(Arc<Mutex<HashMap<(usize, u8), Arc<Mutex<ObstructionStream>>>>>);
+
+/// The seed of FORWARDCHECK's refinement of an element (whose draws'
+/// seed is `element_seed`) against `printed`.
+fn refine_seed(element_seed: u64, printed: &PrintedSet) -> u64 {
+    let h = (element_seed ^ printed.digest()).wrapping_mul(0xc2b2_ae3d_27d4_eb4f);
+    h ^ (h >> 29)
 }
 
 /// FORWARDCHECK looks ahead at the node's attempt plus this (10× the

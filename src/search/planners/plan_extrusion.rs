@@ -22,7 +22,7 @@ use crate::search::core::stats::SearchStats;
 use crate::search::core::transits::{PlanSearch, TransitMode, TransitPhaseStats};
 use crate::search::core::{SearchCore, SearchStatus};
 use crate::search::evaluators::{EvaluatorStats, StiffnessEvaluator};
-use crate::search::evaluators::{RobotEvaluator, RobotEvaluatorStats};
+use crate::search::evaluators::{ForwardCheckDraws, RobotEvaluator, RobotEvaluatorStats};
 use crate::search::executors::run_pool;
 use crate::search::executors::Journal;
 use crate::search::executors::{replay, run_speculative, Backend, PoolStats, ReplayError};
@@ -371,6 +371,7 @@ pub fn plan_extrusion_with(
         ));
     }
     let mut search = PortfolioSearch::new(members);
+    let fc_draws = ForwardCheckDraws::default();
     let make = |_: usize| {
         plan_evaluator(
             problem,
@@ -380,6 +381,7 @@ pub fn plan_extrusion_with(
             req.transit_settings,
             req.seed,
         )
+        .with_forward_check_draws(fc_draws.clone())
     };
     replay(&mut search, hooks.replay)?;
     let m = problem.elements.len();
