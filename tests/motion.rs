@@ -879,6 +879,20 @@ fn clearance_of_a_sphere_from_a_bar_and_the_floor_is_analytic() {
 /// rising ones meet: whichever of them is printed last has to thread the
 /// nozzle between the other five. 20 000 uniform draws find no free
 /// orientation for bar 243 there; the plans that exist use one.
+/// The ends of `e` that are printed or grounded in `printed`.
+fn printed_ends(
+    planner: &ExtrusionPlanner,
+    problem: &Problem,
+    e: usize,
+    printed: &PrintedSet,
+) -> Vec<usize> {
+    problem.elements[e]
+        .nodes
+        .into_iter()
+        .filter(|&n| planner.node_is_printed(n, printed))
+        .collect()
+}
+
 fn duck_floor_star() -> Option<(Problem, PrintedSet, usize)> {
     let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
         .join("../shared/problems/extrusion/duck.json");
@@ -959,11 +973,7 @@ fn forward_check_draws_know_what_blocks_them_and_their_conflicts_generalise() {
         return;
     };
     let planner = planner(&problem);
-    let starts: Vec<usize> = problem.elements[e]
-        .nodes
-        .into_iter()
-        .filter(|&n| planner.node_is_printed(n, &printed))
-        .collect();
+    let starts = printed_ends(&planner, &problem, e, &printed);
     let window = DrawWindow {
         budget: 20,
         max_draws: 200,
@@ -986,11 +996,7 @@ fn forward_check_draws_know_what_blocks_them_and_their_conflicts_generalise() {
     for &x in &conflict {
         only.insert(x as usize);
     }
-    let only_starts: Vec<usize> = problem.elements[e]
-        .nodes
-        .into_iter()
-        .filter(|&n| planner.node_is_printed(n, &only))
-        .collect();
+    let only_starts = printed_ends(&planner, &problem, e, &only);
     // A fresh stream, asked in another order, agrees with the first.
     let nothing = PrintedSet::empty(problem.elements.len());
     let mut fresh = ObstructionStream::new(e, starts.clone(), 11);
@@ -1037,11 +1043,7 @@ fn forward_check_refinement_finds_what_the_fixed_draws_miss() {
     for x in [74, 174, 178] {
         printed.insert(x);
     }
-    let starts: Vec<usize> = problem.elements[e]
-        .nodes
-        .into_iter()
-        .filter(|&n| planner.node_is_printed(n, &printed))
-        .collect();
+    let starts = printed_ends(&planner, &problem, e, &printed);
     let window = DrawWindow {
         budget: 20,
         max_draws: 200,

@@ -438,6 +438,16 @@ impl ExtrusionPlanner {
         d
     }
 
+    /// The node of `element` that is not `from`.
+    fn other_end(&self, element: usize, from: usize) -> usize {
+        let [a, b] = self.element_nodes[element];
+        if from == a {
+            b
+        } else {
+            a
+        }
+    }
+
     /// One candidate of SAMPLEEXTRUSION: a start node among `starts`, a
     /// random tool orientation, the waypoint poses, and every IK branch of
     /// the first pose into `solutions`. `None` for a zero-length element.
@@ -449,9 +459,8 @@ impl ExtrusionPlanner {
         rng: &mut ChaCha8Rng,
         solutions: &mut Vec<Configuration>,
     ) -> Option<(usize, usize, UnitQuaternion<f64>, Waypoints)> {
-        let [a, b] = self.element_nodes[element];
         let from = starts[rng.random_range(0..starts.len())];
-        let to = if from == a { b } else { a };
+        let to = self.other_end(element, from);
         let (p1, p2) = (self.positions[from], self.positions[to]);
         let dir = (p2 - p1).try_normalize(1e-12)?;
         let orientation = sample_orientation(&dir, rng);
@@ -474,8 +483,7 @@ impl ExtrusionPlanner {
         q0: &Configuration,
         printed: &PrintedSet,
     ) -> Option<ExtrusionTrajectory> {
-        let [a, b] = self.element_nodes[element];
-        let to = if from == a { b } else { a };
+        let to = self.other_end(element, from);
         let poses = self.waypoints(self.positions[from], self.positions[to], orientation);
         let retreat_start = poses.approach_len + poses.extrusion_len - 2;
         let after = printed.with(element);
@@ -510,8 +518,7 @@ impl ExtrusionPlanner {
         printed: &PrintedSet,
         seed: u64,
     ) -> Option<ExtrusionTrajectory> {
-        let [a, b] = self.element_nodes[element];
-        let to = if from == a { b } else { a };
+        let to = self.other_end(element, from);
         let start = NearMiss {
             from,
             to,

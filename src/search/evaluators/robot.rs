@@ -4,7 +4,7 @@
 //! pure function of the problem, the robot, the task and the run seed.
 
 use std::collections::HashMap;
-use std::sync::{Arc, Mutex, PoisonError};
+use std::sync::{Arc, Mutex, MutexGuard, PoisonError};
 use std::time::Instant;
 
 use serde::Serialize;
@@ -160,12 +160,7 @@ impl RobotEvaluator {
     fn fc_stream(&self, e: usize, printed: &PrintedSet) -> Arc<Mutex<ObstructionStream>> {
         let (starts, mask) = self.starts(e, printed);
         let seed = self.fc_seed(e);
-        let mut streams = self
-            .fc_streams
-            .0
-            .lock()
-            .unwrap_or_else(PoisonError::into_inner);
-        streams
+        locked(&self.fc_streams.0)
             .entry((e, mask))
             .or_insert_with(|| Arc::new(Mutex::new(ObstructionStream::new(e, starts, seed))))
             .clone()
@@ -181,7 +176,7 @@ impl RobotEvaluator {
     fn extrudable(&mut self, e: usize, printed: &PrintedSet, attempt: u32) -> Result<(), Vec<u32>> {
         let window = self.fc_window(attempt);
         let stream = self.fc_stream(e, printed);
-        let mut stream = stream.lock().unwrap_or_else(PoisonError::into_inner);
+        let mut stream = locked(&stream);
         let stats = &mut self.stats;
         stats.forward_check_elements += 1;
         let t = Instant::now();
@@ -193,16 +188,16 @@ impl RobotEvaluator {
             stats.forward_check_draws += computed as u64;
             stats.extrusion_seconds += t.elapsed().as_secs_f64();
         }
+        drop(stream);
         if free {
             return Ok(());
         }
-        let conflict = stream.conflict(printed, window);
-        drop(stream);
         if self.refine_from_draws(e, printed, attempt).is_some() {
             self.stats.forward_check_refined += 1;
             return Ok(());
         }
-        Err(conflict)
+        // The window's draws are all computed by now: the same ones as above.
+        Err(locked(&self.fc_stream(e, printed)).conflict(printed, window))
     }
 
     /// SAMPLEEXTRUSION's refinement against `printed`, from the branch of
@@ -225,7 +220,7 @@ impl RobotEvaluator {
         let t = Instant::now();
         let (from, orientation, q0) = {
             let stream = self.fc_stream(e, printed);
-            let stream = stream.lock().unwrap_or_else(PoisonError::into_inner);
+            let stream = locked(&stream);
             let (draw, q0) = stream.nearest_branch(printed, window)?;
             (draw.from, draw.orientation, *q0)
         };
@@ -253,7 +248,7 @@ impl RobotEvaluator {
     ) -> Option<ExtrusionTrajectory> {
         let window = self.fc_window(attempt);
         let stream = self.fc_stream(e, printed);
-        let mut stream = stream.lock().unwrap_or_else(PoisonError::into_inner);
+        let mut stream = locked(&stream);
         let planner = &self.planner;
         let mut first = 0;
         loop {
@@ -340,6 +335,12 @@ impl RobotEvaluator {
 /// instead of once per thread.
 #[derive(Clone, Default)]
 pub struct ForwardCheckDraws(Arc<Mutex<HashMap<(usize, u8), Arc<Mutex<ObstructionStream>>>>>);
+
+/// A shared stream or map, locked. A thread that panicked while holding it
+/// left it consistent: streams only grow by whole draws.
+fn locked<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
+    m.lock().unwrap_or_else(PoisonError::into_inner)
+}
 
 /// The seed of FORWARDCHECK's refinement of an element (whose draws'
 /// seed is `element_seed`) against `printed`.
