@@ -136,7 +136,17 @@ pub struct CollisionChecker {
     required_mm: Vec<f32>,
     /// Per body: part of the nozzle tip.
     tip: Vec<bool>,
+    /// The bodies rigid with the TCP (on its link or joined to it by fixed
+    /// joints only), each with its pose in the TCP frame (m).
+    tool_bodies: Vec<(usize, Isometry3<f64>)>,
 }
+
+/// How far (mm) below the floor [`CollisionChecker::tool_in_floor`] wants a
+/// body placed from the TCP pose before it answers for every
+/// configuration: far more than IK's error (10⁻⁶ mm) and f32's round-off
+/// at a metre (10⁻⁴ mm), so that the configuration's own check, at its own
+/// link poses, finds it below the floor too.
+const TOOL_FLOOR_MARGIN_MM: f32 = 0.05;
 
 /// The joint step for joints that move no body (rad).
 const MAX_RESOLUTION_RAD: f64 = 0.05;
@@ -286,6 +296,7 @@ impl CollisionChecker {
         let group_levers_mm = bodies.group_levers_mm(&robot, &levers_mm);
         let joint_axes = super::motion_bound::JointAxes::new(&robot, &bodies);
         let tip = bodies.tip_bodies(&robot, settings.tip_zone_m);
+        let tool_bodies = tool_bodies(&robot, &bodies);
         let required_mm = tip
             .iter()
             .map(|&is_tip| {
@@ -307,6 +318,27 @@ impl CollisionChecker {
             joint_axes,
             required_mm,
             tip,
+            tool_bodies,
+        })
+    }
+
+    /// Whether, with the TCP at `tcp` (world), a body rigid with the TCP
+    /// lies below the floor (by more than [`TOOL_FLOOR_MARGIN_MM`]): then
+    /// every configuration that puts the TCP there meets the floor, and
+    /// [`Self::collision`] says so (the floor is its first test), whatever
+    /// the IK branch. One test for a tool orientation instead of one
+    /// configuration check per branch: for a bar on the floor most
+    /// orientations put the extruder in it. Always `false` with a
+    /// clearance, where the nearest obstacle, not the floor first, is the
+    /// contact.
+    pub fn tool_in_floor(&self, tcp: &Isometry3<f64>) -> bool {
+        if self.settings.clearance_m > 0.0 {
+            return false;
+        }
+        let floor = convert::length(self.settings.floor_z_m) - TOOL_FLOOR_MARGIN_MM;
+        self.tool_bodies.iter().any(|(i, in_tcp)| {
+            let pose = convert::pose(&(tcp * in_tcp));
+            self.bodies.bodies[*i].min_z(&pose, floor) <= floor
         })
     }
 
@@ -888,6 +920,34 @@ impl CollisionChecker {
     }
 }
 
+/// The moving bodies on links joined to the TCP's link by fixed joints
+/// only, each with its pose in the TCP frame (m): where the TCP is, they
+/// are, whatever the joints.
+fn tool_bodies(robot: &Robot, bodies: &RobotBodies) -> Vec<(usize, Isometry3<f64>)> {
+    // The link a link moves with: the nearest one (itself included) whose
+    // parent joint moves, or the root.
+    let anchor = |mut l: usize| {
+        while let Some(p) = &robot.links[l].parent {
+            if !matches!(p.motion, crate::robot::JointMotion::Fixed) {
+                break;
+            }
+            l = p.link;
+        }
+        l
+    };
+    let tcp_anchor = anchor(robot.tcp_link);
+    let q = robot.initial_configuration;
+    let links = robot.link_poses(&q);
+    let tcp_inverse = links[robot.tcp_link].inverse();
+    bodies
+        .bodies
+        .iter()
+        .enumerate()
+        .filter(|(_, b)| !b.is_static && anchor(b.link) == tcp_anchor)
+        .map(|(i, b)| (i, tcp_inverse * links[b.link] * b.origin))
+        .collect()
+}
+
 #[cfg(test)]
 mod tests {
     use std::sync::Arc;
@@ -958,6 +1018,43 @@ mod tests {
                 touching > 50 && apart > 1000,
                 "{touching} touching, {apart} apart"
             );
+        }
+    }
+
+    /// `tool_in_floor` answers for every configuration: wherever it says
+    /// the extruder is in the floor, the full check of that configuration
+    /// meets the floor, for both robots; and it does fire.
+    #[test]
+    fn tool_in_floor_means_every_configuration_meets_the_floor() {
+        let elements = Arc::new(ElementBodies::new(
+            &default_problem(),
+            ElementBodySettings::default(),
+        ));
+        let mut rng = ChaCha8Rng::seed_from_u64(11);
+        for robot in crate::robot::test_robots() {
+            let c = CollisionChecker::new(Arc::new(robot), elements.clone(), Default::default())
+                .unwrap();
+            assert!(!c.tool_bodies.is_empty());
+            let printed = PrintedSet::empty(elements.capsules.len());
+            let (mut fired, mut quiet) = (0usize, 0usize);
+            for _ in 0..3000 {
+                let q: Configuration = std::array::from_fn(|k| {
+                    let l = &c.robot().limits[k];
+                    rng.random_range(l.lower_rad..=l.upper_rad)
+                });
+                if c.tool_in_floor(&c.robot().tcp_pose(&q)) {
+                    fired += 1;
+                    let contact = c.collision(&q, &printed);
+                    assert_eq!(
+                        contact.map(|k| k.obstacle),
+                        Some(Obstacle::Floor),
+                        "at {q:?}"
+                    );
+                } else {
+                    quiet += 1;
+                }
+            }
+            assert!(fired > 100 && quiet > 100, "{fired} fired, {quiet} quiet");
         }
     }
 

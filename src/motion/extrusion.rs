@@ -331,9 +331,20 @@ impl ExtrusionPlanner {
             // Try the branches in a random order so that persistence explores all of them.
             let offset = rng.random_range(0..solutions.len());
             let mut hit_element = false;
+            // The extruder in the floor at the first waypoint: every branch
+            // stops there, on the floor. Only the last is checked (its
+            // contact is the one kept); the others count as what they are.
+            let in_floor = self.checker.tool_in_floor(&poses.all[0]);
             for k in 0..solutions.len() {
                 let q0 = solutions[(k + offset) % solutions.len()];
                 stats.branches += 1;
+                if in_floor && k + 1 < solutions.len() {
+                    stats.collisions += 1;
+                    if near_miss.is_none() {
+                        near_miss = Some(NearMiss::new(from, to, orientation, q0, 0));
+                    }
+                    continue;
+                }
                 let retreat_start = poses.approach_len + poses.extrusion_len - 2;
                 let mut cache = StepCache::default();
                 match self.follow(&q0, &poses.all, retreat_start, printed, &after, &mut cache) {
@@ -351,13 +362,7 @@ impl ExtrusionPlanner {
                         }
                         last_contact = Some(c);
                         if near_miss.as_ref().is_none_or(|n| reached > n.reached) {
-                            near_miss = Some(NearMiss {
-                                from,
-                                to,
-                                orientation,
-                                q0,
-                                reached,
-                            });
+                            near_miss = Some(NearMiss::new(from, to, orientation, q0, reached));
                         }
                     }
                 }
@@ -650,6 +655,14 @@ impl ExtrusionPlanner {
             ) else {
                 continue;
             };
+            // What `follow` would find, without placing the robot: the floor
+            // at the first waypoint (a step that reaches nothing yet).
+            if self.checker.tool_in_floor(&poses.all[0]) {
+                if current.reached == 0 {
+                    current = NearMiss::new(from, to, orientation, q0, 0);
+                }
+                continue;
+            }
             let retreat_start = poses.approach_len + poses.extrusion_len - 2;
             match self.follow(&q0, &poses.all, retreat_start, printed, after, &mut cache) {
                 Branch::Found(path) => {
@@ -660,13 +673,7 @@ impl ExtrusionPlanner {
                         on_blocker(x);
                     }
                     if reached >= current.reached {
-                        current = NearMiss {
-                            from,
-                            to,
-                            orientation,
-                            q0,
-                            reached,
-                        };
+                        current = NearMiss::new(from, to, orientation, q0, reached);
                     }
                 }
                 _ => {}
@@ -754,6 +761,24 @@ struct NearMiss {
     q0: Configuration,
     /// Waypoints its branch passed before colliding.
     reached: usize,
+}
+
+impl NearMiss {
+    fn new(
+        from: usize,
+        to: usize,
+        orientation: UnitQuaternion<f64>,
+        q0: Configuration,
+        reached: usize,
+    ) -> Self {
+        Self {
+            from,
+            to,
+            orientation,
+            q0,
+            reached,
+        }
+    }
 }
 
 /// The trajectory of a branch that passed, cut into its three parts.

@@ -198,13 +198,18 @@ impl ExtrusionPlanner {
         let (from, to, orientation, poses) =
             self.draw_candidate(element, starts, rng, &mut solutions)?;
         let retreat_start = poses.approach_len + poses.extrusion_len - 2;
-        let branches = solutions
-            .iter()
-            .filter_map(|q0| {
-                self.branch_hits(element, q0, &poses.all, retreat_start)
-                    .map(|hits| (*q0, hits))
-            })
-            .collect();
+        // The extruder in the floor: every branch fails its first check.
+        let branches = if self.checker().tool_in_floor(&poses.all[0]) {
+            Vec::new()
+        } else {
+            solutions
+                .iter()
+                .filter_map(|q0| {
+                    self.branch_hits(element, q0, &poses.all, retreat_start)
+                        .map(|hits| (*q0, hits))
+                })
+                .collect()
+        };
         Some(ObstructedDraw {
             from,
             to,
