@@ -99,6 +99,11 @@ struct Worker {
     ready: bool,
     /// Jobs sent and not answered, oldest first (see [`Worker::free`]).
     busy: Vec<Job>,
+    /// The run's job count when it was last sent one (0: never): among
+    /// equally busy workers the one that waited longest gets the next, so
+    /// that a search that asks for one job at a time still spreads them
+    /// over every worker in turn (not all to the lowest id).
+    last_sent: u64,
     last_heard: Instant,
     stats: WorkerStats,
     /// The slot of the process this coordinator started, if it did.
@@ -280,7 +285,7 @@ impl Membership {
             .workers
             .iter()
             .filter(|(_, w)| w.free(self.remote_jobs) > 0)
-            .min_by_key(|(_, w)| w.busy.len())?;
+            .min_by_key(|(_, w)| (w.busy.len(), w.last_sent))?;
         let job = self.next_job;
         self.next_job = self.next_job.wrapping_add(2);
         Some((
@@ -299,6 +304,7 @@ impl Membership {
         };
         if let Some(w) = self.workers.get_mut(&to) {
             self.stats.jobs_sent += 1;
+            w.last_sent = self.stats.jobs_sent;
             w.busy.push(Job {
                 id,
                 task,
@@ -392,6 +398,7 @@ impl Membership {
                     rejoined: false,
                     ready: false,
                     busy: Vec::new(),
+                    last_sent: 0,
                     last_heard: now,
                     stats: WorkerStats::default(),
                     slot,
@@ -428,6 +435,7 @@ impl Membership {
                 rejoined: true,
                 ready: false,
                 busy: Vec::new(),
+                last_sent: 0,
                 last_heard: now,
                 stats: self.departed.remove(&from).unwrap_or_default(),
                 slot: None,
@@ -748,6 +756,25 @@ mod tests {
         msg(&mut m, now, 7, SESSION, answer(id));
         assert!(matches!(events(&mut m).as_slice(), [BackendEvent::Done(t, _)] if *t == task(1)));
         assert_eq!(m.idle(), 1);
+    }
+
+    #[test]
+    fn jobs_asked_for_one_at_a_time_go_to_every_worker_in_turn() {
+        let (mut m, now) = (membership(), Instant::now());
+        for id in [3, 9, 5] {
+            join(&mut m, now, id, 1000 + id as u32);
+        }
+        let mut order = Vec::new();
+        for k in 0..6 {
+            let (to, id) = give(&mut m, now, &task(k));
+            msg(&mut m, now, to, SESSION, answer(id));
+            order.push(to);
+        }
+        assert_eq!(order, [3, 5, 9, 3, 5, 9]);
+        // A busy worker is passed over; the idle one waiting longest is next.
+        let (busy, _) = give(&mut m, now, &task(7));
+        assert_eq!(busy, 3);
+        assert_eq!(give(&mut m, now, &task(8)).0, 5);
     }
 
     #[test]

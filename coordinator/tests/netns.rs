@@ -267,15 +267,16 @@ fn a_remote_worker_killed_mid_run_has_its_job_reissued_and_nothing_is_lost() {
     let dir = tempfile::tempdir().unwrap();
     let want = reference(dir.path(), TINY);
     // No local worker: the run depends on the remote ones. One dies like
-    // `kill -9` after 5 jobs, holding one (set to 15, it once finished the
-    // run alive on a loaded machine: workers_lost 0, so it had not been
-    // sent 15 jobs).
+    // `kill -9` after its first job, holding it. (After 5 or 15 it
+    // sometimes finished the run alive, workers_lost 0: the jobs it was
+    // sent while busy can be dropped from its full queue, are re-sent only
+    // after a grace second, and the run, about 2 s, ends first.)
     let coord = coordinator(&net, dir.path(), 0, 2, &["--heartbeat-timeout", "1"]);
     let dying = join_remote(
         &net,
         dir.path(),
         0,
-        &[("FILAMENT_TEST_WORKER_DIE_AFTER", "5")],
+        &[("FILAMENT_TEST_WORKER_DIE_AFTER", "1")],
     );
     let steady = join_remote(&net, dir.path(), 1, &[]);
     let o = finish(coord, &mut [dying, steady]);
