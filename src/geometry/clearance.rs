@@ -167,9 +167,8 @@ impl CollisionChecker {
             }
             // The polytope's face planes bound it far tighter than its sphere.
             if let Some(p) = &b.polytope {
-                let gap =
-                    p.plane_gap_mm(inverse * bar.segment.a, inverse * bar.segment.b, bar.radius);
-                if gap >= within_mm {
+                let (a, b) = (inverse * bar.segment.a, inverse * bar.segment.b);
+                if p.some_plane_gap(a, b, bar.radius, |gap| gap >= within_mm) {
                     return None;
                 }
             }

@@ -719,7 +719,7 @@ impl CollisionChecker {
         }
         if let Some(p) = &b.polytope {
             let (a, z) = (inverse * bar.segment.a, inverse * bar.segment.b);
-            if p.plane_gap_mm(a, z, bar.radius) > 0.0 {
+            if p.some_plane_gap(a, z, bar.radius, |gap| gap > 0.0) {
                 return false;
             }
         }
