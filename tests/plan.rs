@@ -787,6 +787,16 @@ fn crossing_bars_are_reported_as_a_blocking_core() {
         err.contains("element 0 is blocked by 1") && err.contains("element 1 is blocked by 0"),
         "{err}"
     );
+    // A forward search that fails is checked over every bar: the same pair.
+    let mut args = limit.to_vec();
+    args.extend(["--algorithm", "progression"]);
+    let (o, _) = plan(&problem, &out, &args);
+    assert_eq!(o.status.code(), Some(3), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("likely no plan: 2 bars block one another"),
+        "{}",
+        stderr(&o)
+    );
     // Without the check the same run says nothing of the kind.
     let mut args = limit.to_vec();
     args.push("--no-blocking-check");

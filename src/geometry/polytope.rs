@@ -358,7 +358,11 @@ mod tests {
         for pts in [ellipsoid(6000), lumpy] {
             let p = Polytope::new(&pts).unwrap();
             let c = p.climb.as_ref().expect("a large hull climbs");
-            assert!(c.vertices.len() > 2 * CLIMB_MIN_VERTICES, "{}", c.vertices.len());
+            assert!(
+                c.vertices.len() > 2 * CLIMB_MIN_VERTICES,
+                "{}",
+                c.vertices.len()
+            );
             for k in 0..4000 {
                 let t = k as f32 * 0.754_877_7;
                 let z = 1.0 - 2.0 * (k as f32 + 0.5) / 4000.0;

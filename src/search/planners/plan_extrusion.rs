@@ -117,8 +117,9 @@ pub struct PlanRequest {
     pub threads: usize,
     pub max_evaluations: Option<u64>,
     pub transit_settings: TransitSettings,
-    /// After a failed REGRESSION, look for bars that block one another in
-    /// every order among those still standing (see [`blocking_core`]).
+    /// After a failed search, look for bars that block one another in every
+    /// order (see [`blocking_core`]): among those REGRESSION left standing,
+    /// or among all after a forward search.
     pub blocking_check: bool,
 }
 
@@ -470,16 +471,17 @@ pub fn plan_extrusion_with(
             .collect()
     };
     let t_core = Instant::now();
-    let blocking_core = match inner.printed(inner.best_state()) {
-        standing
-            if !complete
-                && req.blocking_check
-                && direction == Direction::Regression
-                && standing.len() <= PEEL_MAX_ELEMENTS =>
-        {
-            self::blocking_core(planner, standing, req.seed)
-        }
-        _ => Vec::new(),
+    // The bars whose order is in question: those the deepest REGRESSION
+    // state left standing; after a forward search (or a portfolio that
+    // ended on one), every bar, so that a core says no order exists at all.
+    let standing = match direction {
+        Direction::Regression => inner.printed(inner.best_state()).clone(),
+        Direction::Progression => PrintedSet::full(m),
+    };
+    let blocking_core = if !complete && req.blocking_check && standing.len() <= PEEL_MAX_ELEMENTS {
+        self::blocking_core(planner, &standing, req.seed)
+    } else {
+        Vec::new()
     };
     let blocking_check_seconds = t_core.elapsed().as_secs_f64();
     Ok(PlanReport {

@@ -200,6 +200,9 @@ pub fn run(a: BenchPlanArgs) -> anyhow::Result<ExitCode> {
                             Ok(r) => {
                                 row.result = match r.termination {
                                     _ if r.complete => "solved",
+                                    // Counted as a failure: a core is what
+                                    // the sampled orientations tell, not a proof.
+                                    _ if !r.blocking_core.is_empty() => "blocking_core",
                                     Termination::Exhausted => "exhausted",
                                     Termination::Solved => "no_transit",
                                     _ => "timeout",
@@ -351,6 +354,18 @@ fn print_tables(
                 problems.into_iter().collect::<Vec<_>>().join(", ")
             )?;
         }
+    }
+    let cored: std::collections::BTreeSet<&str> = rows
+        .iter()
+        .filter(|r| r.result == "blocking_core")
+        .map(|r| r.problem.as_str())
+        .collect();
+    if !cored.is_empty() {
+        writeln!(
+            out,
+            "Failed with a blocking core (likely no plan: bars that block one another in every sampled tool orientation; counted as failures): {}",
+            cored.into_iter().collect::<Vec<_>>().join(", ")
+        )?;
     }
     writeln!(
         out,
