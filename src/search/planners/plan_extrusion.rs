@@ -205,9 +205,9 @@ const PEEL_ATTEMPT: u32 = 9;
 const PEEL_CONFIRM_ATTEMPT: u32 = 49;
 
 /// The blocking check looks at the deepest REGRESSION state's standing
-/// bars only up to this many (its cost grows with them; a core, if any,
-/// is among them, as no core bar can ever be removed).
-const PEEL_MAX_ELEMENTS: usize = 400;
+/// bars (or all of a structure) only up to this many: its cost grows with
+/// them (bunny_full_tri_dense, 732 bars: about 20 s, a 13-bar core).
+const PEEL_MAX_ELEMENTS: usize = 1000;
 
 /// Bars among `standing` that block one another in every order (each with
 /// the core bars it ran into): no plan exists, as far as the sampled tool
