@@ -474,14 +474,15 @@ pub fn plan_extrusion_with(
     // The bars whose order is in question: those the deepest REGRESSION
     // state left standing; after a forward search (or a portfolio that
     // ended on one), every bar, so that a core says no order exists at all.
-    let standing = match direction {
+    let standing = (!complete && req.blocking_check).then(|| match direction {
         Direction::Regression => inner.printed(inner.best_state()).clone(),
         Direction::Progression => PrintedSet::full(m),
-    };
-    let blocking_core = if !complete && req.blocking_check && standing.len() <= PEEL_MAX_ELEMENTS {
-        self::blocking_core(planner, &standing, req.seed)
-    } else {
-        Vec::new()
+    });
+    let blocking_core = match standing {
+        Some(standing) if standing.len() <= PEEL_MAX_ELEMENTS => {
+            self::blocking_core(planner, &standing, req.seed)
+        }
+        _ => Vec::new(),
     };
     let blocking_check_seconds = t_core.elapsed().as_secs_f64();
     Ok(PlanReport {

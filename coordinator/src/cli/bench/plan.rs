@@ -341,30 +341,29 @@ fn print_tables(
         a.suite.timeout,
         a.suite.trials
     )?;
-    for (result, label) in NO_PLAN_EXISTS {
+    // The problems with runs of `result`, once each, in name order.
+    let problems_with = |result: &str| -> String {
         let problems: std::collections::BTreeSet<&str> = rows
             .iter()
             .filter(|r| r.result == result)
             .map(|r| r.problem.as_str())
             .collect();
+        problems.into_iter().collect::<Vec<_>>().join(", ")
+    };
+    for (result, label) in NO_PLAN_EXISTS {
+        let problems = problems_with(result);
         if !problems.is_empty() {
             writeln!(
                 out,
-                "{label} (no valid plan exists; reported up front, not counted): {}",
-                problems.into_iter().collect::<Vec<_>>().join(", ")
+                "{label} (no valid plan exists; reported up front, not counted): {problems}"
             )?;
         }
     }
-    let cored: std::collections::BTreeSet<&str> = rows
-        .iter()
-        .filter(|r| r.result == "blocking_core")
-        .map(|r| r.problem.as_str())
-        .collect();
+    let cored = problems_with("blocking_core");
     if !cored.is_empty() {
         writeln!(
             out,
-            "Failed with a blocking core (likely no plan: bars that block one another in every sampled tool orientation; counted as failures): {}",
-            cored.into_iter().collect::<Vec<_>>().join(", ")
+            "Failed with a blocking core (likely no plan: bars that block one another in every sampled tool orientation; counted as failures): {cored}"
         )?;
     }
     writeln!(
