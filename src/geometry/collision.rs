@@ -342,6 +342,92 @@ impl CollisionChecker {
         })
     }
 
+    /// The first of the TCP poses `tcps` (an extrusion's waypoints) at
+    /// which a body rigid with the TCP meets the floor or a printed
+    /// element (those of `printed`, and from waypoint `after_from` on
+    /// those of `after`, which holds `printed`), with what it meets. Every configuration that
+    /// puts the TCP there meets it too, whatever the IK branch: each pose
+    /// of one tool orientation is tested once instead of once per branch.
+    /// The test is strict by [`TOOL_FLOOR_MARGIN_MM`] (bars thinned, the
+    /// floor lowered by it) so that a configuration's own check, at its
+    /// own link poses, finds the contact too. Always `None` with a
+    /// clearance, as [`Self::tool_in_floor`].
+    pub fn tool_contact_along(
+        &self,
+        tcps: &[Isometry3<f64>],
+        printed: &PrintedSet,
+        after: &PrintedSet,
+        after_from: usize,
+    ) -> Option<(usize, Contact)> {
+        if self.settings.clearance_m > 0.0 {
+            return None;
+        }
+        debug_assert!(printed.iter().all(|e| after.contains(e)));
+        let bodies = &self.bodies.bodies;
+        let floor = convert::length(self.settings.floor_z_m) - TOOL_FLOOR_MARGIN_MM;
+        // A box grown around the tool's bounds and the bars in it, reused
+        // while the tool stays inside (waypoints are 1 mm apart): one BVH
+        // query for all the tool's bodies.
+        let mut near: Option<(Aabb, Vec<usize>)> = None;
+        let mut placed: Vec<(usize, Pose, Aabb)> = Vec::with_capacity(self.tool_bodies.len());
+        for (j, tcp) in tcps.iter().enumerate() {
+            placed.clear();
+            for (i, in_tcp) in &self.tool_bodies {
+                let b = &bodies[*i];
+                let pose = convert::pose(&(tcp * in_tcp));
+                if b.min_z(&pose, floor) <= floor {
+                    let contact = Contact {
+                        link: b.link,
+                        obstacle: Obstacle::Floor,
+                    };
+                    return Some((j, contact));
+                }
+                placed.push((*i, pose, b.aabb(&pose)));
+            }
+            let obstacles = if j >= after_from { after } else { printed };
+            let Some(bound) = placed.iter().map(|p| p.2).reduce(|a, b| a.merged(&b)) else {
+                continue;
+            };
+            if obstacles.is_empty() {
+                continue;
+            }
+            if !near
+                .as_ref()
+                .is_some_and(|(grown, _)| grown.contains(&bound))
+            {
+                let grown = bound.loosened(STEP_BOX_MARGIN_MM);
+                let mut bars = near.take().map(|(_, v)| v).unwrap_or_default();
+                bars.clear();
+                // Only bars that are obstacles somewhere along (`after`
+                // holds `printed`): most of a structure is not printed.
+                self.elements.any_overlapping(&grown, |e| {
+                    if after.contains(e) {
+                        bars.push(e);
+                    }
+                    false
+                });
+                near = Some((grown, bars));
+            }
+            let bars = &near.as_ref().expect("just filled").1;
+            for (i, pose, aabb) in &placed {
+                let b = &bodies[*i];
+                let probe = BodyProbe::new(b, pose, aabb);
+                let hit = bars.iter().copied().find(|&e| {
+                    obstacles.contains(e)
+                        && self.probe_touches_thinned(&probe, e, TOOL_FLOOR_MARGIN_MM)
+                });
+                if let Some(e) = hit {
+                    let contact = Contact {
+                        link: b.link,
+                        obstacle: Obstacle::Element(e),
+                    };
+                    return Some((j, contact));
+                }
+            }
+        }
+        None
+    }
+
     /// Per body, per joint: how far a point of the body can move per radian (mm).
     pub fn levers_mm(&self) -> &[[f32; DOF]] {
         &self.levers_mm
@@ -697,6 +783,13 @@ impl CollisionChecker {
     /// Whether the body of `probe` touches bar `e`: bounds, sphere and
     /// plane tests first, the exact test last.
     fn probe_touches(&self, probe: &BodyProbe, e: usize) -> bool {
+        self.probe_touches_thinned(probe, e, 0.0)
+    }
+
+    /// Whether the body of `probe` touches bar `e` with its radius less
+    /// `thinned_mm` (0: the bar itself).
+    #[inline(always)]
+    fn probe_touches_thinned(&self, probe: &BodyProbe, e: usize, thinned_mm: f32) -> bool {
         let BodyProbe {
             body: b,
             pose,
@@ -705,12 +798,13 @@ impl CollisionChecker {
             radius,
             inverse,
         } = probe;
-        let bar = self.elements.capsules[e]
+        let mut bar = *self.elements.capsules[e]
             .as_ref()
             .expect("leaves have bodies");
-        if !super::element_bodies::capsule_aabb(bar).intersects(aabb) {
+        if !super::element_bodies::capsule_aabb(&bar).intersects(aabb) {
             return false;
         }
+        bar.radius -= thinned_mm;
         let reach = radius + bar.radius;
         if segment_segment_distance_sq(*centre, *centre, bar.segment.a, bar.segment.b)
             > reach * reach
@@ -724,15 +818,16 @@ impl CollisionChecker {
             }
         }
         match &b.shape {
-            BodyShape::Capsule(c) => capsules_touch(c, pose, bar),
+            BodyShape::Capsule(c) => capsules_touch(c, pose, &bar),
             BodyShape::Shape(_) => {
-                let (cpose, capsule) = self.elements.canonical[e]
+                let (cpose, mut capsule) = *self.elements.canonical[e]
                     .as_ref()
                     .expect("leaves have bodies");
+                capsule.radius -= thinned_mm;
                 intersection_test_support_map_support_map(
-                    &pose.inv_mul(cpose),
+                    &pose.inv_mul(&cpose),
                     b.support_map(),
-                    capsule,
+                    &capsule,
                 )
             }
         }
@@ -1055,6 +1150,65 @@ mod tests {
                 }
             }
             assert!(fired > 100 && quiet > 100, "{fired} fired, {quiet} quiet");
+        }
+    }
+
+    /// Where the tool, placed from a TCP pose alone, meets a bar, every
+    /// IK branch that puts the TCP there touches that bar too (and where
+    /// it meets the floor, the floor is the branch's contact), for both
+    /// test robots: skipping the branches loses no free one. TCP poses on
+    /// the bars' axes with random orientations, so that it fires often.
+    #[test]
+    fn tool_contact_along_means_every_branch_meets_it() {
+        use nalgebra::{Translation3, UnitQuaternion, Vector3};
+        let problem = default_problem();
+        let elements = Arc::new(ElementBodies::new(&problem, ElementBodySettings::default()));
+        let m = elements.capsules.len();
+        let printed = PrintedSet::full(m);
+        let mut rng = ChaCha8Rng::seed_from_u64(5);
+        for robot in crate::robot::test_robots() {
+            let c = CollisionChecker::new(Arc::new(robot), elements.clone(), Default::default())
+                .unwrap();
+            let (mut bars, mut quiet) = (0usize, 0usize);
+            let mut solutions = Vec::new();
+            for _ in 0..1500 {
+                let e = rng.random_range(0..m);
+                let (a, b) = problem.element_points(e);
+                let s = rng.random_range(0.0..1.0);
+                let p = Vector3::from_fn(|k, _| a[k] + (b[k] - a[k]) * s);
+                let turn = Vector3::from_fn(|_, _| rng.random_range(-3.2..3.2));
+                let tcp = Isometry3::from_parts(
+                    Translation3::from(p),
+                    UnitQuaternion::from_scaled_axis(turn),
+                );
+                c.robot()
+                    .ik()
+                    .solve(&tcp, &c.robot().limits, &mut solutions);
+                let Some((j, contact)) = c.tool_contact_along(&[tcp], &printed, &printed, 0) else {
+                    quiet += solutions.len();
+                    continue;
+                };
+                assert_eq!(j, 0);
+                for q in &solutions {
+                    match contact.obstacle {
+                        Obstacle::Floor => assert_eq!(
+                            c.collision(q, &printed).map(|k| k.obstacle),
+                            Some(Obstacle::Floor)
+                        ),
+                        Obstacle::Element(x) => {
+                            bars += 1;
+                            let mut touched = Vec::new();
+                            c.touched_elements(q, &printed, &mut touched);
+                            assert!(touched.contains(&x), "bar {x} at {q:?}");
+                        }
+                        Obstacle::Link(_) => panic!("the tool test checks no self pair"),
+                    }
+                }
+            }
+            assert!(
+                bars > 200 && quiet > 20,
+                "{bars} branches on bars, {quiet} quiet"
+            );
         }
     }
 

@@ -312,6 +312,7 @@ impl ExtrusionPlanner {
         let mut solutions = Vec::new();
         // The retreat moves away from the element just extruded: it is an obstacle then.
         let after = printed.with(element);
+        let nothing = PrintedSet::empty(printed.capacity());
         let mut counted = 0;
         let max_draws = budget * self.settings.max_draws_factor.max(1);
         // The colliding branch that got furthest along its waypoints: where
@@ -331,23 +332,39 @@ impl ExtrusionPlanner {
             // Try the branches in a random order so that persistence explores all of them.
             let offset = rng.random_range(0..solutions.len());
             let mut hit_element = false;
-            // The extruder in the floor at the first waypoint: every branch
-            // stops there, on the floor. Only the last is checked (its
-            // contact is the one kept); the others count as what they are.
-            let in_floor = self.checker.tool_in_floor(&poses.all[0]);
+            let retreat_start = poses.approach_len + poses.extrusion_len - 2;
+            // Where the extruder meets the floor or a bar on the approach,
+            // every branch stops, there or before: one test of the tool's
+            // poses, and no branch is followed past it. On the duck with
+            // the default robot, 45 % of the branches ended on the tool,
+            // almost all on the approach (past it, sweeping the tool costs
+            // the branches that pass more than it saves).
+            let stop =
+                self.checker
+                    .tool_contact_along(poses.approach(), printed, &after, retreat_start);
             for k in 0..solutions.len() {
                 let q0 = solutions[(k + offset) % solutions.len()];
                 stats.branches += 1;
-                if in_floor && k + 1 < solutions.len() {
-                    stats.collisions += 1;
-                    if near_miss.is_none() {
-                        near_miss = Some(NearMiss::new(from, to, orientation, q0, 0));
-                    }
-                    continue;
-                }
-                let retreat_start = poses.approach_len + poses.extrusion_len - 2;
                 let mut cache = StepCache::default();
-                match self.follow(&q0, &poses.all, retreat_start, printed, &after, &mut cache) {
+                let branch = match stop {
+                    // In the floor at once, whatever the branch.
+                    Some((0, c)) if c.obstacle == Obstacle::Floor => Branch::Collision(c, 0),
+                    // On a bar at once: the floor or itself first, as the
+                    // branch's own check would find them.
+                    Some((0, c)) => {
+                        Branch::Collision(self.checker.collision(&q0, &nothing).unwrap_or(c), 0)
+                    }
+                    _ => self.follow(
+                        &q0,
+                        &poses.all,
+                        retreat_start,
+                        printed,
+                        &after,
+                        &mut cache,
+                        stop,
+                    ),
+                };
+                match branch {
                     Branch::Found(path) => {
                         let t = trajectory_of(element, from, to, orientation, &poses, &path);
                         return (Ok(t), stats);
@@ -420,12 +437,10 @@ impl ExtrusionPlanner {
             if solutions.is_empty() {
                 d.no_ik += 1;
             }
-            let retreat_start = poses.approach_len + poses.extrusion_len - 2;
             let mut free_here = false;
             for q0 in &solutions {
                 d.branches += 1;
-                let mut cache = StepCache::default();
-                match self.follow(q0, &poses.all, retreat_start, printed, &after, &mut cache) {
+                match self.follow_alone(q0, &poses, printed, &after) {
                     Branch::Found(_) => free_here = true,
                     Branch::Unreachable => d.unreachable += 1,
                     Branch::Discontinuous => d.discontinuous += 1,
@@ -490,10 +505,8 @@ impl ExtrusionPlanner {
     ) -> Option<ExtrusionTrajectory> {
         let to = self.other_end(element, from);
         let poses = self.waypoints(self.positions[from], self.positions[to], orientation);
-        let retreat_start = poses.approach_len + poses.extrusion_len - 2;
         let after = printed.with(element);
-        let mut cache = StepCache::default();
-        match self.follow(q0, &poses.all, retreat_start, printed, &after, &mut cache) {
+        match self.follow_alone(q0, &poses, printed, &after) {
             Branch::Found(path) => Some(trajectory_of(
                 element,
                 from,
@@ -562,8 +575,35 @@ impl ExtrusionPlanner {
             .map(|(_, c)| c)
     }
 
+    /// [`Self::follow`] through every waypoint of `poses`, on its own (no
+    /// cache shared with other branches, nothing known of the tool).
+    fn follow_alone(
+        &self,
+        q0: &Configuration,
+        poses: &Waypoints,
+        printed: &PrintedSet,
+        after: &PrintedSet,
+    ) -> Branch {
+        let retreat_start = poses.approach_len + poses.extrusion_len - 2;
+        let mut cache = StepCache::default();
+        self.follow(
+            q0,
+            &poses.all,
+            retreat_start,
+            printed,
+            after,
+            &mut cache,
+            None,
+        )
+    }
+
     /// Follows one IK branch through every waypoint pose; waypoints after
     /// `retreat_start` are checked among `after` instead of `printed`.
+    /// With `stop`, the branch is known to meet that contact at that
+    /// waypoint (the tool's, from [`CollisionChecker::tool_contact_along`]):
+    /// a branch that gets there stops there with it, as it would after
+    /// checking that waypoint.
+    #[allow(clippy::too_many_arguments)]
     fn follow(
         &self,
         q0: &Configuration,
@@ -572,7 +612,12 @@ impl ExtrusionPlanner {
         printed: &PrintedSet,
         after: &PrintedSet,
         cache: &mut StepCache,
+        stop: Option<(usize, Contact)>,
     ) -> Branch {
+        let stops_at = |j: usize| {
+            stop.filter(|&(s, _)| s == j)
+                .map(|(_, c)| Branch::Collision(c, j))
+        };
         let robot = self.checker.robot();
         let certify = self.checker.settings().method == CheckMethod::ConservativeAdvancement;
         // Every waypoint first, with the cheap contact test: most branches
@@ -583,9 +628,15 @@ impl ExtrusionPlanner {
         if let Some(c) = self.checker.collision_stepped(q0, printed, cache) {
             return Branch::Collision(c, 0);
         }
+        if let Some(b) = stops_at(0) {
+            return b;
+        }
         let mut path = Vec::with_capacity(poses.len());
         path.push(*q0);
         for (j, pose) in poses.iter().enumerate().skip(1) {
+            if let Some(b) = stops_at(j) {
+                return b;
+            }
             // From the end node on the element is complete: among `after`.
             let obstacles = if j >= retreat_start { after } else { printed };
             let prev = *path.last().expect("non-empty");
@@ -655,16 +706,26 @@ impl ExtrusionPlanner {
             ) else {
                 continue;
             };
-            // What `follow` would find, without placing the robot: the floor
-            // at the first waypoint (a step that reaches nothing yet).
-            if self.checker.tool_in_floor(&poses.all[0]) {
-                if current.reached == 0 {
-                    current = NearMiss::new(from, to, orientation, q0, 0);
-                }
-                continue;
-            }
+            // Where the branch stops at the latest: the tool meeting the
+            // floor or a bar, found without placing the robot.
             let retreat_start = poses.approach_len + poses.extrusion_len - 2;
-            match self.follow(&q0, &poses.all, retreat_start, printed, after, &mut cache) {
+            let stop =
+                self.checker
+                    .tool_contact_along(poses.approach(), printed, after, retreat_start);
+            let branch = match stop {
+                // In the floor at once: no need to place the robot.
+                Some((0, c)) if c.obstacle == Obstacle::Floor => Branch::Collision(c, 0),
+                _ => self.follow(
+                    &q0,
+                    &poses.all,
+                    retreat_start,
+                    printed,
+                    after,
+                    &mut cache,
+                    stop,
+                ),
+            };
+            match branch {
                 Branch::Found(path) => {
                     return Some(trajectory_of(element, from, to, orientation, &poses, &path))
                 }
@@ -808,6 +869,13 @@ pub(super) struct Waypoints {
     pub(super) extrusion_len: usize,
 }
 
+impl Waypoints {
+    /// The approach's poses: from the retraction point down to the start node.
+    fn approach(&self) -> &[Isometry3<f64>] {
+        &self.all[..self.approach_len]
+    }
+}
+
 /// The seed of a per-element check that is not a search job (the
 /// reachability check, peeling, `explain`): one sequence of tool
 /// orientations per element, whatever is printed around it.
@@ -837,4 +905,98 @@ pub fn sample_orientation(
         .unwrap_or_else(|| UnitQuaternion::from_axis_angle(&Vector3::x_axis(), PI));
     let roll = rng.random_range(-PI..PI);
     align * UnitQuaternion::from_axis_angle(&Vector3::z_axis(), roll)
+}
+
+#[cfg(test)]
+mod tests {
+    use std::sync::Arc;
+
+    use super::*;
+    use crate::geometry::{CollisionSettings, ElementBodies, ElementBodySettings};
+    use crate::problem::generate::default_problem;
+
+    /// Stopping a branch where the tool alone meets the floor or a bar on
+    /// the approach ([`CollisionChecker::tool_contact_along`]) changes no
+    /// branch's outcome: among random printed sets, for both test robots,
+    /// every IK branch of random draws fails (or passes) exactly where
+    /// following it in full does, with the same contact before the stop.
+    #[test]
+    fn stopping_where_the_tool_meets_something_changes_no_branch() {
+        let problem = default_problem();
+        let elements = Arc::new(ElementBodies::new(&problem, ElementBodySettings::default()));
+        let m = problem.elements.len();
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        for robot in crate::robot::test_robots() {
+            let checker = CollisionChecker::new(
+                Arc::new(robot),
+                elements.clone(),
+                CollisionSettings::default(),
+            )
+            .unwrap();
+            let planner = ExtrusionPlanner::new(&problem, checker, ExtrusionSettings::default());
+            let (mut stopped, mut later, mut compared, mut found) = (0, 0, 0, 0);
+            let mut solutions = Vec::new();
+            for _ in 0..300 {
+                let e = rng.random_range(0..m);
+                let mut printed = PrintedSet::empty(m);
+                for x in (0..m).filter(|&x| x != e) {
+                    if rng.random_bool(0.7) {
+                        printed.insert(x);
+                    }
+                }
+                let after = printed.with(e);
+                let nodes = problem.elements[e].nodes;
+                let Some((_, _, _, poses)) =
+                    planner.draw_candidate(e, &nodes, &mut rng, &mut solutions)
+                else {
+                    continue;
+                };
+                let retreat_start = poses.approach_len + poses.extrusion_len - 2;
+                let stop = planner.checker.tool_contact_along(
+                    poses.approach(),
+                    &printed,
+                    &after,
+                    retreat_start,
+                );
+                stopped += stop.is_some() as usize;
+                later += stop.is_some_and(|(j, _)| j > 0) as usize;
+                for q0 in &solutions {
+                    let follow = |stop| {
+                        let mut cache = StepCache::default();
+                        planner.follow(
+                            q0,
+                            &poses.all,
+                            retreat_start,
+                            &printed,
+                            &after,
+                            &mut cache,
+                            stop,
+                        )
+                    };
+                    compared += 1;
+                    match (follow(None), follow(stop)) {
+                        (Branch::Collision(a, i), Branch::Collision(b, j)) => {
+                            assert_eq!(i, j, "element {e}: stopped elsewhere");
+                            if stop.is_none_or(|(s, _)| i < s) {
+                                assert_eq!(a, b);
+                            }
+                        }
+                        (Branch::Found(x), Branch::Found(y)) => {
+                            assert!(stop.is_none(), "element {e}: a free branch was stopped");
+                            assert_eq!(x, y);
+                            found += 1;
+                        }
+                        (Branch::Unreachable, Branch::Unreachable)
+                        | (Branch::Discontinuous, Branch::Discontinuous) => {}
+                        _ => panic!("element {e}: the branch ended differently"),
+                    }
+                }
+            }
+            assert!(
+                stopped > 100 && later > 5 && compared > 200 && found > 5,
+                "{stopped} draws stopped ({later} after the first waypoint), \
+                 {compared} branches compared, {found} free"
+            );
+        }
+    }
 }
