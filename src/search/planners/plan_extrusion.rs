@@ -91,15 +91,23 @@ impl Algorithm {
 
 /// The plateau one member of `Auto` may go through per turn in its first
 /// round (doubled every round), in evaluations: REGRESSION and PROGRESSION
-/// 4 per element; FORWARDCHECK, whose expansions each look at every
-/// reachable unprinted bar, one per two elements.
+/// 8 per element; FORWARDCHECK, whose expansions each look at every
+/// reachable unprinted bar, one per two elements. A handover throws the
+/// member's progress away until its next turn: with 4 per element, the
+/// duck (default robot), whose REGRESSION plateaus 6 bars short of the goal
+/// while it draws for the one bar of a floor node that can come last
+/// (0.45 % of SAMPLEEXTRUSION's tries succeed), handed over in 2 of 16
+/// runs (seeds 0–7, two builds) and took 47 and 144 s instead of 16–23 s;
+/// with 8 those two took 22 and 33 s. The members that plan only after a
+/// handover (tre_foil_knot_S1.5, compas_fea_beam_tree(_simp), both robots)
+/// keep their plans and spend 580–1 140 more evaluations (≤ 0.5 s).
 fn allowance(algorithm: Algorithm, elements: usize) -> Allowance {
     let m = elements.max(16) as u64;
     Allowance {
         plateau: if algorithm == Algorithm::ForwardCheck {
             m / 2
         } else {
-            4 * m
+            8 * m
         },
     }
 }
