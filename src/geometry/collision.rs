@@ -335,11 +335,18 @@ impl CollisionChecker {
         if self.settings.clearance_m > 0.0 {
             return false;
         }
+        (0..self.tool_bodies.len()).any(|k| self.place_tool_body(k, tcp).2)
+    }
+
+    /// Tool body `k` (of `tool_bodies`) placed from the TCP pose: its body
+    /// index, its pose, and whether it lies below the floor by more than
+    /// [`TOOL_FLOOR_MARGIN_MM`].
+    fn place_tool_body(&self, k: usize, tcp: &Isometry3<f64>) -> (usize, Pose, bool) {
+        let (i, in_tcp) = &self.tool_bodies[k];
         let floor = convert::length(self.settings.floor_z_m) - TOOL_FLOOR_MARGIN_MM;
-        self.tool_bodies.iter().any(|(i, in_tcp)| {
-            let pose = convert::pose(&(tcp * in_tcp));
-            self.bodies.bodies[*i].min_z(&pose, floor) <= floor
-        })
+        let pose = convert::pose(&(tcp * in_tcp));
+        let below = self.bodies.bodies[*i].min_z(&pose, floor) <= floor;
+        (*i, pose, below)
     }
 
     /// The first of the TCP poses `tcps` (an extrusion's waypoints) at
@@ -364,7 +371,6 @@ impl CollisionChecker {
         }
         debug_assert!(printed.iter().all(|e| after.contains(e)));
         let bodies = &self.bodies.bodies;
-        let floor = convert::length(self.settings.floor_z_m) - TOOL_FLOOR_MARGIN_MM;
         // A box grown around the tool's bounds and the bars in it, reused
         // while the tool stays inside (waypoints are 1 mm apart): one BVH
         // query for all the tool's bodies.
@@ -372,17 +378,17 @@ impl CollisionChecker {
         let mut placed: Vec<(usize, Pose, Aabb)> = Vec::with_capacity(self.tool_bodies.len());
         for (j, tcp) in tcps.iter().enumerate() {
             placed.clear();
-            for (i, in_tcp) in &self.tool_bodies {
-                let b = &bodies[*i];
-                let pose = convert::pose(&(tcp * in_tcp));
-                if b.min_z(&pose, floor) <= floor {
+            for k in 0..self.tool_bodies.len() {
+                let (i, pose, below) = self.place_tool_body(k, tcp);
+                let b = &bodies[i];
+                if below {
                     let contact = Contact {
                         link: b.link,
                         obstacle: Obstacle::Floor,
                     };
                     return Some((j, contact));
                 }
-                placed.push((*i, pose, b.aabb(&pose)));
+                placed.push((i, pose, b.aabb(&pose)));
             }
             let obstacles = if j >= after_from { after } else { printed };
             let Some(bound) = placed.iter().map(|p| p.2).reduce(|a, b| a.merged(&b)) else {

@@ -312,7 +312,6 @@ impl ExtrusionPlanner {
         let mut solutions = Vec::new();
         // The retreat moves away from the element just extruded: it is an obstacle then.
         let after = printed.with(element);
-        let nothing = PrintedSet::empty(printed.capacity());
         let mut counted = 0;
         let max_draws = budget * self.settings.max_draws_factor.max(1);
         // The colliding branch that got furthest along its waypoints: where
@@ -346,25 +345,15 @@ impl ExtrusionPlanner {
                 let q0 = solutions[(k + offset) % solutions.len()];
                 stats.branches += 1;
                 let mut cache = StepCache::default();
-                let branch = match stop {
-                    // In the floor at once, whatever the branch.
-                    Some((0, c)) if c.obstacle == Obstacle::Floor => Branch::Collision(c, 0),
-                    // On a bar at once: the floor or itself first, as the
-                    // branch's own check would find them.
-                    Some((0, c)) => {
-                        Branch::Collision(self.checker.collision(&q0, &nothing).unwrap_or(c), 0)
-                    }
-                    _ => self.follow(
-                        &q0,
-                        &poses.all,
-                        retreat_start,
-                        printed,
-                        &after,
-                        &mut cache,
-                        stop,
-                    ),
-                };
-                match branch {
+                match self.follow(
+                    &q0,
+                    &poses.all,
+                    retreat_start,
+                    printed,
+                    &after,
+                    &mut cache,
+                    stop,
+                ) {
                     Branch::Found(path) => {
                         let t = trajectory_of(element, from, to, orientation, &poses, &path);
                         return (Ok(t), stats);
@@ -602,7 +591,9 @@ impl ExtrusionPlanner {
     /// With `stop`, the branch is known to meet that contact at that
     /// waypoint (the tool's, from [`CollisionChecker::tool_contact_along`]):
     /// a branch that gets there stops there with it, as it would after
-    /// checking that waypoint.
+    /// checking that waypoint (at the first one, only the floor and the
+    /// robot itself are checked: they come first in a configuration's
+    /// check).
     #[allow(clippy::too_many_arguments)]
     fn follow(
         &self,
@@ -614,6 +605,18 @@ impl ExtrusionPlanner {
         cache: &mut StepCache,
         stop: Option<(usize, Contact)>,
     ) -> Branch {
+        match stop {
+            // The tool in the floor at once: so is every branch.
+            Some((0, c)) if c.obstacle == Obstacle::Floor => return Branch::Collision(c, 0),
+            // The tool on a bar at once: the floor or the robot itself
+            // first, as the branch's own check would find them.
+            Some((0, c)) => {
+                let nothing = PrintedSet::empty(printed.capacity());
+                let own = self.checker.collision(q0, &nothing);
+                return Branch::Collision(own.unwrap_or(c), 0);
+            }
+            _ => {}
+        }
         let stops_at = |j: usize| {
             stop.filter(|&(s, _)| s == j)
                 .map(|(_, c)| Branch::Collision(c, j))
@@ -627,9 +630,6 @@ impl ExtrusionPlanner {
         // BVH queries (the same answers).
         if let Some(c) = self.checker.collision_stepped(q0, printed, cache) {
             return Branch::Collision(c, 0);
-        }
-        if let Some(b) = stops_at(0) {
-            return b;
         }
         let mut path = Vec::with_capacity(poses.len());
         path.push(*q0);
@@ -712,20 +712,15 @@ impl ExtrusionPlanner {
             let stop =
                 self.checker
                     .tool_contact_along(poses.approach(), printed, after, retreat_start);
-            let branch = match stop {
-                // In the floor at once: no need to place the robot.
-                Some((0, c)) if c.obstacle == Obstacle::Floor => Branch::Collision(c, 0),
-                _ => self.follow(
-                    &q0,
-                    &poses.all,
-                    retreat_start,
-                    printed,
-                    after,
-                    &mut cache,
-                    stop,
-                ),
-            };
-            match branch {
+            match self.follow(
+                &q0,
+                &poses.all,
+                retreat_start,
+                printed,
+                after,
+                &mut cache,
+                stop,
+            ) {
                 Branch::Found(path) => {
                     return Some(trajectory_of(element, from, to, orientation, &poses, &path))
                 }
