@@ -913,15 +913,24 @@ fn refinement_finds_free_orientations_the_draws_miss_and_changes_no_draw() {
     let Some((problem, printed, e)) = duck_floor_star() else {
         return;
     };
+    // The tool descent, which runs after the refinement, off in both.
     let drawn_only = ExtrusionPlanner::new(
         &problem,
         checker(&problem, -0.002),
         ExtrusionSettings {
             refine_steps_per_attempt: 0,
+            descent_steps_per_attempt: 0,
             ..ExtrusionSettings::default()
         },
     );
-    let refined = planner(&problem);
+    let refined = ExtrusionPlanner::new(
+        &problem,
+        checker(&problem, -0.002),
+        ExtrusionSettings {
+            descent_steps_per_attempt: 0,
+            ..ExtrusionSettings::default()
+        },
+    );
     let starts = problem.elements[e].nodes;
     // Seeds 0..24 and four of the nine (of 1500) whose attempt-0 call the
     // refinement turns into a success (release build, measured once:
@@ -957,6 +966,68 @@ fn refinement_finds_free_orientations_the_draws_miss_and_changes_no_draw() {
         again.ok(),
         refined
             .sample_extrusion_from(e, &starts, &printed, 0, 527)
+            .0
+            .ok()
+    );
+}
+
+/// The tool descent turns failed calls into extrusions at the duck's
+/// six-bar floor node, where draws and refinement almost never find one,
+/// and changes nothing where they do: it runs only after both failed.
+/// What it finds is collision-free, proven between waypoints too.
+#[test]
+fn tool_descent_finds_free_orientations_that_draws_and_refinement_miss() {
+    let Some((problem, printed, e)) = duck_floor_star() else {
+        return;
+    };
+    let without = ExtrusionPlanner::new(
+        &problem,
+        checker(&problem, -0.002),
+        ExtrusionSettings {
+            descent_steps_per_attempt: 0,
+            ..ExtrusionSettings::default()
+        },
+    );
+    let with = planner(&problem);
+    assert!(with.settings.descent_steps_per_attempt > 0);
+    let starts = problem.elements[e].nodes;
+    // Seeds 0..24 and four of the nine (of 600) whose attempt-0 call the
+    // descent turns into a success (release build, measured once: without
+    // it 1 of the 600 calls succeeds, with it 10).
+    let mut by_descent = 0;
+    for seed in (0..24).chain([13, 51, 186, 245]) {
+        let (a, _) = without.sample_extrusion_from(e, &starts, &printed, 0, seed);
+        let (b, _) = with.sample_extrusion_from(e, &starts, &printed, 0, seed);
+        match (&a, &b) {
+            (Ok(x), Ok(y)) => assert_eq!(x, y),
+            (Ok(_), Err(_)) => panic!("seed {seed}: found without the descent, not with it"),
+            (Err(_), Ok(t)) => {
+                assert_eq!(t.element, e);
+                assert_eq!(with.trajectory_collision(t, &printed), None);
+                let path: Vec<_> = t.configurations().copied().collect();
+                let to_end = &path[..t.approach.len() + t.extrusion.len() - 1];
+                let c = with.checker();
+                assert!(c.certified_path(to_end, &printed).is_ok());
+                assert!(c.certified_path(&t.retreat, &printed.with(e)).is_ok());
+                // The tool axis trails the print direction (SAMPLEORIENTATION's hemisphere).
+                let (p1, p2) = (
+                    problem.nodes[t.from].position_m,
+                    problem.nodes[t.to].position_m,
+                );
+                let dir = nalgebra::Vector3::from(p2) - nalgebra::Vector3::from(p1);
+                assert!((t.tool_orientation * nalgebra::Vector3::z()).dot(&dir) <= 0.0);
+                by_descent += 1;
+            }
+            (Err(_), Err(_)) => {}
+        }
+    }
+    assert!(by_descent >= 4, "the descent found {by_descent}");
+    // Deterministic for a seed.
+    let once = with.sample_extrusion_from(e, &starts, &printed, 0, 13).0;
+    assert!(once.is_ok());
+    assert_eq!(
+        once.ok(),
+        with.sample_extrusion_from(e, &starts, &printed, 0, 13)
             .0
             .ok()
     );

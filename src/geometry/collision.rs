@@ -2,6 +2,8 @@
 //! elements (broad phase through the elements' BVH, exact narrow phase
 //! after), vs the floor, and vs itself.
 
+mod tool_violation;
+
 use std::cell::RefCell;
 use std::sync::Arc;
 

@@ -5,6 +5,9 @@
 //! draw fails, a short random walk over orientations from the draw that
 //! got furthest (the refinement) looks for the narrow free regions that
 //! bars crowded at a node leave, which uniform draws almost never hit.
+//! Where the extruder itself stopped most draws, a descent over tool
+//! orientations follows its measured overlap with the floor and the bars
+//! down to a free one (the tool descent), and only there places the arm.
 
 use std::f64::consts::PI;
 
@@ -41,6 +44,12 @@ pub struct ExtrusionSettings {
     /// orientations at attempt 0 (attempt i tries (i + 1) times as many),
     /// walking from the draw that came closest. 0 turns it off.
     pub refine_steps_per_attempt: usize,
+    /// Tool descent after the draws and the refinement fail, when most
+    /// draws ended on the extruder itself (it met the floor or a bar
+    /// before any other link did): this many measurements of the tool's
+    /// violation at attempt 0 (attempt i: (i + 1) times as many). 0 turns
+    /// it off.
+    pub descent_steps_per_attempt: usize,
 }
 
 impl Default for ExtrusionSettings {
@@ -56,6 +65,14 @@ impl Default for ExtrusionSettings {
             // three time out at 150 s (the last of six bars meeting at a
             // floor node has 0 free orientations in 20 000 draws).
             refine_steps_per_attempt: 10,
+            // The duck's floor node where six bars meet, the last bar
+            // (243) with the other five printed: draws and refinement
+            // extrude it in 1 call of 400 (3.0 ms a call), with 150
+            // descent steps 27 of 400 (6.7 ms). Whole duck runs (default
+            // robot, seeds 0–3, 2 threads): without descent 16–32 s
+            // (4400–11 300 evaluations); 60 and 80 steps 15–18 s (2100–2900);
+            // 100 steps 17–19 s, 150 steps 19–20 s, 40 steps 20 s (seed 0).
+            descent_steps_per_attempt: 80,
         }
     }
 }
@@ -317,6 +334,9 @@ impl ExtrusionPlanner {
         // The colliding branch that got furthest along its waypoints: where
         // refinement starts.
         let mut near_miss: Option<NearMiss> = None;
+        // Draws with IK, and those of them whose every branch the extruder
+        // stopped (it met the floor or a bar on the approach).
+        let (mut reached, mut tool_stopped) = (0usize, 0usize);
         while counted < budget && stats.orientations < max_draws {
             stats.orientations += 1;
             let Some((from, to, orientation, poses)) =
@@ -341,6 +361,8 @@ impl ExtrusionPlanner {
             let stop =
                 self.checker
                     .tool_contact_along(poses.approach(), printed, &after, retreat_start);
+            reached += 1;
+            tool_stopped += stop.is_some() as usize;
             for k in 0..solutions.len() {
                 let q0 = solutions[(k + offset) % solutions.len()];
                 stats.branches += 1;
@@ -384,6 +406,23 @@ impl ExtrusionPlanner {
                 refine_steps,
                 printed,
                 &after,
+                &mut rng,
+                on_blocker,
+            ) {
+                return (Ok(t), stats);
+            }
+        }
+        let descent_steps = self.settings.descent_steps_per_attempt * (attempt as usize + 1);
+        // Where the extruder itself is what stops most draws, the free
+        // orientations are a narrow region that its measured overlap with
+        // the floor and the bars leads to.
+        if descent_steps > 0 && reached > 0 && 2 * tool_stopped >= reached {
+            if let Some(t) = self.descend_tool(
+                element,
+                starts,
+                printed,
+                &after,
+                descent_steps,
                 &mut rng,
                 on_blocker,
             ) {
@@ -738,6 +777,168 @@ impl ExtrusionPlanner {
         None
     }
 
+    /// Tool descent: minimises the extruder's violation
+    /// ([`CollisionChecker::tool_violation_along`]) over tool orientations
+    /// by a (1+1) evolution strategy, from the best of a few draws and
+    /// again from a new draw whenever its step has shrunk away. The poses
+    /// measured start at the start node (where bars crowd) and grow by
+    /// each pose where the exact tool test still finds a contact once the
+    /// measured ones are clear. An orientation whose tool is clear along
+    /// the whole path has its IK branches followed and checked like a
+    /// draw's (between waypoints too). `steps` measurements and tries in
+    /// all. Every bar that added to a measurement or stopped a branch is
+    /// told to `on_blocker`: without them printed, nothing else changes.
+    #[allow(clippy::too_many_arguments)]
+    fn descend_tool(
+        &self,
+        element: usize,
+        starts: &[usize],
+        printed: &PrintedSet,
+        after: &PrintedSet,
+        steps: usize,
+        rng: &mut ChaCha8Rng,
+        on_blocker: &mut dyn FnMut(usize),
+    ) -> Option<ExtrusionTrajectory> {
+        let mut measured: Vec<usize> = Vec::new();
+        let mut current: Option<Descent> = None;
+        let mut solutions = Vec::new();
+        let mut spent = 0;
+        // Every TCP of either direction lies within the retraction of the
+        // element's axis.
+        let [a, b] = self.element_nodes[element];
+        let near = self.checker.bars_within_tool_reach(
+            self.positions[a],
+            self.positions[b],
+            self.settings.retraction_m,
+            after,
+        );
+        let violation = |poses: &Waypoints,
+                         measured: &[usize],
+                         spent: &mut usize,
+                         on_bar: &mut dyn FnMut(usize)| {
+            *spent += 1;
+            let retreat_start = poses.approach_len + poses.extrusion_len - 2;
+            self.checker.tool_violation_along(
+                &poses.all,
+                printed,
+                after,
+                retreat_start,
+                measured,
+                &near,
+                on_bar,
+            )
+        };
+        while spent < steps {
+            let Some(d) = current
+                .as_mut()
+                .filter(|d| d.step_rad >= DESCENT_MIN_STEP_RAD)
+            else {
+                // A new start: the best of a few draws.
+                let mut best: Option<Descent> = None;
+                for _ in 0..DESCENT_STARTS {
+                    let from = starts[rng.random_range(0..starts.len())];
+                    let to = self.other_end(element, from);
+                    let (p1, p2) = (self.positions[from], self.positions[to]);
+                    let dir = (p2 - p1).try_normalize(1e-12)?;
+                    let orientation = sample_orientation(&dir, rng);
+                    let poses = self.waypoints(p1, p2, &orientation);
+                    if measured.is_empty() {
+                        measured.push(poses.approach_len - 1);
+                    }
+                    let v = violation(&poses, &measured, &mut spent, on_blocker)?;
+                    if best.as_ref().is_none_or(|b| v < b.violation) {
+                        best = Some(Descent {
+                            from,
+                            to,
+                            dir,
+                            orientation,
+                            poses,
+                            violation: v,
+                            step_rad: DESCENT_FIRST_STEP_RAD,
+                        });
+                    }
+                }
+                current = best;
+                continue;
+            };
+            if d.violation == 0.0 {
+                let retreat_start = d.poses.approach_len + d.poses.extrusion_len - 2;
+                match self
+                    .checker
+                    .tool_contact_along(&d.poses.all, printed, after, retreat_start)
+                {
+                    Some((j, c)) => {
+                        if let Obstacle::Element(x) = c.obstacle {
+                            on_blocker(x);
+                        }
+                        if !measured.contains(&j) {
+                            measured.push(j);
+                            d.violation = violation(&d.poses, &measured, &mut spent, on_blocker)?;
+                            continue;
+                        }
+                    }
+                    None => {
+                        spent += 1;
+                        let robot = self.checker.robot();
+                        robot
+                            .ik()
+                            .solve(&d.poses.all[0], &robot.limits, &mut solutions);
+                        for q0 in &solutions {
+                            let mut cache = StepCache::default();
+                            match self.follow(
+                                q0,
+                                &d.poses.all,
+                                retreat_start,
+                                printed,
+                                after,
+                                &mut cache,
+                                None,
+                            ) {
+                                Branch::Found(path) => {
+                                    return Some(trajectory_of(
+                                        element,
+                                        d.from,
+                                        d.to,
+                                        d.orientation,
+                                        &d.poses,
+                                        &path,
+                                    ))
+                                }
+                                Branch::Collision(c, _) => {
+                                    if let Obstacle::Element(x) = c.obstacle {
+                                        on_blocker(x);
+                                    }
+                                }
+                                Branch::Unreachable | Branch::Discontinuous => {}
+                            }
+                        }
+                    }
+                }
+            }
+            let axis = random_axis(rng);
+            let angle = d.step_rad * rng.random_range(0.0..1.5);
+            let turned = UnitQuaternion::from_axis_angle(&axis, angle) * d.orientation;
+            if (turned * Vector3::z()).dot(&d.dir) > 0.0 {
+                d.step_rad *= DESCENT_SHRINK;
+                continue;
+            }
+            let poses = self.waypoints(self.positions[d.from], self.positions[d.to], &turned);
+            let v = violation(&poses, &measured, &mut spent, on_blocker)?;
+            if v < d.violation {
+                d.step_rad = (d.step_rad * DESCENT_GROW).min(DESCENT_MAX_STEP_RAD);
+            } else if v > d.violation {
+                d.step_rad *= DESCENT_SHRINK;
+                continue;
+            }
+            // Better, or as good (a walk on a plateau, the free region's
+            // included, where the arm may pass elsewhere).
+            d.orientation = turned;
+            d.poses = poses;
+            d.violation = v;
+        }
+        None
+    }
+
     /// One step of a random walk over tool orientations (refinement):
     /// `orientation` turned about a random axis by up to `max_angle_rad`,
     /// its waypoints from `from` to `to`, and the IK branch at the first
@@ -754,16 +955,7 @@ impl ExtrusionPlanner {
     ) -> Option<(UnitQuaternion<f64>, Waypoints, Configuration)> {
         let (p1, p2) = (self.positions[from], self.positions[to]);
         let dir = (p2 - p1).try_normalize(1e-12)?;
-        let axis = loop {
-            let v = Vector3::new(
-                rng.random_range(-1.0..1.0),
-                rng.random_range(-1.0..1.0),
-                rng.random_range(-1.0..1.0),
-            );
-            if let Some(a) = nalgebra::Unit::try_new(v, 1e-3) {
-                break a;
-            }
-        };
+        let axis = random_axis(rng);
         let angle = rng.random_range(0.0..max_angle_rad);
         let turned = UnitQuaternion::from_axis_angle(&axis, angle) * orientation;
         if (turned * Vector3::z()).dot(&dir) > 0.0 {
@@ -806,6 +998,45 @@ impl ExtrusionPlanner {
             extrusion_len,
         }
     }
+}
+
+/// A uniformly random rotation axis.
+fn random_axis(rng: &mut ChaCha8Rng) -> nalgebra::Unit<Vector3<f64>> {
+    loop {
+        let v = Vector3::new(
+            rng.random_range(-1.0..1.0),
+            rng.random_range(-1.0..1.0),
+            rng.random_range(-1.0..1.0),
+        );
+        if let Some(a) = nalgebra::Unit::try_new(v, 1e-3) {
+            break a;
+        }
+    }
+}
+
+/// Draws the tool descent starts from, keeping the least violating.
+const DESCENT_STARTS: usize = 16;
+/// The descent's first step (rad, up to 1.5× that about a random axis),
+/// its largest, and the one at which it starts again from a new draw.
+const DESCENT_FIRST_STEP_RAD: f64 = 0.3;
+const DESCENT_MAX_STEP_RAD: f64 = 0.6;
+const DESCENT_MIN_STEP_RAD: f64 = 0.03;
+/// The step grows after a better orientation and shrinks after a worse
+/// one (on the duck's six-bar floor node, 1.3 / 0.9 found about twice as
+/// many free orientations as 1.5 / 0.8 or 2 / 0.7).
+const DESCENT_GROW: f64 = 1.3;
+const DESCENT_SHRINK: f64 = 0.9;
+
+/// Where the tool descent stands.
+struct Descent {
+    from: usize,
+    to: usize,
+    /// The print direction: the tool axis stays in the hemisphere against it.
+    dir: Vector3<f64>,
+    orientation: UnitQuaternion<f64>,
+    poses: Waypoints,
+    violation: f32,
+    step_rad: f64,
 }
 
 /// A draw whose branch collided: where refinement may start.
