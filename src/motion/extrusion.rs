@@ -44,9 +44,9 @@ pub struct ExtrusionSettings {
     /// orientations at attempt 0 (attempt i tries (i + 1) times as many),
     /// walking from the draw that came closest. 0 turns it off.
     pub refine_steps_per_attempt: usize,
-    /// Tool descent after the draws and the refinement fail, when most
-    /// draws ended on the extruder itself (it met the floor or a bar
-    /// before any other link did): this many measurements of the tool's
+    /// Tool descent after the draws and the refinement fail, when a start
+    /// node is grounded and most draws ended on the extruder itself (it
+    /// met the floor or a bar before any other link did): this many measurements of the tool's
     /// violation at attempt 0 (attempt i: (i + 1) times as many). 0 turns
     /// it off.
     pub descent_steps_per_attempt: usize,
@@ -413,10 +413,14 @@ impl ExtrusionPlanner {
             }
         }
         let descent_steps = self.settings.descent_steps_per_attempt * (attempt as usize + 1);
-        // Where the extruder itself is what stops most draws, the free
-        // orientations are a narrow region that its measured overlap with
-        // the floor and the bars leads to.
-        if descent_steps > 0 && reached > 0 && 2 * tool_stopped >= reached {
+        // Where the extruder itself is what stops most draws at a floor
+        // node, the free orientations are a narrow region (the floor takes
+        // half, the bars along it most of the rest) that its measured
+        // overlap with the floor and the bars leads to. Mid-air, the walk
+        // found little and cost the search more than it saved
+        // (topopt-100: 1.46 → 2.69 s; with this gate 1.70 s).
+        let at_floor_node = starts.iter().any(|&n| self.grounded[n]);
+        if descent_steps > 0 && at_floor_node && reached > 0 && 2 * tool_stopped >= reached {
             if let Some(t) = self.descend_tool(
                 element,
                 starts,
