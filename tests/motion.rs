@@ -1033,6 +1033,53 @@ fn tool_descent_finds_free_orientations_that_draws_and_refinement_miss() {
     );
 }
 
+/// A failed SAMPLEEXTRUSION, tool descent included, fails the same way
+/// with only the bars it reported printed: what a nogood assumes.
+#[test]
+fn a_failed_extrusion_fails_again_with_only_the_bars_it_reported() {
+    let Some((problem, star, e)) = duck_floor_star() else {
+        return;
+    };
+    // The star and a third of the rest of the duck.
+    let mut printed = star.clone();
+    let mut rng = ChaCha8Rng::seed_from_u64(4);
+    for x in (0..problem.elements.len()).filter(|&x| x != e) {
+        if rng.random_bool(0.33) {
+            printed.insert(x);
+        }
+    }
+    let planner = planner(&problem);
+    let starts = problem.elements[e].nodes;
+    let (mut failures, mut fewer) = (0, 0);
+    for seed in 0..10 {
+        let mut reported = Vec::new();
+        let (r, stats) =
+            planner.sample_extrusion_recording(e, &starts, &printed, 0, seed, &mut |x| {
+                reported.push(x)
+            });
+        if r.is_ok() {
+            continue;
+        }
+        failures += 1;
+        let mut only = PrintedSet::empty(problem.elements.len());
+        for &x in &reported {
+            assert!(
+                printed.contains(x),
+                "seed {seed}: reported {x}, not printed"
+            );
+            only.insert(x);
+        }
+        let (again, again_stats) = planner.sample_extrusion_from(e, &starts, &only, 0, seed);
+        assert!(again.is_err(), "seed {seed}: passes with only {reported:?}");
+        assert_eq!(stats, again_stats, "seed {seed}");
+        fewer += (only.len() < printed.len()) as usize;
+    }
+    assert!(
+        failures >= 5 && fewer == failures,
+        "{failures} failures, {fewer} with fewer bars"
+    );
+}
+
 /// FORWARDCHECK's draws: each branch's hit set is exact at the waypoints
 /// (printing any one element of it makes the branch collide), the answer
 /// for a printed set does not depend on what was asked before, and the

@@ -790,8 +790,10 @@ impl ExtrusionPlanner {
     /// measured ones are clear. An orientation whose tool is clear along
     /// the whole path has its IK branches followed and checked like a
     /// draw's (between waypoints too). `steps` measurements and tries in
-    /// all. Every bar that added to a measurement or stopped a branch is
-    /// told to `on_blocker`: without them printed, nothing else changes.
+    /// all. Every bar that added to a measurement, met the exact tool test
+    /// or stopped a branch is told to `on_blocker`: with fewer printed
+    /// bars but those, every measurement and branch comes out the same,
+    /// and so does the descent.
     #[allow(clippy::too_many_arguments)]
     fn descend_tool(
         &self,

@@ -35,6 +35,7 @@ impl CollisionChecker {
     /// told every bar that adds to the sum: with fewer printed bars but
     /// those, the measure is the same. `None` with a clearance (the tool
     /// test is off there).
+    #[allow(clippy::too_many_arguments)]
     pub fn tool_violation_along(
         &self,
         tcps: &[Isometry3<f64>],
