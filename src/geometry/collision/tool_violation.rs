@@ -80,32 +80,46 @@ impl CollisionChecker {
             let shift = convert::vector([v.x, v.y, v.z]);
             Aabb::new(bound.mins + shift, bound.maxs + shift)
         };
-        let bars: Vec<usize> = near_bars
+        // The bars the tool's bounds meet at some measured pose, with their
+        // bounds: most of those within reach are far from any one pose.
+        let bars: Vec<(usize, Aabb)> = near_bars
             .iter()
-            .copied()
-            .filter(|&e| {
+            .filter_map(|&e| {
                 let c = self.elements.capsules[e]
                     .as_ref()
                     .expect("leaves have bodies");
                 let aabb = capsule_aabb(c);
-                measured.iter().any(|&j| aabb.intersects(&at(j)))
+                measured
+                    .iter()
+                    .any(|&j| aabb.intersects(&at(j)))
+                    .then_some((e, aabb))
             })
             .collect();
+        let mut here = Vec::with_capacity(bars.len());
         for &j in measured {
             let obstacles = if j >= after_from { after } else { printed };
-            if !bars.iter().any(|&e| obstacles.contains(e)) {
+            let tool = at(j);
+            here.clear();
+            here.extend(
+                bars.iter()
+                    .filter(|(e, aabb)| obstacles.contains(*e) && aabb.intersects(&tool)),
+            );
+            if here.is_empty() {
                 continue;
             }
             for (i, in_tcp) in &self.tool_bodies {
                 let pose = convert::pose(&(tcps[j] * in_tcp));
                 let b = &bodies[*i];
                 let aabb = b.aabb(&pose);
+                if !here.iter().any(|(_, bar)| bar.intersects(&aabb)) {
+                    continue;
+                }
                 let inverse = pose.inverse();
-                for &e in bars.iter().filter(|&&e| obstacles.contains(e)) {
-                    let mut bar = self.elements.capsules[e].expect("leaves have bodies");
-                    if !capsule_aabb(&bar).intersects(&aabb) {
+                for &(e, bar_aabb) in &here {
+                    if !bar_aabb.intersects(&aabb) {
                         continue;
                     }
+                    let mut bar = self.elements.capsules[e].expect("leaves have bodies");
                     bar.radius -= TOOL_FLOOR_MARGIN_MM;
                     let depth = match (&b.polytope, &b.shape) {
                         (Some(p), _) => -p.plane_gap_mm(
