@@ -64,9 +64,9 @@ impl CollisionChecker {
             .map(|t| convert::length(t.translation.z))
             .fold(f32::INFINITY, f32::min);
         let mut bound = Aabb::new_invalid();
-        for k in 0..self.tool_bodies.len() {
-            let (i, pose, _) = self.place_tool_body(k, &turned);
-            let b = &bodies[i];
+        for (i, in_tcp) in &self.tool_bodies {
+            let pose = convert::pose(&(turned * in_tcp));
+            let b = &bodies[*i];
             // Exact where it is below the floor, a bound above it.
             let lowest = lowest_tcp_mm + b.min_z(&pose, floor - lowest_tcp_mm);
             total += (floor - lowest).max(0.0) * measured.len().max(1) as f32;
