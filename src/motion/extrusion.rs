@@ -351,7 +351,7 @@ impl ExtrusionPlanner {
             // Try the branches in a random order so that persistence explores all of them.
             let offset = rng.random_range(0..solutions.len());
             let mut hit_element = false;
-            let retreat_start = poses.approach_len + poses.extrusion_len - 2;
+            let retreat_start = poses.retreat_start();
             // Where the extruder meets the floor or a bar on the approach,
             // every branch stops, there or before: one test of the tool's
             // poses, and no branch is followed past it. On the duck with
@@ -511,15 +511,40 @@ impl ExtrusionPlanner {
         rng: &mut ChaCha8Rng,
         solutions: &mut Vec<Configuration>,
     ) -> Option<(usize, usize, UnitQuaternion<f64>, Waypoints)> {
+        let Drawn {
+            from,
+            to,
+            orientation,
+            poses,
+            ..
+        } = self.draw_orientation(element, starts, rng)?;
+        let robot = self.checker.robot();
+        robot.ik().solve(&poses.all[0], &robot.limits, solutions);
+        Some((from, to, orientation, poses))
+    }
+
+    /// A start node among `starts`, the other end, the print direction, a
+    /// random tool orientation (SAMPLEORIENTATION) and its waypoint poses.
+    /// `None` for a zero-length element.
+    fn draw_orientation(
+        &self,
+        element: usize,
+        starts: &[usize],
+        rng: &mut ChaCha8Rng,
+    ) -> Option<Drawn> {
         let from = starts[rng.random_range(0..starts.len())];
         let to = self.other_end(element, from);
         let (p1, p2) = (self.positions[from], self.positions[to]);
         let dir = (p2 - p1).try_normalize(1e-12)?;
         let orientation = sample_orientation(&dir, rng);
         let poses = self.waypoints(p1, p2, &orientation);
-        let robot = self.checker.robot();
-        robot.ik().solve(&poses.all[0], &robot.limits, solutions);
-        Some((from, to, orientation, poses))
+        Some(Drawn {
+            from,
+            to,
+            dir,
+            orientation,
+            poses,
+        })
     }
 
     /// SAMPLEEXTRUSION's check of one given candidate: the extrusion of
@@ -616,7 +641,7 @@ impl ExtrusionPlanner {
         printed: &PrintedSet,
         after: &PrintedSet,
     ) -> Branch {
-        let retreat_start = poses.approach_len + poses.extrusion_len - 2;
+        let retreat_start = poses.retreat_start();
         let mut cache = StepCache::default();
         self.follow(
             q0,
@@ -751,7 +776,7 @@ impl ExtrusionPlanner {
             };
             // Where the branch stops at the latest: the tool meeting the
             // floor or a bar, found without placing the robot.
-            let retreat_start = poses.approach_len + poses.extrusion_len - 2;
+            let retreat_start = poses.retreat_start();
             let stop =
                 self.checker
                     .tool_contact_along(poses.approach(), printed, after, retreat_start);
@@ -823,7 +848,7 @@ impl ExtrusionPlanner {
                          spent: &mut usize,
                          on_bar: &mut dyn FnMut(usize)| {
             *spent += 1;
-            let retreat_start = poses.approach_len + poses.extrusion_len - 2;
+            let retreat_start = poses.retreat_start();
             self.checker.tool_violation_along(
                 &poses.all,
                 printed,
@@ -842,12 +867,13 @@ impl ExtrusionPlanner {
                 // A new start: the best of a few draws.
                 let mut best: Option<Descent> = None;
                 for _ in 0..DESCENT_STARTS {
-                    let from = starts[rng.random_range(0..starts.len())];
-                    let to = self.other_end(element, from);
-                    let (p1, p2) = (self.positions[from], self.positions[to]);
-                    let dir = (p2 - p1).try_normalize(1e-12)?;
-                    let orientation = sample_orientation(&dir, rng);
-                    let poses = self.waypoints(p1, p2, &orientation);
+                    let Drawn {
+                        from,
+                        to,
+                        dir,
+                        orientation,
+                        poses,
+                    } = self.draw_orientation(element, starts, rng)?;
                     if measured.is_empty() {
                         measured.push(poses.approach_len - 1);
                     }
@@ -868,7 +894,7 @@ impl ExtrusionPlanner {
                 continue;
             };
             if d.violation == 0.0 {
-                let retreat_start = d.poses.approach_len + d.poses.extrusion_len - 2;
+                let retreat_start = d.poses.retreat_start();
                 match self
                     .checker
                     .tool_contact_along(&d.poses.all, printed, after, retreat_start)
@@ -1033,6 +1059,16 @@ const DESCENT_MIN_STEP_RAD: f64 = 0.03;
 const DESCENT_GROW: f64 = 1.3;
 const DESCENT_SHRINK: f64 = 0.9;
 
+/// One draw of SAMPLEORIENTATION for an element, before IK.
+struct Drawn {
+    from: usize,
+    to: usize,
+    /// The print direction, from `from` to `to`.
+    dir: Vector3<f64>,
+    orientation: UnitQuaternion<f64>,
+    poses: Waypoints,
+}
+
 /// Where the tool descent stands.
 struct Descent {
     from: usize,
@@ -1105,6 +1141,12 @@ impl Waypoints {
     /// The approach's poses: from the retraction point down to the start node.
     fn approach(&self) -> &[Isometry3<f64>] {
         &self.all[..self.approach_len]
+    }
+
+    /// The index of the end node's pose, where the retreat starts: from
+    /// there on the element just extruded is an obstacle too.
+    pub(super) fn retreat_start(&self) -> usize {
+        self.approach_len + self.extrusion_len - 2
     }
 }
 
@@ -1183,7 +1225,7 @@ mod tests {
                 else {
                     continue;
                 };
-                let retreat_start = poses.approach_len + poses.extrusion_len - 2;
+                let retreat_start = poses.retreat_start();
                 let stop = planner.checker.tool_contact_along(
                     poses.approach(),
                     &printed,

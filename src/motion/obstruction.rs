@@ -197,7 +197,7 @@ impl ExtrusionPlanner {
         let mut solutions = Vec::new();
         let (from, to, orientation, poses) =
             self.draw_candidate(element, starts, rng, &mut solutions)?;
-        let retreat_start = poses.approach_len + poses.extrusion_len - 2;
+        let retreat_start = poses.retreat_start();
         // The extruder in the floor: every branch fails its first check.
         let branches = if self.checker().tool_in_floor(&poses.all[0]) {
             Vec::new()
