@@ -8,7 +8,7 @@ use filament::geometry::{
 };
 use filament::motion::{
     max_joint_gap_rad, plan_motion, DrawWindow, ExtrusionFailure, ExtrusionPlanner,
-    ExtrusionSettings, ObstructionStream, TransitFailure, TransitSettings,
+    ExtrusionSettings, ObstructionStream, ToolBlockProof, TransitFailure, TransitSettings,
 };
 use filament::problem::generate::default_problem;
 use filament::problem::PrintedSet;
@@ -1208,4 +1208,100 @@ fn forward_check_refinement_finds_what_the_fixed_draws_miss() {
         }
     }
     assert!(found >= 4, "refinement found {found} of 20");
+}
+
+/// The blocking proof finds the duck's narrow free cone instead of
+/// claiming it blocked: bar 243 at its six-bar floor node has free
+/// orientations (about 1 in 10⁵ of uniform draws), and the proof's cover
+/// of SO(3) reaches one, whose tool the exact test finds clear along the
+/// whole bar.
+#[test]
+fn a_blocking_proof_finds_the_free_cone_sampling_misses() {
+    let Some((problem, printed, e)) = duck_floor_star() else {
+        return;
+    };
+    let planner = planner(&problem);
+    match planner.prove_tool_blocked(e, &printed) {
+        ToolBlockProof::Free(rotation) => {
+            let (a, b) = problem.element_points(e);
+            let (a, b) = (Vector3::from(a), Vector3::from(b));
+            let poses: Vec<_> = (0..=20)
+                .map(|k| {
+                    nalgebra::Isometry3::from_parts(
+                        (a + (b - a) * (k as f64 / 20.0)).into(),
+                        rotation,
+                    )
+                })
+                .collect();
+            let c = planner.checker();
+            assert!(poses.iter().all(|t| !c.tool_in_floor(t)));
+            assert_eq!(
+                c.tool_contact_along(&poses, &printed, &printed, poses.len()),
+                None
+            );
+        }
+        other => panic!("bar {e}: {other:?}"),
+    }
+}
+
+/// bunny_full_tri's floor holds a blocking core (31 bars that each block
+/// when the others stand, as sampled). For some of them the proof covers
+/// every orientation, and 20 000 uniform draws agree: each meets the floor
+/// or a core bar in the exact tool test.
+#[test]
+fn a_blocking_proof_covers_every_orientation_of_a_boxed_in_bar() {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../shared/problems/extrusion/bunny_full_tri.json");
+    if !path.exists() {
+        eprintln!("skipping: {} not present", path.display());
+        return;
+    }
+    let problem = filament::problem::read_problem_file(&path).unwrap();
+    let core = [
+        241, 247, 261, 267, 268, 269, 271, 273, 274, 276, 277, 303, 304, 306, 307, 308, 309, 310,
+        311, 312, 313, 314, 315, 316, 317, 318, 319, 320, 321, 322, 323,
+    ];
+    let mut standing = PrintedSet::empty(problem.elements.len());
+    for e in core {
+        standing.insert(e);
+    }
+    let planner = planner(&problem);
+    let c = planner.checker();
+    let mut rng = ChaCha8Rng::seed_from_u64(3);
+    for e in [303, 307, 310] {
+        let printed = standing.without(e);
+        match planner.prove_tool_blocked(e, &printed) {
+            ToolBlockProof::Blocked { cells } => assert!(cells >= 256),
+            other => panic!("bar {e}: {other:?}"),
+        }
+        let (a, b) = problem.element_points(e);
+        let (a, b) = (Vector3::from(a), Vector3::from(b));
+        for _ in 0..20_000 {
+            // Uniform over rotations: a uniform point of the unit 4-ball, normalised.
+            let rotation = loop {
+                let v: [f64; 4] = std::array::from_fn(|_| rng.random_range(-1.0..1.0));
+                let n2: f64 = v.iter().map(|x| x * x).sum();
+                if n2 > 1e-6 && n2 <= 1.0 {
+                    break nalgebra::UnitQuaternion::new_normalize(nalgebra::Quaternion::new(
+                        v[0], v[1], v[2], v[3],
+                    ));
+                }
+            };
+            let poses: Vec<_> = (0..=10)
+                .map(|k| {
+                    nalgebra::Isometry3::from_parts(
+                        (a + (b - a) * (k as f64 / 10.0)).into(),
+                        rotation,
+                    )
+                })
+                .collect();
+            let touches = poses.iter().any(|t| c.tool_in_floor(t))
+                || c.tool_contact_along(&poses, &printed, &printed, poses.len())
+                    .is_some();
+            assert!(
+                touches,
+                "bar {e}: a clear orientation in a proven-blocked cover"
+            );
+        }
+    }
 }

@@ -2,7 +2,10 @@
 //! elements (broad phase through the elements' BVH, exact narrow phase
 //! after), vs the floor, and vs itself.
 
+mod tool_blocked;
 mod tool_violation;
+
+pub use tool_blocked::ToolSolids;
 
 use std::cell::RefCell;
 use std::sync::Arc;

@@ -169,6 +169,17 @@ impl Polytope {
         })
     }
 
+    /// The vertices (mm, body frame), padding copies included.
+    pub fn vertices(&self) -> Vec<Vector> {
+        let mut out = Vec::with_capacity(self.xs.len() * LANES);
+        for ((x, y), z) in self.xs.iter().zip(&self.ys).zip(&self.zs) {
+            for l in 0..LANES {
+                out.push(Vector::new(x[l], y[l], z[l]));
+            }
+        }
+        out
+    }
+
     /// A lower bound on the distance (mm) to the capsule with axis `a`–`b`
     /// (this polytope's frame) and `radius`: the farthest any face plane
     /// puts the capsule beyond it; ≤ 0 if none separates them.

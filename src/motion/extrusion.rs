@@ -182,11 +182,11 @@ pub type ExtrusionSample = (
 /// between calls (node–element incidence) computed once.
 #[derive(Clone)]
 pub struct ExtrusionPlanner {
-    checker: CollisionChecker,
-    positions: Vec<Vector3<f64>>,
-    grounded: Vec<bool>,
-    node_elements: Vec<Vec<usize>>,
-    element_nodes: Vec<[usize; 2]>,
+    pub(super) checker: CollisionChecker,
+    pub(super) positions: Vec<Vector3<f64>>,
+    pub(super) grounded: Vec<bool>,
+    pub(super) node_elements: Vec<Vec<usize>>,
+    pub(super) element_nodes: Vec<[usize; 2]>,
     pub settings: ExtrusionSettings,
 }
 

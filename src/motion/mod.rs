@@ -3,6 +3,7 @@
 //! shortcut smoothing) for transits. Every sampler is deterministic for a
 //! given seed; its budget grows with the attempt number (persistence).
 
+mod blocking_proof;
 mod extrusion;
 mod obstruction;
 mod path;
@@ -10,6 +11,7 @@ mod peel;
 mod robot_spec;
 mod transit;
 
+pub use blocking_proof::{CoreProof, ToolBlockProof};
 pub use extrusion::{
     element_seed, ExtrusionDiagnosis, ExtrusionFailure, ExtrusionPlanner, ExtrusionSample,
     ExtrusionSettings, ExtrusionStats, ExtrusionTrajectory,

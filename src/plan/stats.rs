@@ -61,6 +61,10 @@ pub struct PlanStats {
     /// A failed run: the bars found blocking one another (see `filament reach`).
     #[serde(skip_serializing_if = "Vec::is_empty")]
     pub blocking_core: Vec<usize>,
+    /// With a blocking core: whether it was proven to block for every tool
+    /// orientation (then no plan exists).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub blocking_core_proven: Option<bool>,
 }
 
 /// Seconds per phase (summed over evaluators).
@@ -202,6 +206,10 @@ impl PlanStats {
             engine,
             portfolio: r.portfolio.clone(),
             blocking_core: r.blocking_core.iter().map(|(e, _)| *e).collect(),
+            blocking_core_proven: r
+                .blocking_core_proof
+                .as_ref()
+                .map(|p| matches!(p, crate::motion::CoreProof::Proven { .. })),
         }
     }
 }

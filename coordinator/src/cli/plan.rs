@@ -6,7 +6,7 @@ use std::time::Duration;
 
 use clap::Args;
 
-use filament::motion::{ExtrusionPlanner, TransitSettings};
+use filament::motion::{CoreProof, ExtrusionPlanner, TransitSettings};
 use filament::plan::checkpoint::{CheckpointHeader, CheckpointWriter};
 use filament::plan::{EngineStats, PlanFile, PlanSettings};
 use filament::problem::LoadedProblem;
@@ -426,18 +426,33 @@ fn finish(
         eprintln!("  element {e}: {}", f.describe());
     }
     if !report.blocking_core.is_empty() {
-        eprintln!(
-            "  likely no plan: {} bars block one another: whichever of them is printed last collides with the others standing in every one of the {} tool orientations sampled for it ({:.1} s to check; a narrow free cone can escape sampling):",
-            report.blocking_core.len(),
-            blocking_core_orientations(&p.planner),
-            report.blocking_check_seconds
-        );
+        let proven = matches!(report.blocking_core_proof, Some(CoreProof::Proven { .. }));
+        if proven {
+            eprintln!(
+                "  no plan exists (proven): {} bars block one another: whichever of them is printed last collides with the others standing, with the tool at some point of its axis, in every tool orientation ({:.1} s to check):",
+                report.blocking_core.len(),
+                report.blocking_check_seconds
+            );
+        } else {
+            eprintln!(
+                "  likely no plan: {} bars block one another: whichever of them is printed last collides with the others standing in every one of the {} tool orientations sampled for it ({:.1} s to check; a narrow free cone can escape sampling):",
+                report.blocking_core.len(),
+                blocking_core_orientations(&p.planner),
+                report.blocking_check_seconds
+            );
+        }
         for (e, by) in report.blocking_core.iter().take(12) {
             let by: Vec<String> = by.iter().map(|x| x.to_string()).collect();
             eprintln!("    element {e} is blocked by {}", by.join(", "));
         }
         if report.blocking_core.len() > 12 {
             eprintln!("    … and {} more", report.blocking_core.len() - 12);
+        }
+        if let Some(CoreProof::Unproven { element, outcome }) = &report.blocking_core_proof {
+            eprintln!(
+                "  not proven for every orientation: {}",
+                super::reach::describe_unproven(*element, outcome)
+            );
         }
     }
     if a.algorithm != Algorithm::Auto && report.blocking_core.is_empty() {

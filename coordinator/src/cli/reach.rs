@@ -8,7 +8,7 @@ use clap::Args;
 use serde_json::json;
 
 use filament::geometry::Obstacle;
-use filament::motion::ExtrusionFailure;
+use filament::motion::{CoreProof, ExtrusionFailure, ToolBlockProof};
 
 use super::load_problem;
 use super::robot_args::RobotArgs;
@@ -70,6 +70,11 @@ pub fn run(a: ReachArgs) -> anyhow::Result<ExitCode> {
     let reachable_empty = results.iter().filter(|r| r.0).count();
     let reachable_full = results.iter().filter(|r| r.1).count();
     let unreachable: Vec<usize> = (0..m).filter(|&e| !results[e].0).collect();
+    // A core as sampled: is it blocked for every tool orientation?
+    let proof = (!peeling.core.is_empty()).then(|| planner.prove_core(&peeling.core));
+    let proven = proof
+        .as_ref()
+        .map(|p| matches!(p, CoreProof::Proven { .. }));
     if a.json {
         println!(
             "{}",
@@ -80,6 +85,7 @@ pub fn run(a: ReachArgs) -> anyhow::Result<ExitCode> {
                 "unreachable": unreachable,
                 "peel_rounds": peeling.rounds.len(),
                 "blocking_core": peeling.core,
+                "blocking_core_proven": proven,
             })
         );
     } else {
@@ -111,7 +117,22 @@ pub fn run(a: ReachArgs) -> anyhow::Result<ExitCode> {
                 peeling.rounds.len(),
                 peeling.core
             );
+            match &proof {
+                Some(CoreProof::Proven { cells }) => println!(
+                    "proven: no plan exists: for each core element, every tool orientation puts the tool into the floor or another core element at some point of its axis ({cells} cells of orientations, each closed by one contact)"
+                ),
+                Some(CoreProof::Unproven { element, outcome }) => println!(
+                    "not proven: {}",
+                    describe_unproven(*element, outcome)
+                ),
+                None => {}
+            }
         }
     }
     Ok(ExitCode::SUCCESS)
+}
+
+/// Why a blocking core's proof stopped at `element`.
+pub fn describe_unproven(element: usize, outcome: &ToolBlockProof) -> String {
+    format!("element {element}: {}", outcome.describe())
 }

@@ -10,7 +10,7 @@ use serde::Serialize;
 use super::driver::Driver;
 use super::plan_stiffness::SequenceError;
 use crate::motion::Motion;
-use crate::motion::{ExtrusionPlanner, TransitSettings};
+use crate::motion::{CoreProof, ExtrusionPlanner, TransitSettings};
 use crate::problem::DirectedElement;
 use crate::problem::PrintedSet;
 use crate::problem::Problem;
@@ -176,6 +176,9 @@ pub struct PlanReport {
     /// the sampled tool orientations, so likely no plan exists (each with
     /// the bars it ran into); empty if none was found or the check did not run.
     pub blocking_core: Vec<(usize, Vec<usize>)>,
+    /// With a blocking core: whether every orientation of each core bar was
+    /// proven blocked (then no plan exists at all), or which bar was not.
+    pub blocking_core_proof: Option<CoreProof>,
     /// Part of `seconds` spent on that check.
     pub blocking_check_seconds: f64,
 }
@@ -218,24 +221,32 @@ const PEEL_CONFIRM_ATTEMPT: u32 = 49;
 const PEEL_MAX_ELEMENTS: usize = 1000;
 
 /// Bars among `standing` that block one another in every order (each with
-/// the core bars it ran into): no plan exists, as far as the sampled tool
-/// orientations tell. Empty when they all peel.
+/// the core bars it ran into), as far as the sampled tool orientations
+/// tell, and whether a proof over every orientation confirms that no plan
+/// exists ([`ExtrusionPlanner::prove_core`]). Empty (and no proof) when
+/// they all peel.
 pub fn blocking_core(
     planner: &ExtrusionPlanner,
     standing: &PrintedSet,
     seed: u64,
-) -> Vec<(usize, Vec<usize>)> {
+) -> (Vec<(usize, Vec<usize>)>, Option<CoreProof>) {
     let first = planner.peel_within(standing, PEEL_ATTEMPT, seed);
     if first.core.is_empty() {
-        return Vec::new();
+        return (Vec::new(), None);
     }
     let mut core = PrintedSet::empty(standing.capacity());
     first.core.iter().for_each(|&e| {
         core.insert(e);
     });
-    planner
+    let confirmed = planner
         .peel_within(&core, PEEL_CONFIRM_ATTEMPT, seed)
-        .core_blockers()
+        .core_blockers();
+    if confirmed.is_empty() {
+        return (confirmed, None);
+    }
+    let elements: Vec<usize> = confirmed.iter().map(|(e, _)| *e).collect();
+    let proof = planner.prove_core(&elements);
+    (confirmed, Some(proof))
 }
 
 /// Tool orientations per element behind a reported blocking core.
@@ -486,11 +497,11 @@ pub fn plan_extrusion_with(
         Direction::Regression => inner.printed(inner.best_state()).clone(),
         Direction::Progression => PrintedSet::full(m),
     });
-    let blocking_core = match standing {
+    let (blocking_core, blocking_core_proof) = match standing {
         Some(standing) if standing.len() <= PEEL_MAX_ELEMENTS => {
             self::blocking_core(planner, &standing, req.seed)
         }
-        _ => Vec::new(),
+        _ => (Vec::new(), None),
     };
     let blocking_check_seconds = t_core.elapsed().as_secs_f64();
     Ok(PlanReport {
@@ -513,6 +524,7 @@ pub fn plan_extrusion_with(
         reach_seconds,
         blocking,
         blocking_core,
+        blocking_core_proof,
         blocking_check_seconds,
     })
 }

@@ -11,7 +11,7 @@ use std::time::Duration;
 
 use clap::Args;
 
-use filament::motion::TransitSettings;
+use filament::motion::{CoreProof, TransitSettings};
 use filament::plan::{validate_plan, PlanFile, PlanSettings, ValidationSettings};
 use filament::search::{
     plan_extrusion, plan_stiffness, Algorithm, Direction, HeuristicKind, PlanError, PlanRequest,
@@ -61,11 +61,15 @@ pub struct BenchPlanArgs {
 }
 
 /// Results that prove no plan exists, with how the tables say so.
-const NO_PLAN_EXISTS: [(&str, &str); 2] = [
+const NO_PLAN_EXISTS: [(&str, &str); 3] = [
     ("not_stiff_complete", "Not stiff even when complete"),
     (
         "no_valid_sequence",
         "No valid sequence even without the robot (stiffness-only PROGRESSION exhausted)",
+    ),
+    (
+        "no_plan_proven",
+        "No plan for this robot: a blocking core that blocks every tool orientation (proven after the search failed)",
     ),
 ];
 
@@ -200,8 +204,16 @@ pub fn run(a: BenchPlanArgs) -> anyhow::Result<ExitCode> {
                             Ok(r) => {
                                 row.result = match r.termination {
                                     _ if r.complete => "solved",
-                                    // Counted as a failure: a core is what
-                                    // the sampled orientations tell, not a proof.
+                                    // A proven core: no plan exists (not
+                                    // counted); else counted as a failure, a
+                                    // core is what the sampled orientations tell.
+                                    _ if matches!(
+                                        r.blocking_core_proof,
+                                        Some(CoreProof::Proven { .. })
+                                    ) =>
+                                    {
+                                        "no_plan_proven"
+                                    }
                                     _ if !r.blocking_core.is_empty() => "blocking_core",
                                     Termination::Exhausted => "exhausted",
                                     Termination::Solved => "no_transit",
@@ -355,7 +367,7 @@ fn print_tables(
         if !problems.is_empty() {
             writeln!(
                 out,
-                "{label} (no valid plan exists; reported up front, not counted): {problems}"
+                "{label} (no valid plan exists; not counted): {problems}"
             )?;
         }
     }

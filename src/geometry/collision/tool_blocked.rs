@@ -1,0 +1,355 @@
+//! TOOL BLOCKED: a proof that every tool orientation near a given one puts
+//! a body rigid with the TCP into the floor or into a printed bar, with the
+//! TCP at some point of an extrusion.
+//!
+//! A witness is a body vertex below the floor, or a point of a bar's axis
+//! nearer a body than the bar's radius (so the bar's capsule overlaps it).
+//! Turning the tool by an angle θ about the TCP moves every point at
+//! distance r from the TCP by at most r·θ relative to the tool, so a
+//! witness that overlaps by `depth` stays a contact for every rotation
+//! within depth / r of the one measured. Inside a convex body a point's
+//! signed distance is its offset from the nearest face plane; outside, its
+//! distance to the nearest boundary triangle. Used to prove that a blocking
+//! core blocks for every orientation, not only for the sampled ones
+//! ([`crate::motion::ExtrusionPlanner::prove_tool_blocked`]).
+
+use nalgebra::{UnitQuaternion, Vector3};
+
+use super::CollisionChecker;
+use crate::geometry::convert;
+use crate::geometry::convex_hull::convex_hull;
+use crate::geometry::robot_bodies::BodyShape;
+
+/// Allowance (mm): a margin below it proves nothing. Above the exact tool
+/// test's own margin, so that it finds each proven contact. Vertices and
+/// planes are f32 millimetres (about 1e-4 mm at a metre), hull planes drop
+/// slivers thinner than 1e-7 of the body's size.
+const PROOF_TOLERANCE_MM: f64 = 0.06;
+
+/// Bar points are tested this far apart (mm) along the part of the bar
+/// inside a body's bounding sphere.
+const BAR_POINT_SPACING_MM: f64 = 0.5;
+
+/// One body rigid with the TCP, in the TCP frame (mm).
+enum Solid {
+    Capsule {
+        a: Vector3<f64>,
+        b: Vector3<f64>,
+        radius: f64,
+    },
+    /// A convex hull: its vertices with their distances from the TCP, and
+    /// every face plane (outward unit normal, offset).
+    Hull {
+        vertices: Vec<(Vector3<f64>, f64)>,
+        planes: Vec<(Vector3<f64>, f64)>,
+        /// The hull's boundary triangles, for distances from outside.
+        triangles: Vec<[Vector3<f64>; 3]>,
+        centre: Vector3<f64>,
+        radius: f64,
+    },
+}
+
+/// The bodies rigid with the TCP as exact solids in the TCP frame, and the
+/// floor: what [`Self::blocked_within`] proves contacts with.
+pub struct ToolSolids {
+    solids: Vec<Solid>,
+    floor_z_mm: f64,
+}
+
+impl CollisionChecker {
+    /// The bodies rigid with the TCP for [`ToolSolids::blocked_within`]. A
+    /// body with no exact convex description (neither a capsule nor a hull)
+    /// is left out: it only makes proofs harder.
+    pub fn tool_solids(&self) -> ToolSolids {
+        let mut solids = Vec::new();
+        for (i, in_tcp) in &self.tool_bodies {
+            let body = &self.bodies.bodies[*i];
+            let place = |v: parry3d::math::Vector| {
+                let p = in_tcp.rotation * Vector3::new(v.x as f64, v.y as f64, v.z as f64);
+                p + in_tcp.translation.vector * 1e3
+            };
+            match (&body.shape, &body.polytope) {
+                (BodyShape::Capsule(c), _) => solids.push(Solid::Capsule {
+                    a: place(c.segment.a),
+                    b: place(c.segment.b),
+                    radius: c.radius as f64,
+                }),
+                (_, Some(p)) => {
+                    let points: Vec<Vector3<f64>> = p.vertices().into_iter().map(place).collect();
+                    let Some(hull) = convex_hull(&points) else {
+                        continue;
+                    };
+                    let planes = hull.planes();
+                    let (lo, hi) = hull
+                        .vertices
+                        .iter()
+                        .fold((hull.vertices[0], hull.vertices[0]), |(lo, hi), v| {
+                            (lo.inf(v), hi.sup(v))
+                        });
+                    let centre = (lo + hi) / 2.0;
+                    let radius = hull
+                        .vertices
+                        .iter()
+                        .map(|v| (v - centre).norm())
+                        .fold(0.0, f64::max);
+                    let vertices = hull.vertices.iter().map(|v| (*v, v.norm())).collect();
+                    let triangles = hull
+                        .triangles
+                        .iter()
+                        .map(|t| t.map(|i| hull.vertices[i as usize]))
+                        .collect();
+                    solids.push(Solid::Hull {
+                        vertices,
+                        planes,
+                        triangles,
+                        centre,
+                        radius,
+                    });
+                }
+                _ => {}
+            }
+        }
+        ToolSolids {
+            solids,
+            floor_z_mm: convert::length(self.settings.floor_z_m) as f64,
+        }
+    }
+}
+
+impl ToolSolids {
+    /// Whether every tool rotation within `angle_rad` of `rotation` puts a
+    /// body into the floor or into one of the bars `bars_mm` (axis ends,
+    /// world mm, capsules of `bar_radius_mm`) with the TCP at one of
+    /// `tcps_mm` (world mm): some witness, measured at `rotation`, is deeper
+    /// than a turn of `angle_rad` can move it.
+    pub fn blocked_within(
+        &self,
+        rotation: &UnitQuaternion<f64>,
+        tcps_mm: &[Vector3<f64>],
+        bars_mm: &[[Vector3<f64>; 2]],
+        bar_radius_mm: f64,
+        angle_rad: f64,
+    ) -> bool {
+        let Some(lowest_tcp) = tcps_mm.iter().map(|p| p.z).reduce(f64::min) else {
+            return false;
+        };
+        // The floor: every TCP shares the rotation, the lowest puts each
+        // body point lowest.
+        let floor_depth = |v: &Vector3<f64>, r: f64| {
+            self.floor_z_mm - (lowest_tcp + (rotation * v).z) - angle_rad * r
+        };
+        for s in &self.solids {
+            let below = match s {
+                Solid::Capsule { a, b, radius } => [a, b]
+                    .iter()
+                    .any(|e| floor_depth(e, e.norm()) + radius > PROOF_TOLERANCE_MM),
+                Solid::Hull { vertices, .. } => vertices
+                    .iter()
+                    .any(|(v, r)| floor_depth(v, *r) > PROOF_TOLERANCE_MM),
+            };
+            if below {
+                return true;
+            }
+        }
+        let inverse = rotation.inverse();
+        for p in tcps_mm {
+            for [a, b] in bars_mm {
+                // The bar in the TCP frame: its points' distances from the
+                // origin are their levers.
+                let (a, b) = (inverse * (a - p), inverse * (b - p));
+                if self
+                    .solids
+                    .iter()
+                    .any(|s| s.holds_bar_point(&a, &b, bar_radius_mm, angle_rad))
+                {
+                    return true;
+                }
+            }
+        }
+        false
+    }
+}
+
+impl Solid {
+    /// Whether some point of the axis `a`–`b` (TCP frame, mm) is nearer
+    /// this body than `bar_radius_mm` by more than `angle_rad` times its
+    /// lever (and the tolerance): the capsule around it then overlaps the
+    /// body for every rotation within that angle.
+    fn holds_bar_point(
+        &self,
+        a: &Vector3<f64>,
+        b: &Vector3<f64>,
+        bar_radius_mm: f64,
+        angle_rad: f64,
+    ) -> bool {
+        let (centre, reach) = match self {
+            Solid::Capsule { a: p, b: q, radius } => ((p + q) / 2.0, (q - p).norm() / 2.0 + radius),
+            Solid::Hull { centre, radius, .. } => (*centre, *radius),
+        };
+        let reach = reach + bar_radius_mm;
+        // The stretch of the axis within the bar's radius of the body's
+        // bounding sphere.
+        let d = b - a;
+        let len2 = d.norm_squared();
+        if len2 <= 0.0 {
+            return false;
+        }
+        let t_mid = ((centre - a).dot(&d) / len2).clamp(0.0, 1.0);
+        let off2 = (a + d * t_mid - centre).norm_squared();
+        if off2 >= reach * reach {
+            return false;
+        }
+        let half = ((reach * reach - off2).max(0.0) / len2).sqrt();
+        let (t0, t1) = ((t_mid - half).max(0.0), (t_mid + half).min(1.0));
+        let n = (((t1 - t0) * len2.sqrt() / BAR_POINT_SPACING_MM).ceil() as usize).max(1);
+        (0..=n).any(|k| {
+            let x = a + d * (t0 + (t1 - t0) * k as f64 / n as f64);
+            let limit = bar_radius_mm - PROOF_TOLERANCE_MM - angle_rad * x.norm();
+            self.signed_distance_below(&x, limit)
+        })
+    }
+
+    /// Whether the signed distance (mm; negative inside) from `x` (TCP
+    /// frame) to this body is below `limit`.
+    fn signed_distance_below(&self, x: &Vector3<f64>, limit: f64) -> bool {
+        match self {
+            Solid::Capsule { a, b, radius } => segment_point_distance(a, b, x) - radius < limit,
+            Solid::Hull {
+                planes, triangles, ..
+            } => {
+                // Inside, the signed distance is the largest plane offset
+                // (the nearest face); outside, that is a lower bound.
+                let mut widest = f64::NEG_INFINITY;
+                for (n, h) in planes {
+                    widest = widest.max(n.dot(x) - h);
+                    if widest >= limit {
+                        return false;
+                    }
+                }
+                if widest <= 0.0 {
+                    return true;
+                }
+                triangles
+                    .iter()
+                    .any(|[p, q, r]| triangle_point_distance(p, q, r, x) < limit)
+            }
+        }
+    }
+}
+
+/// Distance from `x` to the segment `a`–`b`.
+fn segment_point_distance(a: &Vector3<f64>, b: &Vector3<f64>, x: &Vector3<f64>) -> f64 {
+    let d = b - a;
+    let t = ((x - a).dot(&d) / d.norm_squared().max(1e-300)).clamp(0.0, 1.0);
+    (a + d * t - x).norm()
+}
+
+/// Distance from `x` to the triangle `a`, `b`, `c`: to its plane where
+/// `x` projects inside it, else to the nearest edge.
+fn triangle_point_distance(
+    a: &Vector3<f64>,
+    b: &Vector3<f64>,
+    c: &Vector3<f64>,
+    x: &Vector3<f64>,
+) -> f64 {
+    let normal = (b - a).cross(&(c - a));
+    let area2 = normal.norm_squared();
+    if area2 > 0.0 {
+        // Barycentric signs of the projection: inside when all agree.
+        let inside = [(a, b), (b, c), (c, a)]
+            .iter()
+            .all(|(p, q)| (*q - *p).cross(&(x - *p)).dot(&normal) >= 0.0);
+        if inside {
+            return (x - a).dot(&normal).abs() / area2.sqrt();
+        }
+    }
+    segment_point_distance(a, b, x)
+        .min(segment_point_distance(b, c, x))
+        .min(segment_point_distance(c, a, x))
+}
+
+#[cfg(test)]
+mod tests {
+    use std::sync::Arc;
+
+    use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
+    use rand::{Rng, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    use super::super::CollisionChecker;
+    use crate::geometry::{ElementBodies, ElementBodySettings};
+    use crate::problem::generate::default_problem;
+    use crate::problem::PrintedSet;
+
+    /// What a proof claims holds: wherever `blocked_within` says every
+    /// rotation within an angle of a drawn one collides, random rotations
+    /// within that angle all meet the floor or a bar in the exact tool test
+    /// (for both test robots, TCPs along random bars among random printed
+    /// sets); and it proves something often, so the test is not vacuous.
+    #[test]
+    fn a_blocked_cell_holds_no_free_rotation() {
+        let problem = default_problem();
+        let elements = Arc::new(ElementBodies::new(&problem, ElementBodySettings::default()));
+        let m = elements.capsules.len();
+        let mut rng = ChaCha8Rng::seed_from_u64(21);
+        for robot in crate::robot::test_robots() {
+            let c = CollisionChecker::new(Arc::new(robot), elements.clone(), Default::default())
+                .unwrap();
+            let solids = c.tool_solids();
+            let radius_mm = elements.settings.diameter_m * 1e3 / 2.0;
+            let (mut proven, mut checked) = (0, 0);
+            for _ in 0..300 {
+                let e = rng.random_range(0..m);
+                let mut printed = PrintedSet::empty(m);
+                for x in (0..m).filter(|&x| x != e) {
+                    if rng.random_bool(0.7) {
+                        printed.insert(x);
+                    }
+                }
+                let (a, b) = problem.element_points(e);
+                let (a, b) = (Vector3::from(a), Vector3::from(b));
+                let tcps_m: Vec<Vector3<f64>> =
+                    (0..=4).map(|k| a + (b - a) * (k as f64 / 4.0)).collect();
+                let tcps_mm: Vec<Vector3<f64>> = tcps_m.iter().map(|p| p * 1e3).collect();
+                let bars: Vec<[Vector3<f64>; 2]> = c
+                    .bars_within_tool_reach(a, b, 0.0, &printed)
+                    .into_iter()
+                    .filter_map(|x| elements.capsules[x].as_ref())
+                    .map(|cap| {
+                        [cap.segment.a, cap.segment.b]
+                            .map(|v| Vector3::new(v.x as f64, v.y as f64, v.z as f64))
+                    })
+                    .collect();
+                let rotation = UnitQuaternion::from_scaled_axis(Vector3::from_fn(|_, _| {
+                    rng.random_range(-3.2..3.2)
+                }));
+                let angle = [0.0, 0.02, 0.1, 0.3][rng.random_range(0..4)];
+                if !solids.blocked_within(&rotation, &tcps_mm, &bars, radius_mm, angle) {
+                    continue;
+                }
+                proven += 1;
+                for _ in 0..20 {
+                    let axis = nalgebra::Unit::new_normalize(Vector3::from_fn(|_, _| {
+                        rng.random_range(-1.0..1.0)
+                    }));
+                    let turned =
+                        UnitQuaternion::from_axis_angle(&axis, angle * rng.random_range(0.0..1.0))
+                            * rotation;
+                    let poses: Vec<Isometry3<f64>> = tcps_m
+                        .iter()
+                        .map(|p| Isometry3::from_parts(Translation3::from(*p), turned))
+                        .collect();
+                    // Thinned bars and a lowered floor: what the exact test
+                    // finds the proof's witnesses must be deep enough for.
+                    let hit = poses.iter().any(|t| c.tool_in_floor(t))
+                        || c.tool_contact_along(&poses, &printed, &printed, poses.len())
+                            .is_some();
+                    assert!(hit, "bar {e}: a rotation within {angle} rad is clear");
+                    checked += 1;
+                }
+            }
+            assert!(proven > 30, "only {proven} proofs");
+            assert!(checked > 600);
+        }
+    }
+}

@@ -1,0 +1,283 @@
+//! Proof that an element cannot be extruded among some printed ones, for
+//! every tool orientation rather than for the sampled ones: SO(3) is cut
+//! into cells, and a cell is closed where one witness measured at its
+//! centre holds for all of it ([`ToolSolids::blocked_within`]); the others
+//! are split, down to a smallest size.
+//!
+//! An extrusion (DESIGN.md) holds one tool orientation from node to node
+//! with the TCP on the element's axis. So whichever direction, if every
+//! orientation puts the tool into the floor or a printed bar at some point
+//! of the axis, no extrusion exists, whatever the arm does. Applied to each
+//! element of a blocking core with the rest of the core printed, this shows
+//! that no plan exists at all: a plan prints some core element last among
+//! them, with the others (and maybe more) standing.
+
+use nalgebra::{UnitQuaternion, Vector3};
+use rayon::prelude::*;
+
+use super::ExtrusionPlanner;
+use crate::geometry::ToolSolids;
+use crate::problem::PrintedSet;
+
+/// TCP points along the element are this far apart at most (m).
+const TCP_SPACING_M: f64 = 0.005;
+
+/// Cells are split no finer than this half-width (rad) per Euler angle.
+const SMALLEST_HALF_WIDTH_RAD: f64 = 6.25e-5;
+
+/// Cells examined for one element before giving up.
+const MAX_CELLS: usize = 1_000_000;
+
+/// What [`ExtrusionPlanner::prove_tool_blocked`] found.
+#[derive(Clone, Debug, PartialEq)]
+pub enum ToolBlockProof {
+    /// Every tool orientation collides at some point of the element's axis:
+    /// `cells` cells of SO(3) each closed by one witness.
+    Blocked { cells: usize },
+    /// With this orientation, the tool alone is clear of the floor and of
+    /// the printed bars at every TCP point tested: the element is not
+    /// blocked by the tool (the arm may still be).
+    Free(UnitQuaternion<f64>),
+    /// Neither: `open` cells of the smallest size stayed unproven, or the
+    /// cell budget ran out.
+    Undecided { cells: usize, open: usize },
+}
+
+impl ToolBlockProof {
+    /// What it found, in words.
+    pub fn describe(&self) -> String {
+        match self {
+            ToolBlockProof::Blocked { cells } => format!(
+                "blocked for every tool orientation ({cells} cells of orientations, each closed by one contact)"
+            ),
+            ToolBlockProof::Free(r) => {
+                let z = r * Vector3::z();
+                format!(
+                    "has a tool orientation that touches nothing along it (tool axis {:.3}, {:.3}, {:.3}): sampling missed it; the arm may still be blocked",
+                    z.x, z.y, z.z
+                )
+            }
+            ToolBlockProof::Undecided { cells, open } => format!(
+                "{open} cells of tool orientations stayed open at the finest size ({cells} closed)"
+            ),
+        }
+    }
+}
+
+/// A cell of ZYZ Euler angles: centre and half-width per angle. Every
+/// rotation in it is within the sum of the half-widths of the centre's
+/// (each factor's change is a rotation by that angle, and the angle
+/// between rotations is a bi-invariant metric).
+#[derive(Clone, Copy)]
+struct Cell {
+    centre: [f64; 3],
+    half: [f64; 3],
+}
+
+impl Cell {
+    fn rotation(&self) -> UnitQuaternion<f64> {
+        let [a, b, c] = self.centre;
+        UnitQuaternion::from_axis_angle(&Vector3::z_axis(), a)
+            * UnitQuaternion::from_axis_angle(&Vector3::y_axis(), b)
+            * UnitQuaternion::from_axis_angle(&Vector3::z_axis(), c)
+    }
+
+    fn radius_rad(&self) -> f64 {
+        self.half.iter().sum()
+    }
+
+    fn split(&self) -> impl Iterator<Item = Cell> + '_ {
+        (0..8).map(move |k| {
+            let half = self.half.map(|h| h / 2.0);
+            let centre = std::array::from_fn(|i| {
+                let sign = if k >> i & 1 == 1 { 1.0 } else { -1.0 };
+                self.centre[i] + sign * half[i]
+            });
+            Cell { centre, half }
+        })
+    }
+}
+
+/// The first cells: 8 × 4 × 8 over a ∈ [−π, π], b ∈ [0, π], c ∈ [−π, π].
+fn first_cells() -> Vec<Cell> {
+    use std::f64::consts::PI;
+    let (na, nb, nc) = (8, 4, 8);
+    let half = [PI / na as f64, PI / 2.0 / nb as f64, PI / nc as f64];
+    let mut cells = Vec::with_capacity(na * nb * nc);
+    for i in 0..na {
+        for j in 0..nb {
+            for k in 0..nc {
+                cells.push(Cell {
+                    centre: [
+                        -PI + (2 * i + 1) as f64 * half[0],
+                        (2 * j + 1) as f64 * half[1],
+                        -PI + (2 * k + 1) as f64 * half[2],
+                    ],
+                    half,
+                });
+            }
+        }
+    }
+    cells
+}
+
+enum CellStep {
+    Closed,
+    Split,
+    /// At the smallest size, neither closed nor clear.
+    Open,
+    Free(UnitQuaternion<f64>),
+}
+
+impl ExtrusionPlanner {
+    /// Whether `element` can be extruded at all among `printed`, as far as
+    /// the bodies rigid with the TCP decide it: [`ToolBlockProof::Blocked`]
+    /// is a proof that every orientation collides (so no extrusion exists,
+    /// in either direction); [`ToolBlockProof::Free`] gives an orientation
+    /// whose tool touches nothing along the axis. Deterministic; parallel
+    /// on the rayon pool.
+    pub fn prove_tool_blocked(&self, element: usize, printed: &PrintedSet) -> ToolBlockProof {
+        let solids = self.checker.tool_solids();
+        let [a, b] = self.element_nodes[element];
+        let (pa, pb) = (self.positions[a], self.positions[b]);
+        let n = ((pb - pa).norm() / TCP_SPACING_M).ceil().max(1.0) as usize;
+        let tcps_m: Vec<Vector3<f64>> = (0..=n)
+            .map(|k| pa + (pb - pa) * (k as f64 / n as f64))
+            .collect();
+        let tcps_mm: Vec<Vector3<f64>> = tcps_m.iter().map(|p| p * 1e3).collect();
+        let elements = self.checker.elements();
+        let printed = printed.without(element);
+        let bars: Vec<[Vector3<f64>; 2]> = self
+            .checker
+            .bars_within_tool_reach(pa, pb, 0.0, &printed)
+            .into_iter()
+            .filter_map(|x| elements.capsules[x].as_ref())
+            .map(|c| [c.segment.a, c.segment.b].map(|v| Vector3::new(v.x, v.y, v.z).cast()))
+            .collect();
+        let bar_radius_mm = elements.settings.diameter_m * 1e3 / 2.0;
+        // Level by level, each level's cells in parallel: the outcome and
+        // the budget's cut do not depend on the thread count.
+        let mut cells = first_cells();
+        let (mut closed, mut open, mut seen) = (0, 0, 0);
+        while !cells.is_empty() {
+            seen += cells.len();
+            if seen > MAX_CELLS {
+                return ToolBlockProof::Undecided {
+                    cells: closed,
+                    open: open + cells.len(),
+                };
+            }
+            let steps: Vec<CellStep> = cells
+                .par_iter()
+                .map(|cell| {
+                    self.close_cell(
+                        cell,
+                        &solids,
+                        &tcps_m,
+                        &tcps_mm,
+                        &bars,
+                        bar_radius_mm,
+                        &printed,
+                    )
+                })
+                .collect();
+            let mut next = Vec::new();
+            for (cell, step) in cells.iter().zip(steps) {
+                match step {
+                    CellStep::Closed => closed += 1,
+                    CellStep::Split => next.extend(cell.split()),
+                    CellStep::Open => open += 1,
+                    CellStep::Free(r) => return ToolBlockProof::Free(r),
+                }
+            }
+            cells = next;
+        }
+        if open == 0 {
+            ToolBlockProof::Blocked { cells: closed }
+        } else {
+            ToolBlockProof::Undecided {
+                cells: closed,
+                open,
+            }
+        }
+    }
+
+    /// One cell: closed by a witness at its centre; else its centre's tool
+    /// is clear, or it is split, or at the smallest size left open.
+    #[allow(clippy::too_many_arguments)]
+    fn close_cell(
+        &self,
+        cell: &Cell,
+        solids: &ToolSolids,
+        tcps_m: &[Vector3<f64>],
+        tcps_mm: &[Vector3<f64>],
+        bars: &[[Vector3<f64>; 2]],
+        bar_radius_mm: f64,
+        printed: &PrintedSet,
+    ) -> CellStep {
+        let rotation = cell.rotation();
+        if solids.blocked_within(&rotation, tcps_mm, bars, bar_radius_mm, cell.radius_rad()) {
+            return CellStep::Closed;
+        }
+        // Not closed: is the centre itself clear? (Free regions are mostly
+        // far wider than the smallest cells: found at the level they show.)
+        let poses: Vec<nalgebra::Isometry3<f64>> = tcps_m
+            .iter()
+            .map(|p| nalgebra::Isometry3::from_parts((*p).into(), rotation))
+            .collect();
+        let checker = &self.checker;
+        let touches = poses.iter().any(|t| checker.tool_in_floor(t))
+            || checker
+                .tool_contact_along(&poses, printed, printed, poses.len())
+                .is_some();
+        if !touches {
+            CellStep::Free(rotation)
+        } else if cell.half[0] > SMALLEST_HALF_WIDTH_RAD {
+            CellStep::Split
+        } else {
+            CellStep::Open
+        }
+    }
+}
+
+/// What [`ExtrusionPlanner::prove_core`] found for a blocking core.
+#[derive(Clone, Debug, PartialEq)]
+pub enum CoreProof {
+    /// Every core element is blocked for every tool orientation with the
+    /// others standing: no plan exists. `cells` closed in all.
+    Proven { cells: usize },
+    /// The first element (in core order) for which it could not be shown,
+    /// and what its proof found.
+    Unproven {
+        element: usize,
+        outcome: ToolBlockProof,
+    },
+}
+
+impl ExtrusionPlanner {
+    /// Proves that no plan exists because of `core`, a set of elements that
+    /// block one another as sampled (a blocking core, [`Self::peel`]):
+    /// whichever a plan prints last among them is extruded with the others
+    /// standing, so if each of them is blocked for every tool orientation
+    /// among the rest ([`Self::prove_tool_blocked`]), no order works. Stops
+    /// at the first element that is not.
+    pub fn prove_core(&self, core: &[usize]) -> CoreProof {
+        let mut standing = PrintedSet::empty(self.element_nodes.len());
+        for &e in core {
+            standing.insert(e);
+        }
+        let mut total = 0;
+        for &e in core {
+            match self.prove_tool_blocked(e, &standing.without(e)) {
+                ToolBlockProof::Blocked { cells } => total += cells,
+                outcome => {
+                    return CoreProof::Unproven {
+                        element: e,
+                        outcome,
+                    }
+                }
+            }
+        }
+        CoreProof::Proven { cells: total }
+    }
+}
