@@ -7,7 +7,7 @@ use filament::geometry::{
     ElementBodySettings, Obstacle, StepCache,
 };
 use filament::motion::{
-    max_joint_gap_rad, plan_motion, DrawWindow, ExtrusionFailure, ExtrusionPlanner,
+    max_joint_gap_rad, plan_motion, CoreProof, DrawWindow, ExtrusionFailure, ExtrusionPlanner,
     ExtrusionSettings, ObstructionStream, ToolBlockProof, TransitFailure, TransitSettings,
 };
 use filament::problem::generate::default_problem;
@@ -1304,4 +1304,33 @@ fn a_blocking_proof_covers_every_orientation_of_a_boxed_in_bar() {
             );
         }
     }
+}
+
+/// Settling a blocking core peels what the proof frees: the duck's six
+/// bars at node 84 form a core at a small sampling budget (243's free cone
+/// is about 1 in 10⁵ of orientations), and settling it finds 243 through
+/// the cover and peels on. What is left is proven or names a bar.
+#[test]
+fn settling_a_core_peels_the_bar_whose_free_cone_sampling_missed() {
+    let Some((problem, star, e)) = duck_floor_star() else {
+        return;
+    };
+    let planner = planner(&problem);
+    let set = star.with(e);
+    let sampled = planner.peel_within(&set, 0, 0);
+    assert!(sampled.core.contains(&e), "{:?}", sampled.core);
+    let before = sampled.core.len();
+    let (settled, proof) = planner.settle_core(sampled, 0, 0);
+    assert!(!settled.core.contains(&e));
+    assert!(settled.core.len() < before);
+    assert!(settled.rounds.iter().flatten().any(|&x| x == e));
+    match (&proof, settled.core.is_empty()) {
+        (None, true) => {}
+        (Some(CoreProof::Proven { .. }), false) => {}
+        (Some(CoreProof::Unproven { element, .. }), false) => {
+            assert!(settled.core.contains(element))
+        }
+        other => panic!("{other:?}"),
+    }
+    eprintln!("settled core {:?}: {proof:?}", settled.core);
 }

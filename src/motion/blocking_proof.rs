@@ -15,7 +15,7 @@
 use nalgebra::{UnitQuaternion, Vector3};
 use rayon::prelude::*;
 
-use super::ExtrusionPlanner;
+use super::{ExtrusionPlanner, ExtrusionTrajectory, Peeling};
 use crate::geometry::ToolSolids;
 use crate::problem::PrintedSet;
 
@@ -27,6 +27,12 @@ const SMALLEST_HALF_WIDTH_RAD: f64 = 6.25e-5;
 
 /// Cells examined for one element before giving up.
 const MAX_CELLS: usize = 1_000_000;
+
+/// Free cell centres kept from the level where the first showed.
+const MAX_FREE: usize = 32;
+
+/// Refinement steps from each free orientation whose arm collides.
+const COVER_REFINE_STEPS: usize = 40;
 
 /// What [`ExtrusionPlanner::prove_tool_blocked`] found.
 #[derive(Clone, Debug, PartialEq)]
@@ -53,7 +59,7 @@ impl ToolBlockProof {
             ToolBlockProof::Free(r) => {
                 let z = r * Vector3::z();
                 format!(
-                    "has a tool orientation that touches nothing along it (tool axis {:.3}, {:.3}, {:.3}): sampling missed it; the arm may still be blocked",
+                    "has a tool orientation that touches nothing along it (tool axis {:.3}, {:.3}, {:.3}), which sampling missed; not proven blocked, though the arm did not get through at the free orientations tried",
                     z.x, z.y, z.z
                 )
             }
@@ -137,6 +143,17 @@ impl ExtrusionPlanner {
     /// whose tool touches nothing along the axis. Deterministic; parallel
     /// on the rayon pool.
     pub fn prove_tool_blocked(&self, element: usize, printed: &PrintedSet) -> ToolBlockProof {
+        self.cover(element, printed).0
+    }
+
+    /// [`Self::prove_tool_blocked`], and with [`ToolBlockProof::Free`] every
+    /// free cell centre of the level where the first showed (at most
+    /// [`MAX_FREE`], in cell order).
+    fn cover(
+        &self,
+        element: usize,
+        printed: &PrintedSet,
+    ) -> (ToolBlockProof, Vec<UnitQuaternion<f64>>) {
         let solids = self.checker.tool_solids();
         let [a, b] = self.element_nodes[element];
         let (pa, pb) = (self.positions[a], self.positions[b]);
@@ -162,10 +179,11 @@ impl ExtrusionPlanner {
         while !cells.is_empty() {
             seen += cells.len();
             if seen > MAX_CELLS {
-                return ToolBlockProof::Undecided {
+                let proof = ToolBlockProof::Undecided {
                     cells: closed,
                     open: open + cells.len(),
                 };
+                return (proof, Vec::new());
             }
             let steps: Vec<CellStep> = cells
                 .par_iter()
@@ -182,24 +200,90 @@ impl ExtrusionPlanner {
                 })
                 .collect();
             let mut next = Vec::new();
+            let mut free = Vec::new();
             for (cell, step) in cells.iter().zip(steps) {
                 match step {
                     CellStep::Closed => closed += 1,
                     CellStep::Split => next.extend(cell.split()),
                     CellStep::Open => open += 1,
-                    CellStep::Free(r) => return ToolBlockProof::Free(r),
+                    CellStep::Free(r) if free.len() < MAX_FREE => free.push(r),
+                    CellStep::Free(_) => {}
                 }
+            }
+            if let Some(first) = free.first() {
+                return (ToolBlockProof::Free(*first), free);
             }
             cells = next;
         }
-        if open == 0 {
+        let proof = if open == 0 {
             ToolBlockProof::Blocked { cells: closed }
         } else {
             ToolBlockProof::Undecided {
                 cells: closed,
                 open,
             }
+        };
+        (proof, Vec::new())
+    }
+
+    /// An extrusion of `element` among `printed` found through the cover:
+    /// each free orientation it shows is tried, from the end its
+    /// hemisphere allows (the nozzle trails the print direction) if that
+    /// end is among `starts`, on every IK branch, checked exactly as a
+    /// draw is; where the arm collides, a short refinement walk from it.
+    /// Seconds for a crowded bar: for diagnosis (peeling a blocking core),
+    /// not a search step.
+    pub fn extrusion_through_cover(
+        &self,
+        element: usize,
+        starts: &[usize],
+        printed: &PrintedSet,
+        seed: u64,
+    ) -> Option<ExtrusionTrajectory> {
+        let (_, free) = self.cover(element, printed);
+        self.extrusion_at_free(element, starts, printed, &free, seed)
+    }
+
+    /// [`Self::extrusion_through_cover`] with the free orientations given.
+    fn extrusion_at_free(
+        &self,
+        element: usize,
+        starts: &[usize],
+        printed: &PrintedSet,
+        free: &[UnitQuaternion<f64>],
+        seed: u64,
+    ) -> Option<ExtrusionTrajectory> {
+        let printed = &printed.without(element);
+        let [a, b] = self.element_nodes[element];
+        let robot = self.checker.robot();
+        let mut solutions = Vec::new();
+        for (k, r) in free.iter().enumerate() {
+            let z = r * Vector3::z();
+            let (from, to) = if z.dot(&(self.positions[b] - self.positions[a])) <= 0.0 {
+                (a, b)
+            } else {
+                (b, a)
+            };
+            if !starts.contains(&from) {
+                continue;
+            }
+            let poses = self.waypoints(self.positions[from], self.positions[to], r);
+            robot
+                .ik()
+                .solve(&poses.all[0], &robot.limits, &mut solutions);
+            for q0 in &solutions {
+                if let Some(t) = self.extrusion_along(element, from, r, q0, printed) {
+                    return Some(t);
+                }
+                let walk_seed = seed ^ (k as u64).wrapping_mul(0x2545_f491_4f6c_dd1d);
+                if let Some(t) =
+                    self.refine_from(element, from, r, q0, COVER_REFINE_STEPS, printed, walk_seed)
+                {
+                    return Some(t);
+                }
+            }
         }
+        None
     }
 
     /// One cell: closed by a witness at its centre; else its centre's tool
@@ -279,5 +363,65 @@ impl ExtrusionPlanner {
             }
         }
         CoreProof::Proven { cells: total }
+    }
+
+    /// A blocking core as sampled, settled: each core element is proven
+    /// blocked among the rest, or, where the proof shows a free tool
+    /// orientation that sampling missed, extruded there if the arm allows
+    /// ([`Self::extrusion_through_cover`]); such an element peels, and
+    /// peeling goes on among the rest (at `attempt`). Returns the peeling
+    /// extended by what peeled so, and the proof of what is left (`None`
+    /// when nothing is). The proof is [`CoreProof::Proven`] only if every
+    /// element left is blocked for every orientation.
+    pub fn settle_core(
+        &self,
+        peeling: Peeling,
+        attempt: u32,
+        seed: u64,
+    ) -> (Peeling, Option<CoreProof>) {
+        let mut peeling = peeling;
+        loop {
+            if peeling.core.is_empty() {
+                return (peeling, None);
+            }
+            let mut standing = PrintedSet::empty(self.element_nodes.len());
+            for &e in &peeling.core {
+                standing.insert(e);
+            }
+            let (mut total, mut unproven, mut peeled) = (0, None, None);
+            for &e in &peeling.core {
+                let others = standing.without(e);
+                match self.cover(e, &others) {
+                    (ToolBlockProof::Blocked { cells }, _) => total += cells,
+                    (ToolBlockProof::Free(r), free) => {
+                        let ends = self.element_nodes[e];
+                        let seed = super::element_seed(seed, e);
+                        if self
+                            .extrusion_at_free(e, &ends, &others, &free, seed)
+                            .is_some()
+                        {
+                            peeled = Some(e);
+                            break;
+                        }
+                        unproven.get_or_insert((e, ToolBlockProof::Free(r)));
+                    }
+                    (outcome, _) => {
+                        unproven.get_or_insert((e, outcome));
+                    }
+                }
+            }
+            let Some(e) = peeled else {
+                let proof = match unproven {
+                    None => CoreProof::Proven { cells: total },
+                    Some((element, outcome)) => CoreProof::Unproven { element, outcome },
+                };
+                return (peeling, Some(proof));
+            };
+            let rest = self.peel_within(&standing.without(e), attempt, seed);
+            peeling.rounds.push(vec![e]);
+            peeling.rounds.extend(rest.rounds);
+            peeling.core = rest.core;
+            peeling.core_blockers = rest.core_blockers;
+        }
     }
 }

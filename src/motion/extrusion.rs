@@ -1000,7 +1000,7 @@ impl ExtrusionPlanner {
     }
 
     /// TCP poses: retraction point → p1 (approach), p1 → p2, p2 → retraction point.
-    fn waypoints(
+    pub(super) fn waypoints(
         &self,
         p1: Vector3<f64>,
         p2: Vector3<f64>,

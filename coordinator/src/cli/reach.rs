@@ -59,7 +59,7 @@ pub fn run(a: ReachArgs) -> anyhow::Result<ExitCode> {
         });
     }
     // Peeling's first round is the test "with everything else printed".
-    let peeling = planner.peel(a.attempt, a.seed);
+    let (peeling, proof) = planner.settle_core(planner.peel(a.attempt, a.seed), a.attempt, a.seed);
     let mut full_ok = vec![false; m];
     for &e in peeling.rounds.first().into_iter().flatten() {
         full_ok[e] = true;
@@ -70,8 +70,6 @@ pub fn run(a: ReachArgs) -> anyhow::Result<ExitCode> {
     let reachable_empty = results.iter().filter(|r| r.0).count();
     let reachable_full = results.iter().filter(|r| r.1).count();
     let unreachable: Vec<usize> = (0..m).filter(|&e| !results[e].0).collect();
-    // A core as sampled: is it blocked for every tool orientation?
-    let proof = (!peeling.core.is_empty()).then(|| planner.prove_core(&peeling.core));
     let proven = proof
         .as_ref()
         .map(|p| matches!(p, CoreProof::Proven { .. }));

@@ -238,15 +238,9 @@ pub fn blocking_core(
     first.core.iter().for_each(|&e| {
         core.insert(e);
     });
-    let confirmed = planner
-        .peel_within(&core, PEEL_CONFIRM_ATTEMPT, seed)
-        .core_blockers();
-    if confirmed.is_empty() {
-        return (confirmed, None);
-    }
-    let elements: Vec<usize> = confirmed.iter().map(|(e, _)| *e).collect();
-    let proof = planner.prove_core(&elements);
-    (confirmed, Some(proof))
+    let confirmed = planner.peel_within(&core, PEEL_CONFIRM_ATTEMPT, seed);
+    let (settled, proof) = planner.settle_core(confirmed, PEEL_CONFIRM_ATTEMPT, seed);
+    (settled.core_blockers(), proof)
 }
 
 /// Tool orientations per element behind a reported blocking core.
