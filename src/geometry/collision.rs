@@ -5,7 +5,7 @@
 mod tool_blocked;
 mod tool_violation;
 
-pub use tool_blocked::ToolSolids;
+pub use tool_blocked::{ToolPose, ToolSolids};
 
 use std::cell::RefCell;
 use std::sync::Arc;

@@ -27,8 +27,8 @@ pub use clearance::{
     MotionClearance, Nearest, DISTANCE_CAP_MM, MIN_SLACK_MM, PLANNER_MIN_SLACK_MM,
 };
 pub use collision::{
-    CheckMethod, CollisionChecker, CollisionSettings, Contact, Obstacle, StepCache, ToolSolids,
-    DEFAULT_CLEARANCE_M,
+    CheckMethod, CollisionChecker, CollisionSettings, Contact, Obstacle, StepCache, ToolPose,
+    ToolSolids, DEFAULT_CLEARANCE_M,
 };
 pub use element_bodies::{ElementBodies, ElementBodySettings};
 pub use enclosure::{check_enclosure, EnclosureReport, LinkEnclosure};

@@ -16,11 +16,14 @@ use nalgebra::{UnitQuaternion, Vector3};
 use rayon::prelude::*;
 
 use super::{ExtrusionPlanner, ExtrusionTrajectory, Peeling};
-use crate::geometry::ToolSolids;
+use crate::geometry::{ToolPose, ToolSolids};
 use crate::problem::PrintedSet;
 
 /// TCP points along the element are this far apart at most (m).
 const TCP_SPACING_M: f64 = 0.005;
+
+/// Backed-off tool poses at each end are this far apart at most (mm).
+const BACK_SPACING_MM: f64 = 2.0;
 
 /// Cells are split no finer than this half-width (rad) per Euler angle.
 const SMALLEST_HALF_WIDTH_RAD: f64 = 6.25e-5;
@@ -161,7 +164,26 @@ impl ExtrusionPlanner {
         let tcps_m: Vec<Vector3<f64>> = (0..=n)
             .map(|k| pa + (pb - pa) * (k as f64 / n as f64))
             .collect();
-        let tcps_mm: Vec<Vector3<f64>> = tcps_m.iter().map(|p| p * 1e3).collect();
+        // The tool poses every extrusion holds, in either direction: along
+        // the axis, and backed off along the tool's axis at both ends (the
+        // approach at one, the retreat at the other).
+        let retraction_mm = self.settings.retraction_m * 1e3;
+        let backs = (retraction_mm / BACK_SPACING_MM).ceil().max(1.0) as usize;
+        let mut poses: Vec<ToolPose> = tcps_m
+            .iter()
+            .map(|p| ToolPose {
+                tcp_mm: p * 1e3,
+                back_mm: 0.0,
+            })
+            .collect();
+        for end in [pa, pb] {
+            for k in 1..=backs {
+                poses.push(ToolPose {
+                    tcp_mm: end * 1e3,
+                    back_mm: retraction_mm * k as f64 / backs as f64,
+                });
+            }
+        }
         let elements = self.checker.elements();
         let printed = printed.without(element);
         let bars: Vec<[Vector3<f64>; 2]> = self
@@ -191,8 +213,8 @@ impl ExtrusionPlanner {
                     self.close_cell(
                         cell,
                         &solids,
-                        &tcps_m,
-                        &tcps_mm,
+                        [a, b],
+                        &poses,
                         &bars,
                         bar_radius_mm,
                         &printed,
@@ -293,22 +315,24 @@ impl ExtrusionPlanner {
         &self,
         cell: &Cell,
         solids: &ToolSolids,
-        tcps_m: &[Vector3<f64>],
-        tcps_mm: &[Vector3<f64>],
+        ends: [usize; 2],
+        poses: &[ToolPose],
         bars: &[[Vector3<f64>; 2]],
         bar_radius_mm: f64,
         printed: &PrintedSet,
     ) -> CellStep {
         let rotation = cell.rotation();
-        if solids.blocked_within(&rotation, tcps_mm, bars, bar_radius_mm, cell.radius_rad()) {
+        if solids.blocked_within(&rotation, poses, bars, bar_radius_mm, cell.radius_rad()) {
             return CellStep::Closed;
         }
         // Not closed: is the centre itself clear? (Free regions are mostly
         // far wider than the smallest cells: found at the level they show.)
-        let poses: Vec<nalgebra::Isometry3<f64>> = tcps_m
-            .iter()
-            .map(|p| nalgebra::Isometry3::from_parts((*p).into(), rotation))
-            .collect();
+        // Every waypoint an extrusion holds (either direction: the same
+        // poses), not only those measured.
+        let [a, b] = ends;
+        let poses = self
+            .waypoints(self.positions[a], self.positions[b], &rotation)
+            .all;
         let checker = &self.checker;
         let touches = poses.iter().any(|t| checker.tool_in_floor(t))
             || checker

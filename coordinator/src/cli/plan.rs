@@ -429,7 +429,7 @@ fn finish(
         let proven = matches!(report.blocking_core_proof, Some(CoreProof::Proven { .. }));
         if proven {
             eprintln!(
-                "  no plan exists (proven): {} bars block one another: whichever of them is printed last collides with the others standing, with the tool at some point of its axis, in every tool orientation ({:.1} s to check):",
+                "  no plan exists (proven): {} bars block one another: whichever of them is printed last collides with the others standing in every tool orientation ({:.1} s to check):",
                 report.blocking_core.len(),
                 report.blocking_check_seconds
             );

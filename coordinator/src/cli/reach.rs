@@ -117,7 +117,7 @@ pub fn run(a: ReachArgs) -> anyhow::Result<ExitCode> {
             );
             match &proof {
                 Some(CoreProof::Proven { cells }) => println!(
-                    "proven: no plan exists: for each core element, every tool orientation puts the tool into the floor or another core element at some point of its axis ({cells} cells of orientations, each closed by one contact)"
+                    "proven: no plan exists: for each core element, every tool orientation puts the tool into the floor or another core element at some pose of its extrusion (along its axis or backed off at either end) ({cells} cells of orientations, each closed by one contact)"
                 ),
                 Some(CoreProof::Unproven { element, outcome }) => println!(
                     "not proven: {}",

@@ -37,10 +37,10 @@ enum Solid {
         b: Vector3<f64>,
         radius: f64,
     },
-    /// A convex hull: its vertices with their distances from the TCP, and
-    /// every face plane (outward unit normal, offset).
+    /// A convex hull: its vertices and every face plane (outward unit
+    /// normal, offset).
     Hull {
-        vertices: Vec<(Vector3<f64>, f64)>,
+        vertices: Vec<Vector3<f64>>,
         planes: Vec<(Vector3<f64>, f64)>,
         /// The hull's boundary triangles, for distances from outside.
         triangles: Vec<[Vector3<f64>; 3]>,
@@ -92,7 +92,7 @@ impl CollisionChecker {
                         .iter()
                         .map(|v| (v - centre).norm())
                         .fold(0.0, f64::max);
-                    let vertices = hull.vertices.iter().map(|v| (*v, v.norm())).collect();
+                    let vertices = hull.vertices.clone();
                     let triangles = hull
                         .triangles
                         .iter()
@@ -116,51 +116,65 @@ impl CollisionChecker {
     }
 }
 
+/// A tool pose of an extrusion relative to a point of the element's axis:
+/// the TCP at `tcp_mm` (world mm), or backed off from it by `back_mm` along
+/// the tool's own axis (the approach and the retreat). Either way a turn of
+/// the tool is measured about `tcp_mm`: the backed-off tool turns with it.
+#[derive(Clone, Copy, Debug)]
+pub struct ToolPose {
+    pub tcp_mm: Vector3<f64>,
+    pub back_mm: f64,
+}
+
 impl ToolSolids {
     /// Whether every tool rotation within `angle_rad` of `rotation` puts a
     /// body into the floor or into one of the bars `bars_mm` (axis ends,
-    /// world mm, capsules of `bar_radius_mm`) with the TCP at one of
-    /// `tcps_mm` (world mm): some witness, measured at `rotation`, is deeper
-    /// than a turn of `angle_rad` can move it.
+    /// world mm, capsules of `bar_radius_mm`) at one of `poses`: some
+    /// witness, measured at `rotation`, is deeper than a turn of
+    /// `angle_rad` about the pose's TCP can move it.
     pub fn blocked_within(
         &self,
         rotation: &UnitQuaternion<f64>,
-        tcps_mm: &[Vector3<f64>],
+        poses: &[ToolPose],
         bars_mm: &[[Vector3<f64>; 2]],
         bar_radius_mm: f64,
         angle_rad: f64,
     ) -> bool {
-        let Some(lowest_tcp) = tcps_mm.iter().map(|p| p.z).reduce(f64::min) else {
-            return false;
+        // A body point at `v` (TCP frame) of the tool backed off by `back`
+        // lies at `v − back·z` from the turning point.
+        let floor_depth = |pose: &ToolPose, v: &Vector3<f64>| {
+            let u = v - Vector3::z() * pose.back_mm;
+            self.floor_z_mm - (pose.tcp_mm.z + (rotation * u).z) - angle_rad * u.norm()
         };
-        // The floor: every TCP shares the rotation, the lowest puts each
-        // body point lowest.
-        let floor_depth = |v: &Vector3<f64>, r: f64| {
-            self.floor_z_mm - (lowest_tcp + (rotation * v).z) - angle_rad * r
-        };
-        for s in &self.solids {
-            let below = match s {
-                Solid::Capsule { a, b, radius } => [a, b]
-                    .iter()
-                    .any(|e| floor_depth(e, e.norm()) + radius > PROOF_TOLERANCE_MM),
-                Solid::Hull { vertices, .. } => vertices
-                    .iter()
-                    .any(|(v, r)| floor_depth(v, *r) > PROOF_TOLERANCE_MM),
-            };
-            if below {
-                return true;
+        for pose in poses {
+            for s in &self.solids {
+                let below = match s {
+                    Solid::Capsule { a, b, radius } => [a, b]
+                        .iter()
+                        .any(|e| floor_depth(pose, e) + radius > PROOF_TOLERANCE_MM),
+                    Solid::Hull { vertices, .. } => vertices
+                        .iter()
+                        .any(|v| floor_depth(pose, v) > PROOF_TOLERANCE_MM),
+                };
+                if below {
+                    return true;
+                }
             }
         }
         let inverse = rotation.inverse();
-        for p in tcps_mm {
+        for pose in poses {
+            let back = Vector3::z() * pose.back_mm;
             for [a, b] in bars_mm {
-                // The bar in the TCP frame: its points' distances from the
-                // origin are their levers.
-                let (a, b) = (inverse * (a - p), inverse * (b - p));
+                // The bar in the frame of the (backed-off) tool; a point's
+                // lever is its distance from the turning point.
+                let (a, b) = (
+                    inverse * (a - pose.tcp_mm) + back,
+                    inverse * (b - pose.tcp_mm) + back,
+                );
                 if self
                     .solids
                     .iter()
-                    .any(|s| s.holds_bar_point(&a, &b, bar_radius_mm, angle_rad))
+                    .any(|s| s.holds_bar_point(&a, &b, &back, bar_radius_mm, angle_rad))
                 {
                     return true;
                 }
@@ -173,12 +187,14 @@ impl ToolSolids {
 impl Solid {
     /// Whether some point of the axis `a`–`b` (TCP frame, mm) is nearer
     /// this body than `bar_radius_mm` by more than `angle_rad` times its
-    /// lever (and the tolerance): the capsule around it then overlaps the
-    /// body for every rotation within that angle.
+    /// lever (its distance from `pivot`, where the tool turns) and the
+    /// tolerance: the capsule around it then overlaps the body for every
+    /// rotation within that angle.
     fn holds_bar_point(
         &self,
         a: &Vector3<f64>,
         b: &Vector3<f64>,
+        pivot: &Vector3<f64>,
         bar_radius_mm: f64,
         angle_rad: f64,
     ) -> bool {
@@ -204,7 +220,7 @@ impl Solid {
         let n = (((t1 - t0) * len2.sqrt() / BAR_POINT_SPACING_MM).ceil() as usize).max(1);
         (0..=n).any(|k| {
             let x = a + d * (t0 + (t1 - t0) * k as f64 / n as f64);
-            let limit = bar_radius_mm - PROOF_TOLERANCE_MM - angle_rad * x.norm();
+            let limit = bar_radius_mm - PROOF_TOLERANCE_MM - angle_rad * (x - pivot).norm();
             self.signed_distance_below(&x, limit)
         })
     }
@@ -277,6 +293,7 @@ mod tests {
     use rand_chacha::ChaCha8Rng;
 
     use super::super::CollisionChecker;
+    use super::ToolPose;
     use crate::geometry::{ElementBodies, ElementBodySettings};
     use crate::problem::generate::default_problem;
     use crate::problem::PrintedSet;
@@ -310,7 +327,15 @@ mod tests {
                 let (a, b) = (Vector3::from(a), Vector3::from(b));
                 let tcps_m: Vec<Vector3<f64>> =
                     (0..=4).map(|k| a + (b - a) * (k as f64 / 4.0)).collect();
-                let tcps_mm: Vec<Vector3<f64>> = tcps_m.iter().map(|p| p * 1e3).collect();
+                // Along the bar, and backed off up to 10 mm at both ends.
+                let back_m = [0.0, 0.004, 0.01][rng.random_range(0..3)];
+                let poses: Vec<ToolPose> = tcps_m
+                    .iter()
+                    .map(|p| ToolPose {
+                        tcp_mm: p * 1e3,
+                        back_mm: back_m * 1e3,
+                    })
+                    .collect();
                 let bars: Vec<[Vector3<f64>; 2]> = c
                     .bars_within_tool_reach(a, b, 0.0, &printed)
                     .into_iter()
@@ -324,7 +349,7 @@ mod tests {
                     rng.random_range(-3.2..3.2)
                 }));
                 let angle = [0.0, 0.02, 0.1, 0.3][rng.random_range(0..4)];
-                if !solids.blocked_within(&rotation, &tcps_mm, &bars, radius_mm, angle) {
+                if !solids.blocked_within(&rotation, &poses, &bars, radius_mm, angle) {
                     continue;
                 }
                 proven += 1;
@@ -335,9 +360,10 @@ mod tests {
                     let turned =
                         UnitQuaternion::from_axis_angle(&axis, angle * rng.random_range(0.0..1.0))
                             * rotation;
+                    let back = turned * Vector3::new(0.0, 0.0, -back_m);
                     let poses: Vec<Isometry3<f64>> = tcps_m
                         .iter()
-                        .map(|p| Isometry3::from_parts(Translation3::from(*p), turned))
+                        .map(|p| Isometry3::from_parts(Translation3::from(*p + back), turned))
                         .collect();
                     // Thinned bars and a lowered floor: what the exact test
                     // finds the proof's witnesses must be deep enough for.
