@@ -725,7 +725,8 @@ fn explain_says_what_blocks_a_stuck_run() {
 /// Two bars lying on the floor that cross (without a shared node) block
 /// each other: whichever is printed last runs its nozzle through the other.
 /// A third bar beside them is free. REGRESSION cannot remove either of the
-/// pair, and its failure names them as a blocking core.
+/// pair, and its failure names them as a blocking core, proven to block for
+/// every tool orientation.
 #[test]
 fn crossing_bars_are_reported_as_a_blocking_core() {
     let Some(header) = catalogue("four-frame.json") else {
@@ -772,6 +773,7 @@ fn crossing_bars_are_reported_as_a_blocking_core() {
     let r: Value = serde_json::from_slice(&o.stdout).unwrap();
     assert_eq!(r["reachable_empty"], 3);
     assert_eq!(r["blocking_core"], serde_json::json!([0, 1]));
+    assert_eq!(r["blocking_core_proven"], true);
 
     let limit = ["--threads", "1", "--max-evaluations", "12"];
     let out = dir.path().join("stuck.plan.json");
@@ -780,9 +782,10 @@ fn crossing_bars_are_reported_as_a_blocking_core() {
     assert_eq!(o.status.code(), Some(3), "{err}");
     assert_eq!(plan_v["complete"], false);
     assert!(
-        err.contains("likely no plan: 2 bars block one another"),
+        err.contains("no plan exists (proven): 2 bars block one another"),
         "{err}"
     );
+    assert_eq!(plan_v["stats"]["blocking_core_proven"], true);
     assert!(
         err.contains("element 0 is blocked by 1") && err.contains("element 1 is blocked by 0"),
         "{err}"
@@ -793,7 +796,7 @@ fn crossing_bars_are_reported_as_a_blocking_core() {
     let (o, _) = plan(&problem, &out, &args);
     assert_eq!(o.status.code(), Some(3), "{}", stderr(&o));
     assert!(
-        stderr(&o).contains("likely no plan: 2 bars block one another"),
+        stderr(&o).contains("no plan exists (proven): 2 bars block one another"),
         "{}",
         stderr(&o)
     );
@@ -802,7 +805,7 @@ fn crossing_bars_are_reported_as_a_blocking_core() {
     args.push("--no-blocking-check");
     let (o, _) = plan(&problem, &out, &args);
     assert_eq!(o.status.code(), Some(3));
-    assert!(!stderr(&o).contains("likely no plan"), "{}", stderr(&o));
+    assert!(!stderr(&o).contains("no plan"), "{}", stderr(&o));
     assert!(
         !stderr(&o).contains("try: --algorithm auto"),
         "{}",

@@ -327,17 +327,30 @@ impl ExtrusionPlanner {
         }
         // Not closed: is the centre itself clear? (Free regions are mostly
         // far wider than the smallest cells: found at the level they show.)
-        // Every waypoint an extrusion holds (either direction: the same
-        // poses), not only those measured.
-        let [a, b] = ends;
-        let poses = self
-            .waypoints(self.positions[a], self.positions[b], &rotation)
-            .all;
+        // The measured poses first (a contact is mostly among them), then
+        // every waypoint an extrusion holds (either direction: the same
+        // poses).
         let checker = &self.checker;
-        let touches = poses.iter().any(|t| checker.tool_in_floor(t))
-            || checker
-                .tool_contact_along(&poses, printed, printed, poses.len())
-                .is_some();
+        let touch = |poses: &[nalgebra::Isometry3<f64>]| {
+            poses.iter().any(|t| checker.tool_in_floor(t))
+                || checker
+                    .tool_contact_along(poses, printed, printed, poses.len())
+                    .is_some()
+        };
+        let measured: Vec<nalgebra::Isometry3<f64>> = poses
+            .iter()
+            .map(|p| {
+                let tcp = (p.tcp_mm - rotation * Vector3::z() * p.back_mm) * 1e-3;
+                nalgebra::Isometry3::from_parts(tcp.into(), rotation)
+            })
+            .collect();
+        let [a, b] = ends;
+        let touches = touch(&measured)
+            || touch(
+                &self
+                    .waypoints(self.positions[a], self.positions[b], &rotation)
+                    .all,
+            );
         if !touches {
             CellStep::Free(rotation)
         } else if cell.half[0] > SMALLEST_HALF_WIDTH_RAD {

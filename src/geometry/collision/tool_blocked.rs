@@ -53,6 +53,9 @@ enum Solid {
 /// floor: what [`Self::blocked_within`] proves contacts with.
 pub struct ToolSolids {
     solids: Vec<Solid>,
+    /// A sphere around all of them (TCP frame, mm).
+    centre: Vector3<f64>,
+    radius: f64,
     floor_z_mm: f64,
 }
 
@@ -79,7 +82,16 @@ impl CollisionChecker {
                     let Some(hull) = convex_hull(&points) else {
                         continue;
                     };
-                    let planes = hull.planes();
+                    // Coplanar triangles (a K-DOP face is several) give one plane.
+                    let mut planes: Vec<(Vector3<f64>, f64)> = Vec::new();
+                    for (n, h) in hull.planes() {
+                        let same = planes
+                            .iter()
+                            .any(|(m, g)| (m - n).norm() < 1e-9 && (g - h).abs() < 1e-9);
+                        if !same {
+                            planes.push((n, h));
+                        }
+                    }
                     let (lo, hi) = hull
                         .vertices
                         .iter()
@@ -109,8 +121,17 @@ impl CollisionChecker {
                 _ => {}
             }
         }
+        let spheres: Vec<(Vector3<f64>, f64)> = solids.iter().map(Solid::sphere).collect();
+        let centre =
+            spheres.iter().map(|(c, _)| c).sum::<Vector3<f64>>() / spheres.len().max(1) as f64;
+        let radius = spheres
+            .iter()
+            .map(|(c, r)| (c - centre).norm() + r)
+            .fold(0.0, f64::max);
         ToolSolids {
             solids,
+            centre,
+            radius,
             floor_z_mm: convert::length(self.settings.floor_z_m) as f64,
         }
     }
@@ -146,8 +167,28 @@ impl ToolSolids {
             let u = v - Vector3::z() * pose.back_mm;
             self.floor_z_mm - (pose.tcp_mm.z + (rotation * u).z) - angle_rad * u.norm()
         };
-        for pose in poses {
+        // Every pose shares the rotation: a body point at `v` lies lowest at
+        // the pose whose TCP, backed off, is lowest. Only that one (and the
+        // lowest on the axis) is measured for the floor.
+        let axis_z = (rotation * Vector3::z()).z;
+        let lowest = |on_axis: bool| {
+            poses
+                .iter()
+                .filter(|p| !on_axis || p.back_mm == 0.0)
+                .min_by(|a, b| {
+                    let z = |p: &ToolPose| p.tcp_mm.z - p.back_mm * axis_z;
+                    z(a).total_cmp(&z(b))
+                })
+        };
+        for pose in [lowest(false), lowest(true)].into_iter().flatten() {
             for s in &self.solids {
+                // A body whose bounding sphere clears the floor has no
+                // vertex below it.
+                let (centre, reach) = s.sphere();
+                let u = centre - Vector3::z() * pose.back_mm;
+                if pose.tcp_mm.z + (rotation * u).z - reach >= self.floor_z_mm {
+                    continue;
+                }
                 let below = match s {
                     Solid::Capsule { a, b, radius } => [a, b]
                         .iter()
@@ -164,7 +205,13 @@ impl ToolSolids {
         let inverse = rotation.inverse();
         for pose in poses {
             let back = Vector3::z() * pose.back_mm;
+            // The tool's sphere in the world, for a first test of each bar.
+            let centre = pose.tcp_mm + rotation * (self.centre - back);
+            let reach = self.radius + bar_radius_mm;
             for [a, b] in bars_mm {
+                if segment_point_distance(a, b, &centre) >= reach {
+                    continue;
+                }
                 // The bar in the frame of the (backed-off) tool; a point's
                 // lever is its distance from the turning point.
                 let (a, b) = (
@@ -185,6 +232,14 @@ impl ToolSolids {
 }
 
 impl Solid {
+    /// A sphere around the body (TCP frame, mm): centre and radius.
+    fn sphere(&self) -> (Vector3<f64>, f64) {
+        match self {
+            Solid::Capsule { a, b, radius } => ((a + b) / 2.0, (b - a).norm() / 2.0 + radius),
+            Solid::Hull { centre, radius, .. } => (*centre, *radius),
+        }
+    }
+
     /// Whether some point of the axis `a`–`b` (TCP frame, mm) is nearer
     /// this body than `bar_radius_mm` by more than `angle_rad` times its
     /// lever (its distance from `pivot`, where the tool turns) and the
@@ -198,10 +253,7 @@ impl Solid {
         bar_radius_mm: f64,
         angle_rad: f64,
     ) -> bool {
-        let (centre, reach) = match self {
-            Solid::Capsule { a: p, b: q, radius } => ((p + q) / 2.0, (q - p).norm() / 2.0 + radius),
-            Solid::Hull { centre, radius, .. } => (*centre, *radius),
-        };
+        let (centre, reach) = self.sphere();
         let reach = reach + bar_radius_mm;
         // The stretch of the axis within the bar's radius of the body's
         // bounding sphere.
