@@ -31,6 +31,9 @@ const SMALLEST_HALF_WIDTH_RAD: f64 = 6.25e-5;
 /// Cells examined for one element before giving up.
 const MAX_CELLS: usize = 1_000_000;
 
+/// Cells examined for all the elements of a core before giving up.
+const MAX_CORE_CELLS: usize = 8_000_000;
+
 /// Free cell centres kept from the level where the first showed.
 const MAX_FREE: usize = 32;
 
@@ -361,7 +364,7 @@ impl ExtrusionPlanner {
     }
 }
 
-/// What [`ExtrusionPlanner::prove_core`] found for a blocking core.
+/// What [`ExtrusionPlanner::settle_core`] found for a blocking core.
 #[derive(Clone, Debug, PartialEq)]
 pub enum CoreProof {
     /// Every core element is blocked for every tool orientation with the
@@ -376,33 +379,10 @@ pub enum CoreProof {
 }
 
 impl ExtrusionPlanner {
-    /// Proves that no plan exists because of `core`, a set of elements that
-    /// block one another as sampled (a blocking core, [`Self::peel`]):
-    /// whichever a plan prints last among them is extruded with the others
-    /// standing, so if each of them is blocked for every tool orientation
-    /// among the rest ([`Self::prove_tool_blocked`]), no order works. Stops
-    /// at the first element that is not.
-    pub fn prove_core(&self, core: &[usize]) -> CoreProof {
-        let mut standing = PrintedSet::empty(self.element_nodes.len());
-        for &e in core {
-            standing.insert(e);
-        }
-        let mut total = 0;
-        for &e in core {
-            match self.prove_tool_blocked(e, &standing.without(e)) {
-                ToolBlockProof::Blocked { cells } => total += cells,
-                outcome => {
-                    return CoreProof::Unproven {
-                        element: e,
-                        outcome,
-                    }
-                }
-            }
-        }
-        CoreProof::Proven { cells: total }
-    }
-
-    /// A blocking core as sampled, settled: each core element is proven
+    /// A blocking core as sampled, settled. Whichever element a plan prints
+    /// last among a core is extruded with the others standing, so if each
+    /// is blocked for every tool orientation among the rest
+    /// ([`Self::prove_tool_blocked`]), no order works. Each core element is proven
     /// blocked among the rest, or, where the proof shows a free tool
     /// orientation that sampling missed, extruded there if the arm allows
     /// ([`Self::extrusion_through_cover`]); such an element peels, and
@@ -427,9 +407,19 @@ impl ExtrusionPlanner {
             }
             let (mut total, mut unproven, mut peeled) = (0, None, None);
             for &e in &peeling.core {
+                // A bound on the whole check (bunny_full_tri's 31 bars: 0.6 M).
+                if total >= MAX_CORE_CELLS {
+                    let undecided = ToolBlockProof::Undecided { cells: 0, open: 1 };
+                    unproven.get_or_insert((e, undecided));
+                    break;
+                }
                 let others = standing.without(e);
                 match self.cover(e, &others) {
                     (ToolBlockProof::Blocked { cells }, _) => total += cells,
+                    (outcome @ ToolBlockProof::Undecided { cells, .. }, _) => {
+                        total += cells;
+                        unproven.get_or_insert((e, outcome));
+                    }
                     (ToolBlockProof::Free(r), free) => {
                         let ends = self.element_nodes[e];
                         let seed = super::element_seed(seed, e);
@@ -441,9 +431,6 @@ impl ExtrusionPlanner {
                             break;
                         }
                         unproven.get_or_insert((e, ToolBlockProof::Free(r)));
-                    }
-                    (outcome, _) => {
-                        unproven.get_or_insert((e, outcome));
                     }
                 }
             }

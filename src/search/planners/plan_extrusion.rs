@@ -223,7 +223,7 @@ const PEEL_MAX_ELEMENTS: usize = 1000;
 /// Bars among `standing` that block one another in every order (each with
 /// the core bars it ran into), as far as the sampled tool orientations
 /// tell, and whether a proof over every orientation confirms that no plan
-/// exists ([`ExtrusionPlanner::prove_core`]). Empty (and no proof) when
+/// exists ([`ExtrusionPlanner::settle_core`]). Empty (and no proof) when
 /// they all peel.
 pub fn blocking_core(
     planner: &ExtrusionPlanner,
