@@ -1210,6 +1210,28 @@ fn forward_check_refinement_finds_what_the_fixed_draws_miss() {
     assert!(found >= 4, "refinement found {found} of 20");
 }
 
+/// Whether the tool alone, with `rotation`, meets the floor or a bar of
+/// `printed` at one of `n + 1` TCP points along element `e`.
+fn tool_touches_along(
+    c: &CollisionChecker,
+    problem: &Problem,
+    e: usize,
+    rotation: &nalgebra::UnitQuaternion<f64>,
+    printed: &PrintedSet,
+    n: usize,
+) -> bool {
+    let (a, b) = problem.element_points(e);
+    let (a, b) = (Vector3::from(a), Vector3::from(b));
+    let poses: Vec<_> = (0..=n)
+        .map(|k| {
+            nalgebra::Isometry3::from_parts((a + (b - a) * (k as f64 / n as f64)).into(), *rotation)
+        })
+        .collect();
+    poses.iter().any(|t| c.tool_in_floor(t))
+        || c.tool_contact_along(&poses, printed, printed, poses.len())
+            .is_some()
+}
+
 /// The blocking proof finds the duck's narrow free cone instead of
 /// claiming it blocked: bar 243 at its six-bar floor node has free
 /// orientations (about 1 in 10⁵ of uniform draws), and the proof's cover
@@ -1223,22 +1245,9 @@ fn a_blocking_proof_finds_the_free_cone_sampling_misses() {
     let planner = planner(&problem);
     match planner.prove_tool_blocked(e, &printed) {
         ToolBlockProof::Free(rotation) => {
-            let (a, b) = problem.element_points(e);
-            let (a, b) = (Vector3::from(a), Vector3::from(b));
-            let poses: Vec<_> = (0..=20)
-                .map(|k| {
-                    nalgebra::Isometry3::from_parts(
-                        (a + (b - a) * (k as f64 / 20.0)).into(),
-                        rotation,
-                    )
-                })
-                .collect();
-            let c = planner.checker();
-            assert!(poses.iter().all(|t| !c.tool_in_floor(t)));
-            assert_eq!(
-                c.tool_contact_along(&poses, &printed, &printed, poses.len()),
-                None
-            );
+            let touches =
+                tool_touches_along(planner.checker(), &problem, e, &rotation, &printed, 20);
+            assert!(!touches, "bar {e}: the free orientation touches");
         }
         other => panic!("bar {e}: {other:?}"),
     }
@@ -1274,8 +1283,6 @@ fn a_blocking_proof_covers_every_orientation_of_a_boxed_in_bar() {
             ToolBlockProof::Blocked { cells } => assert!(cells >= 256),
             other => panic!("bar {e}: {other:?}"),
         }
-        let (a, b) = problem.element_points(e);
-        let (a, b) = (Vector3::from(a), Vector3::from(b));
         for _ in 0..20_000 {
             // Uniform over rotations: a uniform point of the unit 4-ball, normalised.
             let rotation = loop {
@@ -1287,17 +1294,7 @@ fn a_blocking_proof_covers_every_orientation_of_a_boxed_in_bar() {
                     ));
                 }
             };
-            let poses: Vec<_> = (0..=10)
-                .map(|k| {
-                    nalgebra::Isometry3::from_parts(
-                        (a + (b - a) * (k as f64 / 10.0)).into(),
-                        rotation,
-                    )
-                })
-                .collect();
-            let touches = poses.iter().any(|t| c.tool_in_floor(t))
-                || c.tool_contact_along(&poses, &printed, &printed, poses.len())
-                    .is_some();
+            let touches = tool_touches_along(c, &problem, e, &rotation, &printed, 10);
             assert!(
                 touches,
                 "bar {e}: a clear orientation in a proven-blocked cover"

@@ -34,4 +34,4 @@ pub use element_bodies::{ElementBodies, ElementBodySettings};
 pub use enclosure::{check_enclosure, EnclosureReport, LinkEnclosure};
 pub use envelope::{enclose_hull, envelope_robot, EnvelopeSettings, KdopFit, POLYTOPE_DIR};
 pub use robot_bodies::{Body, BodyShape, RobotBodies, SelfPairGroup};
-pub use segment_distance::segment_segment_distance_sq;
+pub use segment_distance::{point_segment_distance, segment_segment_distance_sq};

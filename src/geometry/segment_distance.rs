@@ -10,6 +10,21 @@
 
 use parry3d::math::Vector;
 
+/// Distance from `p` to the segment `a`–`b` (f64, in the points' unit).
+pub fn point_segment_distance(
+    p: &nalgebra::Vector3<f64>,
+    a: &nalgebra::Vector3<f64>,
+    b: &nalgebra::Vector3<f64>,
+) -> f64 {
+    let ab = b - a;
+    let t = if ab.norm_squared() > 0.0 {
+        ((p - a).dot(&ab) / ab.norm_squared()).clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
+    (a + ab * t - p).norm()
+}
+
 /// Squared distance between segments `p1–q1` and `p2–q2`.
 pub fn segment_segment_distance_sq(p1: Vector, q1: Vector, p2: Vector, q2: Vector) -> f32 {
     let d1 = q1 - p1;

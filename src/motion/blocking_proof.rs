@@ -5,9 +5,10 @@
 //! are split, down to a smallest size.
 //!
 //! An extrusion (DESIGN.md) holds one tool orientation from node to node
-//! with the TCP on the element's axis. So whichever direction, if every
-//! orientation puts the tool into the floor or a printed bar at some point
-//! of the axis, no extrusion exists, whatever the arm does. Applied to each
+//! with the TCP on the element's axis, backed off along the tool's axis at
+//! both ends (approach, retreat). So whichever direction, if every
+//! orientation puts the tool into the floor or a printed bar at one of
+//! those poses, no extrusion exists, whatever the arm does. Applied to each
 //! element of a blocking core with the rest of the core printed, this shows
 //! that no plan exists at all: a plan prints some core element last among
 //! them, with the others (and maybe more) standing.
@@ -43,12 +44,13 @@ const COVER_REFINE_STEPS: usize = 40;
 /// What [`ExtrusionPlanner::prove_tool_blocked`] found.
 #[derive(Clone, Debug, PartialEq)]
 pub enum ToolBlockProof {
-    /// Every tool orientation collides at some point of the element's axis:
-    /// `cells` cells of SO(3) each closed by one witness.
+    /// Every tool orientation collides at some pose of the extrusion (on
+    /// the axis or backed off at an end): `cells` cells of SO(3) each
+    /// closed by one witness.
     Blocked { cells: usize },
     /// With this orientation, the tool alone is clear of the floor and of
-    /// the printed bars at every TCP point tested: the element is not
-    /// blocked by the tool (the arm may still be).
+    /// the printed bars at every waypoint of the extrusion: the element is
+    /// not blocked by the tool (the arm may still be).
     Free(UnitQuaternion<f64>),
     /// Neither: `open` cells of the smallest size stayed unproven, or the
     /// cell budget ran out.

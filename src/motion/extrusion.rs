@@ -1212,12 +1212,7 @@ mod tests {
             let mut solutions = Vec::new();
             for _ in 0..300 {
                 let e = rng.random_range(0..m);
-                let mut printed = PrintedSet::empty(m);
-                for x in (0..m).filter(|&x| x != e) {
-                    if rng.random_bool(0.7) {
-                        printed.insert(x);
-                    }
-                }
+                let printed = PrintedSet::random_except(m, e, 0.7, &mut rng);
                 let after = printed.with(e);
                 let nodes = problem.elements[e].nodes;
                 let Some((_, _, _, poses)) =

@@ -5,11 +5,12 @@
 
 use std::sync::Arc;
 
-use nalgebra::{Point3, Vector3};
+use nalgebra::Vector3;
 use serde::Serialize;
 
 use super::file::PlanFile;
 use super::MotionKind;
+use crate::geometry::point_segment_distance;
 use crate::geometry::{
     Certifier, CheckMethod, CollisionChecker, CollisionSettings, Contact, ElementBodies,
     ElementBodySettings, Nearest, Obstacle, MIN_SLACK_MM,
@@ -651,16 +652,4 @@ fn note_clearance(
             }
         }
     }
-}
-
-/// Distance from `p` to the segment `a`–`b`, metres.
-fn point_segment_distance(p: &Vector3<f64>, a: &Vector3<f64>, b: &Vector3<f64>) -> f64 {
-    let ab = b - a;
-    let t = if ab.norm_squared() > 0.0 {
-        ((p - a).dot(&ab) / ab.norm_squared()).clamp(0.0, 1.0)
-    } else {
-        0.0
-    };
-    let closest = Point3::from(a + ab * t);
-    (Point3::from(*p) - closest).norm()
 }

@@ -20,6 +20,24 @@ impl PrintedSet {
         }
     }
 
+    /// For tests: each element of `0..capacity` but `except`, with
+    /// probability `share`, drawn in element order.
+    #[cfg(test)]
+    pub(crate) fn random_except(
+        capacity: usize,
+        except: usize,
+        share: f64,
+        rng: &mut impl rand::Rng,
+    ) -> Self {
+        let mut s = Self::empty(capacity);
+        for x in (0..capacity).filter(|&x| x != except) {
+            if rng.random_bool(share) {
+                s.insert(x);
+            }
+        }
+        s
+    }
+
     /// All of `0..capacity`.
     pub fn full(capacity: usize) -> Self {
         let mut s = Self::empty(capacity);

@@ -19,6 +19,7 @@ use super::CollisionChecker;
 use crate::geometry::convert;
 use crate::geometry::convex_hull::convex_hull;
 use crate::geometry::robot_bodies::BodyShape;
+use crate::geometry::segment_distance::point_segment_distance;
 
 /// Allowance (mm): a margin below it proves nothing. Above the exact tool
 /// test's own margin, so that it finds each proven contact. Vertices and
@@ -209,7 +210,7 @@ impl ToolSolids {
             let centre = pose.tcp_mm + rotation * (self.centre - back);
             let reach = self.radius + bar_radius_mm;
             for [a, b] in bars_mm {
-                if segment_point_distance(a, b, &centre) >= reach {
+                if point_segment_distance(&centre, a, b) >= reach {
                     continue;
                 }
                 // The bar in the frame of the (backed-off) tool; a point's
@@ -281,7 +282,7 @@ impl Solid {
     /// frame) to this body is below `limit`.
     fn signed_distance_below(&self, x: &Vector3<f64>, limit: f64) -> bool {
         match self {
-            Solid::Capsule { a, b, radius } => segment_point_distance(a, b, x) - radius < limit,
+            Solid::Capsule { a, b, radius } => point_segment_distance(x, a, b) - radius < limit,
             Solid::Hull {
                 planes, triangles, ..
             } => {
@@ -305,13 +306,6 @@ impl Solid {
     }
 }
 
-/// Distance from `x` to the segment `a`–`b`.
-fn segment_point_distance(a: &Vector3<f64>, b: &Vector3<f64>, x: &Vector3<f64>) -> f64 {
-    let d = b - a;
-    let t = ((x - a).dot(&d) / d.norm_squared().max(1e-300)).clamp(0.0, 1.0);
-    (a + d * t - x).norm()
-}
-
 /// Distance from `x` to the triangle `a`, `b`, `c`: to its plane where
 /// `x` projects inside it, else to the nearest edge.
 fn triangle_point_distance(
@@ -331,9 +325,9 @@ fn triangle_point_distance(
             return (x - a).dot(&normal).abs() / area2.sqrt();
         }
     }
-    segment_point_distance(a, b, x)
-        .min(segment_point_distance(b, c, x))
-        .min(segment_point_distance(c, a, x))
+    point_segment_distance(x, a, b)
+        .min(point_segment_distance(x, b, c))
+        .min(point_segment_distance(x, c, a))
 }
 
 #[cfg(test)]
@@ -369,12 +363,7 @@ mod tests {
             let (mut proven, mut checked) = (0, 0);
             for _ in 0..300 {
                 let e = rng.random_range(0..m);
-                let mut printed = PrintedSet::empty(m);
-                for x in (0..m).filter(|&x| x != e) {
-                    if rng.random_bool(0.7) {
-                        printed.insert(x);
-                    }
-                }
+                let printed = PrintedSet::random_except(m, e, 0.7, &mut rng);
                 let (a, b) = problem.element_points(e);
                 let (a, b) = (Vector3::from(a), Vector3::from(b));
                 let tcps_m: Vec<Vector3<f64>> =

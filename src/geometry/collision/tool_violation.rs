@@ -220,12 +220,7 @@ mod tests {
             let (mut clear, mut touching, mut unreported) = (0, 0, 0);
             for _ in 0..400 {
                 let e = rng.random_range(0..m);
-                let mut printed = PrintedSet::empty(m);
-                for x in (0..m).filter(|&x| x != e) {
-                    if rng.random_bool(0.6) {
-                        printed.insert(x);
-                    }
-                }
+                let printed = PrintedSet::random_except(m, e, 0.6, &mut rng);
                 let after = printed.with(e);
                 let (a, b) = problem.element_points(e);
                 let (a, b) = (Vector3::from(a), Vector3::from(b));
