@@ -192,7 +192,9 @@ impl CollisionChecker {
             };
             (d < within_mm).then_some(d)
         };
-        if let Some((e, d)) = elements.nearest_to_body(aabb, &obb, best.distance_mm, leaf_mm) {
+        if let Some((e, d)) =
+            elements.nearest_printed_to_body(printed, aabb, &obb, best.distance_mm, leaf_mm)
+        {
             best.distance_mm = d;
             best.contact.obstacle = Obstacle::Element(e);
         }

@@ -748,22 +748,15 @@ impl CollisionChecker {
                         near.extend(around.iter().copied().filter(|&e| printed.contains(e)));
                     }
                     None => {
-                        let mut keep = |e: usize| {
-                            if printed.contains(e) {
-                                near.push(e);
-                            }
-                        };
                         // A link of one body prunes by its turned box too.
-                        if group.len() == 1 {
-                            let i = group.start;
-                            let obb = bodies[i].oriented_box(&poses[i]);
-                            self.elements.for_each_overlapping_body(&bound, &obb, keep);
-                        } else {
-                            self.elements.any_overlapping(&bound, |e| {
-                                keep(e);
-                                false
-                            });
-                        }
+                        let obb = (group.len() == 1)
+                            .then(|| bodies[group.start].oriented_box(&poses[group.start]));
+                        self.elements.for_each_printed_overlapping(
+                            printed,
+                            &bound,
+                            obb.as_ref(),
+                            |e| near.push(e),
+                        );
                     }
                 }
                 for i in group {
@@ -901,8 +894,12 @@ impl CollisionChecker {
                         .for_each(|&e| visit(e)),
                     None => {
                         let obb = b.oriented_box(&poses[i]);
-                        self.elements
-                            .for_each_overlapping_body(&aabbs[i], &obb, visit);
+                        self.elements.for_each_printed_overlapping(
+                            printed,
+                            &aabbs[i],
+                            Some(&obb),
+                            visit,
+                        );
                     }
                 }
             }

@@ -2,11 +2,12 @@
 
 use parry3d::bounding_volume::Aabb;
 use parry3d::math::Pose;
-use parry3d::partitioning::{Bvh, BvhBuildStrategy, BvhNode};
+use parry3d::partitioning::{Bvh, BvhBuildStrategy};
 use parry3d::shape::Capsule;
 
 use super::convert;
 use super::oriented_box::OrientedBox;
+use super::printed_tree::PrintedTree;
 use crate::problem::Problem;
 
 /// Element body shape (DESIGN.md, "Robot and geometry").
@@ -42,6 +43,8 @@ pub struct ElementBodies {
     /// BVH leaf index → element index.
     leaf_element: Vec<usize>,
     bvh: Bvh,
+    /// The same bars for queries among one printed set.
+    printed_tree: PrintedTree,
     pub settings: ElementBodySettings,
 }
 
@@ -87,77 +90,49 @@ impl ElementBodies {
                 })
             })
             .collect();
+        let printed_tree = PrintedTree::new(
+            capsules
+                .iter()
+                .map(|c| c.as_ref().map(capsule_aabb))
+                .collect(),
+        );
         ElementBodies {
             capsules,
             canonical,
             leaf_element,
             bvh,
+            printed_tree,
             settings,
         }
     }
 
-    /// Calls `f` with every element (with a body) whose AABB overlaps both
-    /// the world bounds `aabb` of a body and its oriented box `obb`: BVH
-    /// subtrees apart from either are pruned (the turned box of a long link
-    /// prunes most of what its world box overlaps).
-    pub fn for_each_overlapping_body(
+    /// The printed element nearest a body (world bounds `aabb`, oriented
+    /// box `obb`) by `leaf_mm`, among those nearer than `within_mm`, with
+    /// its distance (see [`PrintedTree::nearest_printed`]): unprinted
+    /// subtrees are pruned, not only unprinted leaves.
+    pub fn nearest_printed_to_body(
         &self,
-        aabb: &Aabb,
-        obb: &OrientedBox,
-        mut f: impl FnMut(usize),
-    ) {
-        if self.leaf_element.is_empty() {
-            return;
-        }
-        // The world-box test as a node (parry's vectorised node test).
-        let search = BvhNode::leaf(*aabb, 0);
-        // f32 round-off in the gap must not prune a bar that just touches.
-        let keep = |node: &BvhNode| {
-            node.intersects(&search)
-                && obb.gap_to_box_mm(node.mins(), node.maxs()) < OBB_GAP_TOLERANCE_MM
-        };
-        for leaf in self.bvh.leaves(keep) {
-            f(self.leaf_element[leaf as usize]);
-        }
-    }
-
-    /// The element nearest a body (world bounds `aabb`, oriented box `obb`)
-    /// by `leaf_mm`, among those nearer than `within_mm`, with its
-    /// distance: best first over the BVH, a subtree visited only while the
-    /// body's boxes may come nearer to it than the nearest found so far.
-    /// `leaf_mm(e, bound)` gives element `e`'s distance when it is below
-    /// `bound`, else `None`.
-    pub fn nearest_to_body(
-        &self,
+        printed: &crate::problem::PrintedSet,
         aabb: &Aabb,
         obb: &OrientedBox,
         within_mm: f32,
-        leaf_mm: impl Fn(usize, f32) -> Option<f32>,
+        leaf_mm: impl FnMut(usize, f32) -> Option<f32>,
     ) -> Option<(usize, f32)> {
-        if self.leaf_element.is_empty() {
-            return None;
-        }
-        let (lo, hi) = (aabb.mins, aabb.maxs);
-        let node_mm = |node: &BvhNode, best_mm: f32| {
-            // The world box's gap, then the turned box's, whichever is wider
-            // (the second only when the first does not already prune).
-            let (nlo, nhi) = (node.mins(), node.maxs());
-            let apart = (nlo - hi).max(lo - nhi).max(parry3d::math::Vector::ZERO);
-            let world = apart.length();
-            if world >= best_mm {
-                return world;
-            }
-            let turned = obb.gap_to_box_mm(nlo, nhi) - OBB_GAP_TOLERANCE_MM;
-            if world > turned {
-                world
-            } else {
-                turned
-            }
-        };
-        let (leaf, d) = self.bvh.find_best(within_mm, node_mm, |leaf, bound| {
-            leaf_mm(self.leaf_element[leaf as usize], bound)
-        })?;
-        Some((self.leaf_element[leaf as usize], d))
+        self.printed_tree
+            .nearest_printed(printed, aabb, obb, within_mm, leaf_mm)
+    }
+
+    /// Calls `f` with every printed element whose AABB overlaps the world
+    /// bounds `aabb` of a body and, given, its oriented box `obb`.
+    pub fn for_each_printed_overlapping(
+        &self,
+        printed: &crate::problem::PrintedSet,
+        aabb: &Aabb,
+        obb: Option<&OrientedBox>,
+        f: impl FnMut(usize),
+    ) {
+        self.printed_tree
+            .for_each_printed_overlapping(printed, aabb, obb, f)
     }
 
     /// Calls `f` with every element (with a body) whose AABB overlaps `aabb`, until `f` returns true.
@@ -173,10 +148,6 @@ impl ElementBodies {
         false
     }
 }
-
-/// How much more than its computed gap (mm) an oriented box may be near a
-/// BVH node and still be kept: far above f32 round-off at metre scale.
-const OBB_GAP_TOLERANCE_MM: f32 = 1e-2;
 
 /// Axis-aligned bounds of a world-frame capsule.
 pub fn capsule_aabb(c: &Capsule) -> Aabb {

@@ -18,6 +18,7 @@ pub mod kdop;
 mod motion_bound;
 mod oriented_box;
 pub mod polytope;
+mod printed_tree;
 mod robot_bodies;
 mod segment_distance;
 mod separating_axes;
