@@ -802,12 +802,12 @@ impl CollisionChecker {
             radius,
             inverse,
         } = probe;
+        if !self.elements.bounds[e].intersects(aabb) {
+            return false;
+        }
         let mut bar = *self.elements.capsules[e]
             .as_ref()
             .expect("leaves have bodies");
-        if !super::element_bodies::capsule_aabb(&bar).intersects(aabb) {
-            return false;
-        }
         bar.radius -= thinned_mm;
         let reach = radius + bar.radius;
         if segment_segment_distance_sq(*centre, *centre, bar.segment.a, bar.segment.b)

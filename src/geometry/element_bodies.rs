@@ -40,6 +40,9 @@ pub struct ElementBodies {
     /// The same capsules in parry3d's canonical form (centred, along local y)
     /// with their poses, for the GJK queries against hulls and boxes.
     pub canonical: Vec<Option<(Pose, Capsule)>>,
+    /// Per element: its capsule's bounds ([`capsule_aabb`]), kept because
+    /// every bar test starts with them; empty (`mins > maxs`) without a capsule.
+    pub bounds: Vec<Aabb>,
     /// BVH leaf index → element index.
     leaf_element: Vec<usize>,
     bvh: Bvh,
@@ -96,9 +99,19 @@ impl ElementBodies {
                 .map(|c| c.as_ref().map(capsule_aabb))
                 .collect(),
         );
+        let bounds = capsules
+            .iter()
+            .map(|c| {
+                c.as_ref().map(capsule_aabb).unwrap_or_else(|| {
+                    let inf = parry3d::math::Vector::splat(f32::INFINITY);
+                    Aabb::new(inf, -inf)
+                })
+            })
+            .collect();
         ElementBodies {
             capsules,
             canonical,
+            bounds,
             leaf_element,
             bvh,
             printed_tree,

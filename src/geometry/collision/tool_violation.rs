@@ -10,7 +10,6 @@ use parry3d::bounding_volume::{Aabb, BoundingVolume};
 
 use super::{CollisionChecker, TOOL_FLOOR_MARGIN_MM};
 use crate::geometry::convert;
-use crate::geometry::element_bodies::capsule_aabb;
 use crate::geometry::robot_bodies::BodyShape;
 use crate::geometry::segment_distance::segment_segment_distance_sq;
 use crate::problem::PrintedSet;
@@ -85,10 +84,7 @@ impl CollisionChecker {
         let bars: Vec<(usize, Aabb)> = near_bars
             .iter()
             .filter_map(|&e| {
-                let c = self.elements.capsules[e]
-                    .as_ref()
-                    .expect("leaves have bodies");
-                let aabb = capsule_aabb(c);
+                let aabb = self.elements.bounds[e];
                 measured
                     .iter()
                     .any(|&j| aabb.intersects(&at(j)))
