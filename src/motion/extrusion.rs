@@ -366,23 +366,6 @@ impl ExtrusionPlanner {
             for k in 0..solutions.len() {
                 let q0 = solutions[(k + offset) % solutions.len()];
                 stats.branches += 1;
-                // A branch that the tool stops at waypoint s gets no
-                // further than s. Where the near miss already got as far,
-                // what the branch meets first changes nothing but which
-                // bar is named, and the tool's bar is a reason for this
-                // failure (on the duck with the default robot, 9 in 10
-                // branches were followed up to the tool's stop).
-                if let Some((s, c)) = stop {
-                    if near_miss.as_ref().is_some_and(|n| s <= n.reached) {
-                        stats.collisions += 1;
-                        if let Obstacle::Element(x) = c.obstacle {
-                            hit_element = true;
-                            on_blocker(x);
-                        }
-                        last_contact = Some(c);
-                        continue;
-                    }
-                }
                 let mut cache = StepCache::default();
                 match self.follow(
                     &q0,
@@ -797,14 +780,6 @@ impl ExtrusionPlanner {
             let stop =
                 self.checker
                     .tool_contact_along(poses.approach(), printed, after, retreat_start);
-            // Stopped by the tool short of the walk's furthest: the step
-            // cannot be kept, and the tool's bar is why.
-            if let Some((_, c)) = stop.filter(|&(s, _)| s < current.reached) {
-                if let Obstacle::Element(x) = c.obstacle {
-                    on_blocker(x);
-                }
-                continue;
-            }
             match self.follow(
                 &q0,
                 &poses.all,
