@@ -748,15 +748,25 @@ impl CollisionChecker {
                         near.extend(around.iter().copied().filter(|&e| printed.contains(e)));
                     }
                     None => {
+                        // The static tree's order, as the cached path
+                        // (`StepCache`) gives: the first bar touched is
+                        // the same either way.
+                        let mut keep = |e: usize| {
+                            if printed.contains(e) {
+                                near.push(e);
+                            }
+                        };
                         // A link of one body prunes by its turned box too.
-                        let obb = (group.len() == 1)
-                            .then(|| bodies[group.start].oriented_box(&poses[group.start]));
-                        self.elements.for_each_printed_overlapping(
-                            printed,
-                            &bound,
-                            obb.as_ref(),
-                            |e| near.push(e),
-                        );
+                        if group.len() == 1 {
+                            let i = group.start;
+                            let obb = bodies[i].oriented_box(&poses[i]);
+                            self.elements.for_each_overlapping_body(&bound, &obb, keep);
+                        } else {
+                            self.elements.any_overlapping(&bound, |e| {
+                                keep(e);
+                                false
+                            });
+                        }
                     }
                 }
                 for i in group {

@@ -63,7 +63,10 @@ thread_local! {
 static NEXT_TREE_ID: AtomicU64 = AtomicU64::new(1);
 
 fn empty_aabb() -> Aabb {
-    Aabb::new(Vector::splat(f32::INFINITY), Vector::splat(f32::NEG_INFINITY))
+    Aabb::new(
+        Vector::splat(f32::INFINITY),
+        Vector::splat(f32::NEG_INFINITY),
+    )
 }
 
 fn is_empty(a: &Aabb) -> bool {
@@ -266,7 +269,10 @@ fn build(items: &mut [(u32, Vector)], nodes: &mut Vec<TreeNode>) {
         return;
     }
     let (lo, hi) = items.iter().fold(
-        (Vector::splat(f32::INFINITY), Vector::splat(f32::NEG_INFINITY)),
+        (
+            Vector::splat(f32::INFINITY),
+            Vector::splat(f32::NEG_INFINITY),
+        ),
         |(lo, hi), (_, c)| (lo.min(*c), hi.max(*c)),
     );
     let extent = hi - lo;
@@ -320,7 +326,10 @@ mod tests {
     }
 
     fn gap(a: &Aabb, b: &Aabb) -> f32 {
-        (a.mins - b.maxs).max(b.mins - a.maxs).max(Vector::ZERO).length()
+        (a.mins - b.maxs)
+            .max(b.mins - a.maxs)
+            .max(Vector::ZERO)
+            .length()
     }
 
     /// Against brute force over random boxes and printed sets: the nearest
@@ -355,10 +364,8 @@ mod tests {
             let query = Aabb::new(c - h, c + h);
             // The oriented box of the query's own bounds: it prunes
             // nothing the world box keeps.
-            let obb = OrientedBox::new(
-                &Aabb::new(-h, h),
-                &parry3d::math::Pose::from_translation(c),
-            );
+            let obb =
+                OrientedBox::new(&Aabb::new(-h, h), &parry3d::math::Pose::from_translation(c));
             let within = rng.random_range(5.0..200.0);
             let leaf = |e: usize, bound: f32| {
                 assert!(printed.contains(e), "an unprinted leaf was visited");
