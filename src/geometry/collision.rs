@@ -1061,15 +1061,29 @@ fn tool_bodies(robot: &Robot, bodies: &RobotBodies) -> Vec<(usize, Isometry3<f64
         .collect()
 }
 
+/// For tests: one checker per test robot ([`crate::robot::test_robots`])
+/// over the bars of `problem`, with the default settings.
+#[cfg(test)]
+pub(crate) fn test_checkers(problem: &crate::problem::Problem) -> Vec<CollisionChecker> {
+    let elements = Arc::new(ElementBodies::new(
+        problem,
+        super::ElementBodySettings::default(),
+    ));
+    crate::robot::test_robots()
+        .into_iter()
+        .map(|robot| {
+            CollisionChecker::new(Arc::new(robot), elements.clone(), Default::default())
+                .expect("test robots load")
+        })
+        .collect()
+}
+
 #[cfg(test)]
 mod tests {
-    use std::sync::Arc;
-
     use rand::{Rng, SeedableRng};
     use rand_chacha::ChaCha8Rng;
 
     use super::*;
-    use crate::geometry::ElementBodySettings;
     use crate::problem::generate::default_problem;
 
     /// Along motions in small steps through self collisions, a self-pair
@@ -1077,15 +1091,8 @@ mod tests {
     /// does, for both robots, touching and apart.
     #[test]
     fn kept_separating_axes_give_gjks_answers() {
-        let robots = crate::robot::test_robots();
-        let elements = Arc::new(ElementBodies::new(
-            &default_problem(),
-            ElementBodySettings::default(),
-        ));
         let mut rng = ChaCha8Rng::seed_from_u64(5);
-        for robot in robots {
-            let c = CollisionChecker::new(Arc::new(robot), elements.clone(), Default::default())
-                .unwrap();
+        for c in test_checkers(&default_problem()) {
             let bodies = &c.bodies().bodies;
             let pairs: Vec<(usize, usize)> = c
                 .bodies()
@@ -1139,16 +1146,10 @@ mod tests {
     /// meets the floor, for both robots; and it does fire.
     #[test]
     fn tool_in_floor_means_every_configuration_meets_the_floor() {
-        let elements = Arc::new(ElementBodies::new(
-            &default_problem(),
-            ElementBodySettings::default(),
-        ));
         let mut rng = ChaCha8Rng::seed_from_u64(11);
-        for robot in crate::robot::test_robots() {
-            let c = CollisionChecker::new(Arc::new(robot), elements.clone(), Default::default())
-                .unwrap();
+        for c in test_checkers(&default_problem()) {
             assert!(!c.tool_bodies.is_empty());
-            let printed = PrintedSet::empty(elements.capsules.len());
+            let printed = PrintedSet::empty(c.elements().capsules.len());
             let (mut fired, mut quiet) = (0usize, 0usize);
             for _ in 0..3000 {
                 let q: Configuration = std::array::from_fn(|k| {
@@ -1180,13 +1181,10 @@ mod tests {
     fn tool_contact_along_means_every_branch_meets_it() {
         use nalgebra::{Translation3, UnitQuaternion, Vector3};
         let problem = default_problem();
-        let elements = Arc::new(ElementBodies::new(&problem, ElementBodySettings::default()));
-        let m = elements.capsules.len();
+        let m = problem.elements.len();
         let printed = PrintedSet::full(m);
         let mut rng = ChaCha8Rng::seed_from_u64(5);
-        for robot in crate::robot::test_robots() {
-            let c = CollisionChecker::new(Arc::new(robot), elements.clone(), Default::default())
-                .unwrap();
+        for c in test_checkers(&problem) {
             let (mut bars, mut quiet) = (0usize, 0usize);
             let mut solutions = Vec::new();
             for _ in 0..1500 {

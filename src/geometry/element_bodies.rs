@@ -7,7 +7,7 @@ use parry3d::shape::Capsule;
 
 use super::convert;
 use super::oriented_box::OrientedBox;
-use super::printed_tree::PrintedTree;
+use super::printed_tree::{empty_aabb, PrintedTree};
 use crate::problem::Problem;
 
 /// Element body shape (DESIGN.md, "Robot and geometry").
@@ -55,7 +55,6 @@ impl ElementBodies {
     pub fn new(problem: &Problem, settings: ElementBodySettings) -> Self {
         let radius = settings.diameter_m / 2.0;
         let mut capsules = Vec::with_capacity(problem.elements.len());
-        let mut leaves = Vec::new();
         let mut leaf_element = Vec::new();
         for e in 0..problem.elements.len() {
             let (a, b) = problem.element_points(e);
@@ -77,11 +76,16 @@ impl ElementBodies {
                 convert::vector(lerp(1.0 - t)),
                 convert::length(radius),
             );
-            leaves.push(capsule_aabb(&c));
             leaf_element.push(e);
             capsules.push(Some(c));
         }
+        let bounds: Vec<Aabb> = capsules
+            .iter()
+            .map(|c| c.as_ref().map_or_else(empty_aabb, capsule_aabb))
+            .collect();
+        let leaves: Vec<Aabb> = leaf_element.iter().map(|&e| bounds[e]).collect();
         let bvh = Bvh::from_leaves(BvhBuildStrategy::Binned, &leaves);
+        let printed_tree = PrintedTree::new(&bounds);
         let canonical = capsules
             .iter()
             .map(|c| {
@@ -90,21 +94,6 @@ impl ElementBodies {
                         c.canonical_transform(),
                         Capsule::new_y(c.half_height(), c.radius),
                     )
-                })
-            })
-            .collect();
-        let printed_tree = PrintedTree::new(
-            capsules
-                .iter()
-                .map(|c| c.as_ref().map(capsule_aabb))
-                .collect(),
-        );
-        let bounds = capsules
-            .iter()
-            .map(|c| {
-                c.as_ref().map(capsule_aabb).unwrap_or_else(|| {
-                    let inf = parry3d::math::Vector::splat(f32::INFINITY);
-                    Aabb::new(inf, -inf)
                 })
             })
             .collect();
@@ -157,7 +146,7 @@ impl ElementBodies {
         leaf_mm: impl FnMut(usize, f32) -> Option<f32>,
     ) -> Option<(usize, f32)> {
         self.printed_tree
-            .nearest_printed(printed, aabb, obb, within_mm, leaf_mm)
+            .nearest_printed(&self.bounds, printed, aabb, obb, within_mm, leaf_mm)
     }
 
     /// Calls `f` with every printed element whose AABB overlaps the world
@@ -170,7 +159,7 @@ impl ElementBodies {
         f: impl FnMut(usize),
     ) {
         self.printed_tree
-            .for_each_printed_overlapping(printed, aabb, obb, f)
+            .for_each_printed_overlapping(&self.bounds, printed, aabb, obb, f)
     }
 
     /// Calls `f` with every element (with a body) whose AABB overlaps `aabb`, until `f` returns true.

@@ -27,6 +27,8 @@ pub use certifier::Certifier;
 pub use clearance::{
     MotionClearance, Nearest, DISTANCE_CAP_MM, MIN_SLACK_MM, PLANNER_MIN_SLACK_MM,
 };
+#[cfg(test)]
+pub(crate) use collision::test_checkers;
 pub use collision::{
     CheckMethod, CollisionChecker, CollisionSettings, Contact, Obstacle, StepCache, ToolPose,
     ToolSolids, DEFAULT_CLEARANCE_M,

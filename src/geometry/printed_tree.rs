@@ -36,8 +36,6 @@ pub struct PrintedTree {
     /// Per node: a leaf's element, or an inner node's second child (its
     /// first child is the next node).
     nodes: Vec<TreeNode>,
-    /// Per element: its capsule's bounds, `None` without a capsule.
-    leaf_bounds: Vec<Option<Aabb>>,
     /// Tells trees apart in the per-thread refits.
     id: u64,
 }
@@ -48,7 +46,7 @@ enum TreeNode {
     Inner { second: u32 },
 }
 
-/// Node bounds for one printed set; an empty node has `mins > maxs`.
+/// Node bounds for one printed set; an empty node is [`empty_aabb`].
 struct Refit {
     tree: u64,
     printed: PrintedSet,
@@ -62,7 +60,8 @@ thread_local! {
 
 static NEXT_TREE_ID: AtomicU64 = AtomicU64::new(1);
 
-fn empty_aabb() -> Aabb {
+/// Bounds that hold nothing and meet nothing (`mins > maxs`).
+pub(super) fn empty_aabb() -> Aabb {
     Aabb::new(
         Vector::splat(f32::INFINITY),
         Vector::splat(f32::NEG_INFINITY),
@@ -74,14 +73,15 @@ fn is_empty(a: &Aabb) -> bool {
 }
 
 impl PrintedTree {
-    /// A tree over the elements with bounds (`leaf_bounds[e]`, `None` for
-    /// an element that is no obstacle), split at the median of the longest
-    /// axis of the centres.
-    pub fn new(leaf_bounds: Vec<Option<Aabb>>) -> Self {
+    /// A tree over the elements with bounds `leaf_bounds[e]` (empty for an
+    /// element that is no obstacle), split at the median of the longest
+    /// axis of the centres. Every query takes the same `leaf_bounds`.
+    pub fn new(leaf_bounds: &[Aabb]) -> Self {
         let mut items: Vec<(u32, Vector)> = leaf_bounds
             .iter()
             .enumerate()
-            .filter_map(|(e, b)| b.map(|b| (e as u32, (b.mins + b.maxs) * 0.5)))
+            .filter(|(_, b)| !is_empty(b))
+            .map(|(e, b)| (e as u32, (b.mins + b.maxs) * 0.5))
             .collect();
         let mut nodes = Vec::with_capacity(2 * items.len());
         if !items.is_empty() {
@@ -89,13 +89,12 @@ impl PrintedTree {
         }
         PrintedTree {
             nodes,
-            leaf_bounds,
             id: NEXT_TREE_ID.fetch_add(1, Ordering::Relaxed),
         }
     }
 
     /// The node bounds for `printed`, from this thread's refits or made now.
-    fn bounds_for(&self, printed: &PrintedSet) -> Rc<[Aabb]> {
+    fn bounds_for(&self, leaf_bounds: &[Aabb], printed: &PrintedSet) -> Rc<[Aabb]> {
         REFITS.with(|r| {
             let mut r = r.borrow_mut();
             let (clock, refits) = &mut *r;
@@ -107,7 +106,7 @@ impl PrintedTree {
                 f.used = *clock;
                 return f.bounds.clone();
             }
-            let bounds: Rc<[Aabb]> = self.refit(printed).into();
+            let bounds: Rc<[Aabb]> = self.refit(leaf_bounds, printed).into();
             let slot = Refit {
                 tree: self.id,
                 printed: printed.clone(),
@@ -124,13 +123,11 @@ impl PrintedTree {
     }
 
     /// Every node's bounds over the printed leaves below it.
-    fn refit(&self, printed: &PrintedSet) -> Vec<Aabb> {
+    fn refit(&self, leaf_bounds: &[Aabb], printed: &PrintedSet) -> Vec<Aabb> {
         let mut bounds = vec![empty_aabb(); self.nodes.len()];
         for i in (0..self.nodes.len()).rev() {
             bounds[i] = match self.nodes[i] {
-                TreeNode::Leaf(e) if printed.contains(e as usize) => {
-                    self.leaf_bounds[e as usize].expect("leaves have bounds")
-                }
+                TreeNode::Leaf(e) if printed.contains(e as usize) => leaf_bounds[e as usize],
                 TreeNode::Leaf(_) => empty_aabb(),
                 TreeNode::Inner { second } => {
                     let (a, b) = (&bounds[i + 1], &bounds[second as usize]);
@@ -149,6 +146,7 @@ impl PrintedTree {
     /// it is below `bound`, else `None`.
     pub fn nearest_printed(
         &self,
+        leaf_bounds: &[Aabb],
         printed: &PrintedSet,
         aabb: &Aabb,
         obb: &OrientedBox,
@@ -158,7 +156,7 @@ impl PrintedTree {
         if self.nodes.is_empty() || printed.is_empty() {
             return None;
         }
-        let bounds = self.bounds_for(printed);
+        let bounds = self.bounds_for(leaf_bounds, printed);
         let (lo, hi) = (aabb.mins, aabb.maxs);
         // The world box's gap, then the turned box's, whichever is wider
         // (the second only when the first does not already prune).
@@ -179,7 +177,7 @@ impl PrintedTree {
             }
         };
         let mut best = (within_mm, None);
-        let mut stack: Vec<(u32, f32)> = Vec::with_capacity(64);
+        let mut stack = Stack::new((0u32, 0.0f32));
         let root = node_mm(&bounds[0], best.0);
         if root < best.0 {
             stack.push((0, root));
@@ -225,6 +223,7 @@ impl PrintedTree {
     /// `obb`, `None`: the world bounds only).
     pub fn for_each_printed_overlapping(
         &self,
+        leaf_bounds: &[Aabb],
         printed: &PrintedSet,
         aabb: &Aabb,
         obb: Option<&OrientedBox>,
@@ -233,7 +232,7 @@ impl PrintedTree {
         if self.nodes.is_empty() || printed.is_empty() {
             return;
         }
-        let bounds = self.bounds_for(printed);
+        let bounds = self.bounds_for(leaf_bounds, printed);
         let keep = |n: &Aabb| {
             !is_empty(n)
                 && n.mins.cmple(aabb.maxs).all()
@@ -241,7 +240,7 @@ impl PrintedTree {
                 // f32 round-off in the gap must not prune a bar that just touches.
                 && obb.is_none_or(|o| o.gap_to_box_mm(n.mins, n.maxs) < OBB_GAP_TOLERANCE_MM)
         };
-        let mut stack: Vec<u32> = Vec::with_capacity(64);
+        let mut stack = Stack::new(0u32);
         if keep(&bounds[0]) {
             stack.push(0);
         }
@@ -259,6 +258,33 @@ impl PrintedTree {
                 }
             }
         }
+    }
+}
+
+/// A traversal's stack, on the thread's stack: a depth-first walk holds at
+/// most one pending sibling per level, and median splits keep the depth
+/// within log₂(elements) + 1.
+struct Stack<T> {
+    items: [T; 64],
+    len: usize,
+}
+
+impl<T: Copy> Stack<T> {
+    fn new(fill: T) -> Self {
+        Stack {
+            items: [fill; 64],
+            len: 0,
+        }
+    }
+
+    fn push(&mut self, x: T) {
+        self.items[self.len] = x;
+        self.len += 1;
+    }
+
+    fn pop(&mut self) -> Option<T> {
+        self.len = self.len.checked_sub(1)?;
+        Some(self.items[self.len])
     }
 }
 
@@ -304,11 +330,11 @@ mod tests {
 
     use super::*;
 
-    fn random_boxes(n: usize, rng: &mut ChaCha8Rng) -> Vec<Option<Aabb>> {
+    fn random_boxes(n: usize, rng: &mut ChaCha8Rng) -> Vec<Aabb> {
         (0..n)
             .map(|_| {
                 if rng.random_bool(0.05) {
-                    return None;
+                    return empty_aabb();
                 }
                 let c = Vector::new(
                     rng.random_range(-300.0..300.0),
@@ -320,7 +346,7 @@ mod tests {
                     rng.random_range(0.5..30.0),
                     rng.random_range(0.5..30.0),
                 );
-                Some(Aabb::new(c - h, c + h))
+                Aabb::new(c - h, c + h)
             })
             .collect()
     }
@@ -340,7 +366,7 @@ mod tests {
     fn queries_see_exactly_the_printed_elements() {
         let mut rng = ChaCha8Rng::seed_from_u64(5);
         let boxes = random_boxes(700, &mut rng);
-        let tree = PrintedTree::new(boxes.clone());
+        let tree = PrintedTree::new(&boxes);
         let sets: Vec<PrintedSet> = (0..7)
             .map(|k| {
                 let mut s = PrintedSet::empty(boxes.len());
@@ -369,13 +395,13 @@ mod tests {
             let within = rng.random_range(5.0..200.0);
             let leaf = |e: usize, bound: f32| {
                 assert!(printed.contains(e), "an unprinted leaf was visited");
-                let d = gap(&boxes[e].unwrap(), &query);
+                let d = gap(&boxes[e], &query);
                 (d < bound).then_some(d)
             };
-            let got = tree.nearest_printed(printed, &query, &obb, within, leaf);
+            let got = tree.nearest_printed(&boxes, printed, &query, &obb, within, leaf);
             let want = (0..boxes.len())
-                .filter(|&e| printed.contains(e) && boxes[e].is_some())
-                .map(|e| (e, gap(&boxes[e].unwrap(), &query)))
+                .filter(|&e| printed.contains(e) && !is_empty(&boxes[e]))
+                .map(|e| (e, gap(&boxes[e], &query)))
                 .filter(|&(_, d)| d < within)
                 .min_by(|a, b| a.1.total_cmp(&b.1));
             match (got, want) {
@@ -387,13 +413,11 @@ mod tests {
                 other => panic!("round {round}: {other:?}"),
             }
             let mut seen = Vec::new();
-            tree.for_each_printed_overlapping(printed, &query, None, |e| seen.push(e));
+            tree.for_each_printed_overlapping(&boxes, printed, &query, None, |e| seen.push(e));
             let mut want: Vec<usize> = (0..boxes.len())
                 .filter(|&e| printed.contains(e))
                 .filter(|&e| {
-                    boxes[e].is_some_and(|b| {
-                        parry3d::bounding_volume::BoundingVolume::intersects(&b, &query)
-                    })
+                    parry3d::bounding_volume::BoundingVolume::intersects(&boxes[e], &query)
                 })
                 .collect();
             overlaps += want.len();

@@ -1183,10 +1183,7 @@ pub fn sample_orientation(
 
 #[cfg(test)]
 mod tests {
-    use std::sync::Arc;
-
     use super::*;
-    use crate::geometry::{CollisionSettings, ElementBodies, ElementBodySettings};
     use crate::problem::generate::default_problem;
 
     /// Stopping a branch where the tool alone meets the floor or a bar on
@@ -1197,16 +1194,9 @@ mod tests {
     #[test]
     fn stopping_where_the_tool_meets_something_changes_no_branch() {
         let problem = default_problem();
-        let elements = Arc::new(ElementBodies::new(&problem, ElementBodySettings::default()));
         let m = problem.elements.len();
         let mut rng = ChaCha8Rng::seed_from_u64(3);
-        for robot in crate::robot::test_robots() {
-            let checker = CollisionChecker::new(
-                Arc::new(robot),
-                elements.clone(),
-                CollisionSettings::default(),
-            )
-            .unwrap();
+        for checker in crate::geometry::test_checkers(&problem) {
             let planner = ExtrusionPlanner::new(&problem, checker, ExtrusionSettings::default());
             let (mut stopped, mut later, mut compared, mut found) = (0, 0, 0, 0);
             let mut solutions = Vec::new();

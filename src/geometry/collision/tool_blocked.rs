@@ -332,15 +332,12 @@ fn triangle_point_distance(
 
 #[cfg(test)]
 mod tests {
-    use std::sync::Arc;
-
     use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
     use rand::{Rng, SeedableRng};
     use rand_chacha::ChaCha8Rng;
 
-    use super::super::CollisionChecker;
+    use super::super::test_checkers;
     use super::ToolPose;
-    use crate::geometry::{ElementBodies, ElementBodySettings};
     use crate::problem::generate::default_problem;
     use crate::problem::PrintedSet;
 
@@ -352,14 +349,11 @@ mod tests {
     #[test]
     fn a_blocked_cell_holds_no_free_rotation() {
         let problem = default_problem();
-        let elements = Arc::new(ElementBodies::new(&problem, ElementBodySettings::default()));
-        let m = elements.capsules.len();
+        let m = problem.elements.len();
         let mut rng = ChaCha8Rng::seed_from_u64(21);
-        for robot in crate::robot::test_robots() {
-            let c = CollisionChecker::new(Arc::new(robot), elements.clone(), Default::default())
-                .unwrap();
+        for c in test_checkers(&problem) {
             let solids = c.tool_solids();
-            let radius_mm = elements.settings.diameter_m * 1e3 / 2.0;
+            let radius_mm = c.elements().settings.diameter_m * 1e3 / 2.0;
             let (mut proven, mut checked) = (0, 0);
             for _ in 0..300 {
                 let e = rng.random_range(0..m);
@@ -380,7 +374,7 @@ mod tests {
                 let bars: Vec<[Vector3<f64>; 2]> = c
                     .bars_within_tool_reach(a, b, 0.0, &printed)
                     .into_iter()
-                    .filter_map(|x| elements.capsules[x].as_ref())
+                    .filter_map(|x| c.elements().capsules[x].as_ref())
                     .map(|cap| {
                         [cap.segment.a, cap.segment.b]
                             .map(|v| Vector3::new(v.x as f64, v.y as f64, v.z as f64))

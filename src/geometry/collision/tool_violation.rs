@@ -188,14 +188,11 @@ impl CollisionChecker {
 
 #[cfg(test)]
 mod tests {
-    use std::sync::Arc;
-
     use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
     use rand::{Rng, SeedableRng};
     use rand_chacha::ChaCha8Rng;
 
-    use super::super::CollisionChecker;
-    use crate::geometry::{ElementBodies, ElementBodySettings};
+    use super::super::test_checkers;
     use crate::problem::generate::default_problem;
     use crate::problem::PrintedSet;
 
@@ -207,12 +204,9 @@ mod tests {
     #[test]
     fn tool_violation_is_zero_where_the_tool_touches_nothing_and_sees_only_its_bars() {
         let problem = default_problem();
-        let elements = Arc::new(ElementBodies::new(&problem, ElementBodySettings::default()));
-        let m = elements.capsules.len();
+        let m = problem.elements.len();
         let mut rng = ChaCha8Rng::seed_from_u64(9);
-        for robot in crate::robot::test_robots() {
-            let c = CollisionChecker::new(Arc::new(robot), elements.clone(), Default::default())
-                .unwrap();
+        for c in test_checkers(&problem) {
             let (mut clear, mut touching, mut unreported) = (0, 0, 0);
             for _ in 0..400 {
                 let e = rng.random_range(0..m);
