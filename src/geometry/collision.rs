@@ -742,31 +742,27 @@ impl CollisionChecker {
                     .iter()
                     .fold(aabbs[group.start], |m, a| m.merged(a));
                 near.clear();
+                // The printed bars near, in element order either way, so
+                // that both name the same first bar: the cache's superset
+                // comes in the static tree's order, the uncached query in
+                // the printed tree's.
                 match cache.as_deref_mut() {
                     Some(c) => {
                         let around = c.near(group.start, bodies.len(), &bound, &self.elements);
                         near.extend(around.iter().copied().filter(|&e| printed.contains(e)));
+                        near.sort_unstable();
                     }
                     None => {
-                        // The static tree's order, as the cached path
-                        // (`StepCache`) gives: the first bar touched is
-                        // the same either way.
-                        let mut keep = |e: usize| {
-                            if printed.contains(e) {
-                                near.push(e);
-                            }
-                        };
                         // A link of one body prunes by its turned box too.
-                        if group.len() == 1 {
-                            let i = group.start;
-                            let obb = bodies[i].oriented_box(&poses[i]);
-                            self.elements.for_each_overlapping_body(&bound, &obb, keep);
-                        } else {
-                            self.elements.any_overlapping(&bound, |e| {
-                                keep(e);
-                                false
-                            });
-                        }
+                        let obb = (group.len() == 1)
+                            .then(|| bodies[group.start].oriented_box(&poses[group.start]));
+                        self.elements.for_each_printed_overlapping(
+                            printed,
+                            &bound,
+                            obb.as_ref(),
+                            |e| near.push(e),
+                        );
+                        near.sort_unstable();
                     }
                 }
                 for i in group {

@@ -2,7 +2,7 @@
 
 use parry3d::bounding_volume::Aabb;
 use parry3d::math::Pose;
-use parry3d::partitioning::{Bvh, BvhBuildStrategy, BvhNode};
+use parry3d::partitioning::{Bvh, BvhBuildStrategy};
 use parry3d::shape::Capsule;
 
 use super::convert;
@@ -108,31 +108,6 @@ impl ElementBodies {
         }
     }
 
-    /// Calls `f` with every element (with a body) whose AABB overlaps both
-    /// the world bounds `aabb` of a body and its oriented box `obb`, in the
-    /// static tree's order: BVH subtrees apart from either are pruned (the
-    /// turned box of a long link prunes most of what its world box overlaps).
-    pub fn for_each_overlapping_body(
-        &self,
-        aabb: &Aabb,
-        obb: &OrientedBox,
-        mut f: impl FnMut(usize),
-    ) {
-        if self.leaf_element.is_empty() {
-            return;
-        }
-        // The world-box test as a node (parry's vectorised node test).
-        let search = BvhNode::leaf(*aabb, 0);
-        // f32 round-off in the gap must not prune a bar that just touches.
-        let keep = |node: &BvhNode| {
-            node.intersects(&search)
-                && obb.gap_to_box_mm(node.mins(), node.maxs()) < OBB_GAP_TOLERANCE_MM
-        };
-        for leaf in self.bvh.leaves(keep) {
-            f(self.leaf_element[leaf as usize]);
-        }
-    }
-
     /// The printed element nearest a body (world bounds `aabb`, oriented
     /// box `obb`) by `leaf_mm`, among those nearer than `within_mm`, with
     /// its distance (see [`PrintedTree::nearest_printed`]): unprinted
@@ -175,10 +150,6 @@ impl ElementBodies {
         false
     }
 }
-
-/// How much more than its computed gap (mm) an oriented box may be near a
-/// BVH node and still be kept: far above f32 round-off at metre scale.
-const OBB_GAP_TOLERANCE_MM: f32 = 1e-2;
 
 /// Axis-aligned bounds of a world-frame capsule.
 pub fn capsule_aabb(c: &Capsule) -> Aabb {
