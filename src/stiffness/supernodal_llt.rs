@@ -401,6 +401,25 @@ impl SupernodalPlan {
 
     /// Solves L Lᵀ x = `rhs` in place with the factor `l`; `temp` is scratch.
     pub(crate) fn solve(&self, l: &[f64], x: &mut [f64], temp: &mut Vec<f64>) {
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU has AVX2, checked just above.
+            return unsafe { self.solve_avx2(l, x, temp) };
+        }
+        self.solve_portable(l, x, temp)
+    }
+
+    /// [`Self::solve`] compiled for AVX2. The same operations in the same
+    /// order (Rust never fuses a multiply and an add), so the same bits as
+    /// the portable build; only the registers are wider.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn solve_avx2(&self, l: &[f64], x: &mut [f64], temp: &mut Vec<f64>) {
+        self.solve_portable(l, x, temp)
+    }
+
+    #[inline(always)]
+    fn solve_portable(&self, l: &[f64], x: &mut [f64], temp: &mut Vec<f64>) {
         let st = &self.structure;
         let ns = st.begin.len();
         // L y = b, supernode by supernode: the diagonal block, then the rows
@@ -435,27 +454,30 @@ impl SupernodalPlan {
             temp.extend(rows.iter().map(|&r| x[r]));
             for j in (0..c).rev() {
                 let col = &block[j * nr..(j + 1) * nr];
-                let mut acc = x[b + j] - dot(&col[c..], temp);
-                for i in j + 1..c {
-                    acc -= col[i] * x[b + i];
-                }
-                x[b + j] = acc / col[j];
+                // Both sums as dots: a running subtraction is one long
+                // dependency chain (15 % of the bridge's solve).
+                let below = dot(&col[c..], temp);
+                let within = dot(&col[j + 1..c], &x[b + j + 1..b + c]);
+                x[b + j] = (x[b + j] - below - within) / col[j];
             }
         }
     }
 }
 
-/// Σ aᵢ bᵢ in four lanes, so that it vectorises.
+/// Σ aᵢ bᵢ in eight lanes, so that it vectorises (two AVX2 registers, or
+/// four SSE2 ones: the same sums either way).
+#[inline(always)]
 fn dot(a: &[f64], b: &[f64]) -> f64 {
-    let mut lanes = [0.0; 4];
-    let (ca, cb) = (a.chunks_exact(4), b.chunks_exact(4));
+    let mut lanes = [0.0; 8];
+    let (ca, cb) = (a.chunks_exact(8), b.chunks_exact(8));
     let (ra, rb) = (ca.remainder(), cb.remainder());
     for (x, y) in ca.zip(cb) {
-        for k in 0..4 {
+        for k in 0..8 {
             lanes[k] += x[k] * y[k];
         }
     }
-    let mut sum = (lanes[0] + lanes[1]) + (lanes[2] + lanes[3]);
+    let mut sum = ((lanes[0] + lanes[4]) + (lanes[1] + lanes[5]))
+        + ((lanes[2] + lanes[6]) + (lanes[3] + lanes[7]));
     for (x, y) in ra.iter().zip(rb) {
         sum += x * y;
     }
@@ -486,4 +508,66 @@ fn syrk_update(
         Par::Seq,
     );
     matmul(dst_bottom, beta, bottom, top.transpose(), alpha, Par::Seq);
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::model::StiffnessModel;
+    use crate::problem::generate::lattice_tower;
+    use faer::dyn_stack::{MemBuffer, MemStack};
+
+    /// On a frame's pattern with values that make it positive definite
+    /// (diagonally dominant): the solve answers A x = b, and the AVX2 build
+    /// gives the portable build's bits (plans must not depend on the CPU).
+    #[test]
+    fn solve_answers_the_system_with_the_same_bits_on_every_cpu() {
+        let model = StiffnessModel::new(&lattice_tower(5, 60.0, 40.0));
+        let lower = &model.lower;
+        let plan = model.complete.plan.as_ref().unwrap();
+        let n = lower.ncols();
+        let (cp, ri) = (lower.col_ptr(), lower.row_idx());
+        let mut seed = 11u64;
+        let mut rand = || {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        };
+        let mut a = vec![0.0; ri.len()];
+        for j in 0..n {
+            for k in cp[j]..cp[j + 1] {
+                a[k] = if ri[k] == j { 40.0 } else { rand() };
+            }
+        }
+        let b: Vec<f64> = (0..n).map(|_| rand()).collect();
+        let mut l = vec![0.0; plan.len_val()];
+        let mut mem = MemBuffer::new(plan.scratch());
+        let dirty = vec![true; plan.supernodes()];
+        plan.factor(&a, &mut l, &dirty, &mut Vec::new(), MemStack::new(&mut mem))
+            .unwrap();
+        let (mut x, mut y) = (b.clone(), b.clone());
+        plan.solve(&l, &mut x, &mut Vec::new());
+        plan.solve_portable(&l, &mut y, &mut Vec::new());
+        assert_eq!(
+            x.iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
+            y.iter().map(|v| v.to_bits()).collect::<Vec<_>>()
+        );
+        // A x from the lower triangle, both halves.
+        let mut ax = vec![0.0; n];
+        for j in 0..n {
+            for k in cp[j]..cp[j + 1] {
+                let i = ri[k];
+                ax[i] += a[k] * x[j];
+                if i != j {
+                    ax[j] += a[k] * x[i];
+                }
+            }
+        }
+        let residual = ax
+            .iter()
+            .zip(&b)
+            .map(|(p, q)| (p - q).abs())
+            .fold(0.0, f64::max);
+        assert!(residual < 1e-12, "residual {residual}");
+    }
 }
