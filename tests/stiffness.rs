@@ -204,7 +204,9 @@ fn tower_subsets(p: &Problem) -> Vec<Vec<usize>> {
 
 #[test]
 fn answers_do_not_depend_on_the_calls_before() {
-    let p = lattice_tower(5, 60.0, 40.0);
+    // Several height blocks, so that sets are solved on cut-out systems
+    // with pinned nodes as well as on the complete one.
+    let p = lattice_tower(12, 60.0, 40.0);
     let sets = tower_subsets(&p);
     // A tolerance that some sets pass and some fail.
     let mut probe = checker_for(&p, 1.0);
@@ -277,10 +279,11 @@ fn active_node_system_equals_the_whole_pattern_with_pinned_dofs() {
 }
 
 #[test]
-fn systems_are_built_once_per_active_node_set() {
-    let p = lattice_tower(3, 60.0, 40.0);
+fn systems_are_built_once_per_set_of_height_blocks() {
+    let p = lattice_tower(12, 60.0, 40.0);
     let all: Vec<usize> = (0..p.elements.len()).collect();
     let mut c = checker_for(&p, 1.0);
+    assert!(c.model().blocks() >= 3, "the test needs several blocks");
     c.check(&all);
     assert_eq!(
         c.stats().systems_built,
@@ -288,48 +291,38 @@ fn systems_are_built_once_per_active_node_set() {
         "the complete structure's is prebuilt"
     );
     let sets = tower_subsets(&p);
-    let mut distinct_node_sets = std::collections::HashSet::new();
+    let model = c.model().clone();
+    let blocks_of = |s: &Vec<usize>| -> std::collections::BTreeSet<usize> {
+        s.iter()
+            .flat_map(|&e| p.elements[e].nodes)
+            .filter_map(|n| model.node_block(n))
+            .collect()
+    };
+    let every_block = |s: &Vec<usize>| blocks_of(s).len() == model.blocks();
+    let distinct: std::collections::HashSet<_> = sets
+        .iter()
+        .filter(|s| !every_block(s))
+        .map(blocks_of)
+        .collect();
     for s in &sets {
         c.check(s);
-        let mut nodes: Vec<usize> = s.iter().flat_map(|&e| p.elements[e].nodes).collect();
-        nodes.sort();
-        nodes.dedup();
-        distinct_node_sets.insert(nodes);
     }
-    let built = c.stats().systems_built;
-    assert!(built >= 1 && built <= distinct_node_sets.len() as u64);
+    // One system per set of blocks touched, whatever the nodes within.
+    assert_eq!(c.stats().systems_built, distinct.len() as u64);
+    assert!(distinct.len() >= 2 && distinct.len() < sets.len() / 2);
     for s in &sets {
         c.check(s);
     }
     // A cache of 8 is smaller than the number of sets, so some are rebuilt,
     // but never more than one per call.
-    assert!(c.stats().systems_built <= built + sets.len() as u64);
+    assert!(c.stats().systems_built <= distinct.len() as u64 + sets.len() as u64);
     let mut none: StiffnessChecker = checker_for(&p, 1.0).with_system_cache(0);
-    let proper: Vec<&Vec<usize>> = sets.iter().filter(|s| s.len() < all.len()).collect();
+    let proper: Vec<&Vec<usize>> = sets.iter().filter(|s| !every_block(s)).collect();
     for s in &proper {
         none.check(s);
         none.check(s);
     }
-    assert_eq!(
-        none.stats().systems_built,
-        2 * proper.len() as u64 - count_full_node_sets(&p, &proper)
-    );
-}
-
-/// Proper subsets that still touch every node with a free DOF use the
-/// complete structure's system.
-fn count_full_node_sets(p: &Problem, sets: &[&Vec<usize>]) -> u64 {
-    let free: std::collections::HashSet<usize> = (0..p.nodes.len())
-        .filter(|&n| !(p.nodes[n].is_grounded && p.nodes[n].fixities.iter().all(|&f| f)))
-        .collect();
-    2 * sets
-        .iter()
-        .filter(|s| {
-            let touched: std::collections::HashSet<usize> =
-                s.iter().flat_map(|&e| p.elements[e].nodes).collect();
-            free.iter().all(|n| touched.contains(n))
-        })
-        .count() as u64
+    assert_eq!(none.stats().systems_built, 2 * proper.len() as u64);
 }
 
 #[test]

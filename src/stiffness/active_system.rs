@@ -1,17 +1,19 @@
-//! The linear system of one set of active nodes: the rows and columns of
-//! their free DOFs, cut out of the whole structure's pattern in the
-//! structure's own (AMD) order, and its factor's supernodal structure, cut
-//! out of the complete structure's (see [`super::supernodal_llt`]).
+//! The linear system of one set of nodes: the rows and columns of their
+//! free DOFs, cut out of the whole structure's pattern in the structure's
+//! own (AMD) order, and its factor's supernodal structure, cut out of the
+//! complete structure's (see [`super::supernodal_llt`]).
 //!
 //! Why not factorise every subset on the whole pattern? DOFs of nodes that
 //! nothing printed touches would have to be pinned (1 on the diagonal), and
 //! the factorisation still pays for them: half of the duck costs as much as
 //! all of it. Cut out, half of the duck's elements factorise about 5× faster
 //! than the whole. Building a system is cheap (no symbolic factorisation)
-//! and checkers cache them, since most of what a search asks shares the
-//! active nodes of the call before: removing or adding one element changes
-//! them only when that element ends at a node of its own.
+//! and checkers cache them.
 //!
+//! A checker solves a subset on the system of the height blocks its active
+//! nodes fall in (`StiffnessModel::node_block`), the block's other nodes
+//! pinned: a system per block boundary crossed rather than per node, so
+//! most calls of a search refactorise only what changed since the last.
 //! The system depends on the active node set alone, never on which sets
 //! were checked before, so a verdict is the same in every executor.
 

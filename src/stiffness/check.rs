@@ -9,7 +9,7 @@ use faer::linalg::cholesky::llt::factor::LltRegularization;
 use faer::{Conj, MatMut, Par, Side};
 
 use super::active_system::{ActiveSystem, ABSENT, FIXED};
-use super::model::StiffnessModel;
+use super::model::{StiffnessModel, NO_BLOCK};
 use crate::problem::validate::UnionFind;
 
 /// Default STIFF tolerance on the max nodal translation: 1.5 mm.
@@ -103,6 +103,10 @@ pub struct StiffnessChecker {
     mem: MemBuffer,
     mem_req: StackReq,
     node_active: Vec<bool>,
+    /// Nodes of the system solved on: the active ones and the rest of the
+    /// blocks they touch (pinned).
+    node_in_system: Vec<bool>,
+    block_touched: Vec<bool>,
     uf: UnionFind,
     displacements: Vec<[f64; 6]>,
     /// Recently used active-node systems, most recent last, keyed by the
@@ -155,6 +159,8 @@ impl StiffnessChecker {
             mem: MemBuffer::new(StackReq::EMPTY),
             mem_req: StackReq::EMPTY,
             node_active: vec![false; n_nodes],
+            node_in_system: vec![false; n_nodes],
+            block_touched: vec![false; model.blocks],
             uf: UnionFind::new(n_nodes + 1),
             displacements: vec![[0.0; 6]; n_nodes],
             systems: Vec::new(),
@@ -222,14 +228,14 @@ impl StiffnessChecker {
         &self.displacements
     }
 
-    /// The system of the nodes marked in `node_active`: the complete
+    /// The system of the nodes marked in `node_in_system`: the complete
     /// structure's, a cached one, or a new one.
     fn active_system(&mut self) -> Arc<ActiveSystem> {
         let m = &self.model;
         self.key.fill(0);
         let mut active_free_nodes = 0usize;
         for (n, dofs) in m.node_dofs.iter().enumerate() {
-            if self.node_active[n] && dofs.iter().any(|&d| d != FIXED) {
+            if self.node_in_system[n] && dofs.iter().any(|&d| d != FIXED) {
                 self.key[n / 64] |= 1 << (n % 64);
                 active_free_nodes += 1;
             }
@@ -248,7 +254,7 @@ impl StiffnessChecker {
             &m.node_dofs,
             &m.lower,
             &m.structure,
-            &self.node_active,
+            &self.node_in_system,
         ));
         if self.system_cache > 0 {
             if self.systems.len() >= self.system_cache {
@@ -311,6 +317,17 @@ impl StiffnessChecker {
         // Assemble on the whole structure's pattern, then cut out the
         // system of the active nodes.
         self.assemble(printed);
+        self.block_touched.fill(false);
+        for (n, &b) in m.node_block.iter().enumerate() {
+            if self.node_active[n] && b != NO_BLOCK {
+                self.block_touched[b as usize] = true;
+            }
+        }
+        for (n, &b) in m.node_block.iter().enumerate() {
+            self.node_in_system[n] = self.whole_pattern
+                || self.node_active[n]
+                || (b != NO_BLOCK && self.block_touched[b as usize]);
+        }
         let system = self.active_system();
         if system.dofs() > 0 {
             self.local_values.clear();
@@ -319,14 +336,14 @@ impl StiffnessChecker {
             self.local_rhs.clear();
             self.local_rhs
                 .extend(system.global_of.iter().map(|&g| self.rhs[g as usize]));
-            if self.whole_pattern {
-                // The diagonal is each column's first entry of the lower pattern.
-                let col_ptr = system.lower.col_ptr();
-                for (n, dofs) in m.node_dofs.iter().enumerate() {
-                    if !self.node_active[n] {
-                        for &d in dofs.iter().filter(|&&d| d != FIXED) {
-                            self.local_values[col_ptr[d as usize]] = 1.0;
-                        }
+            // Pinned: 1 on the diagonal (each column's first entry of the
+            // lower pattern); nothing printed touches their rows or loads.
+            let col_ptr = system.lower.col_ptr();
+            for (n, dofs) in m.node_dofs.iter().enumerate() {
+                if self.node_in_system[n] && !self.node_active[n] {
+                    for &d in dofs.iter().filter(|&&d| d != FIXED) {
+                        let l = system.local_of[d as usize];
+                        self.local_values[col_ptr[l as usize]] = 1.0;
                     }
                 }
             }

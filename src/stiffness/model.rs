@@ -60,7 +60,28 @@ pub struct StiffnessModel {
     pub(crate) structure: SupernodalStructure,
     /// The system with every node active (the complete structure).
     pub(crate) complete: Arc<ActiveSystem>,
+    /// Per node with a free DOF, its block (else [`NO_BLOCK`]): the free
+    /// nodes in order of height, [`PIN_BLOCK_NODES`] to a block. A subset
+    /// is solved on the system of every block it touches, with the DOFs of
+    /// the block's untouched nodes pinned (see [`super::StiffnessChecker`]).
+    pub(crate) node_block: Vec<u32>,
+    pub(crate) blocks: usize,
 }
+
+/// The block of a node without free DOFs.
+pub(crate) const NO_BLOCK: u32 = u32::MAX;
+
+/// Free nodes per block of [`StiffnessModel::node_block`]. A search adds or
+/// removes elements roughly by height, so a block's nodes come and go
+/// together: the system changes (and is factorised in full) when a block
+/// is first touched or last left, not at every node, and in between a
+/// partial refactorisation redoes only what the pinned or freed node
+/// changed. STIFF calls of a search replayed (`bench stiffness`, mean per
+/// call, one node a block → 16): duck REGRESSION 0.207 → 0.144 ms and
+/// PROGRESSION 0.209 → 0.144 ms (233 → 15 systems built); DJMM_bridge
+/// REGRESSION 3.82 → 3.66 ms, PROGRESSION 4.04 → 2.80 ms (1290 → 81).
+/// 8 and 32 nodes were no faster on the duck.
+pub(crate) const PIN_BLOCK_NODES: usize = 16;
 
 impl std::fmt::Debug for StiffnessModel {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
@@ -201,7 +222,24 @@ impl StiffnessModel {
         };
         let (by_pos_ptr, by_pos) = by_target(&entry_ptr, &entry_pos, lower.row_idx().len());
         let (by_dof_ptr, by_dof) = by_target(&load_ptr, &load_dof, n_free);
+        let mut by_height: Vec<usize> = (0..n_nodes)
+            .filter(|&n| node_dofs[n].iter().any(|&k| k != FIXED))
+            .collect();
+        by_height.sort_by(|&a, &b| {
+            let (za, zb) = (
+                problem.nodes[a].position_m[2],
+                problem.nodes[b].position_m[2],
+            );
+            za.total_cmp(&zb).then(a.cmp(&b))
+        });
+        let mut node_block = vec![NO_BLOCK; n_nodes];
+        for (i, &n) in by_height.iter().enumerate() {
+            node_block[n] = (i / PIN_BLOCK_NODES) as u32;
+        }
+        let blocks = by_height.len().div_ceil(PIN_BLOCK_NODES);
         let model = StiffnessModel {
+            node_block,
+            blocks,
             n_nodes,
             element_nodes: problem.elements.iter().map(|e| e.nodes).collect(),
             grounded: problem.nodes.iter().map(|n| n.is_grounded).collect(),
@@ -251,6 +289,20 @@ impl StiffnessModel {
 
     pub fn element_count(&self) -> usize {
         self.element_nodes.len()
+    }
+
+    /// The height block of `node` (see [`super::active_system`]), `None`
+    /// for a node without free DOFs.
+    pub fn node_block(&self, node: usize) -> Option<usize> {
+        self.node_block
+            .get(node)
+            .filter(|&&b| b != NO_BLOCK)
+            .map(|&b| b as usize)
+    }
+
+    /// Number of height blocks.
+    pub fn blocks(&self) -> usize {
+        self.blocks
     }
 }
 
