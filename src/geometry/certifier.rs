@@ -42,8 +42,14 @@ pub struct Certifier<'a> {
     group_budget: Vec<(f32, f32)>,
     links: Vec<Isometry3<f64>>,
     /// How fast (mm per unit of the segment's parameter) each body, link
-    /// and group closes in on the current segment; kept to reuse.
+    /// and group closes in on the current segment; kept to reuse. A body's
+    /// rate holds up to the parameter in `until` (see [`Self::tighten`]);
+    /// `rest_rates` hold for the whole rest of the segment.
     rates: Vec<f32>,
+    until: Vec<f64>,
+    rest_rates: Vec<f32>,
+    /// The current segment's joint change, once a segment is under way.
+    dq: Option<[f64; DOF]>,
     link_rates: Vec<f32>,
     group_rates: Vec<f32>,
     /// What was met: nearest obstacles, and measurement rounds in `steps`.
@@ -82,6 +88,9 @@ impl<'a> Certifier<'a> {
             group_budget: vec![(0.0, 0.0); n_groups],
             links: Vec::new(),
             rates: Vec::with_capacity(n_bodies),
+            until: vec![f64::INFINITY; n_bodies],
+            rest_rates: Vec::with_capacity(n_bodies),
+            dq: None,
             link_rates: Vec::new(),
             group_rates: Vec::with_capacity(n_groups),
             clearance: MotionClearance::default(),
@@ -103,8 +112,43 @@ impl<'a> Certifier<'a> {
         self.waypoint += 1;
         let checker = self.checker;
         checker.robot().link_poses_into(&a, &mut self.links);
+        self.dq = Some(dq);
         self.update_rates(&dq, 1.0);
+        self.tighten_all(0.0);
         self.run_segment(&a, b, &dq)
+    }
+
+    /// Body `i`'s rate for as long as its budget lasts from `t` (its link
+    /// poses in `self.links`), from the vector sum of the joints'
+    /// contributions ([`CollisionChecker::body_rate_within_mm`]) where that
+    /// is below the rate for the rest of the segment. On the duck's transits
+    /// (default robot) the tool's rest rates were 3.2–3.5× the start speed.
+    fn tighten(&mut self, i: usize, t: f64) {
+        let Some(dq) = self.dq else { return };
+        self.rates[i] = self.rest_rates[i];
+        self.until[i] = f64::INFINITY;
+        let Some((start, growth)) = self.checker.body_rate_within_mm(i, &self.links, &dq) else {
+            return;
+        };
+        let left = self.budget[i].0.max(0.0) as f64;
+        // The stretch the budget lasts at the start speed, within the segment.
+        let h = if start > 0.0 {
+            (left / start).min(1.0 - t)
+        } else {
+            1.0 - t
+        };
+        // Rounded up into f32, so the bound stays a bound.
+        let rate = ((start + h * growth) * (1.0 + 1e-6)) as f32;
+        if h > 0.0 && rate < self.rest_rates[i] {
+            self.rates[i] = rate;
+            self.until[i] = t + h;
+        }
+    }
+
+    fn tighten_all(&mut self, t: f64) {
+        for i in 0..self.rates.len() {
+            self.tighten(i, t);
+        }
     }
 
     /// The rates of every body, link and self-pair group for the rest of
@@ -113,17 +157,19 @@ impl<'a> Certifier<'a> {
     fn update_rates(&mut self, dq: &[f64; DOF], remaining: f64) {
         let checker = self.checker;
         let rest: [f64; DOF] = std::array::from_fn(|k| dq[k] * remaining);
-        checker.body_rates_mm(&self.links, &rest, &mut self.rates);
+        checker.body_rates_mm(&self.links, &rest, &mut self.rest_rates);
         // Rates over the rest's own parameter, per unit of the segment's.
         if remaining < 1.0 {
             let scale = (1.0 / remaining) as f32 * (1.0 + 1e-6);
-            for r in &mut self.rates {
+            for r in &mut self.rest_rates {
                 *r *= scale;
             }
         }
+        self.rates.clone_from(&self.rest_rates);
+        self.until.fill(f64::INFINITY);
         self.link_rates.clear();
         self.link_rates.resize(checker.robot().links.len(), 0.0);
-        for (body, &r) in checker.bodies().bodies.iter().zip(&self.rates) {
+        for (body, &r) in checker.bodies().bodies.iter().zip(&self.rest_rates) {
             self.link_rates[body.link] = self.link_rates[body.link].max(r);
         }
         // A group's links close in no faster than the sum of their rates,
@@ -159,10 +205,11 @@ impl<'a> Certifier<'a> {
         loop {
             // How far (in t) until the first budget is spent.
             let mut step = 1.0 - t;
-            for (&(left, _), &r) in self.budget.iter().zip(&self.rates) {
+            for ((&(left, _), &r), &until) in self.budget.iter().zip(&self.rates).zip(&self.until) {
                 if r > 0.0 {
                     step = step.min(left as f64 / r as f64);
                 }
+                step = step.min(until - t);
             }
             for (&(left, _), &r) in self.group_budget.iter().zip(&self.group_rates) {
                 if r > 0.0 {
@@ -196,6 +243,7 @@ impl<'a> Certifier<'a> {
             if 1.0 - t <= 0.5 * rates_for {
                 rates_for = 1.0 - t;
                 self.update_rates(dq, rates_for);
+                self.tighten_all(t);
             }
         }
     }
@@ -215,6 +263,10 @@ impl<'a> Certifier<'a> {
         let at = (self.waypoint, t);
         for i in 0..bodies.len() {
             if !renew(&self.budget[i]) {
+                // A rate that holds no further is taken again here.
+                if self.until[i] <= t {
+                    self.tighten(i, t);
+                }
                 continue;
             }
             let (pose, aabb) = pose_of(i, &self.links);
@@ -225,6 +277,7 @@ impl<'a> Certifier<'a> {
             }
             self.budget[i] = (slack, slack);
             self.note(at, n);
+            self.tighten(i, t);
         }
         let groups = &checker.bodies().self_groups;
         if !groups

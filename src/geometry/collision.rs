@@ -474,6 +474,19 @@ impl CollisionChecker {
         }
     }
 
+    /// [`super::motion_bound::JointAxes::body_rate_within_mm`] for body
+    /// `i`; `None` for a robot without one revolute joint per index.
+    pub fn body_rate_within_mm(
+        &self,
+        i: usize,
+        links: &[nalgebra::Isometry3<f64>],
+        dq_rad: &[f64; DOF],
+    ) -> Option<(f64, f64)> {
+        self.joint_axes
+            .as_ref()
+            .map(|a| a.body_rate_within_mm(i, links, dq_rad, &self.levers_mm[i]))
+    }
+
     /// Whether body `i` is part of the nozzle tip.
     pub fn is_tip(&self, i: usize) -> bool {
         self.tip[i]
