@@ -6,7 +6,10 @@
 //! clearance is at risk, measured at some configuration. Moving along a
 //! segment at `t`-rate `V` (the lever bound of [`super::RobotBodies::body_levers_mm`],
 //! tightened where the rest of the segment starts by [`super::motion_bound`])
-//! spends `V · Δt` of it. The path advances to where the first budget runs
+//! spends `V · Δt` of it; a body just measured is stepped instead, while its
+//! budget lasts, by the joints' contributions summed as vectors
+//! ([`super::motion_bound::JointAxes::body_rate_within_mm`]) where that is
+//! smaller. The path advances to where the first budget runs
 //! out; there only the bodies whose budgets are (nearly) spent are measured
 //! again. A body far from everything is measured once for many segments,
 //! the nozzle near the structure often; every configuration of the path is
@@ -121,8 +124,9 @@ impl<'a> Certifier<'a> {
     /// Body `i`'s rate for as long as its budget lasts from `t` (its link
     /// poses in `self.links`), from the vector sum of the joints'
     /// contributions ([`CollisionChecker::body_rate_within_mm`]) where that
-    /// is below the rate for the rest of the segment. On the duck's transits
-    /// (default robot) the tool's rest rates were 3.2–3.5× the start speed.
+    /// is below the rate for the rest of the segment (for the default
+    /// robot's tool, random configurations and turns, the rest rate is
+    /// 3.2–3.5× the start speed).
     fn tighten(&mut self, i: usize, t: f64) {
         let Some(dq) = self.dq else { return };
         self.rates[i] = self.rest_rates[i];

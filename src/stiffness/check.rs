@@ -109,8 +109,8 @@ pub struct StiffnessChecker {
     block_touched: Vec<bool>,
     uf: UnionFind,
     displacements: Vec<[f64; 6]>,
-    /// Recently used active-node systems, most recent last, keyed by the
-    /// bitset of active nodes that have a free DOF.
+    /// Recently used systems, most recent last, keyed by the bitset of the
+    /// nodes with a free DOF that they hold (active or pinned).
     systems: Vec<(Vec<u64>, Arc<ActiveSystem>)>,
     system_cache: usize,
     whole_pattern: bool,
