@@ -11,8 +11,9 @@ use filament::problem::DirectedElement;
 use filament::problem::{Element, Material, Problem};
 use filament::search::core::open_list::OpenList;
 use filament::search::{
-    plan_stiffness, run_inline, Direction, Evaluator, Failure, HeuristicKind, Job, Limits, Outcome,
-    SearchConfig, SequenceError, SequenceRequest, SequenceSearch, StiffnessEvaluator, Termination,
+    plan_stiffness, run_inline, Blocker, Direction, Evaluator, Failure, HeuristicKind, Job, Limits,
+    Outcome, SearchConfig, SequenceError, SequenceRequest, SequenceSearch, StiffnessEvaluator,
+    Termination,
 };
 use filament::sequence_file::{check_sequence, SequenceEntry, Violation};
 use filament::stiffness::checker_for;
@@ -497,8 +498,117 @@ fn a_nogood_sends_its_element_behind_the_rest_of_the_next_state() {
     let (a, c, deferred) = next_after(Outcome::Blocked(vec![]), false);
     assert_eq!((c.element, c.attempt, deferred), (a, 0, 0));
     // Blocked by an element that is not printed in the new state: no prediction.
-    let (a, c, _) = next_after(Outcome::Blocked(vec![(p.elements.len() - 1) as u32]), true);
+    let top = Blocker {
+        element: (p.elements.len() - 1) as u32,
+        branches: 1,
+    };
+    let (a, c, _) = next_after(Outcome::Blocked(vec![top]), true);
     assert_eq!(c.element, a);
+}
+
+/// REGRESSION: a nogood still predicts the failure where the blockers
+/// gone from the state stopped few of its branches (at most 5 %), and
+/// stops predicting it where they stopped more.
+#[test]
+fn a_nogood_holds_while_the_blockers_gone_stopped_few_branches() {
+    let p = lattice_tower(2, 60.0, 40.0);
+    let h = filament::search::Heuristic::euclidean(&p);
+    let mut stiff = StiffnessEvaluator::new(&p, checker_for(&p, 1.5e-3));
+    let config = SearchConfig {
+        nogood_order: true,
+        ..SearchConfig::stiffness_only(Direction::Regression)
+    };
+    // The node after the first one when that one fails.
+    let b = {
+        let mut search = SequenceSearch::new(&p, &h.values, config.clone());
+        search.next_job().unwrap();
+        search.complete(Outcome::Failed(Failure::NoExtrusion));
+        search.next_job().unwrap().element
+    };
+    let mut next_after = |blocked_by_next: u32, blocked_by_other: u32| {
+        let mut search = SequenceSearch::new(&p, &h.values, config.clone());
+        let a = search.next_job().unwrap();
+        // An element printed in both states.
+        let other = (0..p.elements.len())
+            .find(|&x| x != a.element && x != b)
+            .unwrap();
+        let mut blockers = vec![
+            Blocker {
+                element: b as u32,
+                branches: blocked_by_next,
+            },
+            Blocker {
+                element: other as u32,
+                branches: blocked_by_other,
+            },
+        ];
+        blockers.sort_by_key(|x| x.element);
+        search.complete(Outcome::Blocked(blockers));
+        let j = search.next_job().unwrap();
+        assert_eq!(j.element, b);
+        search.complete(stiff.evaluate(&j));
+        assert_eq!(search.stats().states, 2, "removing {b} is stiff");
+        (a.element, search.next_job().unwrap())
+    };
+    // b (gone now) stopped 1 of 20 branches: still predicted, tried last.
+    let (a, c) = next_after(1, 19);
+    assert_ne!(c.element, a);
+    // b stopped 1 of 2: the element is tried first again.
+    let (a, c) = next_after(1, 1);
+    assert_eq!(c.element, a);
+}
+
+/// A REGRESSION state whose every element is blocked (a dead end for
+/// collisions alone) is tried again at the next attempt before the
+/// search backtracks to its parent, for one round; a state where a node
+/// failed otherwise is backtracked from at once.
+#[test]
+fn a_state_blocked_everywhere_is_tried_again_before_backtracking() {
+    let p = lattice_tower(2, 60.0, 40.0);
+    let m = p.elements.len();
+    let h = filament::search::Heuristic::euclidean(&p);
+    let mut stiff = StiffnessEvaluator::new(&p, checker_for(&p, 1.5e-3));
+    // The jobs of the child state after one removal, until one of the root's comes.
+    let mut run = |other_failure: Option<Outcome>| {
+        let mut search = SequenceSearch::new(
+            &p,
+            &h.values,
+            SearchConfig {
+                nogood_order: true,
+                ..SearchConfig::stiffness_only(Direction::Regression)
+            },
+        );
+        let first = search.next_job().unwrap();
+        search.complete(stiff.evaluate(&first));
+        assert_eq!(search.stats().states, 2);
+        let mut attempts = Vec::new();
+        let mut other = other_failure;
+        loop {
+            let j = search.next_job().unwrap();
+            if j.printed_before.len() != m - 2 {
+                return (attempts, j);
+            }
+            attempts.push(j.attempt);
+            let o = match other.take() {
+                Some(o) => o,
+                None => Outcome::Blocked(vec![]),
+            };
+            search.complete(o);
+        }
+    };
+    let count = |a: &[u32], k: u32| a.iter().filter(|&&x| x == k).count();
+    // Every child node blocked: a second round at attempt 1, then the
+    // root's next node at attempt 0.
+    let (attempts, root) = run(None);
+    assert_eq!(count(&attempts, 0), m - 1, "{attempts:?}");
+    assert_eq!(count(&attempts, 1), m - 1, "{attempts:?}");
+    assert_eq!(attempts.len(), 2 * (m - 1));
+    assert_eq!((root.printed_before.len(), root.attempt), (m - 1, 0));
+    // One child node failed for another reason: the root's next node
+    // comes straight after the child's first round.
+    let (attempts, root) = run(Some(Outcome::Failed(Failure::NoTransit)));
+    assert_eq!(attempts, vec![0; m - 1]);
+    assert_eq!((root.printed_before.len(), root.attempt), (m - 1, 0));
 }
 
 /// A FORWARDCHECK dead end is exact: a node whose state after it holds the

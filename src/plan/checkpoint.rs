@@ -1,4 +1,4 @@
-//! Checkpoints (filament-checkpoint/1): a run's consumed outcomes, in the
+//! Checkpoints (filament-checkpoint/2): a run's consumed outcomes, in the
 //! search's order, appended to a file as they are consumed. Because the
 //! search is a deterministic function of those outcomes, replaying them
 //! onto a fresh search puts it exactly where the run stood; the resumed run
@@ -20,7 +20,7 @@ use crate::protocol::{self, Bounds};
 use crate::search::{Journal, PlanRequest, Task, TaskOutcome};
 use crate::Named;
 
-pub const CHECKPOINT_FORMAT: &str = "filament-checkpoint/1";
+pub const CHECKPOINT_FORMAT: &str = "filament-checkpoint/2";
 
 /// What a checkpoint belongs to: a resume must match every field.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]

@@ -18,8 +18,12 @@ pub struct PlanStats {
     pub evaluated_nodes: u64,
     pub backtracks: u64,
     /// Nodes tried after the rest of their state by a nogood (the element
-    /// had failed with all of its blockers still printed).
+    /// had failed with its blockers still printed, up to a few of its branches).
     pub deferred_nodes: u64,
+    /// REGRESSION states blocked everywhere that were tried again at the
+    /// next attempt before the search backtracked from them.
+    #[serde(default)]
+    pub stay_rounds: u64,
     /// Nodes passed over unevaluated: a FORWARDCHECK dead end recorded
     /// earlier (its conflict printed) says they fail.
     pub dead_end_nodes: u64,
@@ -164,6 +168,7 @@ impl PlanStats {
             evaluated_nodes: r.search.evaluated,
             backtracks: r.search.backtracks,
             deferred_nodes: r.search.deferred,
+            stay_rounds: r.search.stays,
             dead_end_nodes: r.search.dead_end_skips,
             states: r.search.states,
             best_depth: r.search.best_depth,

@@ -16,11 +16,13 @@ use crate::motion::{ExtrusionTrajectory, RobotSpec, TransitSettings};
 use crate::problem::Problem;
 use crate::problem::{DirectedElement, ProblemRef};
 use crate::robot::{Configuration, Robot};
-use crate::search::{Direction, Job, Outcome, RobotEvaluatorStats, Task, TaskOutcome, TransitJob};
+use crate::search::{
+    Blocker, Direction, Job, Outcome, RobotEvaluatorStats, Task, TaskOutcome, TransitJob,
+};
 use crate::search::{EvaluatorStats, Joints, PlanRequest};
 
 /// Bumped whenever a message changes shape; peers with another version refuse each other.
-pub const PROTOCOL_VERSION: u16 = 6;
+pub const PROTOCOL_VERSION: u16 = 7;
 
 /// Largest encoded message accepted, in bytes (a long transit path is
 /// ~100 KB; anything near this is corrupt).
@@ -315,11 +317,15 @@ pub fn validate_outcome(task: &Task, outcome: &TaskOutcome, b: Bounds) -> Result
             // Only elements that were obstacles of this job: printed before
             // it, or the element itself (its retreat moves past it).
             Outcome::Blocked(blockers) => {
-                let obstacle = |x: &u32| {
-                    (*x as usize) < b.elements
-                        && (*x as usize == job.element || job.printed_before.contains(*x as usize))
+                let obstacle = |x: &Blocker| {
+                    let e = x.element as usize;
+                    e < b.elements
+                        && (e == job.element || job.printed_before.contains(e))
+                        && x.branches > 0
                 };
-                if blockers.iter().all(obstacle) && blockers.windows(2).all(|w| w[0] < w[1]) {
+                if blockers.iter().all(obstacle)
+                    && blockers.windows(2).all(|w| w[0].element < w[1].element)
+                {
                     Ok(())
                 } else {
                     Err(invalid("blockers that were not obstacles of the job"))
@@ -601,10 +607,22 @@ mod tests {
         // Blockers must have been obstacles of the job (printed before it,
         // or the element itself), once each, in order: a forged nogood
         // would steer the search.
-        let blocked = |x: Vec<u32>| TaskOutcome::Expand(Outcome::Blocked(x));
+        let blocked = |x: Vec<(u32, u32)>| {
+            let x = x
+                .into_iter()
+                .map(|(element, branches)| Blocker { element, branches })
+                .collect();
+            TaskOutcome::Expand(Outcome::Blocked(x))
+        };
         assert!(validate_outcome(&task, &blocked(vec![]), b).is_ok());
-        assert!(validate_outcome(&task, &blocked(vec![3, 5]), b).is_ok());
-        for bad in [vec![4], vec![3, 3], vec![5, 3], vec![3, 99]] {
+        assert!(validate_outcome(&task, &blocked(vec![(3, 2), (5, 1)]), b).is_ok());
+        for bad in [
+            vec![(4, 1)],
+            vec![(3, 1), (3, 1)],
+            vec![(5, 1), (3, 1)],
+            vec![(3, 1), (99, 1)],
+            vec![(3, 0)],
+        ] {
             assert!(
                 validate_outcome(&task, &blocked(bad.clone()), b).is_err(),
                 "{bad:?}"

@@ -18,9 +18,9 @@ pub mod heuristic;
 pub mod planners;
 
 pub use self::core::{
-    Direction, Extrusion, Failure, Job, Joints, Outcome, PlanSearch, SearchConfig, SearchCore,
-    SearchStats, SearchStatus, SequenceSearch, StateId, Task, TaskOutcome, TransitJob, TransitMode,
-    TransitPhaseStats,
+    Blocker, Direction, Extrusion, Failure, Job, Joints, Outcome, PlanSearch, SearchConfig,
+    SearchCore, SearchStats, SearchStatus, SequenceSearch, StateId, Task, TaskOutcome, TransitJob,
+    TransitMode, TransitPhaseStats,
 };
 pub use evaluators::{
     Evaluator, EvaluatorStats, RobotEvaluator, RobotEvaluatorStats, StiffnessEvaluator,

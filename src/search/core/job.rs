@@ -187,11 +187,11 @@ pub enum Outcome {
     /// Failed at this attempt; a later attempt with a larger budget may succeed.
     Failed(Failure),
     /// SAMPLEEXTRUSION found no extrusion at this attempt (a
-    /// [`Failure::NoExtrusion`]), and these printed elements, in increasing
-    /// order, are every one that a sampled branch ran into first: with
-    /// them all still printed, the same samples fail the same way. The
-    /// search learns from it (a nogood).
-    Blocked(Vec<u32>),
+    /// [`Failure::NoExtrusion`]): every printed element that a sampled
+    /// branch ran into first, in increasing order, each with how many
+    /// branches it stopped first. With them all still printed, the same
+    /// samples fail the same way. The search learns from it (a nogood).
+    Blocked(Vec<Blocker>),
     /// FORWARDCHECK failed at this attempt (a [`Failure::ForwardCheck`]):
     /// after the job's element, `element` could no longer be extruded,
     /// and none of its look-ahead draws can in any state that has every
@@ -201,6 +201,34 @@ pub enum Outcome {
     /// only). The search
     /// skips such nodes without evaluating them (a nogood).
     DeadEnd { element: u32, conflict: Vec<u32> },
+}
+
+/// A printed element that stopped sampled branches of a failed
+/// SAMPLEEXTRUSION first, and how many.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Blocker {
+    pub element: u32,
+    /// Branches it stopped first (at least 1).
+    pub branches: u32,
+}
+
+impl Blocker {
+    /// The blockers of a failed call from the element each branch ran
+    /// into first, one per branch, in any order.
+    pub fn tally(mut first_contacts: Vec<u32>) -> Vec<Blocker> {
+        first_contacts.sort_unstable();
+        let mut out: Vec<Blocker> = Vec::new();
+        for x in first_contacts {
+            match out.last_mut() {
+                Some(b) if b.element == x => b.branches += 1,
+                _ => out.push(Blocker {
+                    element: x,
+                    branches: 1,
+                }),
+            }
+        }
+        out
+    }
 }
 
 /// PLANMOTION between two fixed configurations with `printed` as obstacles

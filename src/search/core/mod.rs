@@ -11,7 +11,9 @@ pub mod sequence;
 pub mod stats;
 pub mod transits;
 
-pub use job::{Direction, Extrusion, Failure, Job, Joints, Outcome, Task, TaskOutcome, TransitJob};
+pub use job::{
+    Blocker, Direction, Extrusion, Failure, Job, Joints, Outcome, Task, TaskOutcome, TransitJob,
+};
 pub use portfolio::{Allowance, Member, PortfolioSearch, PortfolioStats};
 pub use sequence::{SearchConfig, SearchStatus, SequenceSearch, StateId};
 pub use stats::SearchStats;

@@ -5,7 +5,7 @@
 
 use std::collections::HashMap;
 
-use super::job::{Direction, Extrusion, Failure, Job, Joints, Outcome, Task, TaskOutcome};
+use super::job::{Blocker, Direction, Extrusion, Failure, Job, Joints, Outcome, Task, TaskOutcome};
 use super::open_list::{OpenList, SearchNode};
 use super::stats::SearchStats;
 use super::SearchCore;
@@ -72,6 +72,20 @@ struct State {
     robot_at: Option<Joints>,
     /// Rejected (a lazy transit through it failed), or below a rejected state.
     dead: bool,
+    /// The open-list round its nodes are in: their attempts less `credit`.
+    round: u32,
+    /// Its nodes at `round` in the open list or in flight.
+    pending: u32,
+    /// Its nodes that failed (or succeeded, persisting) at `round`, each
+    /// with the attempt of its next try, held until the round ends: none
+    /// of them could be expanded before the round's last node is anyway.
+    parked: Vec<(usize, u32)>,
+    /// Rounds its nodes were tried again in place of backtracking (see
+    /// `stays`): the attempt of a node is its round plus this.
+    credit: u32,
+    /// Whether the state can still be a dead end that backtracking cannot
+    /// get out of (see [`SequenceSearch::end_round`]).
+    stays: bool,
 }
 
 /// PROGRESSION / REGRESSION over printed sets with the open-list key
@@ -128,15 +142,37 @@ struct DeadEnd {
 /// nodes at attempt i + 1 sent it through every other attempt-0 node
 /// first: on the duck, 18 k backtracks and a time-out): the node keeps its
 /// attempt and is tried after the other nodes of its state and attempt.
+///
+/// It predicts the failure while the blockers gone from a state stopped at
+/// most [`NOGOOD_SLACK`] of the branches, not only while all of them are
+/// printed: the tool descent and the refinement meet many bars once each,
+/// so on the duck (default robot) a bar blocked by its neighbours at a
+/// crowded floor node carried 400–1200 branches over 20–60 elements, lost
+/// one of them at almost every step of REGRESSION, and was tried again
+/// and again, 100 times for one bar.
 #[derive(Clone, Debug)]
 struct Nogood {
-    blockers: Vec<u32>,
+    blockers: Vec<Blocker>,
+    /// Branches a printed element stopped first, the element's own included.
+    branches: u32,
     attempt: u32,
 }
 
 /// Nogoods kept per element: the newest, since REGRESSION's states shrink
 /// and PROGRESSION's grow, so the newest are the nearest to where it stands.
 const NOGOODS_PER_ELEMENT: usize = 8;
+
+/// The share of a nogood's branches whose blockers may be gone while it
+/// still predicts the failure. Duck, default robot, seeds 0–3 (with one
+/// stay round): 0.01 → 8.9–11.2 s, 0.05 → 5.9–8.0 s, 0.2 → 6.0–9.8 s,
+/// 0.5 → 7.2–11.0 s; all blockers printed (0) with no stay round 9.9–11.4 s.
+const NOGOOD_SLACK: f64 = 0.05;
+
+/// Rounds a state may run ahead of the rest of the open list when every
+/// one of its elements is blocked (see [`SequenceSearch::end_round`]).
+/// Duck, default robot, seeds 0–3: none 8.1–14.2 s (35–234 backtracks),
+/// 1 round 5.9–8.0 s (0–44), unbounded 6.0–8.8 s (none).
+const STAY_ROUNDS: u32 = 1;
 
 impl SequenceSearch {
     /// A search for `problem` with heuristic values `h` (one per element).
@@ -237,6 +273,8 @@ impl SequenceSearch {
             // Visited set: a successor state already reached is not evaluated again.
             if self.visited.contains_key(&self.successor_set(&job)) {
                 self.stats.revisits += 1;
+                self.states[node.state as usize].stays = false;
+                self.node_done(node.state);
                 continue;
             }
             if let Some(x) = self.dead_end(&job) {
@@ -244,7 +282,8 @@ impl SequenceSearch {
                 self.stats.dead_end_skips += 1;
                 self.last_failure
                     .insert(node.element, Failure::ForwardCheck { element: x });
-                self.requeue(&node, &job.printed_before);
+                self.requeue(&node);
+                self.node_done(node.state);
                 continue;
             }
             if self.last_depth.is_some_and(|d| depth < d) {
@@ -264,7 +303,7 @@ impl SequenceSearch {
         };
         Job {
             element: node.element,
-            attempt: node.key.attempts,
+            attempt: node.key.attempts + state.credit,
             direction: self.config.direction,
             printed_before,
             robot_at: state.robot_at,
@@ -277,8 +316,17 @@ impl SequenceSearch {
         let Some((node, job)) = self.in_flight.take() else {
             return;
         };
+        let s = node.state;
+        if !matches!(outcome, Outcome::Blocked(_)) {
+            self.states[s as usize].stays = false;
+        }
+        self.apply(node, job, outcome);
+        self.node_done(s);
+    }
+
+    fn apply(&mut self, node: SearchNode, job: Job, outcome: Outcome) {
         self.stats.evaluated += 1;
-        let requeue = |s: &mut Self| s.requeue(&node, &job.printed_before);
+        let requeue = |s: &mut Self| s.requeue(&node);
         match outcome {
             Outcome::Extruded(extrusion) => {
                 self.stats.successes += 1;
@@ -349,7 +397,8 @@ impl SequenceSearch {
                 self.stats.count_failure(f);
                 self.last_failure.insert(job.element, f);
                 // The element itself is an obstacle of its own retreat, in every state.
-                blockers.retain(|&b| b as usize != job.element);
+                let branches = blockers.iter().map(|b| b.branches).sum();
+                blockers.retain(|b| b.element as usize != job.element);
                 if !self.config.nogood_order {
                     requeue(self);
                     return;
@@ -361,6 +410,7 @@ impl SequenceSearch {
                 }
                 list.push(Nogood {
                     blockers,
+                    branches,
                     attempt: job.attempt,
                 });
                 requeue(self);
@@ -385,14 +435,61 @@ impl SequenceSearch {
             .map(|d| d.element)
     }
 
-    /// Pushes `node` again at the next attempt (persistence).
-    fn requeue(&mut self, node: &SearchNode, printed_before: &PrintedSet) {
-        let r = self.remaining(node.state);
-        let attempt = node.key.attempts + 1;
-        let doubtful = self.behind(node.element, printed_before, attempt);
-        self.open
-            .push(attempt, r, doubtful, node.key.h, node.state, node.element);
-        self.stats.pushed += 1;
+    /// Holds `node` for its next attempt (persistence) until its state's round ends.
+    fn requeue(&mut self, node: &SearchNode) {
+        let st = &mut self.states[node.state as usize];
+        st.parked
+            .push((node.element, node.key.attempts + st.credit + 1));
+    }
+
+    /// One node of state `s` at its round was expanded or passed over.
+    fn node_done(&mut self, s: StateId) {
+        let st = &mut self.states[s as usize];
+        st.pending -= 1;
+        if st.pending == 0 {
+            self.end_round(s);
+        }
+    }
+
+    /// The round of state `s` is over: its held nodes go back into the
+    /// open list at their next attempt. Normally that is the next round,
+    /// behind every node of this round elsewhere, the parents' included
+    /// (persistence). But a REGRESSION state that is a dead end only for
+    /// collisions (every printed element was a candidate, none succeeded,
+    /// and each failed because SAMPLEEXTRUSION was blocked) is tried again
+    /// first, at the next attempt, for up to [`STAY_ROUNDS`] rounds, before
+    /// the search backtracks. Printed elements only add obstacles, and
+    /// every plan removes one of these elements first from a state above
+    /// this one, so from more obstacles: where an element's ends are both
+    /// printed here, no state above is easier for it, and were all its
+    /// failures exact no plan would exist. An element with one end printed
+    /// here could be extruded from its other end above, so the rounds
+    /// ahead are bounded: persistence still reaches every node. On the
+    /// duck with the default robot, the floor nodes where six bars meet
+    /// left 24 such bars; backtracking from them tried the parents'
+    /// nodes, the same bars again, state after state.
+    fn end_round(&mut self, s: StateId) {
+        let st = &mut self.states[s as usize];
+        let parked = std::mem::take(&mut st.parked);
+        let Some(&(_, attempt)) = parked.first() else {
+            return;
+        };
+        if st.stays && st.credit < STAY_ROUNDS {
+            st.credit += 1;
+            self.stats.stays += 1;
+        }
+        st.round = attempt - st.credit;
+        st.pending = parked.len() as u32;
+        let round = st.round;
+        let r = self.remaining(s);
+        let printed = self.states[s as usize].printed.clone();
+        for (e, attempt) in parked {
+            debug_assert_eq!(attempt - self.states[s as usize].credit, round);
+            let doubtful = self.behind(e, &printed, attempt);
+            self.open
+                .push(round, r, doubtful, self.open.priority(e), s, e);
+            self.stats.pushed += 1;
+        }
     }
 
     /// Whether node ⟨state, e⟩ at `attempt` goes behind the other nodes of
@@ -401,15 +498,21 @@ impl SequenceSearch {
         self.nogoods.contains_key(&e) && self.first_attempt(e, state) > attempt
     }
 
-    /// One past the latest attempt at which e failed with all of its
-    /// blockers printed in `state` (0 when none did): node ⟨state, e⟩ at a
-    /// lower attempt is predicted to fail. Blockers never hold e itself, so
-    /// REGRESSION's printed-before set (`state` without e) holds them iff
-    /// `state` does.
+    /// One past the latest attempt at which e failed with its blockers
+    /// printed in `state`, up to [`NOGOOD_SLACK`] of its branches (0 when
+    /// none did): node ⟨state, e⟩ at a lower attempt is predicted to fail.
+    /// Blockers never hold e itself, so REGRESSION's printed-before set
+    /// (`state` without e) holds them iff `state` does.
     fn first_attempt(&self, e: usize, state: &PrintedSet) -> u32 {
         self.nogoods.get(&e).map_or(0, |list| {
             list.iter()
-                .filter(|n| n.blockers.iter().all(|&b| state.contains(b as usize)))
+                .filter(|n| {
+                    let gone: u32 = (n.blockers.iter())
+                        .filter(|b| !state.contains(b.element as usize))
+                        .map(|b| b.branches)
+                        .sum();
+                    gone as f64 <= NOGOOD_SLACK * n.branches as f64
+                })
                 .map(|n| n.attempt + 1)
                 .max()
                 .unwrap_or(0)
@@ -547,6 +650,11 @@ impl SequenceSearch {
             depth,
             robot_at,
             dead: false,
+            round: 0,
+            pending: 0,
+            parked: Vec::new(),
+            credit: 0,
+            stays: false,
         });
         self.stats.states += 1;
         if depth as usize > self.stats.best_depth || self.states.len() == 1 {
@@ -594,6 +702,10 @@ impl SequenceSearch {
             .collect();
         self.stats.deferred += successors.iter().filter(|&&(_, d)| d).count() as u64;
         self.stats.pushed += successors.len() as u64;
+        let st = &mut self.states[s as usize];
+        st.pending = successors.len() as u32;
+        st.stays =
+            self.config.direction == Direction::Regression && successors.len() == printed.len();
         self.open.push_successors(r, s, &successors);
     }
 

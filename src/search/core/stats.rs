@@ -41,6 +41,10 @@ pub struct SearchStats {
     /// Nodes passed over without evaluation: a recorded FORWARDCHECK dead
     /// end says they fail (re-queued at the next attempt, as if evaluated).
     pub dead_end_skips: u64,
+    /// REGRESSION states whose every element SAMPLEEXTRUSION found blocked
+    /// (both ends printed) and that were tried again at the next attempt
+    /// before backtracking: rounds of such retries.
+    pub stays: u64,
 }
 
 impl SearchStats {

@@ -16,7 +16,7 @@ use crate::motion::{
 use crate::problem::DirectedElement;
 use crate::problem::PrintedSet;
 use crate::robot::Configuration;
-use crate::search::core::job::{Direction, Extrusion, Failure, Job, Outcome, TransitJob};
+use crate::search::core::job::{Blocker, Direction, Extrusion, Failure, Job, Outcome, TransitJob};
 use crate::search::evaluators::{Evaluator, StiffnessEvaluator, Verdict};
 
 /// Counters and time per phase of one evaluator (one thread or process).
@@ -408,9 +408,7 @@ impl Evaluator for RobotEvaluator {
         self.stats.extrusion_samples += 1;
         self.stats.extrusion_seconds += t.elapsed().as_secs_f64();
         let Ok(traj) = found else {
-            blockers.sort_unstable();
-            blockers.dedup();
-            return Outcome::Blocked(blockers);
+            return Outcome::Blocked(Blocker::tally(blockers));
         };
         let directed = DirectedElement {
             element: job.element,
