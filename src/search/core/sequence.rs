@@ -164,7 +164,7 @@ const NOGOODS_PER_ELEMENT: usize = 8;
 
 /// The share of a nogood's branches whose blockers may be gone while it
 /// still predicts the failure. Duck, default robot, seeds 0–3 (with one
-/// stay round): 0.01 → 8.9–11.2 s, 0.05 → 5.9–8.0 s, 0.2 → 6.0–9.8 s,
+/// stay round): 0.01 → 8.5–11.2 s, 0.05 → 5.9–8.0 s, 0.2 → 6.0–9.8 s,
 /// 0.5 → 7.2–11.0 s; all blockers printed (0) with no stay round 9.9–11.4 s.
 const NOGOOD_SLACK: f64 = 0.05;
 
