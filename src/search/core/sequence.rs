@@ -72,11 +72,10 @@ struct State {
     robot_at: Option<Joints>,
     /// Rejected (a lazy transit through it failed), or below a rejected state.
     dead: bool,
-    /// The open-list round its nodes are in: their attempts less `credit`.
-    round: u32,
-    /// Its nodes at `round` in the open list or in flight.
+    /// Its nodes of the current round (their attempts less `credit`) in
+    /// the open list or in flight.
     pending: u32,
-    /// Its nodes that failed (or succeeded, persisting) at `round`, each
+    /// Its nodes that failed (or succeeded, persisting) this round, each
     /// with the attempt of its next try, held until the round ends: none
     /// of them could be expanded before the round's last node is anyway.
     parked: Vec<(usize, u32)>,
@@ -478,14 +477,12 @@ impl SequenceSearch {
             st.credit += 1;
             self.stats.stays += 1;
         }
-        st.round = attempt - st.credit;
+        let round = attempt - st.credit;
         st.pending = parked.len() as u32;
-        let round = st.round;
         let r = self.remaining(s);
-        let printed = self.states[s as usize].printed.clone();
         for (e, attempt) in parked {
             debug_assert_eq!(attempt - self.states[s as usize].credit, round);
-            let doubtful = self.behind(e, &printed, attempt);
+            let doubtful = self.behind(e, &self.states[s as usize].printed, attempt);
             self.open
                 .push(round, r, doubtful, self.open.priority(e), s, e);
             self.stats.pushed += 1;
@@ -650,7 +647,6 @@ impl SequenceSearch {
             depth,
             robot_at,
             dead: false,
-            round: 0,
             pending: 0,
             parked: Vec::new(),
             credit: 0,
