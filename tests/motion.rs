@@ -1331,3 +1331,31 @@ fn settling_a_core_peels_the_bar_whose_free_cone_sampling_missed() {
     }
     eprintln!("settled core {:?}: {proof:?}", settled.core);
 }
+
+/// The blocking check with a deadline: one already passed gives up
+/// (`None`, nothing half-done is reported); none at all, or one far off,
+/// gives exactly what the unbounded check gives.
+#[test]
+fn a_blocking_check_past_its_deadline_reports_nothing_and_otherwise_the_same() {
+    let Some((problem, star, e)) = duck_floor_star() else {
+        return;
+    };
+    let planner = planner(&problem);
+    let set = star.with(e);
+    let unbounded = planner.peel_within(&set, 0, 0);
+    let past = std::time::Instant::now();
+    assert_eq!(planner.peel_until(&set, 0, 0, Some(past)), None);
+    let far = past + std::time::Duration::from_secs(3600);
+    assert_eq!(
+        planner.peel_until(&set, 0, 0, Some(far)).as_ref(),
+        Some(&unbounded)
+    );
+    assert_eq!(
+        planner.settle_core_until(unbounded.clone(), 0, 0, Some(past)),
+        None
+    );
+    assert_eq!(
+        planner.settle_core_until(unbounded.clone(), 0, 0, Some(far)),
+        Some(planner.settle_core(unbounded, 0, 0))
+    );
+}

@@ -13,6 +13,8 @@
 //! that no plan exists at all: a plan prints some core element last among
 //! them, with the others (and maybe more) standing.
 
+use std::time::Instant;
+
 use nalgebra::{UnitQuaternion, Vector3};
 use rayon::prelude::*;
 
@@ -398,10 +400,25 @@ impl ExtrusionPlanner {
         attempt: u32,
         seed: u64,
     ) -> (Peeling, Option<CoreProof>) {
+        self.settle_core_until(peeling, attempt, seed, None)
+            .expect("no deadline to run out of")
+    }
+
+    /// [`settle_core`](Self::settle_core) that gives up at `deadline`
+    /// (checked between core elements and in the peeling): `None` when it
+    /// passed first. What it returns is what `settle_core` returns.
+    pub fn settle_core_until(
+        &self,
+        peeling: Peeling,
+        attempt: u32,
+        seed: u64,
+        deadline: Option<Instant>,
+    ) -> Option<(Peeling, Option<CoreProof>)> {
+        let late = || deadline.is_some_and(|d| Instant::now() >= d);
         let mut peeling = peeling;
         loop {
             if peeling.core.is_empty() {
-                return (peeling, None);
+                return Some((peeling, None));
             }
             let mut standing = PrintedSet::empty(self.element_nodes.len());
             for &e in &peeling.core {
@@ -409,6 +426,9 @@ impl ExtrusionPlanner {
             }
             let (mut total, mut unproven, mut peeled) = (0, None, None);
             for &e in &peeling.core {
+                if late() {
+                    return None;
+                }
                 // A bound on the whole check (bunny_full_tri's 31 bars: 0.6 M).
                 if total >= MAX_CORE_CELLS {
                     let undecided = ToolBlockProof::Undecided { cells: 0, open: 1 };
@@ -441,9 +461,9 @@ impl ExtrusionPlanner {
                     None => CoreProof::Proven { cells: total },
                     Some((element, outcome)) => CoreProof::Unproven { element, outcome },
                 };
-                return (peeling, Some(proof));
+                return Some((peeling, Some(proof)));
             };
-            let rest = self.peel_within(&standing.without(e), attempt, seed);
+            let rest = self.peel_until(&standing.without(e), attempt, seed, deadline)?;
             peeling.rounds.push(vec![e]);
             peeling.rounds.extend(rest.rounds);
             peeling.core = rest.core;

@@ -2,6 +2,8 @@
 //! last among a set, repeated to a fixpoint. What remains, the blocking
 //! core, is a set in which every element is blocked by the others standing.
 
+use std::time::Instant;
+
 use rayon::prelude::*;
 
 use super::ExtrusionPlanner;
@@ -53,6 +55,21 @@ impl ExtrusionPlanner {
     /// [`peel`](Self::peel) of the elements of `set` alone (the others
     /// count as never printed).
     pub fn peel_within(&self, set: &PrintedSet, attempt: u32, seed: u64) -> Peeling {
+        self.peel_until(set, attempt, seed, None)
+            .expect("no deadline to run out of")
+    }
+
+    /// [`peel_within`](Self::peel_within) that gives up at `deadline`:
+    /// `None` when it passed before the fixpoint. A peeling it returns is
+    /// the very one `peel_within` returns (every round ran in full).
+    pub fn peel_until(
+        &self,
+        set: &PrintedSet,
+        attempt: u32,
+        seed: u64,
+        deadline: Option<Instant>,
+    ) -> Option<Peeling> {
+        let late = || deadline.is_some_and(|d| Instant::now() >= d);
         let m = self.element_nodes().len();
         let mut rest = set.clone();
         let mut rounds = Vec::new();
@@ -66,12 +83,14 @@ impl ExtrusionPlanner {
                     Some(b) => b.iter().any(|&x| !rest.contains(x)),
                 })
                 .collect();
-            let tried: Vec<(usize, Result<(), Vec<usize>>)> = to_try
+            // An element skipped for the deadline is `None`: the round is void.
+            let tried: Vec<Option<(usize, Result<(), Vec<usize>>)>> = to_try
                 .par_iter()
-                .map(|&e| (e, self.extrudable_last(e, &rest, attempt, seed)))
+                .map(|&e| (!late()).then(|| (e, self.extrudable_last(e, &rest, attempt, seed))))
                 .collect();
             let mut free = Vec::new();
-            for (e, r) in tried {
+            for t in tried {
+                let (e, r) = t?;
                 match r {
                     Ok(()) => free.push(e),
                     Err(b) => blockers[e] = Some(b),
@@ -95,11 +114,11 @@ impl ExtrusionPlanner {
                 b
             })
             .collect();
-        Peeling {
+        Some(Peeling {
             rounds,
             core,
             core_blockers,
-        }
+        })
     }
 
     /// Whether `element` can be extruded from either end with the rest of

@@ -69,6 +69,9 @@ pub struct PlanStats {
     /// orientation (then no plan exists).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub blocking_core_proven: Option<bool>,
+    /// A failed run whose blocking check ran out of time (nothing reported).
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub blocking_check_stopped: bool,
 }
 
 /// Seconds per phase (summed over evaluators).
@@ -215,6 +218,7 @@ impl PlanStats {
                 .blocking_core_proof
                 .as_ref()
                 .map(|p| matches!(p, crate::motion::CoreProof::Proven { .. })),
+            blocking_check_stopped: r.blocking_check_stopped,
         }
     }
 }

@@ -119,6 +119,26 @@ pub struct PlanArgs {
     /// exists, as far as sampled tool orientations can tell.
     #[arg(long)]
     pub no_blocking_check: bool,
+    /// Seconds that check may run [default: a quarter of --timeout, at
+    /// least 10; without --timeout, to the end]. Past them it reports nothing.
+    #[arg(long)]
+    pub blocking_check_timeout: Option<f64>,
+}
+
+/// The blocking check's share of `--timeout` by default, and its least
+/// time: the duck's check after a PROGRESSION time-out peels all 909 bars
+/// (50 s), which doubled a 60 s run; proving bunny_full_tri's 31-bar core
+/// blocked for every orientation takes 70-120 s on 2 cores.
+const BLOCKING_CHECK_SHARE: f64 = 0.25;
+const BLOCKING_CHECK_MIN_S: f64 = 10.0;
+
+/// The blocking check's time limit for `filament plan`'s arguments.
+fn blocking_check_timeout(a: &PlanArgs) -> Option<Duration> {
+    a.blocking_check_timeout
+        .or(a
+            .timeout
+            .map(|t| (t * BLOCKING_CHECK_SHARE).max(BLOCKING_CHECK_MIN_S)))
+        .map(Duration::from_secs_f64)
 }
 
 pub fn default_threads() -> usize {
@@ -221,6 +241,7 @@ fn prepare(a: &PlanArgs, distributed: bool) -> anyhow::Result<Prepared> {
         max_evaluations: a.max_evaluations,
         transit_settings: TransitSettings::default(),
         blocking_check: !a.no_blocking_check,
+        blocking_check_timeout: blocking_check_timeout(a),
     };
     let output = a
         .output
@@ -454,6 +475,12 @@ fn finish(
                 super::reach::describe_unproven(*element, outcome)
             );
         }
+    }
+    if report.blocking_check_stopped {
+        eprintln!(
+            "  the check for bars that block one another in every order stopped at its time limit after {:.1} s and found nothing yet; --blocking-check-timeout SECONDS gives it longer",
+            report.blocking_check_seconds,
+        );
     }
     if a.algorithm != Algorithm::Auto && report.blocking_core.is_empty() {
         eprintln!(

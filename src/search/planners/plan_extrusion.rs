@@ -129,6 +129,9 @@ pub struct PlanRequest {
     /// order (see [`blocking_core`]): among those REGRESSION left standing,
     /// or among all after a forward search.
     pub blocking_check: bool,
+    /// How long that check may run; `None`: to the end. Past it the check
+    /// reports nothing (so what it reports never depends on the machine).
+    pub blocking_check_timeout: Option<Duration>,
 }
 
 /// Where a running plan stands, for a progress display.
@@ -181,6 +184,8 @@ pub struct PlanReport {
     pub blocking_core_proof: Option<CoreProof>,
     /// Part of `seconds` spent on that check.
     pub blocking_check_seconds: f64,
+    /// The check ran out of time (`PlanRequest::blocking_check_timeout`) and reports nothing.
+    pub blocking_check_stopped: bool,
 }
 
 /// Why planning could not start.
@@ -230,17 +235,30 @@ pub fn blocking_core(
     standing: &PrintedSet,
     seed: u64,
 ) -> (Vec<(usize, Vec<usize>)>, Option<CoreProof>) {
-    let first = planner.peel_within(standing, PEEL_ATTEMPT, seed);
+    blocking_core_until(planner, standing, seed, None).expect("no deadline to run out of")
+}
+
+/// [`blocking_core`] that gives up at `deadline`: `None` when it passed
+/// before the check ended (nothing is reported then, so what is reported
+/// never depends on the machine's speed).
+pub fn blocking_core_until(
+    planner: &ExtrusionPlanner,
+    standing: &PrintedSet,
+    seed: u64,
+    deadline: Option<Instant>,
+) -> Option<(Vec<(usize, Vec<usize>)>, Option<CoreProof>)> {
+    let first = planner.peel_until(standing, PEEL_ATTEMPT, seed, deadline)?;
     if first.core.is_empty() {
-        return (Vec::new(), None);
+        return Some((Vec::new(), None));
     }
     let mut core = PrintedSet::empty(standing.capacity());
     first.core.iter().for_each(|&e| {
         core.insert(e);
     });
-    let confirmed = planner.peel_within(&core, PEEL_CONFIRM_ATTEMPT, seed);
-    let (settled, proof) = planner.settle_core(confirmed, PEEL_CONFIRM_ATTEMPT, seed);
-    (settled.core_blockers(), proof)
+    let confirmed = planner.peel_until(&core, PEEL_CONFIRM_ATTEMPT, seed, deadline)?;
+    let (settled, proof) =
+        planner.settle_core_until(confirmed, PEEL_CONFIRM_ATTEMPT, seed, deadline)?;
+    Some((settled.core_blockers(), proof))
 }
 
 /// Tool orientations per element behind a reported blocking core.
@@ -491,11 +509,15 @@ pub fn plan_extrusion_with(
         Direction::Regression => inner.printed(inner.best_state()).clone(),
         Direction::Progression => PrintedSet::full(m),
     });
-    let (blocking_core, blocking_core_proof) = match standing {
+    let check_deadline = req.blocking_check_timeout.map(|t| t_core + t);
+    let (blocking_core, blocking_core_proof, blocking_check_stopped) = match standing {
         Some(standing) if standing.len() <= PEEL_MAX_ELEMENTS => {
-            self::blocking_core(planner, &standing, req.seed)
+            match blocking_core_until(planner, &standing, req.seed, check_deadline) {
+                Some((core, proof)) => (core, proof, false),
+                None => (Vec::new(), None, true),
+            }
         }
-        _ => (Vec::new(), None),
+        _ => (Vec::new(), None, false),
     };
     let blocking_check_seconds = t_core.elapsed().as_secs_f64();
     Ok(PlanReport {
@@ -519,6 +541,7 @@ pub fn plan_extrusion_with(
         blocking,
         blocking_core,
         blocking_core_proof,
+        blocking_check_stopped,
         blocking_check_seconds,
     })
 }

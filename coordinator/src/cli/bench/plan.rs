@@ -157,7 +157,9 @@ pub fn run(a: BenchPlanArgs) -> anyhow::Result<ExitCode> {
                             threads,
                             max_evaluations: None,
                             transit_settings: TransitSettings::default(),
+                            // To the end: the table counts proven cores as no plan.
                             blocking_check: true,
+                            blocking_check_timeout: None,
                         };
                         let mut row = Row {
                             problem: stem.clone(),
