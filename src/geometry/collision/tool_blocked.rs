@@ -27,9 +27,43 @@ use crate::geometry::segment_distance::point_segment_distance;
 /// slivers thinner than 1e-7 of the body's size.
 const PROOF_TOLERANCE_MM: f64 = 0.06;
 
-/// Bar points are tested this far apart (mm) along the part of the bar
-/// inside a body's bounding sphere.
-const BAR_POINT_SPACING_MM: f64 = 0.5;
+/// The search along a bar for its point deepest in a body stops when the
+/// bracket is this short (mm).
+const BRACKET_MM: f64 = 1e-3;
+
+/// A triangle counts as facing a point when the point lies no deeper than
+/// this (mm) behind its plane: a margin for the planes' rounding, which
+/// only adds triangles to measure.
+const VISIBLE_MM: f64 = 1e-6;
+
+/// A boundary triangle of a hull with its plane.
+struct HullTriangle {
+    corners: [Vector3<f64>; 3],
+    normal: Vector3<f64>,
+    offset: f64,
+}
+
+impl HullTriangle {
+    /// The triangle with its plane facing away from `inside`; `None` when
+    /// it has no area (a sliver: its edges belong to other triangles too).
+    fn new(corners: [Vector3<f64>; 3], inside: &Vector3<f64>) -> Option<Self> {
+        let [p, q, r] = corners;
+        let n = (q - p).cross(&(r - p));
+        let length = n.norm();
+        if length.is_nan() || length <= 0.0 {
+            return None;
+        }
+        let mut normal = n / length;
+        if normal.dot(&(inside - p)) > 0.0 {
+            normal = -normal;
+        }
+        Some(HullTriangle {
+            corners,
+            offset: normal.dot(&p),
+            normal,
+        })
+    }
+}
 
 /// One body rigid with the TCP, in the TCP frame (mm).
 enum Solid {
@@ -43,8 +77,9 @@ enum Solid {
     Hull {
         vertices: Vec<Vector3<f64>>,
         planes: Vec<(Vector3<f64>, f64)>,
-        /// The hull's boundary triangles, for distances from outside.
-        triangles: Vec<[Vector3<f64>; 3]>,
+        /// The hull's boundary triangles, for distances from outside, each
+        /// with its plane (outward unit normal, offset).
+        triangles: Vec<HullTriangle>,
         centre: Vector3<f64>,
         radius: f64,
     },
@@ -80,44 +115,9 @@ impl CollisionChecker {
                 }),
                 (_, Some(p)) => {
                     let points: Vec<Vector3<f64>> = p.vertices().into_iter().map(place).collect();
-                    let Some(hull) = convex_hull(&points) else {
-                        continue;
-                    };
-                    // Coplanar triangles (a K-DOP face is several) give one plane.
-                    let mut planes: Vec<(Vector3<f64>, f64)> = Vec::new();
-                    for (n, h) in hull.planes() {
-                        let same = planes
-                            .iter()
-                            .any(|(m, g)| (m - n).norm() < 1e-9 && (g - h).abs() < 1e-9);
-                        if !same {
-                            planes.push((n, h));
-                        }
+                    if let Some(hull) = Solid::hull(&points) {
+                        solids.push(hull);
                     }
-                    let (lo, hi) = hull
-                        .vertices
-                        .iter()
-                        .fold((hull.vertices[0], hull.vertices[0]), |(lo, hi), v| {
-                            (lo.inf(v), hi.sup(v))
-                        });
-                    let centre = (lo + hi) / 2.0;
-                    let radius = hull
-                        .vertices
-                        .iter()
-                        .map(|v| (v - centre).norm())
-                        .fold(0.0, f64::max);
-                    let vertices = hull.vertices.clone();
-                    let triangles = hull
-                        .triangles
-                        .iter()
-                        .map(|t| t.map(|i| hull.vertices[i as usize]))
-                        .collect();
-                    solids.push(Solid::Hull {
-                        vertices,
-                        planes,
-                        triangles,
-                        centre,
-                        radius,
-                    });
                 }
                 _ => {}
             }
@@ -135,6 +135,50 @@ impl CollisionChecker {
             radius,
             floor_z_mm: convert::length(self.settings.floor_z_m) as f64,
         }
+    }
+}
+
+impl Solid {
+    /// The convex hull of `points` (TCP frame, mm) as a solid; `None` when
+    /// they span no volume.
+    fn hull(points: &[Vector3<f64>]) -> Option<Solid> {
+        let hull = convex_hull(points)?;
+        // Coplanar triangles (a K-DOP face is several) give one plane.
+        let mut planes: Vec<(Vector3<f64>, f64)> = Vec::new();
+        for (n, h) in hull.planes() {
+            let same = planes
+                .iter()
+                .any(|(m, g)| (m - n).norm() < 1e-9 && (g - h).abs() < 1e-9);
+            if !same {
+                planes.push((n, h));
+            }
+        }
+        let (lo, hi) = hull
+            .vertices
+            .iter()
+            .fold((hull.vertices[0], hull.vertices[0]), |(lo, hi), v| {
+                (lo.inf(v), hi.sup(v))
+            });
+        let centre = (lo + hi) / 2.0;
+        let radius = hull
+            .vertices
+            .iter()
+            .map(|v| (v - centre).norm())
+            .fold(0.0, f64::max);
+        // The vertices' mean lies inside (the box's centre need not).
+        let mean = hull.vertices.iter().sum::<Vector3<f64>>() / hull.vertices.len() as f64;
+        let triangles = hull
+            .triangles
+            .iter()
+            .filter_map(|t| HullTriangle::new(t.map(|i| hull.vertices[i as usize]), &mean))
+            .collect();
+        Some(Solid::Hull {
+            vertices: hull.vertices.clone(),
+            planes,
+            triangles,
+            centre,
+            radius,
+        })
     }
 }
 
@@ -270,38 +314,151 @@ impl Solid {
         }
         let half = ((reach * reach - off2).max(0.0) / len2).sqrt();
         let (t0, t1) = ((t_mid - half).max(0.0), (t_mid + half).min(1.0));
-        let n = (((t1 - t0) * len2.sqrt() / BAR_POINT_SPACING_MM).ceil() as usize).max(1);
-        (0..=n).any(|k| {
-            let x = a + d * (t0 + (t1 - t0) * k as f64 / n as f64);
-            let limit = bar_radius_mm - PROOF_TOLERANCE_MM - angle_rad * (x - pivot).norm();
-            self.signed_distance_below(&x, limit)
-        })
+        // f(t): the body's signed distance from the axis point at t, less
+        // what a witness there needs (a contact by more than angle × lever
+        // and the tolerance). Both parts are convex in t, so f's minimum is
+        // found by golden section, and f changes by at most `slope` per
+        // unit of t: a bracket whose best value exceeds slope × its length
+        // holds no witness. First on the cheap lower bound of the distance
+        // (the widest face-plane offset, exact inside): most bars end there.
+        let length = len2.sqrt();
+        let slope = (1.0 + angle_rad) * length;
+        let need =
+            |x: &Vector3<f64>| bar_radius_mm - PROOF_TOLERANCE_MM - angle_rad * (x - pivot).norm();
+        let bound = |t: f64| {
+            let x = a + d * t;
+            let (lower, exact) = self.signed_distance_bound(&x);
+            (lower - need(&x), exact)
+        };
+        match golden_section(t0, t1, length, slope, bound) {
+            Search::Witness => return true,
+            Search::None => return false,
+            Search::Unsure => {}
+        }
+        let exact = |t: f64| {
+            let x = a + d * t;
+            (self.signed_distance(&x) - need(&x), true)
+        };
+        matches!(
+            golden_section(t0, t1, length, slope, exact),
+            Search::Witness
+        )
     }
 
-    /// Whether the signed distance (mm; negative inside) from `x` (TCP
-    /// frame) to this body is below `limit`.
-    fn signed_distance_below(&self, x: &Vector3<f64>, limit: f64) -> bool {
+    /// A lower bound on the signed distance from `x` (TCP frame, mm) to
+    /// this body, and whether it is exact: the widest face-plane offset of
+    /// a hull (its signed distance inside).
+    fn signed_distance_bound(&self, x: &Vector3<f64>) -> (f64, bool) {
         match self {
-            Solid::Capsule { a, b, radius } => point_segment_distance(x, a, b) - radius < limit,
+            Solid::Capsule { a, b, radius } => (point_segment_distance(x, a, b) - radius, true),
+            Solid::Hull { planes, .. } => {
+                let widest = planes
+                    .iter()
+                    .map(|(n, h)| n.dot(x) - h)
+                    .fold(f64::NEG_INFINITY, f64::max);
+                (widest, widest <= 0.0)
+            }
+        }
+    }
+
+    /// The signed distance (mm; negative inside) from `x` (TCP frame) to
+    /// this body; never below the true one (+∞ where rounding leaves no
+    /// triangle to measure), so a contact it shows is one.
+    fn signed_distance(&self, x: &Vector3<f64>) -> f64 {
+        match self {
+            Solid::Capsule { a, b, radius } => point_segment_distance(x, a, b) - radius,
             Solid::Hull {
                 planes, triangles, ..
             } => {
                 // Inside, the signed distance is the largest plane offset
-                // (the nearest face); outside, that is a lower bound.
-                let mut widest = f64::NEG_INFINITY;
-                for (n, h) in planes {
-                    widest = widest.max(n.dot(x) - h);
-                    if widest >= limit {
-                        return false;
-                    }
-                }
+                // (the nearest face).
+                let widest = planes
+                    .iter()
+                    .map(|(n, h)| n.dot(x) - h)
+                    .fold(f64::NEG_INFINITY, f64::max);
                 if widest <= 0.0 {
-                    return true;
+                    return widest;
                 }
+                // Outside, the nearest boundary point lies on a triangle
+                // whose plane has x on its outer side (x minus that point
+                // is in the normal cone there): the others cannot be nearer.
                 triangles
                     .iter()
-                    .any(|[p, q, r]| triangle_point_distance(p, q, r, x) < limit)
+                    .filter(|t| t.normal.dot(x) - t.offset > -VISIBLE_MM)
+                    .map(|t| {
+                        let [p, q, r] = &t.corners;
+                        triangle_point_distance(p, q, r, x)
+                    })
+                    .fold(f64::INFINITY, f64::min)
             }
+        }
+    }
+}
+
+/// What [`golden_section`] found.
+enum Search {
+    /// A point whose exact value is below zero.
+    Witness,
+    /// No point of the bracket is below zero.
+    None,
+    /// Bounds below zero that are not exact: only an exact search can tell.
+    Unsure,
+}
+
+/// Golden-section search for a point of [t0, t1] where the convex function
+/// behind `value` is below zero. `value(t)` gives a lower bound of it at t
+/// (itself convex) and whether the bound is exact there; `slope` bounds
+/// its change per unit of t, and `length` (mm) is one unit's length.
+fn golden_section(
+    t0: f64,
+    t1: f64,
+    length: f64,
+    slope: f64,
+    value: impl Fn(f64) -> (f64, bool),
+) -> Search {
+    const INVERSE_PHI: f64 = 0.618_033_988_749_894_8;
+    let (mut lo, mut hi) = (t0, t1);
+    let (mut c, mut e) = (hi - INVERSE_PHI * (hi - lo), lo + INVERSE_PHI * (hi - lo));
+    let ((mut fc, xc), (mut fe, xe)) = (value(c), value(e));
+    let mut unsure = false;
+    for (v, exact) in [(fc, xc), (fe, xe)] {
+        if v < 0.0 {
+            if exact {
+                return Search::Witness;
+            }
+            unsure = true;
+        }
+    }
+    loop {
+        let best = fc.min(fe);
+        if best >= slope * (hi - lo) {
+            return Search::None;
+        }
+        if (hi - lo) * length < BRACKET_MM {
+            return if unsure || best < 0.0 {
+                Search::Unsure
+            } else {
+                Search::None
+            };
+        }
+        let (v, exact) = if fc < fe {
+            (hi, e, fe) = (e, c, fc);
+            c = hi - INVERSE_PHI * (hi - lo);
+            let r = value(c);
+            fc = r.0;
+            r
+        } else {
+            (lo, c, fc) = (c, e, fe);
+            e = lo + INVERSE_PHI * (hi - lo);
+            let r = value(e);
+            fe = r.0;
+            r
+        };
+        if v < 0.0 {
+            if exact {
+                return Search::Witness;
+            }
+            unsure = true;
         }
     }
 }
@@ -412,5 +569,79 @@ mod tests {
             assert!(proven > 30, "only {proven} proofs");
             assert!(checked > 600);
         }
+    }
+
+    /// The signed distance to a hull against a box's, which is known in
+    /// closed form: inside, minus the depth below the nearest face; outside,
+    /// the length of the excess over the box along each axis.
+    #[test]
+    fn a_hulls_signed_distance_is_the_boxs() {
+        let h = Vector3::new(20.0, 10.0, 5.0);
+        let corners: Vec<Vector3<f64>> = (0..8)
+            .map(|k| {
+                Vector3::new(
+                    if k & 1 == 0 { -h.x } else { h.x },
+                    if k & 2 == 0 { -h.y } else { h.y },
+                    if k & 4 == 0 { -h.z } else { h.z },
+                )
+            })
+            .collect();
+        let solid = super::Solid::hull(&corners).expect("a box spans volume");
+        let mut rng = ChaCha8Rng::seed_from_u64(5);
+        let (mut inside, mut outside) = (0, 0);
+        for _ in 0..2000 {
+            let x = Vector3::from_fn(|i, _| rng.random_range(-2.0..2.0) * h[i]);
+            let excess = Vector3::from_fn(|i, _| (x[i].abs() - h[i]).max(0.0));
+            let want = if excess.norm() > 0.0 {
+                outside += 1;
+                excess.norm()
+            } else {
+                inside += 1;
+                (0..3)
+                    .map(|i| x[i].abs() - h[i])
+                    .fold(f64::NEG_INFINITY, f64::max)
+            };
+            let got = solid.signed_distance(&x);
+            assert!((got - want).abs() < 1e-9, "at {x:?}: {got} against {want}");
+            let (bound, exact) = solid.signed_distance_bound(&x);
+            assert!(bound <= got + 1e-12);
+            assert_eq!(exact, want <= 0.0);
+        }
+        assert!(inside > 100 && outside > 100);
+    }
+
+    /// The search along a bar finds a witness where one exists, however
+    /// narrow (a dip 0.02 of the bracket wide, which 0.5 mm samples over
+    /// 100 mm could step over), and reports none where the function stays
+    /// above zero, on a convex function with a known minimum.
+    #[test]
+    fn the_golden_section_finds_a_narrow_dip_and_no_false_one() {
+        use super::{golden_section, Search};
+        // |t - 0.3| · 100 - 0.5 + depth: below zero within 0.005 of 0.3
+        // for depth 0; never for depth 1.
+        let length = 100.0;
+        let slope = 100.0;
+        for (depth, witness) in [(0.0, true), (0.49, true), (0.51, false), (1.0, false)] {
+            let f = |t: f64| ((t - 0.3f64).abs() * 100.0 - 0.5 + depth, true);
+            let found = matches!(golden_section(0.0, 1.0, length, slope, f), Search::Witness);
+            assert_eq!(found, witness, "depth {depth}");
+        }
+        // A bound below zero that is not exact is not a witness.
+        let f = |t: f64| ((t - 0.3f64).abs() * 100.0 - 0.5, false);
+        assert!(matches!(
+            golden_section(0.0, 1.0, length, slope, f),
+            Search::Unsure
+        ));
+        // Far above zero: settled at once by the slope, without a search.
+        let calls = std::cell::Cell::new(0);
+        let f = |t: f64| {
+            calls.set(calls.get() + 1);
+            (t * 10.0 + 500.0, true)
+        };
+        assert!(matches!(
+            golden_section(0.0, 1.0, length, slope, f),
+            Search::None
+        ));
+        assert_eq!(calls.get(), 2);
     }
 }
