@@ -237,3 +237,20 @@ fn reach_with_a_bad_robot_file_names_it() {
     assert_eq!(o.status.code(), Some(1));
     assert!(stderr(&o).contains("missing.urdf"), "{}", stderr(&o));
 }
+
+/// Time limits that are not positive numbers are refused with the option
+/// named, before anything runs, and never panic.
+#[test]
+fn a_negative_or_zero_time_limit_is_a_clear_error() {
+    for (flag, value) in [
+        ("--timeout", "-1"),
+        ("--blocking-check-timeout", "-1"),
+        ("--blocking-check-timeout", "0"),
+        ("--blocking-check-timeout", "soon"),
+    ] {
+        let o = filament(&["plan", &format!("{flag}={value}"), "--quiet"]);
+        no_panic(&o);
+        assert_eq!(o.status.code(), Some(2), "{flag}={value}: {}", stderr(&o));
+        assert!(stderr(&o).contains(flag), "{flag}={value}: {}", stderr(&o));
+    }
+}

@@ -121,7 +121,7 @@ pub struct PlanArgs {
     pub no_blocking_check: bool,
     /// Seconds that check may run [default: a quarter of --timeout, at
     /// least 10; without --timeout, to the end]. Past them it reports nothing.
-    #[arg(long)]
+    #[arg(long, value_parser = super::positive)]
     pub blocking_check_timeout: Option<f64>,
 }
 
