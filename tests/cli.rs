@@ -242,13 +242,22 @@ fn reach_with_a_bad_robot_file_names_it() {
 /// named, before anything runs, and never panic.
 #[test]
 fn a_negative_or_zero_time_limit_is_a_clear_error() {
-    for (flag, value) in [
-        ("--timeout", "-1"),
-        ("--blocking-check-timeout", "-1"),
-        ("--blocking-check-timeout", "0"),
-        ("--blocking-check-timeout", "soon"),
+    for (command, flag, value) in [
+        (["plan"].as_slice(), "--timeout", "-1"),
+        (&["plan"], "--blocking-check-timeout", "-1"),
+        (&["plan"], "--blocking-check-timeout", "0"),
+        (&["plan"], "--blocking-check-timeout", "soon"),
+        (&["bench", "plan"], "--timeout", "-1"),
+        (&["bench", "sequence"], "--timeout", "0"),
+        (
+            &["bench", "stiffness", "tower.json"],
+            "--search-timeout",
+            "-1",
+        ),
     ] {
-        let o = filament(&["plan", &format!("{flag}={value}"), "--quiet"]);
+        let arg = format!("{flag}={value}");
+        let args: Vec<&str> = command.iter().copied().chain([arg.as_str()]).collect();
+        let o = filament(&args);
         no_panic(&o);
         assert_eq!(o.status.code(), Some(2), "{flag}={value}: {}", stderr(&o));
         assert!(stderr(&o).contains(flag), "{flag}={value}: {}", stderr(&o));

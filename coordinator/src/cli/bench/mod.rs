@@ -52,7 +52,7 @@ pub struct SuiteArgs {
     #[arg(long, default_value = "../shared/problems/extrusion")]
     pub problems: PathBuf,
     /// Per-run timeout, seconds.
-    #[arg(long, default_value_t = 60.0)]
+    #[arg(long, default_value_t = 60.0, value_parser = crate::cli::positive)]
     pub timeout: f64,
     /// Trials per cell (seeds 0..trials).
     #[arg(long, default_value_t = 1)]

@@ -28,7 +28,7 @@ pub struct BenchStiffnessArgs {
     #[arg(long, default_value_t = 100)]
     sweep: usize,
     /// Seconds each recorded search may run (the replay part).
-    #[arg(long, default_value_t = 60.0)]
+    #[arg(long, default_value_t = 60.0, value_parser = crate::cli::positive)]
     search_timeout: f64,
 }
 
