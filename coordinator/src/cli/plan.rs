@@ -128,7 +128,7 @@ pub struct PlanArgs {
 /// The blocking check's share of `--timeout` by default, and its least
 /// time: the duck's check after a PROGRESSION time-out peels all 909 bars
 /// (50 s), which doubled a 60 s run; proving bunny_full_tri's 31-bar core
-/// blocked for every orientation takes 70-120 s on 2 cores.
+/// blocked for every orientation takes 54 s after its search on 2 cores.
 const BLOCKING_CHECK_SHARE: f64 = 0.25;
 const BLOCKING_CHECK_MIN_S: f64 = 10.0;
 
