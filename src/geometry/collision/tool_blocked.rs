@@ -365,20 +365,9 @@ impl Solid {
     /// this body; never below the true one (+∞ where rounding leaves no
     /// triangle to measure), so a contact it shows is one.
     fn signed_distance(&self, x: &Vector3<f64>) -> f64 {
+        let (lower, exact) = self.signed_distance_bound(x);
         match self {
-            Solid::Capsule { a, b, radius } => point_segment_distance(x, a, b) - radius,
-            Solid::Hull {
-                planes, triangles, ..
-            } => {
-                // Inside, the signed distance is the largest plane offset
-                // (the nearest face).
-                let widest = planes
-                    .iter()
-                    .map(|(n, h)| n.dot(x) - h)
-                    .fold(f64::NEG_INFINITY, f64::max);
-                if widest <= 0.0 {
-                    return widest;
-                }
+            Solid::Hull { triangles, .. } if !exact => {
                 // Outside, the nearest boundary point lies on a triangle
                 // whose plane has x on its outer side (x minus that point
                 // is in the normal cone there): the others cannot be nearer.
@@ -391,6 +380,7 @@ impl Solid {
                     })
                     .fold(f64::INFINITY, f64::min)
             }
+            _ => lower,
         }
     }
 }
@@ -417,49 +407,39 @@ fn golden_section(
     value: impl Fn(f64) -> (f64, bool),
 ) -> Search {
     const INVERSE_PHI: f64 = 0.618_033_988_749_894_8;
-    let (mut lo, mut hi) = (t0, t1);
-    let (mut c, mut e) = (hi - INVERSE_PHI * (hi - lo), lo + INVERSE_PHI * (hi - lo));
-    let ((mut fc, xc), (mut fe, xe)) = (value(c), value(e));
+    // Every value is measured here: an exact one below zero ends the
+    // search, an inexact one only marks it unsure.
     let mut unsure = false;
-    for (v, exact) in [(fc, xc), (fe, xe)] {
-        if v < 0.0 {
-            if exact {
-                return Search::Witness;
-            }
-            unsure = true;
+    let mut measure = |t: f64| match value(t) {
+        (v, true) if v < 0.0 => Err(Search::Witness),
+        (v, _) => {
+            unsure |= v < 0.0;
+            Ok(v)
         }
-    }
-    loop {
-        let best = fc.min(fe);
-        if best >= slope * (hi - lo) {
-            return Search::None;
-        }
-        if (hi - lo) * length < BRACKET_MM {
-            return if unsure || best < 0.0 {
-                Search::Unsure
+    };
+    let mut run = || -> Result<(), Search> {
+        let (mut lo, mut hi) = (t0, t1);
+        let (mut c, mut e) = (hi - INVERSE_PHI * (hi - lo), lo + INVERSE_PHI * (hi - lo));
+        let (mut fc, mut fe) = (measure(c)?, measure(e)?);
+        while fc.min(fe) < slope * (hi - lo) && (hi - lo) * length >= BRACKET_MM {
+            if fc < fe {
+                (hi, e, fe) = (e, c, fc);
+                c = hi - INVERSE_PHI * (hi - lo);
+                fc = measure(c)?;
             } else {
-                Search::None
-            };
-        }
-        let (v, exact) = if fc < fe {
-            (hi, e, fe) = (e, c, fc);
-            c = hi - INVERSE_PHI * (hi - lo);
-            let r = value(c);
-            fc = r.0;
-            r
-        } else {
-            (lo, c, fc) = (c, e, fe);
-            e = lo + INVERSE_PHI * (hi - lo);
-            let r = value(e);
-            fe = r.0;
-            r
-        };
-        if v < 0.0 {
-            if exact {
-                return Search::Witness;
+                (lo, c, fc) = (c, e, fe);
+                e = lo + INVERSE_PHI * (hi - lo);
+                fe = measure(e)?;
             }
-            unsure = true;
         }
+        Ok(())
+    };
+    match run() {
+        Err(witness) => witness,
+        // Settled by the slope, or bracketed to nothing: below zero only
+        // where a bound was inexact.
+        Ok(()) if unsure => Search::Unsure,
+        Ok(()) => Search::None,
     }
 }
 
@@ -611,14 +591,14 @@ mod tests {
     }
 
     /// The search along a bar finds a witness where one exists, however
-    /// narrow (a dip 0.02 of the bracket wide, which 0.5 mm samples over
-    /// 100 mm could step over), and reports none where the function stays
-    /// above zero, on a convex function with a known minimum.
+    /// narrow (with depth 0.49 the dip is 0.02 mm wide on a 100 mm bar,
+    /// which points 0.5 mm apart could step over), and reports none where
+    /// the function stays above zero, on a convex function with a known minimum.
     #[test]
     fn the_golden_section_finds_a_narrow_dip_and_no_false_one() {
         use super::{golden_section, Search};
         // |t - 0.3| · 100 - 0.5 + depth: below zero within 0.005 of 0.3
-        // for depth 0; never for depth 1.
+        // for depth 0, within 0.0001 for 0.49; never from 0.5 on.
         let length = 100.0;
         let slope = 100.0;
         for (depth, witness) in [(0.0, true), (0.49, true), (0.51, false), (1.0, false)] {

@@ -229,19 +229,10 @@ const PEEL_MAX_ELEMENTS: usize = 1000;
 /// the core bars it ran into), as far as the sampled tool orientations
 /// tell, and whether a proof over every orientation confirms that no plan
 /// exists ([`ExtrusionPlanner::settle_core`]). Empty (and no proof) when
-/// they all peel.
+/// they all peel. `None` when `deadline` passed before the check ended:
+/// nothing is reported then, so what is reported never depends on the
+/// machine's speed.
 pub fn blocking_core(
-    planner: &ExtrusionPlanner,
-    standing: &PrintedSet,
-    seed: u64,
-) -> (Vec<(usize, Vec<usize>)>, Option<CoreProof>) {
-    blocking_core_until(planner, standing, seed, None).expect("no deadline to run out of")
-}
-
-/// [`blocking_core`] that gives up at `deadline`: `None` when it passed
-/// before the check ended (nothing is reported then, so what is reported
-/// never depends on the machine's speed).
-pub fn blocking_core_until(
     planner: &ExtrusionPlanner,
     standing: &PrintedSet,
     seed: u64,
@@ -512,7 +503,7 @@ pub fn plan_extrusion_with(
     let check_deadline = req.blocking_check_timeout.map(|t| t_core + t);
     let (blocking_core, blocking_core_proof, blocking_check_stopped) = match standing {
         Some(standing) if standing.len() <= PEEL_MAX_ELEMENTS => {
-            match blocking_core_until(planner, &standing, req.seed, check_deadline) {
+            match self::blocking_core(planner, &standing, req.seed, check_deadline) {
                 Some((core, proof)) => (core, proof, false),
                 None => (Vec::new(), None, true),
             }
