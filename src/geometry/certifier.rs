@@ -61,7 +61,22 @@ pub struct Certifier<'a> {
     waypoint: usize,
     /// Distances are measured up to this (mm).
     cap_mm: f32,
+    /// Whether a link's hull is measured before its bodies (see
+    /// [`HULL_ENOUGH_MM`]); not where the nearest obstacle itself is
+    /// wanted ([`CollisionChecker::nearest`]).
+    hulls_first: bool,
 }
+
+/// A link's hull (or two links' stand-ins) whose slack is at least this
+/// (mm) renews the budgets of all the link's bodies (the group's pairs);
+/// nearer, each is measured. Duck, default robot, `bench robot`:
+/// SAMPLEEXTRUSION's median success 1.77–1.88 ms from 0.2 to 1 mm, 2.16
+/// at 2 mm, 2.87 at 10 mm; PLANMOTION flat up to 5 mm.
+const HULL_ENOUGH_MM: f32 = 0.5;
+
+/// How much nearer than its bodies a link's hull may measure for the f32
+/// round-off of its vertices (mm): taken off its distances.
+pub(super) const HULL_ROUND_OFF_MM: f32 = 1e-3;
 
 impl<'a> Certifier<'a> {
     /// Starts a path at `q0` among `printed`: `Err` with what is too near if
@@ -99,6 +114,7 @@ impl<'a> Certifier<'a> {
             clearance: MotionClearance::default(),
             waypoint: 0,
             cap_mm,
+            hulls_first: cap_mm <= PROOF_CAP_MM && checker.settings().link_hulls_first,
         };
         c.measure(0.0, true)?;
         Ok(c)
@@ -265,23 +281,69 @@ impl<'a> Certifier<'a> {
             (pose, bodies[i].aabb(&pose))
         };
         let at = (self.waypoint, t);
-        for i in 0..bodies.len() {
-            if !renew(&self.budget[i]) {
-                // A rate that holds no further is taken again here.
-                if self.until[i] <= t {
-                    self.tighten(i, t);
+        let min_slack_mm = checker.settings().min_slack_mm;
+        for group in &checker.bodies().link_groups {
+            let range = group.bodies.clone();
+            if !range.clone().any(|i| renew(&self.budget[i])) {
+                for i in range {
+                    // A rate that holds no further is taken again here.
+                    if self.until[i] <= t {
+                        self.tighten(i, t);
+                    }
                 }
                 continue;
             }
-            let (pose, aabb) = pose_of(i, &self.links);
-            let n = checker.body_nearest(i, &pose, &aabb, self.printed, self.cap_mm);
-            let slack = n.distance_mm - n.required_mm - checker.settings().min_slack_mm;
-            if slack < 0.0 {
-                return Err(n);
+            // The link's hull first: far from everything, one distance
+            // renews every body's budget (each at most as near as the hull).
+            if let (Some(hull), true) = (&group.hull, self.hulls_first) {
+                let pose = convert::pose(&(self.links[group.link] * hull.origin));
+                let aabb = hull.aabb(&pose);
+                let required = range
+                    .clone()
+                    .map(|i| checker.required_mm(i))
+                    .fold(0.0, f32::max);
+                let mut n = checker.nearest_to_body(
+                    hull,
+                    required,
+                    false,
+                    &pose,
+                    &aabb,
+                    self.printed,
+                    self.cap_mm,
+                );
+                // What f32 round-off of the hull's vertices may leave out.
+                n.distance_mm = (n.distance_mm - HULL_ROUND_OFF_MM).max(0.0);
+                if n.distance_mm - required - min_slack_mm >= HULL_ENOUGH_MM {
+                    for i in range {
+                        let slack = n.distance_mm - checker.required_mm(i) - min_slack_mm;
+                        if renew(&self.budget[i]) || slack > self.budget[i].0 {
+                            self.budget[i] = (slack, slack);
+                            self.tighten(i, t);
+                        } else if self.until[i] <= t {
+                            self.tighten(i, t);
+                        }
+                    }
+                    self.note(at, n);
+                    continue;
+                }
             }
-            self.budget[i] = (slack, slack);
-            self.note(at, n);
-            self.tighten(i, t);
+            for i in range {
+                if !renew(&self.budget[i]) {
+                    if self.until[i] <= t {
+                        self.tighten(i, t);
+                    }
+                    continue;
+                }
+                let (pose, aabb) = pose_of(i, &self.links);
+                let n = checker.body_nearest(i, &pose, &aabb, self.printed, self.cap_mm);
+                let slack = n.distance_mm - n.required_mm - min_slack_mm;
+                if slack < 0.0 {
+                    return Err(n);
+                }
+                self.budget[i] = (slack, slack);
+                self.note(at, n);
+                self.tighten(i, t);
+            }
         }
         let groups = &checker.bodies().self_groups;
         if !groups
@@ -317,7 +379,14 @@ impl<'a> Certifier<'a> {
             let gap = aabb_gap_mm(a, b);
             let mut lowest = gap;
             let cap = self.cap_mm;
-            if gap < cap {
+            // The links' stand-ins (hulls) far enough apart answer for every pair.
+            let enough_mm = required + min_slack_mm + HULL_ENOUGH_MM;
+            let stand_ins = (gap < cap)
+                .then(|| checker.stand_ins_apart_mm(group, &poses, Some(enough_mm)))
+                .flatten();
+            if let Some(d) = stand_ins {
+                lowest = d.min(cap);
+            } else if gap < cap {
                 lowest = cap;
                 let mut nearest: Option<Nearest> = None;
                 // Nearest bounds first: the first distances prune the rest.

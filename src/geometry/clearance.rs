@@ -127,14 +127,32 @@ impl CollisionChecker {
         cap_mm: f32,
     ) -> Nearest {
         let b = &self.bodies().bodies[i];
+        let (required_mm, tip) = (self.required_mm(i), self.is_tip(i));
+        self.nearest_to_body(b, required_mm, tip, pose, aabb, printed, cap_mm)
+    }
+
+    /// The nearest obstacle of body `b` (not necessarily one of the
+    /// robot's: a link's hull) among the floor and the printed elements
+    /// (mm, capped at `cap_mm`), reported with `required_mm` and `tip`.
+    #[allow(clippy::too_many_arguments)]
+    pub(super) fn nearest_to_body(
+        &self,
+        b: &Body,
+        required_mm: f32,
+        tip: bool,
+        pose: &Pose,
+        aabb: &Aabb,
+        printed: &PrintedSet,
+        cap_mm: f32,
+    ) -> Nearest {
         let mut best = Nearest {
             contact: Contact {
                 link: b.link,
                 obstacle: Obstacle::Floor,
             },
             distance_mm: cap_mm,
-            required_mm: self.required_mm(i),
-            tip: self.is_tip(i),
+            required_mm,
+            tip,
         };
         if !b.is_static {
             let floor = convert::length(self.settings().floor_z_m);

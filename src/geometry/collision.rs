@@ -24,7 +24,7 @@ use parry3d::shape::Capsule;
 use super::clearance::PLANNER_MIN_SLACK_MM;
 use super::convert;
 use super::element_bodies::ElementBodies;
-use super::robot_bodies::{Body, BodyShape, RobotBodies};
+use super::robot_bodies::{Body, BodyShape, RobotBodies, SelfPairGroup};
 use super::segment_distance::segment_segment_distance_sq;
 use crate::problem::PrintedSet;
 use crate::robot::{Configuration, Robot, RobotError, DOF};
@@ -72,6 +72,13 @@ pub struct CollisionSettings {
     /// contact, millimetres: [`PLANNER_MIN_SLACK_MM`] when planning,
     /// [`super::MIN_SLACK_MM`] when validating.
     pub min_slack_mm: f32,
+    /// Whether a proof of a motion measures a link's hull before its
+    /// bodies (see [`super::robot_bodies::LinkGroup`]). The same verdicts
+    /// either way, and faster with; but a body renewed from its link's
+    /// hull is not measured itself, so the nearest obstacles a proof
+    /// reports are lower bounds there. The validator, which reports them,
+    /// measures every body.
+    pub link_hulls_first: bool,
 }
 
 /// How a motion between two configurations is checked.
@@ -118,6 +125,7 @@ impl Default for CollisionSettings {
             clearance_m: DEFAULT_CLEARANCE_M,
             tip_zone_m: 0.01,
             min_slack_mm: PLANNER_MIN_SLACK_MM,
+            link_hulls_first: true,
         }
     }
 }
@@ -591,6 +599,11 @@ impl CollisionChecker {
                     continue;
                 }
             }
+            // A gap along a separating axis is a lower bound as it is.
+            if let Some(apart_mm) = self.stand_ins_apart_mm(g, poses, None) {
+                *kept = Some((*q, if measure { apart_mm } else { 0.0 }));
+                continue;
+            }
             let mut gap_mm = f32::INFINITY;
             for &(i, j) in &g.pairs {
                 let d_mm = if !aabbs[i].intersects(&aabbs[j]) {
@@ -631,7 +644,7 @@ impl CollisionChecker {
             _ => {
                 let pos12 = poses[i].inv_mul(&poses[j]);
                 let (a, b) = (bodies[i].support_map(), bodies[j].support_map());
-                super::separating_axes::with_axis(i, j, bodies.len(), |axis| {
+                super::separating_axes::with_axis(i, j, self.bodies.axis_slots(), |axis| {
                     if *axis != Vector::ZERO
                         && super::separating_axes::separates(&pos12, a, b, *axis)
                     {
@@ -700,13 +713,21 @@ impl CollisionChecker {
     /// The first moving body below the floor.
     fn floor_contact(&self, poses: &[Pose]) -> Option<Contact> {
         let floor = convert::length(self.settings.floor_z_m);
+        let bodies = &self.bodies.bodies;
+        // A link whose hull is above the floor has no body below it.
+        let margin = super::certifier::HULL_ROUND_OFF_MM;
         self.bodies
-            .bodies
+            .link_groups
             .iter()
-            .zip(poses)
-            .find(|(b, pose)| !b.is_static && b.min_z(pose, floor) <= floor)
-            .map(|(b, _)| Contact {
-                link: b.link,
+            .filter(|g| {
+                g.hull.as_ref().is_none_or(|h| {
+                    h.is_static || h.min_z(&poses[g.bodies.start], floor + margin) <= floor + margin
+                })
+            })
+            .flat_map(|g| g.bodies.clone())
+            .find(|&i| !bodies[i].is_static && bodies[i].min_z(&poses[i], floor) <= floor)
+            .map(|i| Contact {
+                link: bodies[i].link,
                 obstacle: Obstacle::Floor,
             })
     }
@@ -714,14 +735,83 @@ impl CollisionChecker {
     /// The first checked self pair that touches, in pair order.
     fn self_contact(&self, poses: &[Pose], aabbs: &[Aabb]) -> Option<Contact> {
         let bodies = &self.bodies.bodies;
+        let groups = &self.bodies.self_groups;
+        // Per group, once asked: whether its stand-ins are apart (then no
+        // pair of it touches, and the first pair that does is the same).
+        let mut apart: [Option<bool>; 64] = [None; 64];
         self.bodies
             .self_pairs
             .iter()
-            .find(|&&(i, j)| aabbs[i].intersects(&aabbs[j]) && self.pair_touches(i, j, poses))
-            .map(|&(i, j)| Contact {
+            .zip(&self.bodies.pair_groups)
+            .find(|&(&(i, j), &g)| {
+                if !aabbs[i].intersects(&aabbs[j]) {
+                    return false;
+                }
+                let skip = match apart.get_mut(g) {
+                    Some(slot) => *slot.get_or_insert_with(|| {
+                        self.stand_ins_apart_mm(&groups[g], poses, None).is_some()
+                    }),
+                    None => false,
+                };
+                !skip && self.pair_touches(i, j, poses)
+            })
+            .map(|(&(i, j), _)| Contact {
                 link: bodies[i].link,
                 obstacle: Obstacle::Link(bodies[j].link),
             })
+    }
+
+    /// For a self-pair group with stand-ins ([`LinkGroup::stand_in`]):
+    /// `Some` when they are proven apart, with a lower bound on every pair's
+    /// distance (mm); `None` when they may touch, or the group has none, and
+    /// its pairs decide. The bound is the gap along a separating axis: the
+    /// one kept from the last query of the group where it still separates
+    /// (two support points), else GJK's. With `at_least_mm`, a kept axis's
+    /// gap below it is not enough, and GJK measures the distance instead.
+    ///
+    /// [`LinkGroup::stand_in`]: super::robot_bodies::LinkGroup::stand_in
+    pub(super) fn stand_ins_apart_mm(
+        &self,
+        g: &SelfPairGroup,
+        poses: &[Pose],
+        at_least_mm: Option<f32>,
+    ) -> Option<f32> {
+        use super::separating_axes::{separation_mm, with_axis, MARGIN_MM};
+        let (ka, kb) = g.stand_ins?;
+        let (bodies, links) = (&self.bodies.bodies, &self.bodies.link_groups);
+        let (ga, gb) = (&links[ka], &links[kb]);
+        let (a, b) = (ga.stand_in(bodies)?, gb.stand_in(bodies)?);
+        let (pa, pb) = (&poses[ga.bodies.start], &poses[gb.bodies.start]);
+        let pos12 = pa.inv_mul(pb);
+        let (sa, sb) = (a.support_map(), b.support_map());
+        // What the hulls' round-off may hide, on top of the proof's margin.
+        let spare = MARGIN_MM + 2.0 * super::certifier::HULL_ROUND_OFF_MM;
+        let n = bodies.len();
+        with_axis(n + ka, n + kb, self.bodies.axis_slots(), |axis| {
+            if *axis != Vector::ZERO {
+                let gap = separation_mm(&pos12, sa, sb, *axis) - spare;
+                if gap > 0.0 && at_least_mm.is_none_or(|m| gap >= m) {
+                    return Some(gap);
+                }
+            }
+            if let Some(m) = at_least_mm {
+                let d = super::clearance::body_body_mm(a, pa, b, pb) - spare;
+                return (d >= m).then_some(d);
+            }
+            let (touch, found) = intersection_test_support_map_support_map_with_params(
+                &pos12,
+                sa,
+                sb,
+                &mut VoronoiSimplex::new(),
+                None,
+            );
+            if touch || found == Vector::ZERO {
+                return None;
+            }
+            let gap = separation_mm(&pos12, sa, sb, found) - spare;
+            *axis = found;
+            (gap > 0.0).then_some(gap)
+        })
     }
 
     /// The first printed element a body touches, link by link.
@@ -739,9 +829,11 @@ impl CollisionChecker {
         // One BVH query per link (its bodies' bounds merged), then each body
         // against the printed bars found: a hotend of 21 bodies walks the
         // tree once, not 21 times.
+        let links = &self.bodies.link_groups;
         NEAR_ELEMENTS.with(|near| {
             let mut near = near.borrow_mut();
             let mut start = 0;
+            let mut k = 0;
             while start < bodies.len() {
                 let link = bodies[start].link;
                 let end = start
@@ -778,6 +870,20 @@ impl CollisionChecker {
                         near.sort_unstable();
                     }
                 }
+                // Only the bars the link's hull touches can touch its bodies
+                // (the bars a little thicker, for the hull's round-off).
+                if let Some(hull) = links.get(k).and_then(|g| g.hull.as_ref()) {
+                    if !near.is_empty() {
+                        // The hull is in the frame of the link's first body.
+                        let pose = poses[group.start];
+                        let aabb = hull
+                            .aabb(&pose)
+                            .loosened(super::certifier::HULL_ROUND_OFF_MM);
+                        let probe = BodyProbe::new(hull, &pose, &aabb);
+                        near.retain(|&e| !self.hull_rejects(&probe, e));
+                    }
+                }
+                k += 1;
                 for i in group {
                     if near.is_empty() {
                         break;
@@ -801,6 +907,32 @@ impl CollisionChecker {
         near.iter()
             .copied()
             .find(|&e| self.probe_touches(&probe, e))
+    }
+
+    /// Whether a link's hull at `probe` (bounds loosened by its round-off)
+    /// is proven clear of bar `e` by the cheap tests alone: its bounds, its
+    /// sphere or one of its face planes, each with the hull's round-off to
+    /// spare. GJK against the hull is left out: at the structure, where its
+    /// bounds meet bars, the hull's many vertices cost more than its
+    /// bodies' own tests.
+    fn hull_rejects(&self, probe: &BodyProbe, e: usize) -> bool {
+        let margin = super::certifier::HULL_ROUND_OFF_MM;
+        if !self.elements.bounds[e].intersects(probe.aabb) {
+            return true;
+        }
+        let bar = self.elements.capsules[e]
+            .as_ref()
+            .expect("leaves have bodies");
+        let reach = probe.radius + bar.radius + margin;
+        if segment_segment_distance_sq(probe.centre, probe.centre, bar.segment.a, bar.segment.b)
+            > reach * reach
+        {
+            return true;
+        }
+        probe.body.polytope.as_ref().is_some_and(|p| {
+            let (a, z) = (probe.inverse * bar.segment.a, probe.inverse * bar.segment.b);
+            p.some_plane_gap(a, z, bar.radius, |gap| gap > margin)
+        })
     }
 
     /// Whether the body of `probe` touches bar `e`: bounds, sphere and
@@ -1094,6 +1226,201 @@ mod tests {
 
     use super::*;
     use crate::problem::generate::default_problem;
+
+    impl CollisionChecker {
+        /// The same checker with no link hulls or stand-ins: every answer
+        /// from the bodies alone.
+        fn without_link_hulls(&self) -> CollisionChecker {
+            let mut c = self.clone();
+            for g in &mut c.bodies.link_groups {
+                g.hull = None;
+            }
+            for g in &mut c.bodies.self_groups {
+                g.stand_ins = None;
+            }
+            c
+        }
+    }
+
+    /// A configuration with the TCP at a random node of `c`'s structure,
+    /// the tool tilted at random, near `seed` (`None` out of reach).
+    fn at_a_node(
+        c: &CollisionChecker,
+        rng: &mut ChaCha8Rng,
+        seed: &Configuration,
+    ) -> Option<Configuration> {
+        let bars = &c.elements().capsules;
+        let e = rng.random_range(0..bars.len());
+        let bar = bars[e].as_ref()?;
+        let p = if rng.random_bool(0.5) {
+            bar.segment.a
+        } else {
+            bar.segment.b
+        };
+        let axis = nalgebra::Vector3::new(
+            rng.random_range(-0.6..0.6),
+            rng.random_range(-0.6..0.6),
+            1.0,
+        );
+        let down = nalgebra::UnitQuaternion::rotation_between(&nalgebra::Vector3::z(), &-axis)?;
+        let pose = Isometry3::from_parts(
+            nalgebra::Translation3::new(
+                p.x as f64 / convert::MM_PER_M,
+                p.y as f64 / convert::MM_PER_M,
+                p.z as f64 / convert::MM_PER_M,
+            ),
+            down,
+        );
+        c.robot().ik().closest(&pose, &c.robot().limits, seed)
+    }
+
+    /// A link's hull holds every vertex of its bodies, and testing the
+    /// hulls first (bars, floor, self pairs, proofs of motions) changes no
+    /// answer: the same first contact at random configurations and at the
+    /// structure's nodes, the same verdict on short motions there, for both
+    /// robots; the default robot has hulls to test.
+    #[test]
+    fn link_hulls_hold_their_bodies_and_change_no_answer() {
+        let problem = default_problem();
+        let mut rng = ChaCha8Rng::seed_from_u64(21);
+        let mut hulls = 0;
+        for c in test_checkers(&problem) {
+            let plain = c.without_link_hulls();
+            let bodies = &c.bodies().bodies;
+            for g in &c.bodies().link_groups {
+                let Some(hull) = &g.hull else { continue };
+                hulls += 1;
+                // Convex sets: the hull holds a body where its support
+                // reaches as far as the body's in every direction.
+                let h = hull.support_map();
+                for i in g.bodies.clone() {
+                    let b = bodies[i].support_map();
+                    // Body i's frame in the hull's (the first body's).
+                    let to_hull = convert::pose(&(hull.origin.inverse() * bodies[i].origin));
+                    for _ in 0..2000 {
+                        let d = Vector::new(
+                            rng.random_range(-1.0..1.0),
+                            rng.random_range(-1.0..1.0),
+                            rng.random_range(-1.0..1.0),
+                        )
+                        .normalize();
+                        let local = to_hull.rotation.inverse() * d;
+                        let body_reach = (to_hull * b.local_support_point(local)).dot(d);
+                        let hull_reach = h.local_support_point(d).dot(d);
+                        assert!(
+                            hull_reach >= body_reach - 1e-3,
+                            "link {}: body {i} reaches {} mm beyond the hull along {d:?}",
+                            g.link,
+                            body_reach - hull_reach
+                        );
+                    }
+                }
+            }
+            let mut printed = PrintedSet::empty(c.elements().capsules.len());
+            for e in 0..c.elements().capsules.len() {
+                if rng.random_bool(0.8) {
+                    printed.insert(e);
+                }
+            }
+            let random = |rng: &mut ChaCha8Rng| -> Configuration {
+                std::array::from_fn(|k| {
+                    let l = &c.robot().limits[k];
+                    rng.random_range(l.lower_rad..=l.upper_rad)
+                })
+            };
+            let (mut kinds, mut motions) = ([0usize; 4], [0usize; 2]);
+            for k in 0..3000 {
+                let q0 = random(&mut rng);
+                let q = if k % 2 == 0 {
+                    Some(q0)
+                } else {
+                    at_a_node(&c, &mut rng, &q0)
+                };
+                let Some(q) = q else { continue };
+                let got = c.collision(&q, &printed);
+                assert_eq!(got, plain.collision(&q, &printed), "at {q:?}");
+                kinds[match got.map(|x| x.obstacle) {
+                    None => 0,
+                    Some(Obstacle::Floor) => 1,
+                    Some(Obstacle::Link(_)) => 2,
+                    Some(Obstacle::Element(_)) => 3,
+                }] += 1;
+                if got.is_none() {
+                    let b: Configuration =
+                        std::array::from_fn(|j| q[j] + rng.random_range(-0.4..0.4));
+                    let proven = c.certified_segment(&q, &b, &printed).is_ok();
+                    assert_eq!(
+                        proven,
+                        plain.certified_segment(&q, &b, &printed).is_ok(),
+                        "{q:?} → {b:?}"
+                    );
+                    motions[proven as usize] += 1;
+                }
+            }
+            assert!(
+                kinds.iter().all(|&n| n > 20),
+                "clear, floor, self, bars: {kinds:?}"
+            );
+            assert!(
+                motions.iter().all(|&n| n > 20),
+                "motions blocked, proven: {motions:?}"
+            );
+        }
+        assert!(hulls > 0, "no link with a hull");
+    }
+
+    /// Where two links' stand-ins are proven apart, every checked pair of
+    /// their bodies is at least the reported gap apart.
+    #[test]
+    fn a_stand_in_gap_is_a_lower_bound_on_every_pair() {
+        let mut rng = ChaCha8Rng::seed_from_u64(8);
+        for c in test_checkers(&default_problem()) {
+            let bodies = &c.bodies().bodies;
+            let mut s = Scratch::default();
+            let (mut apart, mut near) = (0usize, 0usize);
+            for _ in 0..2000 {
+                let q: Configuration = std::array::from_fn(|k| {
+                    let l = &c.robot().limits[k];
+                    rng.random_range(l.lower_rad..=l.upper_rad)
+                });
+                c.place_bodies(&q, &mut s);
+                for g in c
+                    .bodies()
+                    .self_groups
+                    .iter()
+                    .filter(|g| g.stand_ins.is_some())
+                {
+                    let nearest = g
+                        .pairs
+                        .iter()
+                        .map(|&(i, j)| {
+                            super::super::clearance::body_body_mm(
+                                &bodies[i],
+                                &s.poses[i],
+                                &bodies[j],
+                                &s.poses[j],
+                            )
+                        })
+                        .fold(f32::INFINITY, f32::min);
+                    for at_least in [None, Some(1.0)] {
+                        match c.stand_ins_apart_mm(g, &s.poses, at_least) {
+                            Some(d) => {
+                                apart += 1;
+                                // Both GJK's, within its error (about 10⁻³ of the distance).
+                                let within = nearest * (1.0 + 1e-3) + 1e-3;
+                                assert!(d <= within, "{d} mm apart, a pair {nearest}");
+                                assert!(at_least.is_none_or(|m| d >= m));
+                            }
+                            None => near += 1,
+                        }
+                    }
+                }
+            }
+            if c.bodies().self_groups.iter().any(|g| g.stand_ins.is_some()) {
+                assert!(apart > 100 && near > 100, "{apart} apart, {near} near");
+            }
+        }
+    }
 
     /// Along motions in small steps through self collisions, a self-pair
     /// test that starts from the last separating axis answers as plain GJK

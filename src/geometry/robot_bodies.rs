@@ -40,6 +40,33 @@ pub struct Body {
 }
 
 impl Body {
+    /// A body of `link` at `origin` (in the link frame).
+    fn new(link: usize, origin: Isometry3<f64>, shape: BodyShape, is_static: bool) -> Body {
+        let local_aabb = match &shape {
+            BodyShape::Capsule(c) => super::element_bodies::capsule_aabb(c),
+            BodyShape::Shape(s) => s.compute_local_aabb(),
+        };
+        let local_sphere = match &shape {
+            BodyShape::Capsule(c) => parry3d::shape::Shape::compute_local_bounding_sphere(c),
+            BodyShape::Shape(s) => s.compute_local_bounding_sphere(),
+        };
+        let polytope = match &shape {
+            BodyShape::Shape(s) => s
+                .as_convex_polyhedron()
+                .and_then(|h| Polytope::new(h.points())),
+            BodyShape::Capsule(_) => None,
+        };
+        Body {
+            link,
+            origin,
+            shape,
+            is_static,
+            local_aabb,
+            local_sphere,
+            polytope,
+        }
+    }
+
     /// The body's support function (body frame, mm), for GJK.
     pub fn support_map(&self) -> &dyn SupportMap {
         if let Some(p) = &self.polytope {
@@ -113,6 +140,13 @@ impl Body {
 }
 
 impl RobotBodies {
+    /// Slots of the kept separating axes
+    /// ([`super::separating_axes::with_axis`]): one per body, then one per
+    /// link group (its stand-in).
+    pub fn axis_slots(&self) -> usize {
+        self.bodies.len() + self.link_groups.len()
+    }
+
     /// Which bodies form the nozzle tip: bodies of the nozzle link (see
     /// [`Robot::nozzle_link`]) whose every point lies within `zone_m` of the
     /// TCP. They are held to touching nothing rather than to the clearance:
@@ -231,6 +265,35 @@ pub struct RobotBodies {
     pub self_pairs: Vec<(usize, usize)>,
     /// The same pairs grouped by link pair, so whole links far apart are skipped at once.
     pub self_groups: Vec<SelfPairGroup>,
+    /// For each of `self_pairs`, its group in `self_groups`.
+    pub pair_groups: Vec<usize>,
+    /// The bodies of each link that has any, in body order.
+    pub link_groups: Vec<LinkGroup>,
+}
+
+/// The bodies of one link (consecutive in [`RobotBodies::bodies`]) and,
+/// for a link of several convex bodies, the convex hull of them all: it
+/// holds every one of them, so what it does not touch none of them
+/// touches, and its distance to an obstacle is at most theirs. The
+/// default robot's hotend is 21 K-DOPs that follow its taper; away from
+/// the structure one test of their hull answers for all 21.
+#[derive(Clone)]
+pub struct LinkGroup {
+    pub link: usize,
+    pub bodies: std::ops::Range<usize>,
+    /// `None` for a single body, or where a body is not a convex polytope.
+    /// Its frame is the first body's (its `origin` is that body's).
+    pub hull: Option<Body>,
+}
+
+impl LinkGroup {
+    /// One body that holds all of the link's: the hull, or the only body.
+    pub fn stand_in<'a>(&'a self, bodies: &'a [Body]) -> Option<&'a Body> {
+        match &self.hull {
+            Some(h) => Some(h),
+            None => (self.bodies.len() == 1).then(|| &bodies[self.bodies.start]),
+        }
+    }
 }
 
 /// The checked body pairs between two links.
@@ -238,6 +301,10 @@ pub struct RobotBodies {
 pub struct SelfPairGroup {
     pub links: (usize, usize),
     pub pairs: Vec<(usize, usize)>,
+    /// The two links' [`LinkGroup`]s, where both have a stand-in
+    /// ([`LinkGroup::stand_in`]) and the group has more than one pair: the
+    /// stand-ins are tested first.
+    pub stand_ins: Option<(usize, usize)>,
 }
 
 impl SelfPairGroup {
@@ -246,6 +313,56 @@ impl SelfPairGroup {
         let (i, j) = self.pairs[0];
         checker.required_mm(i).max(checker.required_mm(j))
     }
+}
+
+/// Each link's bodies, with the hull of them all where there are several
+/// convex polytopes (in the link frame, from their vertices placed by
+/// their origins; the hull is computed in f64 like a mesh's).
+fn link_groups(bodies: &[Body]) -> Vec<LinkGroup> {
+    let mut groups = Vec::new();
+    let mut start = 0;
+    while start < bodies.len() {
+        let link = bodies[start].link;
+        let end = start
+            + bodies[start..]
+                .iter()
+                .take_while(|b| b.link == link)
+                .count();
+        let members = &bodies[start..end];
+        let mut points_m: Vec<[f64; 3]> = Vec::new();
+        let mut convex = members.len() > 1;
+        let frame = members[0].origin;
+        for b in members {
+            // From the body's frame into the first body's.
+            let to_frame = frame.inverse() * b.origin;
+            match &b.shape {
+                BodyShape::Shape(s) if convex => match s.as_convex_polyhedron() {
+                    Some(h) => points_m.extend(h.points().iter().map(|p| {
+                        let v = to_frame
+                            * (nalgebra::Point3::new(p.x as f64, p.y as f64, p.z as f64)
+                                / convert::MM_PER_M);
+                        [v.x, v.y, v.z]
+                    })),
+                    None => convex = false,
+                },
+                _ => convex = false,
+            }
+        }
+        let hull = convex
+            .then(|| collision_hull(&points_m))
+            .flatten()
+            .map(|h| {
+                let shape = BodyShape::Shape(SharedShape::new(h));
+                Body::new(link, frame, shape, members[0].is_static)
+            });
+        groups.push(LinkGroup {
+            link,
+            bodies: start..end,
+            hull,
+        });
+        start = end;
+    }
+    groups
 }
 
 /// The collision shape of a mesh: its convex hull, computed in f64 so that
@@ -260,8 +377,11 @@ fn collision_hull(points_m: &[[f64; 3]]) -> Option<ConvexPolyhedron> {
         .iter()
         .map(|p| convert::vector((*p).into()))
         .collect();
-    ConvexPolyhedron::from_convex_mesh(mm.clone(), &hull.triangles)
-        .or_else(|| ConvexPolyhedron::from_convex_hull(&mm))
+    let r = ConvexPolyhedron::from_convex_mesh(mm.clone(), &hull.triangles);
+    if r.is_none() {
+        eprintln!("DBGHULL fallback {} pts", mm.len());
+    }
+    r.or_else(|| ConvexPolyhedron::from_convex_hull(&mm))
 }
 
 impl RobotBodies {
@@ -320,33 +440,10 @@ impl RobotBodies {
                         (c.origin, BodyShape::Shape(SharedShape::new(hull)))
                     }
                 };
-                let local_aabb = match &shape {
-                    BodyShape::Capsule(c) => super::element_bodies::capsule_aabb(c),
-                    BodyShape::Shape(s) => s.compute_local_aabb(),
-                };
-                let local_sphere = match &shape {
-                    BodyShape::Capsule(c) => {
-                        parry3d::shape::Shape::compute_local_bounding_sphere(c)
-                    }
-                    BodyShape::Shape(s) => s.compute_local_bounding_sphere(),
-                };
-                let polytope = match &shape {
-                    BodyShape::Shape(s) => s
-                        .as_convex_polyhedron()
-                        .and_then(|h| Polytope::new(h.points())),
-                    BodyShape::Capsule(_) => None,
-                };
-                bodies.push(Body {
-                    link: li,
-                    origin,
-                    shape,
-                    is_static: is_static[li],
-                    local_aabb,
-                    local_sphere,
-                    polytope,
-                });
+                bodies.push(Body::new(li, origin, shape, is_static[li]));
             }
         }
+        let link_groups = link_groups(&bodies);
         let mut self_pairs = Vec::new();
         for i in 0..bodies.len() {
             for j in i + 1..bodies.len() {
@@ -367,13 +464,37 @@ impl RobotBodies {
                 None => self_groups.push(SelfPairGroup {
                     links,
                     pairs: vec![(i, j)],
+                    stand_ins: None,
                 }),
             }
         }
+        let group_of = |link: usize| {
+            link_groups
+                .iter()
+                .position(|g| g.link == link)
+                .filter(|&k| link_groups[k].stand_in(&bodies).is_some())
+        };
+        for g in &mut self_groups {
+            if g.pairs.len() > 1 {
+                g.stand_ins = group_of(g.links.0).zip(group_of(g.links.1));
+            }
+        }
+        let pair_groups = self_pairs
+            .iter()
+            .map(|&(i, j)| {
+                let links = (bodies[i].link, bodies[j].link);
+                self_groups
+                    .iter()
+                    .position(|g| g.links == links)
+                    .expect("every pair is in its group")
+            })
+            .collect();
         Ok(RobotBodies {
             bodies,
             self_pairs,
             self_groups,
+            pair_groups,
+            link_groups,
         })
     }
 

@@ -47,8 +47,23 @@ pub(super) fn separates(
     b: &dyn SupportMap,
     axis: Vector,
 ) -> bool {
-    const MARGIN_MM: f32 = 1e-3;
+    separation_mm(pos12, a, b, axis) > MARGIN_MM
+}
+
+/// What a proven separation must exceed (mm): far above round-off.
+pub(super) const MARGIN_MM: f32 = 1e-3;
+
+/// The gap between `a` and `b` along `axis` (frame of `a`, pointing
+/// towards `b`; not zero), in mm: `b`'s nearest point along it less `a`'s
+/// farthest. Where it is positive it is a lower bound on their distance
+/// (the two lie on either side of a slab that wide).
+pub(super) fn separation_mm(
+    pos12: &Pose,
+    a: &dyn SupportMap,
+    b: &dyn SupportMap,
+    axis: Vector,
+) -> f32 {
     let far_a = a.local_support_point(axis).dot(axis);
     let near_b = (pos12 * b.local_support_point(pos12.rotation.inverse() * -axis)).dot(axis);
-    near_b - far_a > MARGIN_MM * axis.length()
+    (near_b - far_a) / axis.length()
 }

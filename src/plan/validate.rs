@@ -497,6 +497,8 @@ fn check_collisions(
             clearance_m,
             tip_zone_m: plan.settings.tip_zone_m,
             min_slack_mm: MIN_SLACK_MM,
+            // Every body measured: the clearances reported are exact.
+            link_hulls_first: false,
         },
     ) {
         Ok(c) => c,
