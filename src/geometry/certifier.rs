@@ -86,15 +86,18 @@ impl<'a> Certifier<'a> {
         q0: &Configuration,
         printed: &'a PrintedSet,
     ) -> Result<Self, Nearest> {
-        Self::start_capped(checker, q0, printed, PROOF_CAP_MM)
+        let hulls_first = checker.settings().link_hulls_first;
+        Self::start_capped(checker, q0, printed, PROOF_CAP_MM, hulls_first)
     }
 
-    /// [`Self::start`] measuring distances up to `cap_mm`.
+    /// [`Self::start`] measuring distances up to `cap_mm`, links' hulls
+    /// first or not (see [`super::CollisionSettings::link_hulls_first`]).
     pub fn start_capped(
         checker: &'a CollisionChecker,
         q0: &Configuration,
         printed: &'a PrintedSet,
         cap_mm: f32,
+        hulls_first: bool,
     ) -> Result<Self, Nearest> {
         let n_bodies = checker.bodies().bodies.len();
         let n_groups = checker.bodies().self_groups.len();
@@ -114,7 +117,7 @@ impl<'a> Certifier<'a> {
             clearance: MotionClearance::default(),
             waypoint: 0,
             cap_mm,
-            hulls_first: cap_mm <= PROOF_CAP_MM && checker.settings().link_hulls_first,
+            hulls_first,
         };
         c.measure(0.0, true)?;
         Ok(c)

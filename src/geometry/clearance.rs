@@ -223,7 +223,8 @@ impl CollisionChecker {
     /// smallest slack over bodies and self pairs (distances at least
     /// [`DISTANCE_CAP_MM`] read as that).
     pub fn nearest(&self, q: &Configuration, printed: &PrintedSet) -> Option<Nearest> {
-        match Certifier::start_capped(self, q, printed, DISTANCE_CAP_MM) {
+        // Every body measured: the nearest obstacle itself is wanted.
+        match Certifier::start_capped(self, q, printed, DISTANCE_CAP_MM, false) {
             Err(n) => Some(n),
             Ok(c) => [c.clearance.nearest, c.clearance.nearest_tip]
                 .into_iter()
