@@ -829,20 +829,10 @@ impl CollisionChecker {
         // One BVH query per link (its bodies' bounds merged), then each body
         // against the printed bars found: a hotend of 21 bodies walks the
         // tree once, not 21 times.
-        let links = &self.bodies.link_groups;
         NEAR_ELEMENTS.with(|near| {
             let mut near = near.borrow_mut();
-            let mut start = 0;
-            let mut k = 0;
-            while start < bodies.len() {
-                let link = bodies[start].link;
-                let end = start
-                    + bodies[start..]
-                        .iter()
-                        .take_while(|b| b.link == link)
-                        .count();
-                let group = start..end;
-                start = end;
+            for link in &self.bodies.link_groups {
+                let group = link.bodies.clone();
                 let bound = aabbs[group.clone()]
                     .iter()
                     .fold(aabbs[group.start], |m, a| m.merged(a));
@@ -870,9 +860,8 @@ impl CollisionChecker {
                         near.sort_unstable();
                     }
                 }
-                // Only the bars the link's hull touches can touch its bodies
-                // (the bars a little thicker, for the hull's round-off).
-                if let Some(hull) = links.get(k).and_then(|g| g.hull.as_ref()) {
+                // Bars the link's hull clears cannot touch its bodies.
+                if let Some(hull) = &link.hull {
                     if !near.is_empty() {
                         // The hull is in the frame of the link's first body.
                         let pose = poses[group.start];
@@ -883,7 +872,6 @@ impl CollisionChecker {
                         near.retain(|&e| !self.hull_rejects(&probe, e));
                     }
                 }
-                k += 1;
                 for i in group {
                     if near.is_empty() {
                         break;
