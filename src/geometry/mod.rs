@@ -38,3 +38,4 @@ pub use enclosure::{check_enclosure, EnclosureReport, LinkEnclosure};
 pub use envelope::{enclose_hull, envelope_robot, EnvelopeSettings, KdopFit, POLYTOPE_DIR};
 pub use robot_bodies::{Body, BodyShape, RobotBodies, SelfPairGroup};
 pub use segment_distance::{point_segment_distance, segment_segment_distance_sq};
+pub use separating_axes::forget_separating_axes;

@@ -9,6 +9,15 @@
 //! configuration) only costs those two support points. Nor does it steer
 //! GJK: a GJK started from it could answer a pair that skims contact
 //! differently, and the answer would depend on the thread's history.
+//!
+//! A hint's gap is also a lower bound that proofs of motions take as a
+//! budget ([`super::CollisionChecker`]'s stand-ins), so a hint moves where
+//! a proof measures next, and a proof that grazes its clearance can end
+//! differently. Evaluations therefore start with no hints
+//! ([`forget_separating_axes`]): the hints a job uses are the ones it made,
+//! and its outcome is a function of the job. Without that, DJMM_bridge
+//! planned element 3826 with 11 or 12 approach waypoints depending on
+//! which thread had evaluated what before.
 
 use std::cell::RefCell;
 
@@ -19,6 +28,13 @@ thread_local! {
     /// Slot `i · bodies + j`: the axis in body `i`'s frame, pointing
     /// towards `j`; zero when none is known.
     static AXES: RefCell<Vec<Vector>> = const { RefCell::new(Vec::new()) };
+}
+
+/// Drops this thread's hints: every pair starts cold again. Called at the
+/// start of each evaluation, so that an outcome never depends on the jobs
+/// the thread evaluated before.
+pub fn forget_separating_axes() {
+    AXES.with(|axes| axes.borrow_mut().fill(Vector::ZERO));
 }
 
 /// Runs `f` with the kept axis of ordered pair `i`–`j` among `bodies`

@@ -363,6 +363,8 @@ const FC_EXTRA_ATTEMPTS: u32 = 9;
 
 impl Evaluator for RobotEvaluator {
     fn evaluate(&mut self, job: &Job) -> Outcome {
+        // Hints from the thread's earlier jobs would move where proofs measure.
+        crate::geometry::forget_separating_axes();
         self.stats.expansions += 1;
         let (starts, _) = self.starts(job.element, &job.printed_before);
         if starts.is_empty() {
@@ -460,6 +462,7 @@ impl Evaluator for RobotEvaluator {
     }
 
     fn plan_transit(&mut self, job: &TransitJob) -> Option<Arc<Vec<Configuration>>> {
+        crate::geometry::forget_separating_axes();
         let seed = job.seed(self.run_seed);
         self.transit(&job.start.0, &job.goal.0, &job.printed, job.attempt, seed)
     }
