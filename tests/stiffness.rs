@@ -446,3 +446,78 @@ fn a_singular_set_between_two_good_ones_leaves_no_stale_factor() {
     assert_eq!(again, good);
     assert_eq!(c.stats().systems_built, 0, "one system throughout");
 }
+
+/// A search's walk: remove elements one at a time from the complete
+/// tower (REGRESSION's order, the highest first), trying a sibling at
+/// each step (the set without the next element, then that element back),
+/// so that consecutive sets differ by one or two elements.
+fn regression_walk(p: &Problem) -> Vec<Vec<usize>> {
+    let top = |e: usize| {
+        let [a, b] = p.elements[e].nodes;
+        p.nodes[a].position_m[2].max(p.nodes[b].position_m[2])
+    };
+    let mut order: Vec<usize> = (0..p.elements.len()).collect();
+    order.sort_by(|&a, &b| top(b).total_cmp(&top(a)).then(a.cmp(&b)));
+    let mut standing: Vec<usize> = (0..p.elements.len()).collect();
+    let mut sets = vec![standing.clone()];
+    for k in 0..order.len() - 4 {
+        if let Some(&sibling) = order.get(k + 1) {
+            sets.push(standing.iter().copied().filter(|&e| e != sibling).collect());
+        }
+        standing.retain(|&e| e != order[k]);
+        sets.push(standing.clone());
+    }
+    sets
+}
+
+/// `check_verdict` (a factor modified by each change, see
+/// `updated_factor`) gives `check`'s verdict for every set and call
+/// history, with tolerances right at sets' exact translations (where only
+/// the exact path may answer) and between them; and it does answer from
+/// the modified factor most of the time.
+#[test]
+fn fast_verdicts_are_the_exact_verdicts() {
+    let p = lattice_tower(10, 60.0, 40.0);
+    let sets = regression_walk(&p);
+    let mut exact = checker_for(&p, 1.0);
+    // (Some sets are disconnected: the verdicts must agree on those too.)
+    let mut d: Vec<f64> = sets
+        .iter()
+        .filter_map(|s| exact.check(s).max_translation_m)
+        .collect();
+    d.sort_by(f64::total_cmp);
+    // At a set's translation exactly, a hair above and below it, and far
+    // from all of them.
+    let at = d[d.len() / 2];
+    let tolerances = [
+        at,
+        at * (1.0 + 1e-12),
+        at * (1.0 - 1e-12),
+        d[d.len() / 4],
+        10.0 * d[d.len() - 1],
+    ];
+    for &tolerance in &tolerances {
+        let mut fresh = |s: &[usize]| checker_for(&p, tolerance).check(s).failure;
+        let mut fast = checker_for(&p, tolerance);
+        // The walk, then the walk again backwards: updates and downdates.
+        for (i, s) in sets.iter().chain(sets.iter().rev()).enumerate() {
+            let want = fresh(s).map_or(Ok(()), Err);
+            assert_eq!(
+                fast.check_verdict(s),
+                want,
+                "set {i}, tolerance {tolerance:e}"
+            );
+        }
+        let stats = fast.stats();
+        assert!(
+            stats.fast_verdicts > stats.calls / 2,
+            "tolerance {tolerance:e}: {stats:?}"
+        );
+        // With fast verdicts off, the same answers from the exact path alone.
+        let mut off = checker_for(&p, tolerance).with_fast_verdicts(false);
+        for s in &sets {
+            assert_eq!(off.check_verdict(s), fresh(s).map_or(Ok(()), Err));
+        }
+        assert_eq!(off.stats().fast_verdicts, 0);
+    }
+}

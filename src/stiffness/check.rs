@@ -10,6 +10,7 @@ use faer::{Conj, MatMut, Par, Side};
 
 use super::active_system::{ActiveSystem, ABSENT, FIXED};
 use super::model::{StiffnessModel, NO_BLOCK};
+use super::updated_factor::UpdatedFactor;
 use crate::problem::validate::UnionFind;
 
 /// Default STIFF tolerance on the max nodal translation: 1.5 mm.
@@ -78,6 +79,10 @@ pub struct CheckerStats {
     /// all: their ratio is the share of L a partial refactorisation redid.
     pub supernodes_computed: u64,
     pub supernodes_total: u64,
+    /// Verdicts ([`StiffnessChecker::check_verdict`]) answered by the
+    /// updated factor, and those it left to the exact path.
+    pub fast_verdicts: u64,
+    pub fast_declined: u64,
 }
 
 /// Reusable workspace for STIFF calls on one structure. Not `Sync`: give
@@ -120,8 +125,21 @@ pub struct StiffnessChecker {
     assembled: Option<Vec<bool>>,
     members: Vec<bool>,
     changed: Vec<usize>,
+    /// The factor modified call after call, for verdicts (see
+    /// [`super::updated_factor`]), and its refinement's step.
+    updated: UpdatedFactor,
+    correction: Vec<f64>,
+    fast_verdicts: bool,
     stats: CheckerStats,
 }
+
+/// A verdict from the updated factor stands only where the refined
+/// largest translation is farther from the tolerance than this many times
+/// the refinement's step (an upper estimate of the unrefined solution's
+/// error, itself far above the refined one's), plus [`VERDICT_MARGIN_REL`]
+/// of the translation.
+const VERDICT_MARGIN_STEPS: f64 = 8.0;
+const VERDICT_MARGIN_REL: f64 = 1e-9;
 
 /// What target `t` (a value position or a DOF) sums to over the printed
 /// elements `now`: its `(element, entry)` pairs in `by[ptr[t]..ptr[t + 1]]`,
@@ -170,6 +188,9 @@ impl StiffnessChecker {
             assembled: None,
             members: Vec::new(),
             changed: Vec::new(),
+            updated: UpdatedFactor::default(),
+            correction: Vec::new(),
+            fast_verdicts: true,
             stats: CheckerStats::default(),
             model,
         }
@@ -193,6 +214,14 @@ impl StiffnessChecker {
     /// same active-node system (default on). Only speed depends on it.
     pub fn with_partial_refactor(mut self, on: bool) -> Self {
         self.partial_refactor = on;
+        self
+    }
+
+    /// Let [`Self::check_verdict`] answer from a factor modified by the
+    /// changes since the last call where that is safe (default on). Only
+    /// speed depends on it, never a verdict.
+    pub fn with_fast_verdicts(mut self, on: bool) -> Self {
+        self.fast_verdicts = on;
         self
     }
 
@@ -268,6 +297,21 @@ impl StiffnessChecker {
     /// STIFF(G, P) for the printed elements `printed` (indices into the
     /// problem's element list, each at most once).
     pub fn check(&mut self, printed: &[usize]) -> StiffnessReport {
+        self.check_with(printed, false)
+    }
+
+    /// STIFF's verdict alone: the same as [`Self::check`]'s `failure` for
+    /// every set and call history, often much faster on large structures
+    /// (the factor is modified instead of refactorised where the answer
+    /// allows it, see [`super::updated_factor`]).
+    pub fn check_verdict(&mut self, printed: &[usize]) -> Result<(), NotStiff> {
+        match self.check_with(printed, true).failure {
+            None => Ok(()),
+            Some(f) => Err(f),
+        }
+    }
+
+    fn check_with(&mut self, printed: &[usize], verdict_only: bool) -> StiffnessReport {
         self.stats.calls += 1;
         let m = Arc::clone(&self.model);
         let mut report = StiffnessReport {
@@ -351,6 +395,11 @@ impl StiffnessChecker {
                 self.mem_req = self.mem_req.or(system.scratch);
                 self.mem = MemBuffer::new(self.mem_req);
             }
+            if verdict_only && self.fast_verdicts && !self.whole_pattern {
+                if let Some(r) = self.fast_verdict(&system, &report) {
+                    return r;
+                }
+            }
             let solved = if self.whole_pattern {
                 self.solve_with_faer(&system)
             } else {
@@ -364,7 +413,100 @@ impl StiffnessChecker {
                 return report;
             }
         }
+        self.report_solution(&system, report)
+    }
 
+    /// The verdict from the updated factor, when it is safe (see
+    /// [`VERDICT_MARGIN_STEPS`]); `None` leaves `local_rhs` the load.
+    fn fast_verdict(
+        &mut self,
+        system: &Arc<ActiveSystem>,
+        base: &StiffnessReport,
+    ) -> Option<StiffnessReport> {
+        if !self.updated.holds(system) {
+            match &self.factored {
+                Some(f) if Arc::ptr_eq(f, system) => {
+                    self.updated
+                        .adopt(system, &self.l_values, &self.factored_values)
+                }
+                _ => return None,
+            }
+        }
+        if self
+            .updated
+            .solve(system, &self.local_values, &mut self.local_rhs)
+            .is_err()
+        {
+            // The exact path answers next and its factor is then the
+            // nearer one to start from.
+            self.updated.drop_factor();
+            self.stats.fast_declined += 1;
+            return None;
+        }
+        let tol = self.tolerance_m;
+        let far = |r: &StiffnessReport| {
+            matches!(r.failure, None | Some(NotStiff::Deflection))
+                && r.max_translation_m
+                    .is_some_and(|t| t <= 0.5 * tol || t >= 1.5 * tol)
+        };
+        if self.updated.trusted() {
+            let report = self.report_solution(system, base.clone());
+            if far(&report) {
+                self.stats.fast_verdicts += 1;
+                return Some(report);
+            }
+        }
+        if self
+            .updated
+            .refine(
+                system,
+                &self.local_values,
+                &mut self.local_rhs,
+                &mut self.correction,
+            )
+            .is_err()
+        {
+            self.stats.fast_declined += 1;
+            return None;
+        }
+        let m = Arc::clone(&self.model);
+        let mut step = 0.0f64;
+        for (node, dofs) in m.node_dofs.iter().enumerate() {
+            if !self.node_active[node] {
+                continue;
+            }
+            let mut t2 = 0.0;
+            for &d in dofs.iter().take(3).filter(|&&d| d != FIXED) {
+                let c = self.correction[system.local_of[d as usize] as usize];
+                t2 += c * c;
+            }
+            step = step.max(t2.sqrt());
+        }
+        let report = self.report_solution(system, base.clone());
+        if let (Some(t), None | Some(NotStiff::Deflection)) =
+            (report.max_translation_m, &report.failure)
+        {
+            self.updated
+                .measured(if t > 0.0 { step / t } else { f64::INFINITY });
+            let margin = VERDICT_MARGIN_STEPS * step + VERDICT_MARGIN_REL * t.max(tol);
+            if (t - tol).abs() > margin {
+                self.stats.fast_verdicts += 1;
+                return Some(report);
+            }
+        }
+        self.updated.restore_rhs(&mut self.local_rhs);
+        self.stats.fast_declined += 1;
+        None
+    }
+
+    /// The report of the solution in `local_rhs` on `system`: displacements,
+    /// the largest translation and rotation, the verdict.
+    fn report_solution(
+        &mut self,
+        system: &ActiveSystem,
+        mut report: StiffnessReport,
+    ) -> StiffnessReport {
+        let m = Arc::clone(&self.model);
         let (mut max_t, mut max_node, mut max_r) = (0.0f64, None, 0.0f64);
         for (node, dofs) in m.node_dofs.iter().enumerate() {
             if !self.node_active[node] {

@@ -9,6 +9,7 @@ mod check;
 pub mod element;
 mod model;
 mod supernodal_llt;
+mod updated_factor;
 
 pub use check::{
     CheckerStats, NotStiff, StiffnessChecker, StiffnessReport, DEFAULT_SYSTEM_CACHE,

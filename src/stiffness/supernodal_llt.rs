@@ -399,6 +399,98 @@ impl SupernodalPlan {
         Ok(())
     }
 
+    /// Modifies the factor `l` of A into the factor of A + Σₜ σₜ wₜ wₜᵀ
+    /// (a rank-r update where σₜ = +1, downdate where σₜ = −1), sweeping
+    /// only the columns the vectors reach: the elimination-tree paths from
+    /// their nonzero rows to the root. `w` holds the r vectors row by row
+    /// (`w[row * r + t]`), nonzero only in `rows` (any order); it is
+    /// consumed (left zero). Per column, per vector, the rank-one step of
+    /// Gill, Golub, Murray and Saunders (1974): one pass over the column.
+    ///
+    /// Returns the smallest ratio of a new to an old squared pivot (how much
+    /// a downdate cancelled: near 0, the new factor has lost digits), or
+    /// `None` when a downdate meets a non-positive pivot (the modified
+    /// matrix is not positive definite; `l` is then partly modified).
+    ///
+    /// Flops: about 4·r per stored entry of the columns swept, against a
+    /// partial refactorisation's dense updates of every supernode on the
+    /// path (the bridge, one element: 3.3 against 80 Mflop).
+    pub(crate) fn modify(
+        &self,
+        l: &mut [f64],
+        w: &mut [f64],
+        sigma: &[f64],
+        rows: &[usize],
+        scratch: &mut ModifyScratch,
+    ) -> Option<f64> {
+        let r = sigma.len();
+        let st = &self.structure;
+        let ns = self.supernodes();
+        scratch.on_path.clear();
+        scratch.on_path.resize(ns, false);
+        for &row in rows {
+            let mut s = self.super_of_col[row];
+            while s != ROOT && !scratch.on_path[s as usize] {
+                scratch.on_path[s as usize] = true;
+                s = self.parent[s as usize];
+            }
+        }
+        let mut least = 1.0f64;
+        for s in 0..ns {
+            if !scratch.on_path[s] {
+                continue;
+            }
+            let (b, nc, nr) = (st.begin[s], st.ncols(s), self.nrows[s]);
+            let pattern = st.pattern(s);
+            // This supernode's rows of the vectors, vector by vector, so
+            // that each step runs down a column and a vector together.
+            let wl = &mut scratch.local;
+            wl.clear();
+            wl.resize(nr * r, 0.0);
+            for t in 0..r {
+                for i in 0..nc {
+                    wl[t * nr + i] = w[(b + i) * r + t];
+                }
+                for (i, &row) in pattern.iter().enumerate() {
+                    wl[t * nr + nc + i] = w[row * r + t];
+                }
+            }
+            w[b * r..(b + nc) * r].fill(0.0);
+            let block = &mut l[self.val_ptr[s]..self.val_ptr[s + 1]];
+            for k in 0..nc {
+                let col = &mut block[k * nr..(k + 1) * nr];
+                for (t, &sg) in sigma.iter().enumerate() {
+                    let wt = &mut wl[t * nr..(t + 1) * nr];
+                    let wk = wt[k];
+                    if wk == 0.0 {
+                        continue;
+                    }
+                    let d = col[k];
+                    let r2 = d * d + sg * wk * wk;
+                    if r2.is_nan() || r2 <= 0.0 || r2.is_infinite() {
+                        return None;
+                    }
+                    least = least.min(r2 / (d * d));
+                    let rr = r2.sqrt();
+                    let (c, sn) = (rr / d, wk / d);
+                    col[k] = rr;
+                    let (sgsn, inv_c) = (sg * sn, 1.0 / c);
+                    for (li, wi) in col[k + 1..].iter_mut().zip(wt[k + 1..].iter_mut()) {
+                        let v = (*li + sgsn * *wi) * inv_c;
+                        *li = v;
+                        *wi = c * *wi - sn * v;
+                    }
+                }
+            }
+            for t in 0..r {
+                for (i, &row) in pattern.iter().enumerate() {
+                    w[row * r + t] = wl[t * nr + nc + i];
+                }
+            }
+        }
+        Some(least)
+    }
+
     /// Solves L Lᵀ x = `rhs` in place with the factor `l`; `temp` is scratch.
     pub(crate) fn solve(&self, l: &[f64], x: &mut [f64], temp: &mut Vec<f64>) {
         #[cfg(target_arch = "x86_64")]
@@ -464,6 +556,13 @@ impl SupernodalPlan {
     }
 }
 
+/// Workspace of [`SupernodalPlan::modify`].
+#[derive(Debug, Default)]
+pub(crate) struct ModifyScratch {
+    on_path: Vec<bool>,
+    local: Vec<f64>,
+}
+
 /// Σ aᵢ bᵢ in eight lanes, so that it vectorises (two AVX2 registers, or
 /// four SSE2 ones: the same sums either way).
 #[inline(always)]
@@ -515,6 +614,33 @@ mod tests {
     use super::super::model::StiffnessModel;
     use crate::problem::generate::lattice_tower;
     use faer::dyn_stack::{MemBuffer, MemStack};
+    use faer::sparse::SymbolicSparseColMat;
+
+    /// Uniform values in [−0.5, 0.5) from `seed` (an LCG: no dependency).
+    fn uniform(mut seed: u64) -> impl FnMut() -> f64 {
+        move || {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        }
+    }
+
+    /// Values on `lower` that make the matrix positive definite: 40 on the
+    /// diagonal, `rand()` elsewhere (diagonally dominant).
+    fn dominant_values(
+        lower: &SymbolicSparseColMat<usize>,
+        rand: &mut impl FnMut() -> f64,
+    ) -> Vec<f64> {
+        let (cp, ri) = (lower.col_ptr(), lower.row_idx());
+        let mut a = vec![0.0; ri.len()];
+        for j in 0..lower.ncols() {
+            for k in cp[j]..cp[j + 1] {
+                a[k] = if ri[k] == j { 40.0 } else { rand() };
+            }
+        }
+        a
+    }
 
     /// On a frame's pattern with values that make it positive definite
     /// (diagonally dominant): the solve answers A x = b, and the AVX2 build
@@ -526,19 +652,8 @@ mod tests {
         let plan = model.complete.plan.as_ref().unwrap();
         let n = lower.ncols();
         let (cp, ri) = (lower.col_ptr(), lower.row_idx());
-        let mut seed = 11u64;
-        let mut rand = || {
-            seed = seed
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5
-        };
-        let mut a = vec![0.0; ri.len()];
-        for j in 0..n {
-            for k in cp[j]..cp[j + 1] {
-                a[k] = if ri[k] == j { 40.0 } else { rand() };
-            }
-        }
+        let mut rand = uniform(11);
+        let a = dominant_values(lower, &mut rand);
         let b: Vec<f64> = (0..n).map(|_| rand()).collect();
         let mut l = vec![0.0; plan.len_val()];
         let mut mem = MemBuffer::new(plan.scratch());
@@ -569,5 +684,89 @@ mod tests {
             .map(|(p, q)| (p - q).abs())
             .fold(0.0, f64::max);
         assert!(residual < 1e-12, "residual {residual}");
+    }
+
+    /// `modify` turns the factor of A into the factor of A + Σ σ w wᵀ: it
+    /// solves as the modified matrix's fresh factor does (to rounding), for
+    /// updates, downdates and a mix, from rows in several subtrees; and it
+    /// leaves the vectors' workspace zero.
+    #[test]
+    fn modify_gives_the_factor_of_the_modified_matrix() {
+        let model = StiffnessModel::new(&lattice_tower(5, 60.0, 40.0));
+        let lower = &model.lower;
+        let plan = model.complete.plan.as_ref().unwrap();
+        let n = lower.ncols();
+        let (cp, ri) = (lower.col_ptr(), lower.row_idx());
+        let mut rand = uniform(5);
+        let mut a = dominant_values(lower, &mut rand);
+        let factor = |a: &[f64]| {
+            let mut l = vec![0.0; plan.len_val()];
+            let mut mem = MemBuffer::new(plan.scratch());
+            let dirty = vec![true; plan.supernodes()];
+            plan.factor(a, &mut l, &dirty, &mut Vec::new(), MemStack::new(&mut mem))
+                .unwrap();
+            l
+        };
+        let mut l = factor(&a);
+        let mut scratch = super::ModifyScratch::default();
+        // Rows of one node, of another far from it, and of a third: each
+        // vector is dense on those rows (inside A's pattern: one node's DOFs
+        // are all coupled, and w wᵀ must not leave the pattern).
+        let free = |node: usize| -> Vec<usize> {
+            model.node_dofs[node]
+                .iter()
+                .filter(|&&d| d != super::super::active_system::FIXED)
+                .map(|&d| d as usize)
+                .collect()
+        };
+        let last = model.n_nodes - 1;
+        let nodes = [free(last), free(last / 2), free(last - 3)];
+        for (round, sigma) in [vec![1.0, 1.0], vec![-1.0, -1.0], vec![1.0, -1.0, 1.0]]
+            .iter()
+            .enumerate()
+        {
+            let rows = &nodes[round];
+            let r = sigma.len();
+            let mut w = vec![0.0; n * r];
+            let mut vs = vec![vec![0.0; n]; r];
+            for (t, v) in vs.iter_mut().enumerate() {
+                for &row in rows {
+                    v[row] = 2.0 * rand();
+                    w[row * r + t] = v[row];
+                }
+            }
+            for j in 0..n {
+                for k in cp[j]..cp[j + 1] {
+                    for (t, v) in vs.iter().enumerate() {
+                        a[k] += sigma[t] * v[ri[k]] * v[j];
+                    }
+                }
+            }
+            let least = plan
+                .modify(&mut l, &mut w, sigma, rows, &mut scratch)
+                .unwrap();
+            assert!(least > 0.0 && least <= 1.0 + 1e-12, "{least}");
+            assert!(
+                w.iter().all(|&x| x == 0.0),
+                "round {round}: workspace left dirty"
+            );
+            let want = factor(&a);
+            // The factors solve alike (the upper triangles of the diagonal
+            // blocks are never read, and differ).
+            let b: Vec<f64> = (0..n).map(|_| rand()).collect();
+            let (mut x, mut y) = (b.clone(), b.clone());
+            plan.solve(&l, &mut x, &mut Vec::new());
+            plan.solve(&want, &mut y, &mut Vec::new());
+            let err = x
+                .iter()
+                .zip(&y)
+                .map(|(p, q)| (p - q).abs())
+                .fold(0.0, f64::max);
+            let scale = y.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+            assert!(
+                err < 1e-12 * scale,
+                "round {round}: solutions differ by {err} of {scale}"
+            );
+        }
     }
 }

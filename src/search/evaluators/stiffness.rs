@@ -75,13 +75,13 @@ impl StiffnessEvaluator {
         }
         let t = Instant::now();
         set.collect_into(&mut self.scratch);
-        let report = self.checker.check(&self.scratch);
+        let verdict = self.checker.check_verdict(&self.scratch);
         self.stats.stiffness_seconds += t.elapsed().as_secs_f64();
         self.stats.stiffness_checks += 1;
-        let v = match report.failure {
-            None => Verdict::Stiff,
-            Some(NotStiff::Disconnected { .. }) => Verdict::Disconnected,
-            Some(_) => Verdict::NotStiff,
+        let v = match verdict {
+            Ok(()) => Verdict::Stiff,
+            Err(NotStiff::Disconnected { .. }) => Verdict::Disconnected,
+            Err(_) => Verdict::NotStiff,
         };
         if self.cache.len() >= CACHE_LIMIT {
             self.cache.clear();
