@@ -37,6 +37,9 @@ pub struct PlanStats {
     pub lazy_transit_tasks: u64,
     pub stiffness_checks: u64,
     pub stiffness_cache_hits: u64,
+    /// Of the STIFF checks, those answered from a modified factor.
+    #[serde(default)]
+    pub stiffness_fast_verdicts: u64,
     pub extrusion_samples: u64,
     pub transits_planned: u64,
     /// How the transits were found (see `RobotEvaluatorStats`).
@@ -183,6 +186,7 @@ impl PlanStats {
             lazy_transit_tasks: r.transit_phase.transit_tasks,
             stiffness_checks: r.stiffness.stiffness_checks,
             stiffness_cache_hits: r.stiffness.stiffness_cache_hits,
+            stiffness_fast_verdicts: r.stiffness.stiffness_fast_verdicts,
             extrusion_samples: r.evaluator.extrusion_samples,
             transits_planned: r.evaluator.transits,
             transits_direct: r.evaluator.transits_direct,

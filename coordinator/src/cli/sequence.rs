@@ -63,6 +63,7 @@ pub fn sequence_json(loaded: &LoadedProblem, a: &SequenceArgs, r: &SequenceRepor
             "backtracks": r.stats.backtracks,
             "stiffness_checks": r.evaluator.stiffness_checks,
             "stiffness_cache_hits": r.evaluator.stiffness_cache_hits,
+            "stiffness_fast_verdicts": r.evaluator.stiffness_fast_verdicts,
             "stiffness_seconds": r.evaluator.stiffness_seconds,
             "seconds": r.seconds,
             "heuristic_seconds": r.heuristic_seconds,

@@ -17,6 +17,10 @@ pub struct EvaluatorStats {
     pub stiffness_cache_hits: u64,
     /// Seconds spent in STIFF.
     pub stiffness_seconds: f64,
+    /// Of the checks, those answered from a modified factor
+    /// ([`StiffnessChecker::check_verdict`]) rather than refactorised.
+    #[serde(default)]
+    pub stiffness_fast_verdicts: u64,
 }
 
 impl EvaluatorStats {
@@ -25,6 +29,7 @@ impl EvaluatorStats {
         self.stiffness_checks += s.stiffness_checks;
         self.stiffness_cache_hits += s.stiffness_cache_hits;
         self.stiffness_seconds += s.stiffness_seconds;
+        self.stiffness_fast_verdicts += s.stiffness_fast_verdicts;
     }
 }
 
@@ -75,9 +80,11 @@ impl StiffnessEvaluator {
         }
         let t = Instant::now();
         set.collect_into(&mut self.scratch);
+        let fast_before = self.checker.stats().fast_verdicts;
         let verdict = self.checker.check_verdict(&self.scratch);
         self.stats.stiffness_seconds += t.elapsed().as_secs_f64();
         self.stats.stiffness_checks += 1;
+        self.stats.stiffness_fast_verdicts += self.checker.stats().fast_verdicts - fast_before;
         let v = match verdict {
             Ok(()) => Verdict::Stiff,
             Err(NotStiff::Disconnected { .. }) => Verdict::Disconnected,

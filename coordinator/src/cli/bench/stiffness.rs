@@ -64,6 +64,13 @@ fn time_check(checker: &mut StiffnessChecker, set: &[usize]) -> f64 {
     t.elapsed().as_secs_f64()
 }
 
+/// Seconds of one verdict-only call (`check_verdict`).
+fn time_verdict(checker: &mut StiffnessChecker, set: &[usize]) -> f64 {
+    let t = Instant::now();
+    let _ = std::hint::black_box(checker.check_verdict(set));
+    t.elapsed().as_secs_f64()
+}
+
 fn ms(s: f64) -> f64 {
     s * 1e3
 }
@@ -213,15 +220,38 @@ pub fn run(a: BenchStiffnessArgs) -> anyhow::Result<ExitCode> {
             trace.len()
         );
         let mut base_mean = f64::NAN;
-        for (what, mut c) in [
-            ("baseline: whole pattern, pinned DOFs, faer", baseline()),
-            ("active-node systems, full numeric factorisation", fresh()),
+        for (what, mut c, verdicts) in [
             (
-                "active-node systems, partial refactorisation (default)",
+                "baseline: whole pattern, pinned DOFs, faer",
+                baseline(),
+                false,
+            ),
+            (
+                "active-node systems, full numeric factorisation",
+                fresh(),
+                false,
+            ),
+            (
+                "active-node systems, partial refactorisation (`check`'s default)",
                 checker(),
+                false,
+            ),
+            (
+                "verdicts only, from the modified factor where safe (the searches' default)",
+                checker(),
+                true,
             ),
         ] {
-            let mut per_call: Vec<f64> = trace.iter().map(|s| time_check(&mut c, s)).collect();
+            let mut per_call: Vec<f64> = trace
+                .iter()
+                .map(|s| {
+                    if verdicts {
+                        time_verdict(&mut c, s)
+                    } else {
+                        time_check(&mut c, s)
+                    }
+                })
+                .collect();
             let mean = per_call.iter().sum::<f64>() / calls;
             if base_mean.is_nan() {
                 base_mean = mean;
@@ -235,9 +265,17 @@ pub fn run(a: BenchStiffnessArgs) -> anyhow::Result<ExitCode> {
             } else {
                 String::new()
             };
+            let fast = if verdicts {
+                format!(
+                    ", {} of the calls from the modified factor",
+                    st.fast_verdicts
+                )
+            } else {
+                String::new()
+            };
             let p90 = per_call.len() * 9 / 10;
             println!(
-                "  {what}: mean {:.3} ms, median {:.3} ms, p90 {:.3} ms ({:.2}× faster than the baseline's mean; {} systems built{redone})",
+                "  {what}: mean {:.3} ms, median {:.3} ms, p90 {:.3} ms ({:.2}× faster than the baseline's mean; {} systems built{redone}{fast})",
                 ms(mean),
                 ms(median(&mut per_call)),
                 ms(per_call.get(p90).copied().unwrap_or(f64::NAN)),
