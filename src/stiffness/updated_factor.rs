@@ -50,6 +50,11 @@ const EIGEN_CUTOFF: f64 = 1e-14;
 pub(crate) const TRUSTED_REL: f64 = 1e-6;
 pub(crate) const REMEASURE_EVERY: usize = 16;
 
+/// A modification whose downdates kept less than this share of a squared
+/// pivot has lost some digits in that column: the call is refined however
+/// good the factor measured before.
+const REFINE_BELOW_PIVOT_RATIO: f64 = 1e-4;
+
 /// Why the updated factor gave no solution.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub(crate) enum Declined {
@@ -82,6 +87,8 @@ pub(crate) struct UpdatedFactor {
     /// without refinement.
     measured_rel: f64,
     unrefined: usize,
+    /// The last modification's least pivot ratio (1 when none).
+    last_least: f64,
 }
 
 const NOWHERE: u32 = u32::MAX;
@@ -182,7 +189,9 @@ impl UpdatedFactor {
     /// enough that a verdict far from the tolerance needs no refinement
     /// (see [`TRUSTED_REL`]); counts the call as one more unrefined.
     pub(crate) fn trusted(&mut self) -> bool {
-        let ok = self.measured_rel <= TRUSTED_REL && self.unrefined < REMEASURE_EVERY;
+        let ok = self.measured_rel <= TRUSTED_REL
+            && self.unrefined < REMEASURE_EVERY
+            && self.last_least >= REFINE_BELOW_PIVOT_RATIO;
         if ok {
             self.unrefined += 1;
         }
@@ -234,6 +243,7 @@ impl UpdatedFactor {
         }
         let m = self.dofs.len();
         if m == 0 {
+            self.last_least = 1.0;
             return Ok(());
         }
         let mut dense = DMatrix::<f64>::zeros(m, m);
@@ -280,6 +290,7 @@ impl UpdatedFactor {
             &self.dofs,
             &mut self.scratch,
         );
+        self.last_least = least.unwrap_or(0.0);
         if least.is_none_or(|q| q < LEAST_PIVOT_RATIO) {
             self.w.fill(0.0);
             self.drop_factor();
