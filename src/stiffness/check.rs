@@ -141,6 +141,15 @@ pub struct StiffnessChecker {
 const VERDICT_MARGIN_STEPS: f64 = 8.0;
 const VERDICT_MARGIN_REL: f64 = 1e-9;
 
+/// Nor where the step is more than this share of the translation: the
+/// step bounds the error only while the modified factor is close to the
+/// matrix, and a factor that has drifted can make it small where the error
+/// is not (compas_fea_beam_tree's StiffPlan, 2 threads: a step of 2 % of
+/// the translation, the error 10 times the step). Such a factor is dropped
+/// and taken again from the exact path. The bridge's steps are 1e-10 to
+/// 1e-9 of the translation.
+const VERDICT_MAX_STEP_REL: f64 = 1e-8;
+
 /// What target `t` (a value position or a DOF) sums to over the printed
 /// elements `now`: its `(element, entry)` pairs in `by[ptr[t]..ptr[t + 1]]`,
 /// added from 0 in their order, increasing element (as a whole assembly).
@@ -252,7 +261,9 @@ impl StiffnessChecker {
     }
 
     /// Per-node displacements (u_x, u_y, u_z, θ_x, θ_y, θ_z) of the last
-    /// successful solve; zero for inactive and fixed DOFs.
+    /// successful solve; zero for inactive and fixed DOFs. After a
+    /// [`Self::check_verdict`] they may be the modified factor's (right to
+    /// rounding, not bit for bit): call [`Self::check`] for exact ones.
     pub fn displacements(&self) -> &[[f64; 6]] {
         &self.displacements
     }
@@ -488,6 +499,12 @@ impl StiffnessChecker {
         {
             self.updated
                 .measured(if t > 0.0 { step / t } else { f64::INFINITY });
+            if step > VERDICT_MAX_STEP_REL * t {
+                self.updated.restore_rhs(&mut self.local_rhs);
+                self.updated.drop_factor();
+                self.stats.fast_declined += 1;
+                return None;
+            }
             let margin = VERDICT_MARGIN_STEPS * step + VERDICT_MARGIN_REL * t.max(tol);
             if (t - tol).abs() > margin {
                 self.stats.fast_verdicts += 1;

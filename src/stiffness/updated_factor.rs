@@ -45,9 +45,9 @@ const EIGEN_CUTOFF: f64 = 1e-14;
 /// A factor whose last refinement moved the largest translation by at
 /// most this share may answer unrefined for [`REMEASURE_EVERY`] calls,
 /// where the translation is at most half or at least 1.5 times the
-/// tolerance: an error 500 000 times the measured one would be needed to
+/// tolerance: an error 50 million times the measured one would be needed to
 /// cross it. The bridge measures 1e-10 to 1e-9.
-pub(crate) const TRUSTED_REL: f64 = 1e-6;
+pub(crate) const TRUSTED_REL: f64 = 1e-8;
 pub(crate) const REMEASURE_EVERY: usize = 16;
 
 /// A modification whose downdates kept less than this share of a squared
