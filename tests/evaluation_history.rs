@@ -23,6 +23,22 @@ const STANDING: [usize; 66] = [
     281, 282, 283, 284,
 ];
 
+/// A catalogue structure (None, and a note, where ../shared is absent),
+/// the default robot's planner for it and its stiffness model.
+fn load(name: &str) -> Option<(Problem, ExtrusionPlanner, Arc<StiffnessModel>)> {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../shared/problems/extrusion")
+        .join(name);
+    if !path.exists() {
+        eprintln!("skipping: {} not present", path.display());
+        return None;
+    }
+    let problem = read_problem_file(&path).unwrap();
+    let planner = RobotSpec::default().extrusion_planner(&problem).unwrap();
+    let model = Arc::new(StiffnessModel::new(&problem));
+    Some((problem, planner, model))
+}
+
 /// `jobs` evaluated in order on a thread of its own (fresh thread-local
 /// state) by an evaluator of its own.
 fn on_a_fresh_thread(
@@ -50,15 +66,9 @@ fn on_a_fresh_thread(
 
 #[test]
 fn an_outcome_does_not_depend_on_what_the_thread_evaluated_before() {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../shared/problems/extrusion/tre_foil_knot_S1.5.json");
-    if !path.exists() {
-        eprintln!("skipping: {} not present", path.display());
+    let Some((problem, planner, model)) = load("tre_foil_knot_S1.5.json") else {
         return;
-    }
-    let problem = read_problem_file(&path).unwrap();
-    let planner = RobotSpec::default().extrusion_planner(&problem).unwrap();
-    let model = Arc::new(StiffnessModel::new(&problem));
+    };
     let mut printed_before = PrintedSet::empty(problem.elements.len());
     STANDING.iter().for_each(|&e| {
         printed_before.insert(e);
@@ -147,15 +157,9 @@ const BRIDGE_LAST: [usize; 684] = [
 /// bridge planned differently with 1 and 2 threads.
 #[test]
 fn hints_of_the_job_before_do_not_change_an_outcome() {
-    let path =
-        Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/problems/extrusion/DJMM_bridge.json");
-    if !path.exists() {
-        eprintln!("skipping: {} not present", path.display());
+    let Some((problem, planner, model)) = load("DJMM_bridge.json") else {
         return;
-    }
-    let problem = read_problem_file(&path).unwrap();
-    let planner = RobotSpec::default().extrusion_planner(&problem).unwrap();
-    let model = Arc::new(StiffnessModel::new(&problem));
+    };
     let job = |k: usize| {
         let mut printed_before = PrintedSet::full(problem.elements.len());
         BRIDGE_LAST[k..].iter().for_each(|&e| {

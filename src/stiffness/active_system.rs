@@ -24,6 +24,29 @@ use faer::Par;
 
 use super::supernodal_llt::{SupernodalPlan, SupernodalStructure};
 
+/// `out` = A x for the symmetric A whose lower triangle has pattern `lower`
+/// and values `values` (both halves of each off-diagonal entry).
+pub(crate) fn lower_symmetric_times(
+    lower: &SymbolicSparseColMat<usize>,
+    values: &[f64],
+    x: &[f64],
+    out: &mut [f64],
+) {
+    let (cp, ri) = (lower.col_ptr(), lower.row_idx());
+    out.fill(0.0);
+    for j in 0..lower.ncols() {
+        let mut below = 0.0;
+        for k in cp[j]..cp[j + 1] {
+            let i = ri[k];
+            out[i] += values[k] * x[j];
+            if i != j {
+                below += values[k] * x[i];
+            }
+        }
+        out[j] += below;
+    }
+}
+
 /// Marks a DOF of a node that is fixed by its support (not an unknown).
 pub const FIXED: u32 = u32::MAX;
 

@@ -651,7 +651,6 @@ mod tests {
         let lower = &model.lower;
         let plan = model.complete.plan.as_ref().unwrap();
         let n = lower.ncols();
-        let (cp, ri) = (lower.col_ptr(), lower.row_idx());
         let mut rand = uniform(11);
         let a = dominant_values(lower, &mut rand);
         let b: Vec<f64> = (0..n).map(|_| rand()).collect();
@@ -667,17 +666,8 @@ mod tests {
             x.iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
             y.iter().map(|v| v.to_bits()).collect::<Vec<_>>()
         );
-        // A x from the lower triangle, both halves.
         let mut ax = vec![0.0; n];
-        for j in 0..n {
-            for k in cp[j]..cp[j + 1] {
-                let i = ri[k];
-                ax[i] += a[k] * x[j];
-                if i != j {
-                    ax[j] += a[k] * x[i];
-                }
-            }
-        }
+        super::super::active_system::lower_symmetric_times(lower, &a, &x, &mut ax);
         let residual = ax
             .iter()
             .zip(&b)

@@ -22,7 +22,7 @@ use std::sync::Arc;
 
 use nalgebra::{DMatrix, SymmetricEigen};
 
-use super::active_system::ActiveSystem;
+use super::active_system::{lower_symmetric_times, ActiveSystem};
 use super::supernodal_llt::{ModifyScratch, SupernodalPlan};
 
 /// A change touching more DOFs than this goes to the exact path (the
@@ -148,21 +148,11 @@ impl UpdatedFactor {
         correction: &mut Vec<f64>,
     ) -> Result<(), Declined> {
         let plan = system.plan.as_ref().ok_or(Declined::NotHeld)?;
-        // r = b − A x̃ from the lower triangle, both halves.
-        correction.clear();
-        correction.extend_from_slice(&self.b);
-        let (cp, ri) = (system.lower.col_ptr(), system.lower.row_idx());
-        for j in 0..x.len() {
-            let xj = x[j];
-            let mut below = 0.0;
-            for k in cp[j]..cp[j + 1] {
-                let i = ri[k];
-                correction[i] -= values[k] * xj;
-                if i != j {
-                    below += values[k] * x[i];
-                }
-            }
-            correction[j] -= below;
+        // r = b − A x̃.
+        correction.resize(x.len(), 0.0);
+        lower_symmetric_times(&system.lower, values, x, correction);
+        for (r, &b) in correction.iter_mut().zip(&self.b) {
+            *r = b - *r;
         }
         plan.solve(&self.l, correction, &mut self.temp);
         let mut finite = true;
