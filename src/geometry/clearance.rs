@@ -9,10 +9,10 @@
 
 use parry3d::bounding_volume::Aabb;
 use parry3d::math::{Pose, Vector};
-use parry3d::query::details::distance_support_map_support_map;
 use parry3d::shape::Capsule;
 
 use super::certifier::Certifier;
+use super::checked_distance::checked_distance;
 use super::collision::{CollisionChecker, Contact, Obstacle};
 use super::convert;
 use super::robot_bodies::{Body, BodyShape};
@@ -97,7 +97,7 @@ pub(super) fn body_body_mm(a: &Body, pa: &Pose, b: &Body, pb: &Pose) -> f32 {
             .sqrt();
         return (d - wa.radius - wb.radius).max(0.0);
     }
-    distance_support_map_support_map(&pa.inv_mul(pb), a.support_map(), b.support_map()).max(0.0)
+    checked_distance(&pa.inv_mul(pb), a.support_map(), b.support_map()).max(0.0)
 }
 
 /// Distance (mm) from a body at `pose` to an element's capsule in its
@@ -105,7 +105,7 @@ pub(super) fn body_body_mm(a: &Body, pa: &Pose, b: &Body, pb: &Pose) -> f32 {
 /// axis and the radius is taken off after: against the round capsule
 /// itself it converges slowly.
 pub(super) fn body_bar_mm(b: &Body, pose: &Pose, cpose: &Pose, bar: &Capsule) -> f32 {
-    let d = distance_support_map_support_map(&pose.inv_mul(cpose), b.support_map(), &bar.segment);
+    let d = checked_distance(&pose.inv_mul(cpose), b.support_map(), &bar.segment);
     (d - bar.radius).max(0.0)
 }
 

@@ -7,6 +7,7 @@
 //! the two meet.
 
 mod certifier;
+mod checked_distance;
 mod clearance;
 mod collision;
 pub mod convert;
