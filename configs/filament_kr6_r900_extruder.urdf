@@ -1,8 +1,9 @@
 <?xml version="1.0"?>
 <!--
   Written by `filament robot envelope` from ../shared/robots/kuka_kr6_r900/urdf/kuka_kr6_r900_extrusion.urdf : every collision mesh's
-  convex hull, cut into slabs, each slab enclosed by a K-DOP (meshes/*.stl, the
-  planes of fixed directions pushed out to the hull) or a box or cylinder, grown
+  convex hull, cut into slabs, each slab enclosed by a K-DOP (meshes/*.stl: planes
+  of fixed directions and of the slab's own largest faces, pushed out to the
+  hull) or a box or cylinder, grown
   by 0.1 mm. Kinematics as in the reference. All lengths in metres, angles in
   radians. Smallest margin of a reference vertex inside it: 0.100 mm.
 -->
@@ -13,14 +14,10 @@
   </link>
   <link name="robot_link_1">
     <collision><origin xyz="0 0 0" rpy="0 0 0"/><geometry><mesh filename="meshes/robot_link_1_00.stl"/></geometry></collision>
-    <collision><origin xyz="0 0 0" rpy="0 0 0"/><geometry><mesh filename="meshes/robot_link_1_01.stl"/></geometry></collision>
   </link>
   <link name="robot_base"/>
   <link name="robot_link_2">
     <collision><origin xyz="0 0 0" rpy="0 0 0"/><geometry><mesh filename="meshes/robot_link_2_00.stl"/></geometry></collision>
-    <collision><origin xyz="0 0 0" rpy="0 0 0"/><geometry><mesh filename="meshes/robot_link_2_01.stl"/></geometry></collision>
-    <collision><origin xyz="0 0 0" rpy="0 0 0"/><geometry><mesh filename="meshes/robot_link_2_02.stl"/></geometry></collision>
-    <collision><origin xyz="0 0 0" rpy="0 0 0"/><geometry><mesh filename="meshes/robot_link_2_03.stl"/></geometry></collision>
   </link>
   <link name="robot_link_3">
     <collision><origin xyz="0 0 0" rpy="0 0 0"/><geometry><mesh filename="meshes/robot_link_3_00.stl"/></geometry></collision>
@@ -34,12 +31,6 @@
   </link>
   <link name="material_feeder_material_feeder">
     <collision><origin xyz="0 0 0" rpy="0 0 0"/><geometry><mesh filename="meshes/material_feeder_material_feeder_00.stl"/></geometry></collision>
-    <collision><origin xyz="0 0 0" rpy="0 0 0"/><geometry><mesh filename="meshes/material_feeder_material_feeder_01.stl"/></geometry></collision>
-    <collision><origin xyz="0 0 0" rpy="0 0 0"/><geometry><mesh filename="meshes/material_feeder_material_feeder_02.stl"/></geometry></collision>
-    <collision><origin xyz="0 0 0" rpy="0 0 0"/><geometry><mesh filename="meshes/material_feeder_material_feeder_03.stl"/></geometry></collision>
-    <collision><origin xyz="0 0 0" rpy="0 0 0"/><geometry><mesh filename="meshes/material_feeder_material_feeder_04.stl"/></geometry></collision>
-    <collision><origin xyz="0 0 0" rpy="0 0 0"/><geometry><mesh filename="meshes/material_feeder_material_feeder_05.stl"/></geometry></collision>
-    <collision><origin xyz="0 0 0" rpy="0 0 0"/><geometry><mesh filename="meshes/material_feeder_material_feeder_06.stl"/></geometry></collision>
   </link>
   <link name="robot_link_6">
     <collision><origin xyz="0 0 0" rpy="0 0 0"/><geometry><mesh filename="meshes/robot_link_6_00.stl"/></geometry></collision>
@@ -49,24 +40,6 @@
     <collision><origin xyz="0 0 0" rpy="0 0 0"/><geometry><mesh filename="meshes/eef_base_link_00.stl"/></geometry></collision>
     <collision><origin xyz="0 0 0" rpy="0 0 0"/><geometry><mesh filename="meshes/eef_base_link_01.stl"/></geometry></collision>
     <collision><origin xyz="0 0 0" rpy="0 0 0"/><geometry><mesh filename="meshes/eef_base_link_02.stl"/></geometry></collision>
-    <collision><origin xyz="0 0 0" rpy="0 0 0"/><geometry><mesh filename="meshes/eef_base_link_03.stl"/></geometry></collision>
-    <collision><origin xyz="0 0 0" rpy="0 0 0"/><geometry><mesh filename="meshes/eef_base_link_04.stl"/></geometry></collision>
-    <collision><origin xyz="0 0 0" rpy="0 0 0"/><geometry><mesh filename="meshes/eef_base_link_05.stl"/></geometry></collision>
-    <collision><origin xyz="0 0 0" rpy="0 0 0"/><geometry><mesh filename="meshes/eef_base_link_06.stl"/></geometry></collision>
-    <collision><origin xyz="0 0 0" rpy="0 0 0"/><geometry><mesh filename="meshes/eef_base_link_07.stl"/></geometry></collision>
-    <collision><origin xyz="0 0 0" rpy="0 0 0"/><geometry><mesh filename="meshes/eef_base_link_08.stl"/></geometry></collision>
-    <collision><origin xyz="0 0 0" rpy="0 0 0"/><geometry><mesh filename="meshes/eef_base_link_09.stl"/></geometry></collision>
-    <collision><origin xyz="0 0 0" rpy="0 0 0"/><geometry><mesh filename="meshes/eef_base_link_10.stl"/></geometry></collision>
-    <collision><origin xyz="0 0 0" rpy="0 0 0"/><geometry><mesh filename="meshes/eef_base_link_11.stl"/></geometry></collision>
-    <collision><origin xyz="0 0 0" rpy="0 0 0"/><geometry><mesh filename="meshes/eef_base_link_12.stl"/></geometry></collision>
-    <collision><origin xyz="0 0 0" rpy="0 0 0"/><geometry><mesh filename="meshes/eef_base_link_13.stl"/></geometry></collision>
-    <collision><origin xyz="0 0 0" rpy="0 0 0"/><geometry><mesh filename="meshes/eef_base_link_14.stl"/></geometry></collision>
-    <collision><origin xyz="0 0 0" rpy="0 0 0"/><geometry><mesh filename="meshes/eef_base_link_15.stl"/></geometry></collision>
-    <collision><origin xyz="0 0 0" rpy="0 0 0"/><geometry><mesh filename="meshes/eef_base_link_16.stl"/></geometry></collision>
-    <collision><origin xyz="0 0 0" rpy="0 0 0"/><geometry><mesh filename="meshes/eef_base_link_17.stl"/></geometry></collision>
-    <collision><origin xyz="0 0 0" rpy="0 0 0"/><geometry><mesh filename="meshes/eef_base_link_18.stl"/></geometry></collision>
-    <collision><origin xyz="0 0 0" rpy="0 0 0"/><geometry><mesh filename="meshes/eef_base_link_19.stl"/></geometry></collision>
-    <collision><origin xyz="0 0 0" rpy="0 0 0"/><geometry><mesh filename="meshes/eef_base_link_20.stl"/></geometry></collision>
   </link>
   <link name="eef_tcp_frame"/>
   <joint name="world_to_base" type="fixed">

@@ -24,7 +24,12 @@ const STANDING: [usize; 66] = [
 ];
 
 /// A catalogue structure (None, and a note, where ../shared is absent),
-/// the default robot's planner for it and its stiffness model.
+/// the planner for it and its stiffness model. The robot is the default
+/// robot as it was when these jobs were found (`tests/data/
+/// kr6_r900_fixed_kdops`: the reference meshes enclosed by K-DOPs of fixed
+/// directions only, 39 bodies): which jobs skim contact depends on the
+/// geometry to the micrometre, and these are the ones that were seen to
+/// plan differently with another thread's history.
 fn load(name: &str) -> Option<(Problem, ExtrusionPlanner, Arc<StiffnessModel>)> {
     let path = Path::new(env!("CARGO_MANIFEST_DIR"))
         .join("../shared/problems/extrusion")
@@ -34,7 +39,14 @@ fn load(name: &str) -> Option<(Problem, ExtrusionPlanner, Arc<StiffnessModel>)> 
         return None;
     }
     let problem = read_problem_file(&path).unwrap();
-    let planner = RobotSpec::default().extrusion_planner(&problem).unwrap();
+    let robot = RobotSpec {
+        urdf: Some(
+            Path::new(env!("CARGO_MANIFEST_DIR"))
+                .join("tests/data/kr6_r900_fixed_kdops/kr6_r900_fixed_kdops.urdf"),
+        ),
+        ..RobotSpec::default()
+    };
+    let planner = robot.extrusion_planner(&problem).unwrap();
     let model = Arc::new(StiffnessModel::new(&problem));
     Some((problem, planner, model))
 }

@@ -19,7 +19,22 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 fn checker(problem: &Problem, floor_z_m: f64) -> CollisionChecker {
-    let robot = Arc::new(Robot::default_robot().unwrap());
+    checker_for(Robot::default_robot().unwrap(), problem, floor_z_m)
+}
+
+/// The default robot as it was when the duck's floor-star seeds were
+/// measured (`tests/data/kr6_r900_fixed_kdops`: the reference meshes in
+/// K-DOPs of fixed directions only, 39 bodies). Its looser nozzle makes
+/// the floor star hard enough that draws alone fail there; the present
+/// default reaches more of it.
+fn fixed_kdop_robot() -> Robot {
+    let urdf = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/data/kr6_r900_fixed_kdops/kr6_r900_fixed_kdops.urdf");
+    Robot::from_urdf_file(&urdf, None).unwrap()
+}
+
+fn checker_for(robot: Robot, problem: &Problem, floor_z_m: f64) -> CollisionChecker {
+    let robot = Arc::new(robot);
     let bodies = Arc::new(ElementBodies::new(problem, ElementBodySettings::default()));
     CollisionChecker::new(
         robot,
@@ -916,7 +931,7 @@ fn refinement_finds_free_orientations_the_draws_miss_and_changes_no_draw() {
     // The tool descent, which runs after the refinement, off in both.
     let drawn_only = ExtrusionPlanner::new(
         &problem,
-        checker(&problem, -0.002),
+        checker_for(fixed_kdop_robot(), &problem, -0.002),
         ExtrusionSettings {
             refine_steps_per_attempt: 0,
             descent_steps_per_attempt: 0,
@@ -925,7 +940,7 @@ fn refinement_finds_free_orientations_the_draws_miss_and_changes_no_draw() {
     );
     let refined = ExtrusionPlanner::new(
         &problem,
-        checker(&problem, -0.002),
+        checker_for(fixed_kdop_robot(), &problem, -0.002),
         ExtrusionSettings {
             descent_steps_per_attempt: 0,
             ..ExtrusionSettings::default()
@@ -982,13 +997,17 @@ fn tool_descent_finds_free_orientations_that_draws_and_refinement_miss() {
     };
     let without = ExtrusionPlanner::new(
         &problem,
-        checker(&problem, -0.002),
+        checker_for(fixed_kdop_robot(), &problem, -0.002),
         ExtrusionSettings {
             descent_steps_per_attempt: 0,
             ..ExtrusionSettings::default()
         },
     );
-    let with = planner(&problem);
+    let with = ExtrusionPlanner::new(
+        &problem,
+        checker_for(fixed_kdop_robot(), &problem, -0.002),
+        ExtrusionSettings::default(),
+    );
     assert!(with.settings.descent_steps_per_attempt > 0);
     let starts = problem.elements[e].nodes;
     // Seeds 0..24 and four of the nine (of 600) whose attempt-0 call the

@@ -203,3 +203,109 @@ fn the_default_robot_is_what_robot_envelope_writes_for_the_reference() {
         assert!(bytes == e_bytes, "{name} differs from configs/{name}");
     }
 }
+
+/// The vertices of `link`'s collision bodies in the link frame (metres).
+fn link_points_m(robot: &Robot, link: usize) -> Vec<nalgebra::Vector3<f64>> {
+    robot.links[link]
+        .collision
+        .iter()
+        .flat_map(|c| match &c.geometry {
+            Geometry::ConvexHull { points_m, .. } => points_m
+                .iter()
+                .map(|p| (c.origin * nalgebra::Point3::from(*p)).coords)
+                .collect::<Vec<_>>(),
+            _ => panic!("the default robot's bodies are polytopes"),
+        })
+        .collect()
+}
+
+/// The point of triangle `abc` nearest `p` (by the triangle's Voronoi
+/// regions: a vertex, an edge, or the inside).
+fn nearest_on_triangle(
+    p: &nalgebra::Vector3<f64>,
+    [a, b, c]: [nalgebra::Vector3<f64>; 3],
+) -> nalgebra::Vector3<f64> {
+    let (ab, ac, ap) = (b - a, c - a, p - a);
+    let (d1, d2) = (ab.dot(&ap), ac.dot(&ap));
+    if d1 <= 0.0 && d2 <= 0.0 {
+        return a;
+    }
+    let bp = p - b;
+    let (d3, d4) = (ab.dot(&bp), ac.dot(&bp));
+    if d3 >= 0.0 && d4 <= d3 {
+        return b;
+    }
+    let vc = d1 * d4 - d3 * d2;
+    if vc <= 0.0 && d1 >= 0.0 && d3 <= 0.0 {
+        return a + ab * (d1 / (d1 - d3));
+    }
+    let cp = p - c;
+    let (d5, d6) = (ab.dot(&cp), ac.dot(&cp));
+    if d6 >= 0.0 && d5 <= d6 {
+        return c;
+    }
+    let vb = d5 * d2 - d1 * d6;
+    if vb <= 0.0 && d2 >= 0.0 && d6 <= 0.0 {
+        return a + ac * (d2 / (d2 - d6));
+    }
+    let va = d3 * d6 - d5 * d4;
+    if va <= 0.0 && d4 - d3 >= 0.0 && d5 - d6 >= 0.0 {
+        return b + (c - b) * ((d4 - d3) / ((d4 - d3) + (d5 - d6)));
+    }
+    let denom = 1.0 / (va + vb + vc);
+    a + ab * (vb * denom) + ac * (vc * denom)
+}
+
+/// The distance from `x` to a convex hull (metres): 0 inside, else to the
+/// nearest of its boundary triangles.
+fn distance_outside(
+    hull: &filament::geometry::convex_hull::Hull3,
+    x: &nalgebra::Vector3<f64>,
+) -> f64 {
+    if hull.planes().iter().all(|(n, h)| n.dot(x) <= *h) {
+        return 0.0;
+    }
+    hull.triangles
+        .iter()
+        .map(|t| (x - nearest_on_triangle(x, t.map(|i| hull.vertices[i as usize]))).norm())
+        .fold(f64::MAX, f64::min)
+}
+
+#[test]
+fn the_default_nozzle_follows_the_reference_hull_near_the_tcp() {
+    // Which bars the nozzle reaches between is decided within a few
+    // millimetres of the TCP: there the envelope may exceed the mesh's
+    // hull by little more than its margin (0.1 mm). Fixed plane directions
+    // alone (45° tilts against the hotend's ~53° taper, in 21 slabs)
+    // exceeded it by 0.45 mm within 5 mm of the TCP and by 2.3 mm within
+    // 30 mm; with the slabs' own face normals added: 0.11 and 0.13 mm.
+    let Some(urdf) = reference_urdf() else { return };
+    let reference = Robot::from_urdf_file(&urdf, None).unwrap();
+    let model = Robot::default_robot().unwrap();
+    let nozzle = reference.nozzle_link();
+    assert_eq!(model.links[nozzle].name, reference.links[nozzle].name);
+    let tcp = reference.tcp_in_nozzle_link().translation.vector;
+    let hull =
+        filament::geometry::convex_hull::convex_hull(&link_points_m(&reference, nozzle)).unwrap();
+    let mut worst = [(0.0f64, 0.0f64); 3];
+    for x in link_points_m(&model, nozzle) {
+        let d = distance_outside(&hull, &x);
+        let r = (x - tcp).norm();
+        for (k, within) in [0.005, 0.03, f64::MAX].iter().enumerate() {
+            if r <= *within && d > worst[k].0 {
+                worst[k] = (d, r);
+            }
+        }
+    }
+    eprintln!("largest excess over the reference hull (mm) within 5 mm / 30 mm of the TCP / anywhere: {:.3} / {:.3} / {:.3}", worst[0].0 * 1e3, worst[1].0 * 1e3, worst[2].0 * 1e3);
+    assert!(
+        worst[0].0 <= 0.2e-3,
+        "within 5 mm of the TCP: {:?}",
+        worst[0]
+    );
+    assert!(
+        worst[1].0 <= 0.3e-3,
+        "within 30 mm of the TCP: {:?}",
+        worst[1]
+    );
+}

@@ -827,8 +827,8 @@ impl CollisionChecker {
         }
         let bodies = &self.bodies.bodies;
         // One BVH query per link (its bodies' bounds merged), then each body
-        // against the printed bars found: a hotend of 21 bodies walks the
-        // tree once, not 21 times.
+        // against the printed bars found: a link of several bodies walks
+        // the tree once, not once per body.
         NEAR_ELEMENTS.with(|near| {
             let mut near = near.borrow_mut();
             for link in &self.bodies.link_groups {

@@ -2,18 +2,22 @@
 //!
 //! Each mesh's convex hull (the shape the collision model uses for a mesh)
 //! is cut into slabs along the link axis that gives the least volume; every
-//! slab of the hull gets the smaller of an axis-aligned box and a cylinder
-//! about that axis around it, grown by a margin. The union of the slabs'
+//! slab of the hull gets a K-DOP (by default) or the smaller of an
+//! axis-aligned box and a cylinder about that axis around it, grown by a
+//! margin. The union of the slabs'
 //! bodies holds the whole hull, so a plan that is clear of the envelope is
 //! clear of the mesh model. Slabs are split where that removes the most
 //! volume.
 //!
-//! The TCP's link (the hotend) is cut along the tool axis, finely near the
-//! TCP, and each slab is enclosed by a K-DOP whose planes lean with the
-//! nozzle's taper (see [`super::kdop`]): the hotend's hull widens as a cone
-//! of about 55° half-angle, which stacked cylinders follow only with a
-//! millimetre or more of excess per slab, and the excess is what decides
-//! which bars the nozzle can reach between.
+//! The TCP's link (the hotend) is cut along the tool axis, and each slab
+//! is enclosed by a K-DOP: planes of fixed directions, some leaning with
+//! the nozzle's taper (see [`super::kdop`]), and the slab's own largest
+//! face normals. The hotend's hull widens as a cone of about 53°
+//! half-angle, which stacked cylinders follow only with a millimetre or
+//! more of excess per slab and 45° planes with half a millimetre near the
+//! TCP; the excess is what decides which bars the nozzle can reach
+//! between. With the hull's own face planes a slab's K-DOP is the slab of
+//! the hull, grown by the margin.
 
 use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
 
@@ -49,6 +53,9 @@ pub struct KdopFit {
     pub azimuths: usize,
     /// Tilts toward the tool axis (radians; positive leans toward the tip).
     pub tilts_rad: &'static [f64],
+    /// Also try the full set with up to this many of the slab's own hull
+    /// face normals ([`kdop::face_directions`]); 0: fixed directions only.
+    pub face_dirs: usize,
 }
 
 /// A K-DOP with tilted planes is kept only if it takes at most this share
@@ -66,8 +73,8 @@ impl KdopFit {
     }
 }
 
-/// 12 azimuths at 0° and ±45°: 38 planes, for every link (16 azimuths on
-/// the hotend gain nothing on the duck).
+/// 12 azimuths at 0° and ±45°: 38 planes, for every link, and up to 64 of
+/// the slab's hull face normals.
 const KDOP: KdopFit = KdopFit {
     azimuths: 12,
     tilts_rad: &[
@@ -75,7 +82,11 @@ const KDOP: KdopFit = KdopFit {
         0.0,
         std::f64::consts::FRAC_PI_4,
     ],
+    face_dirs: FACE_DIRS,
 };
+
+/// Hull face normals a K-DOP may add to its fixed directions.
+const FACE_DIRS: usize = 64;
 
 impl Default for EnvelopeSettings {
     fn default() -> Self {
@@ -91,16 +102,15 @@ impl Default for EnvelopeSettings {
     }
 }
 
-/// Cuts behind the TCP (metres): every 0.5 mm over the nozzle's last 2 mm,
-/// where its taper decides which nodes it reaches, then 1 mm, 2 mm, … to
-/// 20 mm in 100 mm behind it. The K-DOPs' tilted planes follow the taper
-/// within each slab, so finer cuts buy little: on the duck, 47 slabs let
-/// 85 of its first 300 bars be extruded with everything else printed, these
-/// 20 let 83, at half the cost per collision check.
-const TIP_CUTS_M: [f64; 20] = [
-    0.0005, 0.0010, 0.0015, 0.0020, 0.0030, 0.0040, 0.0050, 0.0060, 0.0080, 0.0100, 0.0120, 0.0150,
-    0.0200, 0.0250, 0.0300, 0.0400, 0.0500, 0.0600, 0.0800, 0.1000,
-];
+/// Cuts behind the TCP (metres). The slabs' K-DOPs take the hull's own face
+/// normals, so they follow the taper without thin slabs; the cut at 4 mm
+/// makes the last slab a nozzle-tip body (wholly within 1 cm of the TCP,
+/// held to touching nothing rather than to the clearance), the one at
+/// 30 mm keeps the hotend's wide body out of the GJK tests of the nozzle.
+/// 20 thin slabs of fixed directions (0.5 mm apart near the TCP) let 552 of
+/// the duck's 909 bars be extruded with everything else printed, and its
+/// plan took 6.4 s; these 3 bodies: 560 (the mesh robot: 563), 3.0 s.
+const TIP_CUTS_M: [f64; 2] = [0.004, 0.03];
 
 /// The folder, beside the URDF, of the K-DOP bodies' STL files.
 pub const POLYTOPE_DIR: &str = "meshes";
@@ -113,9 +123,15 @@ enum Fit {
     /// The least-volume box (link axes) or cylinder about a link axis.
     Primitive,
     /// A K-DOP with one of these sets of plane normals (fewest planes
-    /// first): the first whose volume is within [`KDOP_VOLUME_SLACK`] of
-    /// the tightest, since every vertex costs in every support query.
-    Kdop(Vec<Vec<Vector3<f64>>>),
+    /// first), or the last with up to `face_dirs` of the slab's own hull
+    /// face normals: the first whose volume is within
+    /// [`KDOP_VOLUME_SLACK`] of the tightest, since every vertex costs in
+    /// every support query.
+    Kdop {
+        sets: Vec<Vec<Vector3<f64>>>,
+        face_dirs: usize,
+        slack: f64,
+    },
 }
 
 /// A slab of a hull: `lo ≤ p·dir ≤ hi`.
@@ -223,15 +239,23 @@ fn slab(hull: &Hull, dir: &Vector3<f64>, lo: f64, hi: f64, margin: f64, fit: &Fi
     let pts = hull.slab_points(dir, lo, hi);
     let (body, volume) = match fit {
         Fit::Primitive => enclosing_primitive(&pts, margin)?,
-        Fit::Kdop(sets) => {
+        Fit::Kdop {
+            sets,
+            face_dirs,
+            slack,
+        } => {
+            let mut sets = sets.clone();
+            if *face_dirs > 0 {
+                let mut adapted = sets.last().cloned().unwrap_or_default();
+                adapted.extend(kdop::face_directions(&pts, *face_dirs));
+                sets.push(adapted);
+            }
             let fits: Vec<kdop::Kdop> = sets
                 .iter()
                 .filter_map(|dirs| kdop::enclosing_kdop(&pts, dirs, margin))
                 .collect();
             let tightest = fits.iter().map(|k| k.volume_m3).fold(f64::MAX, f64::min);
-            let k = fits
-                .into_iter()
-                .find(|k| k.volume_m3 <= tightest * KDOP_VOLUME_SLACK)?;
+            let k = fits.into_iter().find(|k| k.volume_m3 <= tightest * slack)?;
             (
                 CollisionGeometry {
                     origin: Isometry3::identity(),
@@ -272,12 +296,16 @@ pub fn enclose_hull(
     // axis may be any direction, as primitives it must be a link axis.
     if let Some((tcp, z)) = tip {
         let fit = match s.tip_kdop {
-            Some(k) => Some(Fit::Kdop(k.direction_sets(z)?)),
+            Some(k) => Some(Fit::Kdop {
+                sets: k.direction_sets(z)?,
+                face_dirs: k.face_dirs,
+                slack: 1.0,
+            }),
             None => (0..3).any(|k| z[k].abs() > 0.999).then_some(Fit::Primitive),
         };
         if let Some(fit) = fit {
             let dir = match fit {
-                Fit::Kdop(_) => z,
+                Fit::Kdop { .. } => z,
                 Fit::Primitive => {
                     let k = (0..3).find(|&k| z[k].abs() > 0.999)?;
                     Vector3::ith(k, 1.0)
@@ -302,7 +330,11 @@ pub fn enclose_hull(
             let dir = Vector3::ith(axis, 1.0);
             let (lo, hi) = extent(&dir);
             let fit = match s.link_kdop {
-                Some(k) => Fit::Kdop(k.direction_sets(dir)?),
+                Some(k) => Fit::Kdop {
+                    sets: k.direction_sets(dir)?,
+                    face_dirs: k.face_dirs,
+                    slack: KDOP_VOLUME_SLACK,
+                },
                 None => Fit::Primitive,
             };
             split_slabs(&hull, &dir, vec![lo, hi], s, &fit)

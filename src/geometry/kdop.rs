@@ -67,36 +67,7 @@ pub fn enclosing_kdop(
         .iter()
         .map(|n| points_m.iter().map(|p| n.dot(p)).fold(f64::MIN, f64::max) + margin_m)
         .collect();
-    // Vertices are where three planes meet inside all the others.
-    let mut vertices: Vec<Vector3<f64>> = Vec::new();
-    for i in 0..dirs.len() {
-        for j in i + 1..dirs.len() {
-            for k in j + 1..dirs.len() {
-                let m = nalgebra::Matrix3::from_rows(&[
-                    dirs[i].transpose(),
-                    dirs[j].transpose(),
-                    dirs[k].transpose(),
-                ]);
-                if m.determinant().abs() < 1e-9 {
-                    continue;
-                }
-                let Some(x) = m
-                    .try_inverse()
-                    .map(|inv| inv * Vector3::new(offsets[i], offsets[j], offsets[k]))
-                else {
-                    continue;
-                };
-                if dirs
-                    .iter()
-                    .zip(&offsets)
-                    .all(|(n, h)| n.dot(&x) <= h + SAME_VERTEX_M)
-                    && !vertices.iter().any(|v| (v - x).norm() < SAME_VERTEX_M)
-                {
-                    vertices.push(x);
-                }
-            }
-        }
-    }
+    let vertices = polytope_vertices(points_m, dirs, &offsets)?;
     // Rounded to f32: a shift of about 1e-8 m at a robot's size, four
     // orders of magnitude below any margin worth having.
     let vertices_m: Vec<Vector3<f64>> = vertices
@@ -109,6 +80,96 @@ pub fn enclosing_kdop(
         volume_m3,
     })
 }
+
+/// The vertices of `{x : n_i·x ≤ h_i}`, found as the faces of the dual
+/// hull about an interior point `c` (the points' centroid): plane `i` is the
+/// dual point `n_i / (h_i − n_i·c)`, and a face `m·q = d` of their hull is
+/// the vertex `c + m / d`. Planes that touch no vertex fall inside the dual
+/// hull and drop out. `None` if the planes bound no volume around `c`.
+fn polytope_vertices(
+    points_m: &[Vector3<f64>],
+    dirs: &[Vector3<f64>],
+    offsets: &[f64],
+) -> Option<Vec<Vector3<f64>>> {
+    let c = points_m.iter().sum::<Vector3<f64>>() / points_m.len() as f64;
+    let dual: Vec<Vector3<f64>> = dirs
+        .iter()
+        .zip(offsets)
+        .map(|(n, h)| {
+            let slack = h - n.dot(&c);
+            (slack > 0.0).then(|| n / slack)
+        })
+        .collect::<Option<_>>()?;
+    let hull = super::convex_hull::convex_hull(&dual)?;
+    let mut vertices: Vec<Vector3<f64>> = Vec::new();
+    for t in &hull.triangles {
+        let [a, b, q] = t.map(|i| hull.vertices[i as usize]);
+        let Some(m) = (b - a).cross(&(q - a)).try_normalize(0.0) else {
+            continue;
+        };
+        let d = m.dot(&a);
+        // The origin (the centre) is inside a bounded polytope's dual hull.
+        if d <= 0.0 {
+            return None;
+        }
+        let x = c + m / d;
+        // Where more than three planes meet, the dual hull has several
+        // faces in one plane: one vertex.
+        if dirs
+            .iter()
+            .zip(offsets)
+            .all(|(n, h)| n.dot(&x) <= h + SAME_VERTEX_M)
+            && !vertices.iter().any(|v| (v - x).norm() < SAME_VERTEX_M)
+        {
+            vertices.push(x);
+        }
+    }
+    Some(vertices)
+}
+
+/// Up to `max_dirs` outward face normals of the convex hull of `points_m`,
+/// largest faces first, no two within the smallest angle of
+/// [`CLUSTER_ANGLES_RAD`] that keeps the count within `max_dirs` (past the
+/// widest, the first `max_dirs`): with
+/// these as a K-DOP's directions, its planes lie on the hull's own faces
+/// (or within that angle of them), so it encloses the hull with almost no
+/// excess where fixed directions cut a taper's corners. Empty for a flat set.
+pub fn face_directions(points_m: &[Vector3<f64>], max_dirs: usize) -> Vec<Vector3<f64>> {
+    let Some(hull) = super::convex_hull::convex_hull(points_m) else {
+        return Vec::new();
+    };
+    let mut faces: Vec<(f64, Vector3<f64>)> = hull
+        .triangles
+        .iter()
+        .filter_map(|t| {
+            let [a, b, c] = t.map(|i| hull.vertices[i as usize]);
+            let cross = (b - a).cross(&(c - a));
+            let area = cross.norm();
+            cross.try_normalize(1e-18).map(|n| (area, n))
+        })
+        .collect();
+    faces.sort_by(|x, y| y.0.total_cmp(&x.0));
+    let mut dirs: Vec<Vector3<f64>> = Vec::new();
+    for angle in CLUSTER_ANGLES_RAD {
+        let cos = angle.cos();
+        dirs.clear();
+        for (_, n) in &faces {
+            if dirs.iter().all(|d| d.dot(n) < cos) {
+                dirs.push(*n);
+            }
+        }
+        if dirs.len() <= max_dirs {
+            return dirs;
+        }
+    }
+    // Still too many at the widest angle: the largest faces' normals.
+    dirs.truncate(max_dirs);
+    dirs
+}
+
+/// Face normals closer than this are one direction (radians), the first
+/// angle that keeps a hull within its direction budget.
+const CLUSTER_ANGLES_RAD: [f64; 6] = [0.02, 0.04, 0.07, 0.1, 0.15, 0.25];
 
 /// The volume of the convex hull of `points_m` (m³); `None` if flat.
 pub fn hull_volume_m3(points_m: &[Vector3<f64>]) -> Option<f64> {
@@ -156,5 +217,123 @@ mod tests {
         }
         assert!(directions_about(Vector3::zeros(), 8, &[0.0]).is_none());
         assert!(enclosing_kdop(&[], &dirs, 0.0).is_none());
+    }
+
+    /// Every point where three planes meet inside all the others: the
+    /// definition, by brute force.
+    fn vertices_by_triples(dirs: &[Vector3<f64>], offsets: &[f64]) -> Vec<Vector3<f64>> {
+        let mut out: Vec<Vector3<f64>> = Vec::new();
+        for i in 0..dirs.len() {
+            for j in i + 1..dirs.len() {
+                for k in j + 1..dirs.len() {
+                    let m = nalgebra::Matrix3::from_rows(&[
+                        dirs[i].transpose(),
+                        dirs[j].transpose(),
+                        dirs[k].transpose(),
+                    ]);
+                    let Some(inv) = m.try_inverse() else { continue };
+                    if m.determinant().abs() < 1e-9 {
+                        continue;
+                    }
+                    let x = inv * Vector3::new(offsets[i], offsets[j], offsets[k]);
+                    if dirs.iter().zip(offsets).all(|(n, h)| n.dot(&x) <= h + 1e-9)
+                        && !out.iter().any(|v| (v - x).norm() < 1e-7)
+                    {
+                        out.push(x);
+                    }
+                }
+            }
+        }
+        out
+    }
+
+    #[test]
+    fn the_dual_hull_finds_the_vertices_three_planes_give() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+        for trial in 0..20 {
+            let pts: Vec<Vector3<f64>> = (0..40)
+                .map(|_| {
+                    Vector3::new(
+                        rng.random_range(-0.03..0.03),
+                        rng.random_range(-0.01..0.01),
+                        rng.random_range(0.0..0.05),
+                    )
+                })
+                .collect();
+            let mut dirs = directions_about(Vector3::z(), 8, &[-0.7, 0.0, 0.7]).unwrap();
+            // Random extra directions: some cut corners, some touch nothing.
+            for _ in 0..trial {
+                let v = Vector3::new(
+                    rng.random_range(-1.0..1.0),
+                    rng.random_range(-1.0..1.0),
+                    rng.random_range(-1.0..1.0),
+                );
+                dirs.push(v.normalize());
+            }
+            let offsets: Vec<f64> = dirs
+                .iter()
+                .map(|n| pts.iter().map(|p| n.dot(p)).fold(f64::MIN, f64::max) + 1e-4)
+                .collect();
+            let got = polytope_vertices(&pts, &dirs, &offsets).unwrap();
+            let want = vertices_by_triples(&dirs, &offsets);
+            assert_eq!(got.len(), want.len(), "trial {trial}");
+            for v in &want {
+                assert!(
+                    got.iter().any(|g| (g - v).norm() < 1e-9),
+                    "trial {trial}: {v:?} missing"
+                );
+            }
+        }
+        // Planes that bound nothing (all leaning one way) give no polytope.
+        let pts = [Vector3::zeros(), Vector3::x(), Vector3::y(), Vector3::z()];
+        let dirs = [Vector3::x(), Vector3::y(), Vector3::z()];
+        assert!(polytope_vertices(&pts, &dirs, &[1.0, 1.0, 1.0]).is_none());
+    }
+
+    #[test]
+    fn a_cones_own_faces_enclose_it_tighter_than_fixed_directions() {
+        // A 24-sided cone of 53° half-angle, 20 mm long, apex at the origin
+        // pointing down -z (a nozzle's taper); fixed directions tilt 45°.
+        let (half, len) = (53f64.to_radians(), 0.02);
+        let mut pts = vec![Vector3::zeros()];
+        for k in 0..24 {
+            let a = std::f64::consts::TAU * k as f64 / 24.0;
+            let r = len * half.tan();
+            pts.push(Vector3::new(r * a.cos(), r * a.sin(), len));
+        }
+        let hull_volume = hull_volume_m3(&pts).unwrap();
+        let fixed = directions_about(Vector3::z(), 12, &[-0.785, 0.0, 0.785]).unwrap();
+        let loose = enclosing_kdop(&pts, &fixed, 0.0).unwrap();
+        let mut adapted = fixed.clone();
+        let faces = face_directions(&pts, 64);
+        assert_eq!(faces.len(), 25, "24 sides and the base");
+        adapted.extend(faces);
+        let tight = enclosing_kdop(&pts, &adapted, 0.0).unwrap();
+        assert!(
+            loose.volume_m3 > 1.2 * hull_volume,
+            "{} {}",
+            loose.volume_m3,
+            hull_volume
+        );
+        assert!(
+            tight.volume_m3 < hull_volume * (1.0 + 1e-5),
+            "{} {}",
+            tight.volume_m3,
+            hull_volume
+        );
+        // Every point inside, every vertex on the hull: the apex is a vertex.
+        for n in &adapted {
+            let support = tight
+                .vertices_m
+                .iter()
+                .map(|v| n.dot(v))
+                .fold(f64::MIN, f64::max);
+            assert!(pts.iter().all(|p| n.dot(p) <= support + 1e-7));
+        }
+        assert!(tight.vertices_m.iter().any(|v| v.norm() < 1e-7));
+        // A budget below the face count clusters the normals instead.
+        assert_eq!(face_directions(&pts, 10).len(), 10);
+        assert!(face_directions(&pts[..3], 10).is_empty());
     }
 }

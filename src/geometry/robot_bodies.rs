@@ -275,8 +275,8 @@ pub struct RobotBodies {
 /// for a link of several convex bodies, the convex hull of them all: it
 /// holds every one of them, so what it does not touch none of them
 /// touches, and its distance to an obstacle is at most theirs. The
-/// default robot's hotend is 21 K-DOPs that follow its taper; away from
-/// the structure one test of their hull answers for all 21.
+/// default robot's hotend is 3 K-DOPs (the nozzle tip, the nozzle, the
+/// body); away from the structure one test of their hull answers for all.
 #[derive(Clone)]
 pub struct LinkGroup {
     pub link: usize,

@@ -75,7 +75,7 @@ fn envelope(a: EnvelopeArgs) -> anyhow::Result<ExitCode> {
     let model = envelope_robot(&reference, &settings)?;
     let report = check_enclosure(&model, &reference, 0.0);
     let header = format!(
-        "  Written by `filament robot envelope` from {} : every collision mesh's\n  convex hull, cut into slabs, each slab enclosed by a K-DOP (meshes/*.stl, the\n  planes of fixed directions pushed out to the hull) or a box or cylinder, grown\n  by {} mm. Kinematics as in the reference. All lengths in metres, angles in\n  radians. Smallest margin of a reference vertex inside it: {:.3} mm.",
+        "  Written by `filament robot envelope` from {} : every collision mesh's\n  convex hull, cut into slabs, each slab enclosed by a K-DOP (meshes/*.stl: planes\n  of fixed directions and of the slab's own largest faces, pushed out to the\n  hull) or a box or cylinder, grown\n  by {} mm. Kinematics as in the reference. All lengths in metres, angles in\n  radians. Smallest margin of a reference vertex inside it: {:.3} mm.",
         a.reference.display(),
         a.margin_mm,
         report.min_margin_m() * 1e3
