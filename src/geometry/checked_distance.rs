@@ -56,9 +56,15 @@ pub fn checked_distance(pos12: &Pose, g1: &dyn SupportMap, g2: &dyn SupportMap) 
                     }
                     continue;
                 }
-                let gap =
-                    gap_along(pos12, g1, g2, (p2 - p1) / d).max(gap_along(pos12, g1, g2, dir));
-                if gap >= d - (REL_TOLERANCE * d + ABS_TOLERANCE_MM) {
+                // GJK's last direction first: its own gap, which it
+                // stopped on; the witnesses' vector only where that fails.
+                let within = |gap: Real| gap >= d - (REL_TOLERANCE * d + ABS_TOLERANCE_MM);
+                let gap = gap_along(pos12, g1, g2, dir);
+                if within(gap) {
+                    return gap.clamp(0.0, d);
+                }
+                let gap = gap.max(gap_along(pos12, g1, g2, (p2 - p1) / d));
+                if within(gap) {
                     return gap.clamp(0.0, d);
                 }
                 best_gap = best_gap.max(gap);
