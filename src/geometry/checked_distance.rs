@@ -7,29 +7,43 @@
 //! default robot's link 4 and link 6 bodies, 24.9 mm where the bodies are
 //! 0.9 mm apart, in one configuration of a smooth motion. A distance too
 //! large is a proof of clearance that does not hold, so every answer is
-//! checked: along the unit vector `u` between the witnesses, the supports
-//! give the gap `min u·B − max u·A`, a lower bound on the distance for any
-//! `u`. The answer is that gap (the larger along the witnesses' vector
-//! and GJK's last direction): never more than the true distance. A
-//! converged GJK answer lies within its own tolerance (about 1e-3
-//! relative) of it; one that does not is retried from other starting
-//! directions, and if none converges the largest gap found is the answer.
+//! checked: along GJK's last direction (or the unit vector between the
+//! witnesses) the supports give the gap `min u·B − max u·A`, a lower bound
+//! on the distance for any `u`. A converged answer lies within GJK's own
+//! tolerance (about 1.1e-3 relative) above that gap and is taken; one that
+//! does not is retried from four other starting directions, and where none
+//! is confirmed the largest gap found is the answer: never more than the
+//! distance, if less, by as much as GJK's direction was off. The same
+//! wrong answer can come back from every start, so the smallest of them
+//! proves nothing.
+//!
+//! The confirmed answer is GJK's, not the gap: GJK's number is an upper
+//! bound within its tolerance of the truth, and the gap a lower bound
+//! within the same tolerance below. Taking the gap cost the duck's
+//! extrusions about a quarter more proof steps (proofs graze the planner's
+//! 0.05 mm threshold), and between two large, nearly parallel faces a
+//! direction off by a hair loses a tenth of a millimetre of gap: a plan
+//! whose links 2 and 4 pass 0.072 mm apart (measured exactly, feature by
+//! feature) was reported touching.
 
 use parry3d::math::{Pose, Real, Vector};
 use parry3d::query::gjk::{self, CsoPoint, GJKResult, VoronoiSimplex};
 use parry3d::shape::SupportMap;
 
-/// A GJK answer whose certified gap is within this share of it …
+/// A GJK answer is confirmed where its gap is within this share of it …
 const REL_TOLERANCE: Real = 2e-3;
-/// … plus this (mm) is taken (as the gap); one farther off is retried.
+/// … plus this (mm); one farther off is retried.
 const ABS_TOLERANCE_MM: Real = 5e-3;
 
-/// A lower bound on the distance between `g1` (at the identity) and `g2`
-/// (at `pos12`), in their units (millimetres here), within GJK's tolerance
-/// of it where GJK converges; 0 if they touch or overlap. The answer is a
-/// gap the supports certify, never GJK's own distance: that is an upper
-/// bound.
-pub fn checked_distance(pos12: &Pose, g1: &dyn SupportMap, g2: &dyn SupportMap) -> Real {
+/// The distance between `g1` (at the identity) and `g2` (at `pos12`), in
+/// their units (millimetres here); 0 if they touch or overlap: GJK's answer
+/// where the supports confirm it, else a gap they certify (see the module
+/// note).
+pub fn checked_distance<G1, G2>(pos12: &Pose, g1: &G1, g2: &G2) -> Real
+where
+    G1: ?Sized + SupportMap,
+    G2: ?Sized + SupportMap,
+{
     let centres = -pos12.translation;
     let first = centres.try_normalize().unwrap_or(Vector::X);
     let mut best_gap: Real = 0.0;
@@ -41,8 +55,8 @@ pub fn checked_distance(pos12: &Pose, g1: &dyn SupportMap, g2: &dyn SupportMap) 
         simplex.reset(CsoPoint::from_shapes(pos12, g1, g2, start));
         match gjk::closest_points(pos12, g1, g2, Real::MAX, true, &mut simplex) {
             // Overlap (or touching): trusted from the first start, as a
-            // claim of contact is never unsafe; a retry's is not taken
-            // over the gaps already certified.
+            // claim of contact is never unsafe; a retry's does not
+            // overrule the answers before it.
             GJKResult::Intersection => {
                 if k == 0 {
                     return 0.0;
@@ -56,16 +70,16 @@ pub fn checked_distance(pos12: &Pose, g1: &dyn SupportMap, g2: &dyn SupportMap) 
                     }
                     continue;
                 }
-                // GJK's last direction first: its own gap, which it
-                // stopped on; the witnesses' vector only where that fails.
-                let within = |gap: Real| gap >= d - (REL_TOLERANCE * d + ABS_TOLERANCE_MM);
+                // GJK's last direction first: the gap it stopped on; the
+                // witnesses' vector only where that falls short.
+                let confirms = |gap: Real| gap >= d - (REL_TOLERANCE * d + ABS_TOLERANCE_MM);
                 let gap = gap_along(pos12, g1, g2, dir);
-                if within(gap) {
-                    return gap.clamp(0.0, d);
+                if confirms(gap) {
+                    return d;
                 }
                 let gap = gap.max(gap_along(pos12, g1, g2, (p2 - p1) / d));
-                if within(gap) {
-                    return gap.clamp(0.0, d);
+                if confirms(gap) {
+                    return d;
                 }
                 best_gap = best_gap.max(gap);
             }
@@ -80,10 +94,23 @@ pub fn checked_distance(pos12: &Pose, g1: &dyn SupportMap, g2: &dyn SupportMap) 
 /// `min u·B − max u·A` (`u` a unit vector from `g1` towards `g2`): the two
 /// shapes' extents along `u` are this far apart; negative where they
 /// overlap along it.
-fn gap_along(pos12: &Pose, g1: &dyn SupportMap, g2: &dyn SupportMap, u: Vector) -> Real {
+fn gap_along<G1, G2>(pos12: &Pose, g1: &G1, g2: &G2, u: Vector) -> Real
+where
+    G1: ?Sized + SupportMap,
+    G2: ?Sized + SupportMap,
+{
     let a = g1.local_support_point(u);
-    let b = g2.support_point(pos12, -u);
-    u.dot(b) - u.dot(a)
+    let b_local = g2.local_support_point(pos12.rotation.inverse() * -u);
+    // In f64: the gap is a difference of two dot products of coordinates
+    // a few hundred millimetres long, of which f32 would lose 0.1 µm.
+    let f = |v: Vector| nalgebra::Vector3::new(v.x as f64, v.y as f64, v.z as f64);
+    let r = pos12.rotation;
+    let rot = nalgebra::UnitQuaternion::new_normalize(nalgebra::Quaternion::new(
+        r.w as f64, r.x as f64, r.y as f64, r.z as f64,
+    ));
+    let b = rot * f(b_local) + f(pos12.translation);
+    let u = f(u);
+    (u.dot(&b) - u.dot(&f(a))) as Real
 }
 
 #[cfg(test)]
@@ -100,8 +127,8 @@ mod tests {
             let pos = Pose::translation(x, 0.0, 0.0);
             let d = checked_distance(&pos, &ball, &cube);
             assert!((d - want).abs() < 1e-3, "{x}: {d}");
-            // Never above GJK's own answer, an upper bound.
-            assert!(d <= distance_support_map_support_map(&pos, &ball, &cube) + 1e-6);
+            // A confirmed answer is GJK's own.
+            assert_eq!(d, distance_support_map_support_map(&pos, &ball, &cube));
         }
         // Diagonal: from the ball's centre to the box's corner, less 2.
         let pos = Pose::translation(5.0, 5.0, 5.0);
