@@ -480,6 +480,52 @@ mod tests {
     /// comes closer (or moves apart) faster than its group's levers allow:
     /// the bound CERTIFYPATH steps self pairs by. Both the primitive robot
     /// and, where ../shared has it, the reference mesh robot.
+    /// The default robot's link 2 and link 4 bodies along a smooth turn of
+    /// joint 4: parry3d's GJK answers 24.9 mm at one step (a tetrahedron
+    /// round-off puts around the origin) where its neighbours, 1 mrad
+    /// away, measure 0.9 mm. The checked distance follows its neighbours.
+    #[test]
+    fn a_distance_gjk_gets_wrong_is_caught() {
+        let robot = crate::robot::Robot::default_robot().unwrap();
+        let problem = default_problem();
+        let elements = Arc::new(ElementBodies::new(&problem, ElementBodySettings::default()));
+        let c =
+            CollisionChecker::new(Arc::new(robot), elements, CollisionSettings::default()).unwrap();
+        let (robot, bodies) = (c.robot().clone(), c.bodies());
+        let q0 = [
+            0.5358197655754245,
+            -1.2217190516569207,
+            -1.8272684668786408,
+            3.228210509485498,
+            1.2828119426615647,
+            2.678738450006142,
+        ];
+        let body_of = |name: &str| {
+            let l = robot.links.iter().position(|l| l.name == name).unwrap();
+            bodies.bodies.iter().position(|b| b.link == l).unwrap()
+        };
+        let (i, j) = (body_of("robot_link_2"), body_of("robot_link_4"));
+        let mut links = Vec::new();
+        let mut d = Vec::new();
+        for s in -3..=3 {
+            let mut q = q0;
+            q[3] += s as f64 * 0.001;
+            robot.link_poses_into(&q, &mut links);
+            let pose =
+                |k: usize| convert::pose(&(links[bodies.bodies[k].link] * bodies.bodies[k].origin));
+            d.push(body_body_mm(
+                &bodies.bodies[i],
+                &pose(i),
+                &bodies.bodies[j],
+                &pose(j),
+            ));
+        }
+        for w in d.windows(2) {
+            assert!((w[1] - w[0]).abs() < 0.05, "{d:?}");
+        }
+        assert!(d.iter().all(|&x| x > 0.5 && x < 1.5), "{d:?}");
+    }
+
     #[test]
     fn self_pairs_close_in_no_faster_than_their_group_levers() {
         let robots = crate::robot::test_robots();

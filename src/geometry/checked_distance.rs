@@ -4,7 +4,7 @@
 //! parry3d's GJK (0.31) can stop on a tetrahedron that round-off puts
 //! around the origin while its last probe found the shapes apart, and then
 //! report the distance between that simplex's witness points: on the
-//! default robot's link 4 and link 6 bodies, 24.9 mm where the bodies are
+//! default robot's link 2 and link 4 bodies, 24.9 mm where the bodies are
 //! 0.9 mm apart, in one configuration of a smooth motion. A distance too
 //! large is a proof of clearance that does not hold, so every answer is
 //! checked: along GJK's last direction (or the unit vector between the
