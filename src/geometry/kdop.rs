@@ -207,16 +207,16 @@ mod tests {
         assert!(k.volume_m3 < 0.022f64.powi(3));
         for p in &pts {
             for n in &dirs {
-                let support = k
-                    .vertices_m
-                    .iter()
-                    .map(|v| n.dot(v))
-                    .fold(f64::MIN, f64::max);
-                assert!(n.dot(p) <= support - 0.001 + 1e-7);
+                assert!(n.dot(p) <= support_m(&k.vertices_m, n) - 0.001 + 1e-7);
             }
         }
         assert!(directions_about(Vector3::zeros(), 8, &[0.0]).is_none());
         assert!(enclosing_kdop(&[], &dirs, 0.0).is_none());
+    }
+
+    /// The farthest of `vertices_m` along `n` (metres).
+    fn support_m(vertices_m: &[Vector3<f64>], n: &Vector3<f64>) -> f64 {
+        vertices_m.iter().map(|v| n.dot(v)).fold(f64::MIN, f64::max)
     }
 
     /// Every point where three planes meet inside all the others: the
@@ -324,11 +324,7 @@ mod tests {
         );
         // Every point inside, every vertex on the hull: the apex is a vertex.
         for n in &adapted {
-            let support = tight
-                .vertices_m
-                .iter()
-                .map(|v| n.dot(v))
-                .fold(f64::MIN, f64::max);
+            let support = support_m(&tight.vertices_m, n);
             assert!(pts.iter().all(|p| n.dot(p) <= support + 1e-7));
         }
         assert!(tight.vertices_m.iter().any(|v| v.norm() < 1e-7));
