@@ -294,6 +294,25 @@ impl SupportMap for Polytope {
 impl Polytope {
     /// The support point by a scan of every vertex.
     fn scanned_support(&self, dir: Vector) -> Vector {
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU has AVX2, checked just above.
+            return unsafe { self.scanned_support_avx2(dir) };
+        }
+        self.scanned_support_portable(dir)
+    }
+
+    /// [`Self::scanned_support`] compiled for AVX2: eight lanes in one
+    /// register instead of two. The same operations (Rust never fuses a
+    /// multiply and an add), so the same point on every CPU.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn scanned_support_avx2(&self, dir: Vector) -> Vector {
+        self.scanned_support_portable(dir)
+    }
+
+    #[inline(always)]
+    fn scanned_support_portable(&self, dir: Vector) -> Vector {
         // Per lane, the best dot product and the chunk it came from: plain
         // selects, which the compiler turns into vector instructions.
         let mut best = [f32::NEG_INFINITY; LANES];
