@@ -423,6 +423,38 @@ impl SupernodalPlan {
         rows: &[usize],
         scratch: &mut ModifyScratch,
     ) -> Option<f64> {
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU has AVX2, checked just above.
+            return unsafe { self.modify_avx2(l, w, sigma, rows, scratch) };
+        }
+        self.modify_portable(l, w, sigma, rows, scratch)
+    }
+
+    /// [`Self::modify`] compiled for AVX2: the same operations in the same
+    /// order, so the same bits as the portable build.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn modify_avx2(
+        &self,
+        l: &mut [f64],
+        w: &mut [f64],
+        sigma: &[f64],
+        rows: &[usize],
+        scratch: &mut ModifyScratch,
+    ) -> Option<f64> {
+        self.modify_portable(l, w, sigma, rows, scratch)
+    }
+
+    #[inline(always)]
+    fn modify_portable(
+        &self,
+        l: &mut [f64],
+        w: &mut [f64],
+        sigma: &[f64],
+        rows: &[usize],
+        scratch: &mut ModifyScratch,
+    ) -> Option<f64> {
         let r = sigma.len();
         let st = &self.structure;
         let ns = self.supernodes();
@@ -757,6 +789,45 @@ mod tests {
                 err < 1e-12 * scale,
                 "round {round}: solutions differ by {err} of {scale}"
             );
+        }
+    }
+
+    /// modify's AVX2 build gives the portable build's bits.
+    #[test]
+    fn modify_gives_the_same_bits_on_every_cpu() {
+        let model = StiffnessModel::new(&lattice_tower(6, 60.0, 40.0));
+        let lower = &model.lower;
+        let plan = model.complete.plan.as_ref().unwrap();
+        let n = lower.ncols();
+        let mut rand = uniform(3);
+        let a = dominant_values(lower, &mut rand);
+        let mut l = vec![0.0; plan.len_val()];
+        let mut mem = MemBuffer::new(plan.scratch());
+        let dirty = vec![true; plan.supernodes()];
+        plan.factor(&a, &mut l, &dirty, &mut Vec::new(), MemStack::new(&mut mem))
+            .unwrap();
+        let rows = [n / 7, n / 3, n / 3 + 1];
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            let sigma = [1.0, -1.0];
+            let mut w = vec![0.0; n * 2];
+            for &r in &rows {
+                w[r * 2] = 0.5 * rand();
+                w[r * 2 + 1] = 0.1 * rand();
+            }
+            let (mut l1, mut l2) = (l.clone(), l.clone());
+            let (mut w1, mut w2) = (w.clone(), w);
+            let mut scratch = super::ModifyScratch::default();
+            let q1 = plan.modify_portable(&mut l1, &mut w1, &sigma, &rows, &mut scratch);
+            // SAFETY: the CPU has AVX2, checked just above.
+            let q2 = unsafe { plan.modify_avx2(&mut l2, &mut w2, &sigma, &rows, &mut scratch) };
+            assert!(q1.is_some());
+            assert_eq!(q1.map(f64::to_bits), q2.map(f64::to_bits));
+            assert_eq!(
+                l1.iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
+                l2.iter().map(|v| v.to_bits()).collect::<Vec<_>>()
+            );
+            assert_ne!(l1, l, "the modification changed the factor");
         }
     }
 }

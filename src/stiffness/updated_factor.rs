@@ -89,9 +89,17 @@ pub(crate) struct UpdatedFactor {
     unrefined: usize,
     /// The last modification's least pivot ratio (1 when none).
     last_least: f64,
+    /// Positions of the values the last modification changed.
+    changed_at: Vec<usize>,
 }
 
 const NOWHERE: u32 = u32::MAX;
+
+/// Whether `a` and `b` hold the same bits (not `==`: −0 and 0 differ,
+/// and "unchanged" must mean the same input).
+fn same_bits(a: &[f64], b: &[f64]) -> bool {
+    a.len() == b.len() && a.iter().zip(b).all(|(x, y)| x.to_bits() == y.to_bits())
+}
 
 impl UpdatedFactor {
     /// Whether it holds a factor of `system` that may take more modifications.
@@ -206,11 +214,18 @@ impl UpdatedFactor {
         self.delta.clear();
         let (cp, ri) = (system.lower.col_ptr(), system.lower.row_idx());
         let mut too_large = false;
+        self.changed_at.clear();
         'cols: for j in 0..n {
-            for k in cp[j]..cp[j + 1] {
+            let (lo, hi) = (cp[j], cp[j + 1]);
+            // Most columns are the same bits: one comparison of the column.
+            if same_bits(&values[lo..hi], &self.values[lo..hi]) {
+                continue;
+            }
+            for k in lo..hi {
                 if values[k].to_bits() == self.values[k].to_bits() {
                     continue;
                 }
+                self.changed_at.push(k);
                 for d in [ri[k], j] {
                     if self.place[d] == NOWHERE {
                         if self.dofs.len() == MAX_CHANGED_DOFS {
@@ -286,7 +301,9 @@ impl UpdatedFactor {
             self.drop_factor();
             return Err(Declined::Unstable);
         }
-        self.values.copy_from_slice(values);
+        for &k in &self.changed_at {
+            self.values[k] = values[k];
+        }
         self.vectors += r;
         Ok(())
     }
