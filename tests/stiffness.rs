@@ -497,7 +497,7 @@ fn fast_verdicts_are_the_exact_verdicts() {
         10.0 * d[d.len() - 1],
     ];
     for &tolerance in &tolerances {
-        let mut fresh = |s: &[usize]| checker_for(&p, tolerance).check(s).failure;
+        let fresh = |s: &[usize]| checker_for(&p, tolerance).check(s).failure;
         let mut fast = checker_for(&p, tolerance);
         // The walk, then the walk again backwards: updates and downdates.
         for (i, s) in sets.iter().chain(sets.iter().rev()).enumerate() {
@@ -520,4 +520,49 @@ fn fast_verdicts_are_the_exact_verdicts() {
         }
         assert_eq!(off.stats().fast_verdicts, 0);
     }
+}
+
+/// The solutions behind fast verdicts (a factor modified call after call,
+/// answering unrefined where its last refinement measured it accurate)
+/// are the exact path's to 1e-8 of each set's largest translation over a
+/// long walk of updates and downdates; the exact path is checked against
+/// faer's own factorisation on the whole pattern. With refinement forced
+/// only after a single call that cancelled 1e-4 of a pivot, 8 % of the
+/// translation was wrong at some sets.
+#[test]
+fn fast_verdicts_stand_on_accurate_solutions() {
+    let p = lattice_tower(10, 60.0, 40.0);
+    let sets = regression_walk(&p);
+    let mut exact = checker_for(&p, 1.0);
+    let mut faer = StiffnessChecker::new(exact.model().clone())
+        .with_tolerance(1.0)
+        .with_whole_pattern(true);
+    let mut fast = checker_for(&p, 1.0);
+    let (mut worst_fast, mut worst_faer) = (0.0f64, 0.0f64);
+    for s in sets.iter().chain(sets.iter().rev()) {
+        let want = exact.check(s);
+        if want.failure.is_some() {
+            continue;
+        }
+        faer.check(s);
+        fast.check_verdict(s).unwrap();
+        let scale = want.max_translation_m.unwrap();
+        let rows = fast
+            .displacements()
+            .iter()
+            .zip(exact.displacements())
+            .zip(faer.displacements());
+        for ((u, v), w) in rows {
+            for k in 0..3 {
+                worst_fast = worst_fast.max((u[k] - v[k]).abs() / scale);
+                worst_faer = worst_faer.max((w[k] - v[k]).abs() / scale);
+            }
+        }
+    }
+    assert!(
+        worst_faer < 1e-12,
+        "exact path against faer: {worst_faer:e}"
+    );
+    assert!(fast.stats().fast_verdicts > fast.stats().calls / 2);
+    assert!(worst_fast < 1e-8, "fast path against exact: {worst_fast:e}");
 }

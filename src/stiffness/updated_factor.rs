@@ -46,14 +46,20 @@ const EIGEN_CUTOFF: f64 = 1e-14;
 /// most this share may answer unrefined for [`REMEASURE_EVERY`] calls,
 /// where the translation is at most half or at least 1.5 times the
 /// tolerance: an error 50 million times the measured one would be needed to
-/// cross it. The bridge measures 1e-10 to 1e-9.
+/// cross it, and the modifications since must not have cancelled digits
+/// the measurement did not see ([`REFINE_BELOW_PIVOT_RATIO`]). The bridge
+/// measures 1e-10 to 1e-9.
 pub(crate) const TRUSTED_REL: f64 = 1e-8;
 pub(crate) const REMEASURE_EVERY: usize = 16;
 
-/// A modification whose downdates kept less than this share of a squared
-/// pivot has lost some digits in that column: the call is refined however
-/// good the factor measured before.
-const REFINE_BELOW_PIVOT_RATIO: f64 = 1e-4;
+/// Modifications whose downdates, since the last refinement, kept less
+/// than this share of a squared pivot (the product over the calls of each
+/// call's least ratio) have lost digits the last measurement did not see:
+/// the call is refined however good the factor measured before. At 1e-4
+/// for one call alone, the tests' lattice tower walk answered unrefined
+/// with 8 % of the largest translation wrong (the exact path agreeing with
+/// faer's to 1e-15); at 0.1 over the calls, 2.4e-10.
+const REFINE_BELOW_PIVOT_RATIO: f64 = 0.1;
 
 /// Why the updated factor gave no solution.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -87,8 +93,9 @@ pub(crate) struct UpdatedFactor {
     /// without refinement.
     measured_rel: f64,
     unrefined: usize,
-    /// The last modification's least pivot ratio (1 when none).
-    last_least: f64,
+    /// The product of the modifications' least pivot ratios since the
+    /// last refinement.
+    least_since_measured: f64,
     /// Positions of the values the last modification changed.
     changed_at: Vec<usize>,
 }
@@ -181,6 +188,7 @@ impl UpdatedFactor {
     pub(crate) fn measured(&mut self, relative_step: f64) {
         self.measured_rel = relative_step;
         self.unrefined = 0;
+        self.least_since_measured = 1.0;
     }
 
     /// Whether the factor's accuracy was measured lately and found good
@@ -189,7 +197,7 @@ impl UpdatedFactor {
     pub(crate) fn trusted(&mut self) -> bool {
         let ok = self.measured_rel <= TRUSTED_REL
             && self.unrefined < REMEASURE_EVERY
-            && self.last_least >= REFINE_BELOW_PIVOT_RATIO;
+            && self.least_since_measured >= REFINE_BELOW_PIVOT_RATIO;
         if ok {
             self.unrefined += 1;
         }
@@ -248,7 +256,6 @@ impl UpdatedFactor {
         }
         let m = self.dofs.len();
         if m == 0 {
-            self.last_least = 1.0;
             return Ok(());
         }
         let mut dense = DMatrix::<f64>::zeros(m, m);
@@ -295,7 +302,7 @@ impl UpdatedFactor {
             &self.dofs,
             &mut self.scratch,
         );
-        self.last_least = least.unwrap_or(0.0);
+        self.least_since_measured *= least.unwrap_or(0.0);
         if least.is_none_or(|q| q < LEAST_PIVOT_RATIO) {
             self.w.fill(0.0);
             self.drop_factor();
