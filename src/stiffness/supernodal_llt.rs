@@ -296,12 +296,7 @@ impl SupernodalPlan {
         dirty.fill(false);
         for j in 0..self.super_of_col.len() {
             let (lo, hi) = (self.a_col_ptr[j], self.a_col_ptr[j + 1]);
-            // Bits, not values: "unchanged" must mean the same input.
-            let differs = old[lo..hi]
-                .iter()
-                .zip(&new[lo..hi])
-                .any(|(a, b)| a.to_bits() != b.to_bits());
-            if differs {
+            if !same_bits(&old[lo..hi], &new[lo..hi]) {
                 dirty[self.super_of_col[j] as usize] = true;
             }
         }
@@ -588,6 +583,12 @@ impl SupernodalPlan {
     }
 }
 
+/// Whether `a` and `b` hold the same bits (not `==`: −0 and 0 differ,
+/// and "unchanged" must mean the same input).
+pub(crate) fn same_bits(a: &[f64], b: &[f64]) -> bool {
+    a.len() == b.len() && a.iter().zip(b).all(|(x, y)| x.to_bits() == y.to_bits())
+}
+
 /// Workspace of [`SupernodalPlan::modify`].
 #[derive(Debug, Default)]
 pub(crate) struct ModifyScratch {
@@ -674,6 +675,20 @@ mod tests {
         a
     }
 
+    /// The factor of the matrix with lower values `a`, computed in full.
+    fn full_factor(plan: &super::SupernodalPlan, a: &[f64]) -> Vec<f64> {
+        let mut l = vec![0.0; plan.len_val()];
+        let mut mem = MemBuffer::new(plan.scratch());
+        let dirty = vec![true; plan.supernodes()];
+        plan.factor(a, &mut l, &dirty, &mut Vec::new(), MemStack::new(&mut mem))
+            .unwrap();
+        l
+    }
+
+    fn bits(v: &[f64]) -> Vec<u64> {
+        v.iter().map(|x| x.to_bits()).collect()
+    }
+
     /// On a frame's pattern with values that make it positive definite
     /// (diagonally dominant): the solve answers A x = b, and the AVX2 build
     /// gives the portable build's bits (plans must not depend on the CPU).
@@ -686,18 +701,11 @@ mod tests {
         let mut rand = uniform(11);
         let a = dominant_values(lower, &mut rand);
         let b: Vec<f64> = (0..n).map(|_| rand()).collect();
-        let mut l = vec![0.0; plan.len_val()];
-        let mut mem = MemBuffer::new(plan.scratch());
-        let dirty = vec![true; plan.supernodes()];
-        plan.factor(&a, &mut l, &dirty, &mut Vec::new(), MemStack::new(&mut mem))
-            .unwrap();
+        let l = full_factor(plan, &a);
         let (mut x, mut y) = (b.clone(), b.clone());
         plan.solve(&l, &mut x, &mut Vec::new());
         plan.solve_portable(&l, &mut y, &mut Vec::new());
-        assert_eq!(
-            x.iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
-            y.iter().map(|v| v.to_bits()).collect::<Vec<_>>()
-        );
+        assert_eq!(bits(&x), bits(&y));
         let mut ax = vec![0.0; n];
         super::super::active_system::lower_symmetric_times(lower, &a, &x, &mut ax);
         let residual = ax
@@ -721,15 +729,7 @@ mod tests {
         let (cp, ri) = (lower.col_ptr(), lower.row_idx());
         let mut rand = uniform(5);
         let mut a = dominant_values(lower, &mut rand);
-        let factor = |a: &[f64]| {
-            let mut l = vec![0.0; plan.len_val()];
-            let mut mem = MemBuffer::new(plan.scratch());
-            let dirty = vec![true; plan.supernodes()];
-            plan.factor(a, &mut l, &dirty, &mut Vec::new(), MemStack::new(&mut mem))
-                .unwrap();
-            l
-        };
-        let mut l = factor(&a);
+        let mut l = full_factor(plan, &a);
         let mut scratch = super::ModifyScratch::default();
         // Rows of one node, of another far from it, and of a third: each
         // vector is dense on those rows (inside A's pattern: one node's DOFs
@@ -772,7 +772,7 @@ mod tests {
                 w.iter().all(|&x| x == 0.0),
                 "round {round}: workspace left dirty"
             );
-            let want = factor(&a);
+            let want = full_factor(plan, &a);
             // The factors solve alike (the upper triangles of the diagonal
             // blocks are never read, and differ).
             let b: Vec<f64> = (0..n).map(|_| rand()).collect();
@@ -801,11 +801,7 @@ mod tests {
         let n = lower.ncols();
         let mut rand = uniform(3);
         let a = dominant_values(lower, &mut rand);
-        let mut l = vec![0.0; plan.len_val()];
-        let mut mem = MemBuffer::new(plan.scratch());
-        let dirty = vec![true; plan.supernodes()];
-        plan.factor(&a, &mut l, &dirty, &mut Vec::new(), MemStack::new(&mut mem))
-            .unwrap();
+        let l = full_factor(plan, &a);
         let rows = [n / 7, n / 3, n / 3 + 1];
         #[cfg(target_arch = "x86_64")]
         if std::arch::is_x86_feature_detected!("avx2") {
@@ -823,10 +819,7 @@ mod tests {
             let q2 = unsafe { plan.modify_avx2(&mut l2, &mut w2, &sigma, &rows, &mut scratch) };
             assert!(q1.is_some());
             assert_eq!(q1.map(f64::to_bits), q2.map(f64::to_bits));
-            assert_eq!(
-                l1.iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
-                l2.iter().map(|v| v.to_bits()).collect::<Vec<_>>()
-            );
+            assert_eq!(bits(&l1), bits(&l2));
             assert_ne!(l1, l, "the modification changed the factor");
         }
     }

@@ -23,7 +23,7 @@ use std::sync::Arc;
 use nalgebra::{DMatrix, SymmetricEigen};
 
 use super::active_system::{lower_symmetric_times, ActiveSystem};
-use super::supernodal_llt::{ModifyScratch, SupernodalPlan};
+use super::supernodal_llt::{same_bits, ModifyScratch, SupernodalPlan};
 
 /// A change touching more DOFs than this goes to the exact path (the
 /// eigendecomposition and the sweeps grow with it; a partial
@@ -101,12 +101,6 @@ pub(crate) struct UpdatedFactor {
 }
 
 const NOWHERE: u32 = u32::MAX;
-
-/// Whether `a` and `b` hold the same bits (not `==`: −0 and 0 differ,
-/// and "unchanged" must mean the same input).
-fn same_bits(a: &[f64], b: &[f64]) -> bool {
-    a.len() == b.len() && a.iter().zip(b).all(|(x, y)| x.to_bits() == y.to_bits())
-}
 
 impl UpdatedFactor {
     /// Whether it holds a factor of `system` that may take more modifications.
