@@ -22,6 +22,8 @@ use parry3d::math::Pose;
 use super::clearance::{aabb_gap_mm, body_body_mm, MotionClearance, Nearest, PROOF_CAP_MM};
 use super::collision::CollisionChecker;
 use super::convert;
+use super::distance_hints::{DistanceHints, HintKey};
+use super::robot_bodies::BodyShape;
 use crate::problem::PrintedSet;
 use crate::robot::{Configuration, DOF};
 
@@ -65,6 +67,8 @@ pub struct Certifier<'a> {
     /// [`HULL_ENOUGH_MM`]); not where the nearest obstacle itself is
     /// wanted ([`CollisionChecker::nearest`]).
     hulls_first: bool,
+    /// Axes of the pairs' last exact distances (see [`DistanceHints`]).
+    hints: DistanceHints,
 }
 
 /// A link's hull (or two links' stand-ins) whose slack is at least this
@@ -118,6 +122,7 @@ impl<'a> Certifier<'a> {
             waypoint: 0,
             cap_mm,
             hulls_first,
+            hints: DistanceHints::default(),
         };
         c.measure(0.0, true)?;
         Ok(c)
@@ -305,6 +310,7 @@ impl<'a> Certifier<'a> {
                     .clone()
                     .map(|i| checker.required_mm(i))
                     .fold(0.0, f32::max);
+                let key = HintKey::hull(bodies.len(), group.link);
                 let mut n = checker.nearest_to_body(
                     hull,
                     required,
@@ -313,6 +319,7 @@ impl<'a> Certifier<'a> {
                     &aabb,
                     self.printed,
                     self.cap_mm,
+                    Some((&mut self.hints, key)),
                 );
                 // What f32 round-off of the hull's vertices may leave out.
                 n.distance_mm = (n.distance_mm - HULL_ROUND_OFF_MM).max(0.0);
@@ -338,7 +345,8 @@ impl<'a> Certifier<'a> {
                     continue;
                 }
                 let (pose, aabb) = pose_of(i, &self.links);
-                let n = checker.body_nearest(i, &pose, &aabb, self.printed, self.cap_mm);
+                let hints = Some((&mut self.hints, i as u32));
+                let n = checker.body_nearest(i, &pose, &aabb, self.printed, self.cap_mm, hints);
                 let slack = n.distance_mm - n.required_mm - min_slack_mm;
                 if slack < 0.0 {
                     return Err(n);
@@ -403,7 +411,8 @@ impl<'a> Certifier<'a> {
                     if gap >= lowest {
                         break;
                     }
-                    let d = body_body_mm(&bodies[i], &poses[i], &bodies[j], &poses[j]);
+                    let floor_mm = required + min_slack_mm;
+                    let d = self.pair_distance_mm(i, j, &poses, floor_mm);
                     if d < lowest {
                         lowest = d;
                         nearest = Some(Nearest::self_pair(bodies, i, j, d, required));
@@ -420,6 +429,23 @@ impl<'a> Certifier<'a> {
             self.group_budget[g] = (slack, slack);
         }
         Ok(())
+    }
+
+    /// A lower bound on the distance (mm) between bodies `i` and `j` at
+    /// `poses`, hinted where that exceeds `floor_mm` (see [`DistanceHints`]).
+    fn pair_distance_mm(&mut self, i: usize, j: usize, poses: &[Pose], floor_mm: f32) -> f32 {
+        let bodies = &self.checker.bodies().bodies;
+        let (a, b) = (&bodies[i], &bodies[j]);
+        if matches!(
+            (&a.shape, &b.shape),
+            (BodyShape::Capsule(_), BodyShape::Capsule(_))
+        ) {
+            return body_body_mm(a, &poses[i], b, &poses[j]);
+        }
+        let key = HintKey::Pair(i as u32, j as u32);
+        let pos12 = poses[i].inv_mul(&poses[j]);
+        self.hints
+            .distance_mm(key, &pos12, a.support_map(), b.support_map(), 0.0, floor_mm)
     }
 
     /// Keeps the nearest obstacle met (of the bodies held to the clearance,

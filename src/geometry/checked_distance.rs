@@ -44,9 +44,25 @@ where
     G1: ?Sized + SupportMap,
     G2: ?Sized + SupportMap,
 {
+    checked_distance_and_axis(pos12, g1, g2).0
+}
+
+/// [`checked_distance`] with the unit direction (`g1`'s frame, towards
+/// `g2`) along which the supports certified the answer's gap, to start
+/// from where the pair is measured again; zero where they touch.
+pub fn checked_distance_and_axis<G1, G2>(pos12: &Pose, g1: &G1, g2: &G2) -> (Real, Vector)
+where
+    G1: ?Sized + SupportMap,
+    G2: ?Sized + SupportMap,
+{
     let centres = -pos12.translation;
     let first = centres.try_normalize().unwrap_or(Vector::X);
-    let mut best_gap: Real = 0.0;
+    let (mut best_gap, mut best_axis): (Real, Vector) = (0.0, Vector::ZERO);
+    let mut keep = |gap: Real, axis: Vector| {
+        if gap > best_gap {
+            (best_gap, best_axis) = (gap, axis);
+        }
+    };
     let mut simplex = VoronoiSimplex::new();
     for (k, start) in [first, Vector::X, Vector::Y, Vector::Z, -first]
         .into_iter()
@@ -59,14 +75,14 @@ where
             // overrule the answers before it.
             GJKResult::Intersection => {
                 if k == 0 {
-                    return 0.0;
+                    return (0.0, Vector::ZERO);
                 }
             }
             GJKResult::ClosestPoints(p1, p2, dir) => {
                 let d = (p2 - p1).length();
                 if d <= 0.0 {
                     if k == 0 {
-                        return 0.0;
+                        return (0.0, Vector::ZERO);
                     }
                     continue;
                 }
@@ -75,20 +91,22 @@ where
                 let confirms = |gap: Real| gap >= d - (REL_TOLERANCE * d + ABS_TOLERANCE_MM);
                 let gap = gap_along(pos12, g1, g2, dir);
                 if confirms(gap) {
-                    return d;
+                    return (d, dir);
                 }
-                let gap = gap.max(gap_along(pos12, g1, g2, (p2 - p1) / d));
+                keep(gap, dir);
+                let witnesses = (p2 - p1) / d;
+                let gap = gap_along(pos12, g1, g2, witnesses);
                 if confirms(gap) {
-                    return d;
+                    return (d, witnesses);
                 }
-                best_gap = best_gap.max(gap);
+                keep(gap, witnesses);
             }
             GJKResult::NoIntersection(dir) | GJKResult::Proximity(dir) => {
-                best_gap = best_gap.max(gap_along(pos12, g1, g2, dir));
+                keep(gap_along(pos12, g1, g2, dir), dir);
             }
         }
     }
-    best_gap.max(0.0)
+    (best_gap.max(0.0), best_axis)
 }
 
 /// `min u·B − max u·A` (`u` a unit vector from `g1` towards `g2`): the two

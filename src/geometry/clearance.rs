@@ -15,6 +15,7 @@ use super::certifier::Certifier;
 use super::checked_distance::checked_distance;
 use super::collision::{CollisionChecker, Contact, Obstacle};
 use super::convert;
+use super::distance_hints::{DistanceHints, HintKey};
 use super::robot_bodies::{Body, BodyShape};
 use super::segment_distance::segment_segment_distance_sq;
 use crate::problem::PrintedSet;
@@ -125,15 +126,18 @@ impl CollisionChecker {
         aabb: &Aabb,
         printed: &PrintedSet,
         cap_mm: f32,
+        hints: Option<(&mut DistanceHints, u32)>,
     ) -> Nearest {
         let b = &self.bodies().bodies[i];
         let (required_mm, tip) = (self.required_mm(i), self.is_tip(i));
-        self.nearest_to_body(b, required_mm, tip, pose, aabb, printed, cap_mm)
+        self.nearest_to_body(b, required_mm, tip, pose, aabb, printed, cap_mm, hints)
     }
 
     /// The nearest obstacle of body `b` (not necessarily one of the
     /// robot's: a link's hull) among the floor and the printed elements
-    /// (mm, capped at `cap_mm`), reported with `required_mm` and `tip`.
+    /// (mm, capped at `cap_mm`), reported with `required_mm` and `tip`;
+    /// bars measured with `hints` under the shape key given with them
+    /// (see [`DistanceHints`]) where given.
     #[allow(clippy::too_many_arguments)]
     pub(super) fn nearest_to_body(
         &self,
@@ -144,7 +148,9 @@ impl CollisionChecker {
         aabb: &Aabb,
         printed: &PrintedSet,
         cap_mm: f32,
+        mut hints: Option<(&mut DistanceHints, u32)>,
     ) -> Nearest {
+        let floor_mm = required_mm + self.settings().min_slack_mm;
         let mut best = Nearest {
             contact: Contact {
                 link: b.link,
@@ -205,7 +211,17 @@ impl CollisionChecker {
                 BodyShape::Shape(_) => {
                     let (cpose, capsule) =
                         elements.canonical[e].as_ref().expect("leaves have bodies");
-                    body_bar_mm(b, pose, cpose, capsule)
+                    match hints.as_mut() {
+                        Some((hints, shape)) => hints.distance_mm(
+                            HintKey::Bar(*shape, e as u32),
+                            &pose.inv_mul(cpose),
+                            b.support_map(),
+                            &capsule.segment,
+                            capsule.radius,
+                            floor_mm,
+                        ),
+                        None => body_bar_mm(b, pose, cpose, capsule),
+                    }
                 }
             };
             (d < within_mm).then_some(d)

@@ -12,6 +12,7 @@ mod clearance;
 mod collision;
 pub mod convert;
 pub mod convex_hull;
+mod distance_hints;
 mod element_bodies;
 mod enclosure;
 mod envelope;
