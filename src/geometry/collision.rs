@@ -1102,7 +1102,20 @@ impl CollisionChecker {
         b: &Configuration,
         printed: &PrintedSet,
     ) -> Option<Contact> {
-        let n = self.steps(a, b).div_ceil(QUICK_STEP_FACTOR);
+        self.coarse_segment_collision(a, b, printed, QUICK_STEP_FACTOR)
+    }
+
+    /// The first collision found on `a → b` at `factor` times the sampled
+    /// resolution's spacing (`b` included, `a` not): a screen that can miss
+    /// what lies between samples.
+    pub fn coarse_segment_collision(
+        &self,
+        a: &Configuration,
+        b: &Configuration,
+        printed: &PrintedSet,
+        factor: usize,
+    ) -> Option<Contact> {
+        let n = self.steps(a, b).div_ceil(factor.max(1));
         self.segment_collision_in_steps(a, b, printed, n)
     }
 

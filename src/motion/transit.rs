@@ -194,14 +194,13 @@ pub fn plan_motion(
         return (Err(TransitFailure::GoalInvalid(Some(c))), stats);
     }
     // The straight motion, then a few fixed detours, before any search.
-    // Each is screened with the quick sampled check (a fraction of a
-    // proof's cost, and on the duck it rejected every motion that a proof
-    // would) and proven only when it passes.
+    // Each is screened with a coarse sampled check (a fraction of a
+    // proof's cost) and proven only when it passes.
     let screened = |path: &[Configuration]| {
         path.iter().all(|q| robot.within_limits(q))
             && path.windows(2).all(|w| {
                 checker
-                    .quick_segment_collision(&w[0], &w[1], printed)
+                    .coarse_segment_collision(&w[0], &w[1], printed, SCREEN_STEP_FACTOR)
                     .is_none()
             })
             && checker.path_collision(path, printed).is_none()
@@ -245,6 +244,17 @@ pub fn plan_motion(
         None => (Err(TransitFailure::Exhausted), stats),
     }
 }
+
+/// How much coarser than the sampled resolution the straight motion and
+/// the fixed detours are screened before their proof: 32 mm per joint
+/// lever. A blocked detour mostly sweeps the extruder through bars over a
+/// long stretch, which few samples find; a free one pays for every sample
+/// and then for its proof anyway. Which detour is taken does not depend on
+/// it (the first one proven; a proof passes only what every screen does).
+/// Duck transits replayed by `bench robot` under callgrind, total
+/// instructions: factor 4 (the quick check's) 6.30 G, 8: 5.73, 16: 5.45,
+/// 32: 5.31, 64: 5.64, 128: 6.36, no interior samples 11.8.
+const SCREEN_STEP_FACTOR: usize = 16;
 
 /// Heights (m) of the lifts that [`via_paths`] tries, lowest first.
 const LIFT_M: [f64; 3] = [0.05, 0.10, 0.15];
