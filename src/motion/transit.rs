@@ -270,7 +270,7 @@ const BACK_OFF_M: f64 = 0.10;
 /// A transit starts and ends 10 mm from the structure with the wrist often
 /// half a turn apart: turning it there sweeps the extruder through the
 /// bars. On the duck (REGRESSION, default robot) the straight motion
-/// makes 192 of 910 transits and these 618 more (RRT-Connect the last 100).
+/// makes 246 of 910 transits and these 567 more (RRT-Connect the last 97).
 fn via_paths(
     checker: &CollisionChecker,
     start: &Configuration,
