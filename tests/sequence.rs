@@ -697,3 +697,72 @@ fn stiff_plan_on_a_pool_is_the_inline_stiff_plan() {
         );
     }
 }
+
+/// With lazy transits, the search predicts the transits of its deepest
+/// path while it still searches: each such task is one the transit phase
+/// then asks for unchanged (so a pool finds it computed), and they are
+/// most of that phase's tasks on a tower the search never backtracks on.
+/// What is predicted never changes what is consumed: the plan is the one
+/// the search makes without predictions.
+#[test]
+fn lazy_transits_of_the_deepest_path_are_predicted_during_the_search() {
+    use filament::motion::{RobotSpec, TransitSettings};
+    use filament::search::{
+        plan_evaluator, PlanSearch, SearchCore, SearchStatus, Task, TransitMode,
+    };
+    use filament::stiffness::StiffnessModel;
+    use std::collections::HashSet;
+    use std::sync::Arc;
+
+    let p = lattice_tower(3, 60.0, 40.0);
+    let planner = RobotSpec::default().extrusion_planner(&p).unwrap();
+    let h = filament::search::Heuristic::euclidean(&p);
+    let initial = planner.checker().robot().initial_configuration;
+    let config = SearchConfig {
+        persist_successes: true,
+        ..SearchConfig::stiffness_only(Direction::Regression)
+    };
+    let mut ev = plan_evaluator(
+        &p,
+        Arc::new(StiffnessModel::new(&p)),
+        &planner,
+        1.5e-3,
+        TransitSettings::default(),
+        0,
+    );
+    let run = |ev: &mut dyn Evaluator, predict: bool| {
+        let mut search = PlanSearch::new(
+            SequenceSearch::new(&p, &h.values, config.clone()),
+            TransitMode::Lazy,
+            initial,
+        );
+        let (mut ahead, mut consumed) = (HashSet::new(), Vec::new());
+        while let Some(task) = search.next_task() {
+            if predict && search.transit_progress().is_none() {
+                for t in search.predict_tasks(&|_| None, 4) {
+                    if matches!(t, Task::Transit(_)) {
+                        ahead.insert(t);
+                    }
+                }
+            }
+            let outcome = ev.run(&task);
+            consumed.push(task);
+            search.complete_task(outcome);
+        }
+        assert_eq!(search.status(), SearchStatus::Solved);
+        (ahead, consumed)
+    };
+    let (ahead, consumed) = run(&mut ev, true);
+    let (_, unpredicted) = run(&mut ev, false);
+    assert_eq!(consumed, unpredicted, "predictions changed the search");
+    let transit_phase: HashSet<&Task> = (consumed.iter())
+        .filter(|t| matches!(t, Task::Transit(_)))
+        .collect();
+    let used = ahead.iter().filter(|t| transit_phase.contains(t)).count();
+    assert!(
+        2 * used > transit_phase.len(),
+        "{used} of {} transit tasks predicted ({} predictions)",
+        transit_phase.len(),
+        ahead.len()
+    );
+}
