@@ -196,53 +196,50 @@ impl PlanSearch {
             return Vec::new();
         }
         // Earliest decided first: going forward the print order, going
-        // backward its reverse (the last print was decided first).
-        let mut out = Vec::new();
+        // backward its reverse (the last print was decided first). Going
+        // forward the leg comes before each extrusion, among what was
+        // printed before it; going backward after it, among what was
+        // printed up to it.
         let traj = |x: &Extrusion| x.trajectory.clone().expect("checked above");
-        if forward {
+        let order: Vec<(StateId, &Extrusion)> = if forward {
             xs.truncate(n - FRONTIER_LEGS);
-            let mut printed = PrintedSet::empty(m);
-            let mut prev: Option<(StateId, &Extrusion)> = None;
-            for &(id, x) in &xs {
-                let key = (prev.map_or(0, |p| p.0), id);
-                if !self.issued_legs.contains(&key) {
-                    let start = prev.map_or(self.initial, |p| *traj(p.1).last());
-                    self.issued_legs.insert(key);
-                    out.push(Task::Transit(TransitJob {
-                        start: Joints(start),
-                        goal: Joints(*traj(x).first()),
-                        printed: printed.clone(),
-                        attempt: 0,
-                    }));
-                    if out.len() == limit {
-                        break;
-                    }
-                }
-                printed.insert(x.directed.element);
-                prev = Some((id, x));
-            }
+            xs
         } else {
-            let mut printed = PrintedSet::full(m);
-            let keep = n - FRONTIER_LEGS;
-            let mut next: Option<(StateId, &Extrusion)> = None;
-            for &(id, x) in xs.iter().rev().take(keep) {
-                let key = (id, next.map_or(0, |p| p.0));
-                if !self.issued_legs.contains(&key) {
-                    let goal = next.map_or(self.initial, |p| *traj(p.1).first());
-                    self.issued_legs.insert(key);
-                    out.push(Task::Transit(TransitJob {
-                        start: Joints(*traj(x).last()),
-                        goal: Joints(goal),
-                        printed: printed.clone(),
-                        attempt: 0,
-                    }));
-                    if out.len() == limit {
-                        break;
-                    }
+            xs.into_iter().rev().take(n - FRONTIER_LEGS).collect()
+        };
+        let mut printed = if forward {
+            PrintedSet::empty(m)
+        } else {
+            PrintedSet::full(m)
+        };
+        let mut out = Vec::new();
+        let mut last: Option<(StateId, &Extrusion)> = None;
+        for &(id, x) in &order {
+            let other = last.map_or(0, |p| p.0);
+            let (key, start, goal) = if forward {
+                let start = last.map_or(self.initial, |p| *traj(p.1).last());
+                ((other, id), start, *traj(x).first())
+            } else {
+                let goal = last.map_or(self.initial, |p| *traj(p.1).first());
+                ((id, other), *traj(x).last(), goal)
+            };
+            if self.issued_legs.insert(key) {
+                out.push(Task::Transit(TransitJob {
+                    start: Joints(start),
+                    goal: Joints(goal),
+                    printed: printed.clone(),
+                    attempt: 0,
+                }));
+                if out.len() == limit {
+                    break;
                 }
-                printed.remove(x.directed.element);
-                next = Some((id, x));
             }
+            if forward {
+                printed.insert(x.directed.element);
+            } else {
+                printed.remove(x.directed.element);
+            }
+            last = Some((id, x));
         }
         out
     }
