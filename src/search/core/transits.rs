@@ -47,10 +47,6 @@ pub struct TransitPhaseStats {
     pub rejections: u64,
 }
 
-/// Transits nearest the frontier of the search's deepest path that are
-/// not computed ahead (see [`PlanSearch::path_tasks`]).
-const FRONTIER_LEGS: usize = 2;
-
 /// One transit between consecutive extrusions of a found sequence.
 #[derive(Clone, Debug)]
 struct Leg {
@@ -86,9 +82,6 @@ pub struct PlanSearch {
     pub max_transit_attempts: u32,
     phase: Phase,
     stats: TransitPhaseStats,
-    /// Transits of the search's deepest path handed out ahead of the
-    /// transit phase, by the states of the two expansions they join.
-    issued_legs: std::collections::HashSet<(StateId, StateId)>,
 }
 
 impl PlanSearch {
@@ -106,7 +99,6 @@ impl PlanSearch {
             max_transit_attempts: 3,
             phase: Phase::Search,
             stats: TransitPhaseStats::default(),
-            issued_legs: Default::default(),
         }
     }
 
@@ -178,70 +170,6 @@ impl PlanSearch {
             }
         }
         legs
-    }
-
-    /// Up to `limit` transits between the decided extrusions of state `s`
-    /// (a prefix of the print order going forward, a suffix going
-    /// backward) that the plan needs if it keeps them and that were not
-    /// handed out before, the earliest decided first, less the
-    /// [`FRONTIER_LEGS`] nearest the search's frontier (the likeliest to
-    /// be undone). A leg is known by the two expansions it joins (0 for
-    /// q0), so each is handed out once.
-    fn path_tasks(&mut self, s: StateId, limit: usize) -> Vec<Task> {
-        let forward = self.inner.config().direction == Direction::Progression;
-        let m = self.inner.element_count();
-        let mut xs: Vec<(StateId, &Extrusion)> = self.inner.expansions_in_print_order(s);
-        let n = xs.len();
-        if n <= FRONTIER_LEGS || xs.iter().any(|(_, x)| x.trajectory.is_none()) {
-            return Vec::new();
-        }
-        // Earliest decided first: going forward the print order, going
-        // backward its reverse (the last print was decided first). Going
-        // forward the leg comes before each extrusion, among what was
-        // printed before it; going backward after it, among what was
-        // printed up to it.
-        let traj = |x: &Extrusion| x.trajectory.clone().expect("checked above");
-        let order: Vec<(StateId, &Extrusion)> = if forward {
-            xs.truncate(n - FRONTIER_LEGS);
-            xs
-        } else {
-            xs.into_iter().rev().take(n - FRONTIER_LEGS).collect()
-        };
-        let mut printed = if forward {
-            PrintedSet::empty(m)
-        } else {
-            PrintedSet::full(m)
-        };
-        let mut out = Vec::new();
-        let mut last: Option<(StateId, &Extrusion)> = None;
-        for &(id, x) in &order {
-            let other = last.map_or(0, |p| p.0);
-            let (key, start, goal) = if forward {
-                let start = last.map_or(self.initial, |p| *traj(p.1).last());
-                ((other, id), start, *traj(x).first())
-            } else {
-                let goal = last.map_or(self.initial, |p| *traj(p.1).first());
-                ((id, other), *traj(x).last(), goal)
-            };
-            if self.issued_legs.insert(key) {
-                out.push(Task::Transit(TransitJob {
-                    start: Joints(start),
-                    goal: Joints(goal),
-                    printed: printed.clone(),
-                    attempt: 0,
-                }));
-                if out.len() == limit {
-                    break;
-                }
-            }
-            if forward {
-                printed.insert(x.directed.element);
-            } else {
-                printed.remove(x.directed.element);
-            }
-            last = Some((id, x));
-        }
-        out
     }
 
     fn leg_task(leg: &Leg, attempt: u32) -> Task {
@@ -396,19 +324,6 @@ impl SearchCore for PlanSearch {
         limit: usize,
     ) -> Vec<Task> {
         match &self.phase {
-            Phase::Search if self.mode == TransitMode::Lazy => {
-                // The transits of the deepest path first: its extrusions
-                // are decided and rarely undone (the duck's REGRESSION
-                // backtracks 12 times in 1 145 expansions), so these are
-                // nearly all in the plan, while a predicted expansion is
-                // the one needed next a quarter of the time. Computed now,
-                // on an evaluator speculation would use, the lazy transit
-                // phase finds them ready.
-                let best = self.inner.best_state();
-                let mut out = self.path_tasks(best, limit);
-                out.extend(self.inner.predict_tasks(known, limit));
-                out
-            }
             Phase::Search => self.inner.predict_tasks(known, limit),
             Phase::Transits {
                 legs,
