@@ -48,6 +48,10 @@ struct Update {
     rel: u32,
     /// Those positions are consecutive: the update goes straight into s.
     contiguous: bool,
+    /// Otherwise its rows split into runs of consecutive positions
+    /// (`runs[run0..run0 + n_runs]`), scattered a run at a time.
+    run0: u32,
+    n_runs: u32,
 }
 
 /// Supernodes of L: their columns and the rows below them (each
@@ -148,6 +152,8 @@ pub(crate) struct SupernodalPlan {
     update_ptr: Vec<usize>,
     updates: Vec<Update>,
     rel: Vec<u32>,
+    /// Runs of the scattered updates: (first row in the update, length).
+    runs: Vec<(u32, u32)>,
     /// Largest `m1 × m2` over the non-contiguous updates.
     max_temp: usize,
     max_cols: usize,
@@ -224,6 +230,7 @@ impl SupernodalPlan {
         let mut update_ptr = vec![0usize];
         let mut updates = Vec::new();
         let mut rel = Vec::new();
+        let mut runs = Vec::new();
         let mut max_temp = 0;
         for (s, list) in by_target.iter().enumerate() {
             set_local(&mut local, s);
@@ -233,8 +240,16 @@ impl SupernodalPlan {
                 rel.extend(rows.iter().map(|&r| local[r]));
                 let mine = &rel[start..];
                 let contiguous = mine.windows(2).all(|w| w[1] == w[0] + 1);
+                let run0 = runs.len();
                 if !contiguous {
                     max_temp = max_temp.max(m1 as usize * m2 as usize);
+                    let mut first = 0;
+                    for i in 1..=mine.len() {
+                        if i == mine.len() || mine[i] != mine[i - 1] + 1 {
+                            runs.push((first as u32, (i - first) as u32));
+                            first = i;
+                        }
+                    }
                 }
                 updates.push(Update {
                     d,
@@ -243,6 +258,8 @@ impl SupernodalPlan {
                     m2,
                     rel: start as u32,
                     contiguous,
+                    run0: run0 as u32,
+                    n_runs: (runs.len() - run0) as u32,
                 });
             }
             update_ptr.push(updates.len());
@@ -258,6 +275,7 @@ impl SupernodalPlan {
             update_ptr,
             updates,
             rel,
+            runs,
             max_temp,
             structure,
         }
@@ -272,6 +290,7 @@ impl SupernodalPlan {
                 + self.a_col_ptr.len()
                 + self.update_ptr.len())
             + 4 * (self.parent.len() + self.super_of_col.len() + self.a_to_l.len() + self.rel.len())
+            + 8 * self.runs.len()
             + std::mem::size_of::<Update>() * self.updates.len()
     }
 
@@ -320,6 +339,39 @@ impl SupernodalPlan {
         temp: &mut Vec<f64>,
         stack: &mut MemStack,
     ) -> Result<(), usize> {
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU has AVX2, checked just above.
+            return unsafe { self.factor_avx2(a, l, dirty, temp, stack) };
+        }
+        self.factor_portable(a, l, dirty, temp, stack)
+    }
+
+    /// [`Self::factor`] compiled for AVX2: our own loops only copy and
+    /// subtract element by element (the dense kernels are faer's, which
+    /// picks its own), so the same bits as the portable build.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn factor_avx2(
+        &self,
+        a: &[f64],
+        l: &mut [f64],
+        dirty: &[bool],
+        temp: &mut Vec<f64>,
+        stack: &mut MemStack,
+    ) -> Result<(), usize> {
+        self.factor_portable(a, l, dirty, temp, stack)
+    }
+
+    #[inline(always)]
+    fn factor_portable(
+        &self,
+        a: &[f64],
+        l: &mut [f64],
+        dirty: &[bool],
+        temp: &mut Vec<f64>,
+        stack: &mut MemStack,
+    ) -> Result<(), usize> {
         assert_eq!(l.len(), self.len_val());
         if temp.len() < self.max_temp {
             temp.resize(self.max_temp, 0.0);
@@ -360,7 +412,11 @@ impl SupernodalPlan {
                     // triangle (i ≥ k) is written and read.
                     let w = MatMut::from_column_major_slice_mut(&mut temp[..m1 * m2], m2, m1);
                     syrk_update(w, Accum::Replace, 1.0, top, bottom);
+                    // A run at a time: consecutive rows go to consecutive
+                    // positions (a node's DOFs stay together), so each run
+                    // is one vectorised subtraction. Same operations, same bits.
                     let w = &temp[..m1 * m2];
+                    let runs = &self.runs[u.run0 as usize..][..u.n_runs as usize];
                     for k in 0..m1 {
                         let col = rel[k] as usize;
                         let dst = ls
@@ -370,8 +426,16 @@ impl SupernodalPlan {
                             .unwrap()
                             .as_slice_mut();
                         let src = &w[k * m2..(k + 1) * m2];
-                        for i in k..m2 {
-                            dst[rel[i] as usize] -= src[i];
+                        for &(i0, len) in runs {
+                            let end = (i0 + len) as usize;
+                            if end <= k {
+                                continue;
+                            }
+                            let i0 = (i0 as usize).max(k);
+                            let at = rel[i0] as usize;
+                            for (d, s) in dst[at..at + end - i0].iter_mut().zip(&src[i0..end]) {
+                                *d -= *s;
+                            }
                         }
                     }
                 }
@@ -790,6 +854,29 @@ mod tests {
                 "round {round}: solutions differ by {err} of {scale}"
             );
         }
+    }
+
+    /// factor's AVX2 build gives the portable build's bits, on a pattern
+    /// with scattered updates of several runs each (the path it speeds up).
+    #[test]
+    fn factor_gives_the_same_bits_on_every_cpu() {
+        let model = StiffnessModel::new(&lattice_tower(6, 60.0, 40.0));
+        let lower = &model.lower;
+        let plan = model.complete.plan.as_ref().unwrap();
+        assert!(
+            plan.updates.iter().any(|u| !u.contiguous && u.n_runs > 1),
+            "the tower has scattered multi-run updates"
+        );
+        let a = dominant_values(lower, &mut uniform(7));
+        let portable = {
+            let mut l = vec![0.0; plan.len_val()];
+            let mut mem = MemBuffer::new(plan.scratch());
+            let dirty = vec![true; plan.supernodes()];
+            plan.factor_portable(&a, &mut l, &dirty, &mut Vec::new(), MemStack::new(&mut mem))
+                .unwrap();
+            l
+        };
+        assert_eq!(bits(&full_factor(plan, &a)), bits(&portable));
     }
 
     /// modify's AVX2 build gives the portable build's bits.
