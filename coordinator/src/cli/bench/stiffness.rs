@@ -105,21 +105,26 @@ pub fn run(a: BenchStiffnessArgs) -> anyhow::Result<ExitCode> {
     // The complete structure, a call on its own (nothing to reuse).
     let all: Vec<usize> = (0..m).collect();
     let repeat = a.repeat.max(1);
-    let timed = |c: &mut StiffnessChecker| -> f64 {
+    // (median, fastest): on a shared machine the fastest of many calls is
+    // the stabler figure of what the code costs.
+    let timed = |c: &mut StiffnessChecker| -> (f64, f64) {
         // Warm caches and clocks first: the first calls of a process are slow.
         for _ in 0..repeat.min(50) {
             c.check(&all);
         }
         let mut t: Vec<f64> = (0..repeat).map(|_| time_check(c, &all)).collect();
-        median(&mut t)
+        let fastest = t.iter().copied().fold(f64::INFINITY, f64::min);
+        (median(&mut t), fastest)
     };
-    let full_fresh = timed(&mut fresh());
-    let full_base = timed(&mut baseline());
+    let (full_fresh, fresh_fastest) = timed(&mut fresh());
+    let (full_base, base_fastest) = timed(&mut baseline());
     let report = checker().check(&all);
     println!(
-        "complete structure, one call: {:.3} ms (faer's numeric factorisation: {:.3} ms, {:.2}×); max translation {:.4} mm, stiff = {}",
+        "complete structure, one call: median {:.3} ms, fastest {:.3} ms of {repeat} (faer's numeric factorisation: median {:.3} ms, fastest {:.3} ms; {:.2}×); max translation {:.4} mm, stiff = {}",
         ms(full_fresh),
+        ms(fresh_fastest),
         ms(full_base),
+        ms(base_fastest),
         full_base / full_fresh,
         report.max_translation_m.unwrap_or(f64::NAN) * 1e3,
         report.stiff
