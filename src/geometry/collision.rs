@@ -161,6 +161,15 @@ pub struct CollisionChecker {
 /// link poses, finds it below the floor too.
 const TOOL_FLOOR_MARGIN_MM: f32 = 0.05;
 
+/// The same margin for the blocking proof's own tool test
+/// ([`CollisionChecker::tool_contact_along_within`]): still 50× f32's
+/// round-off at a metre. The search keeps the wider one above (a narrower
+/// one stops other branches early and changes which contacts it learns
+/// from, so plans would change); the proof needs the narrow one: with
+/// 0.05 mm, tool orientations that graze the floor or a bar by less than
+/// that looked free to it, and it could prove nothing there.
+pub(crate) const PROOF_MARGIN_MM: f32 = 0.005;
+
 /// The joint step for joints that move no body (rad).
 const MAX_RESOLUTION_RAD: f64 = 0.05;
 
@@ -345,18 +354,23 @@ impl CollisionChecker {
     /// clearance, where the nearest obstacle, not the floor first, is the
     /// contact.
     pub fn tool_in_floor(&self, tcp: &Isometry3<f64>) -> bool {
+        self.tool_in_floor_within(tcp, TOOL_FLOOR_MARGIN_MM)
+    }
+
+    /// [`Self::tool_in_floor`] with the floor lowered by `margin_mm`.
+    pub(crate) fn tool_in_floor_within(&self, tcp: &Isometry3<f64>, margin_mm: f32) -> bool {
         if self.settings.clearance_m > 0.0 {
             return false;
         }
-        (0..self.tool_bodies.len()).any(|k| self.place_tool_body(k, tcp).2)
+        (0..self.tool_bodies.len()).any(|k| self.place_tool_body(k, tcp, margin_mm).2)
     }
 
     /// Tool body `k` (of `tool_bodies`) placed from the TCP pose: its body
     /// index, its pose, and whether it lies below the floor by more than
-    /// [`TOOL_FLOOR_MARGIN_MM`].
-    fn place_tool_body(&self, k: usize, tcp: &Isometry3<f64>) -> (usize, Pose, bool) {
+    /// `margin_mm`.
+    fn place_tool_body(&self, k: usize, tcp: &Isometry3<f64>, margin_mm: f32) -> (usize, Pose, bool) {
         let (i, in_tcp) = &self.tool_bodies[k];
-        let floor = convert::length(self.settings.floor_z_m) - TOOL_FLOOR_MARGIN_MM;
+        let floor = convert::length(self.settings.floor_z_m) - margin_mm;
         let pose = convert::pose(&(tcp * in_tcp));
         let below = self.bodies.bodies[*i].min_z(&pose, floor) <= floor;
         (*i, pose, below)
@@ -379,6 +393,19 @@ impl CollisionChecker {
         after: &PrintedSet,
         after_from: usize,
     ) -> Option<(usize, Contact)> {
+        self.tool_contact_along_within(tcps, printed, after, after_from, TOOL_FLOOR_MARGIN_MM)
+    }
+
+    /// [`Self::tool_contact_along`] with bars thinned and the floor lowered
+    /// by `margin_mm` instead.
+    pub(crate) fn tool_contact_along_within(
+        &self,
+        tcps: &[Isometry3<f64>],
+        printed: &PrintedSet,
+        after: &PrintedSet,
+        after_from: usize,
+        margin_mm: f32,
+    ) -> Option<(usize, Contact)> {
         if self.settings.clearance_m > 0.0 {
             return None;
         }
@@ -392,7 +419,7 @@ impl CollisionChecker {
         for (j, tcp) in tcps.iter().enumerate() {
             placed.clear();
             for k in 0..self.tool_bodies.len() {
-                let (i, pose, below) = self.place_tool_body(k, tcp);
+                let (i, pose, below) = self.place_tool_body(k, tcp, margin_mm);
                 let b = &bodies[i];
                 if below {
                     let contact = Contact {
@@ -433,7 +460,7 @@ impl CollisionChecker {
                 let probe = BodyProbe::new(b, pose, aabb);
                 let hit = bars.iter().copied().find(|&e| {
                     obstacles.contains(e)
-                        && self.probe_touches_thinned(&probe, e, TOOL_FLOOR_MARGIN_MM)
+                        && self.probe_touches_thinned(&probe, e, margin_mm)
                 });
                 if let Some(e) = hit {
                     let contact = Contact {

@@ -19,7 +19,7 @@ use nalgebra::{UnitQuaternion, Vector3};
 use rayon::prelude::*;
 
 use super::{ExtrusionPlanner, ExtrusionTrajectory, Peeling};
-use crate::geometry::{ToolPose, ToolSolids};
+use crate::geometry::{ToolPose, ToolSolids, PROOF_MARGIN_MM};
 use crate::problem::PrintedSet;
 
 /// TCP points along the element are this far apart at most (m).
@@ -338,10 +338,11 @@ impl ExtrusionPlanner {
         // every waypoint an extrusion holds (either direction: the same
         // poses).
         let checker = &self.checker;
+        let margin = PROOF_MARGIN_MM;
         let touch = |poses: &[nalgebra::Isometry3<f64>]| {
-            poses.iter().any(|t| checker.tool_in_floor(t))
+            poses.iter().any(|t| checker.tool_in_floor_within(t, margin))
                 || checker
-                    .tool_contact_along(poses, printed, printed, poses.len())
+                    .tool_contact_along_within(poses, printed, printed, poses.len(), margin)
                     .is_some()
         };
         let measured: Vec<nalgebra::Isometry3<f64>> = poses

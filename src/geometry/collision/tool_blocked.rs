@@ -21,11 +21,12 @@ use crate::geometry::convex_hull::convex_hull;
 use crate::geometry::robot_bodies::BodyShape;
 use crate::geometry::segment_distance::point_segment_distance;
 
-/// Allowance (mm): a margin below it proves nothing. Above the exact tool
-/// test's own margin, so that it finds each proven contact. Vertices and
-/// planes are f32 millimetres (about 1e-4 mm at a metre), hull planes drop
-/// slivers thinner than 1e-7 of the body's size.
-const PROOF_TOLERANCE_MM: f64 = 0.06;
+/// Allowance (mm): a margin below it proves nothing. Above the proof's
+/// exact tool test's own margin ([`super::PROOF_MARGIN_MM`]), so that it
+/// finds each proven contact. Vertices and planes are f32 millimetres
+/// (about 1e-4 mm at a metre), hull planes drop slivers thinner than 1e-7
+/// of the body's size.
+const PROOF_TOLERANCE_MM: f64 = 0.006;
 
 /// The search along a bar for its point deepest in a body stops when the
 /// bracket is this short (mm).
@@ -539,15 +540,61 @@ mod tests {
                         .collect();
                     // Thinned bars and a lowered floor: what the exact test
                     // finds the proof's witnesses must be deep enough for.
-                    let hit = poses.iter().any(|t| c.tool_in_floor(t))
-                        || c.tool_contact_along(&poses, &printed, &printed, poses.len())
-                            .is_some();
+                    let margin = super::super::PROOF_MARGIN_MM;
+                    let hit = poses.iter().any(|t| c.tool_in_floor_within(t, margin))
+                        || c.tool_contact_along_within(
+                            &poses,
+                            &printed,
+                            &printed,
+                            poses.len(),
+                            margin,
+                        )
+                        .is_some();
                     assert!(hit, "bar {e}: a rotation within {angle} rad is clear");
                     checked += 1;
                 }
             }
             assert!(proven > 30, "only {proven} proofs");
             assert!(checked > 600);
+        }
+    }
+
+    /// A tool that grazes the floor by 0.02 mm: the search's tool test (0.05 mm
+    /// margin) lets it pass, the proof's (0.005 mm) does not, and the proof
+    /// closes it: contacts that shallow are what left bunny_full_tri's core
+    /// unproven with the mesh robot.
+    #[test]
+    fn a_grazing_contact_is_proven() {
+        let problem = default_problem();
+        let mut rng = ChaCha8Rng::seed_from_u64(4);
+        for c in test_checkers(&problem) {
+            let solids = c.tool_solids();
+            for _ in 0..20 {
+                let rotation = UnitQuaternion::from_scaled_axis(Vector3::from_fn(|_, _| {
+                    rng.random_range(-3.2..3.2)
+                }));
+                let at = |z_mm: f64| {
+                    Isometry3::from_parts(Translation3::new(0.4, 0.1, z_mm * 1e-3), rotation)
+                };
+                // The TCP height (mm) at which the tool just touches the floor.
+                let (mut lo, mut hi) = (-2000.0, 2000.0);
+                while hi - lo > 1e-7 {
+                    let mid = (lo + hi) / 2.0;
+                    if c.tool_in_floor_within(&at(mid), 0.0) {
+                        lo = mid;
+                    } else {
+                        hi = mid;
+                    }
+                }
+                let z = hi - 0.02;
+                assert!(!c.tool_in_floor(&at(z)), "the search's test sees 0.02 mm");
+                assert!(c.tool_in_floor_within(&at(z), super::super::PROOF_MARGIN_MM));
+                let pose = ToolPose {
+                    tcp_mm: Vector3::new(400.0, 100.0, z),
+                    back_mm: 0.0,
+                };
+                assert!(solids.blocked_within(&rotation, &[pose], &[], 0.8, 0.0));
+            }
         }
     }
 
