@@ -470,6 +470,18 @@ pub fn plan_extrusion_with(
         .filter_map(|m| m.search())
         .map(|s| s.inner().stats().evaluated)
         .sum();
+    // The fewest bars a REGRESSION member left standing. A bar of a core
+    // proven blocked is never removed by REGRESSION (it would be printable
+    // last among bars that include the rest of the core), so every proven
+    // core lies within these: the blocking check may look at them alone,
+    // whichever member got deepest.
+    let regression_standing = search
+        .members()
+        .iter()
+        .filter_map(|m| m.search())
+        .filter(|s| s.inner().config().direction == Direction::Regression)
+        .map(|s| s.inner().printed(s.inner().best_state()).clone())
+        .min_by_key(|standing| standing.len());
     let plan_search = reported.search().expect("the reported member ran");
     let direction = plan_search.inner().config().direction;
     let search = plan_search;
@@ -493,13 +505,11 @@ pub fn plan_extrusion_with(
             .collect()
     };
     let t_core = Instant::now();
-    // The bars whose order is in question: those the deepest REGRESSION
-    // state left standing; after a forward search (or a portfolio that
-    // ended on one), every bar, so that a core says no order exists at all.
-    let standing = (!complete && req.blocking_check).then(|| match direction {
-        Direction::Regression => inner.printed(inner.best_state()).clone(),
-        Direction::Progression => PrintedSet::full(m),
-    });
+    // The bars whose order is in question: the fewest any REGRESSION
+    // member left standing; after a forward search alone, every bar. A core
+    // proven among either says no order exists at all.
+    let standing = (!complete && req.blocking_check)
+        .then(|| regression_standing.unwrap_or_else(|| PrintedSet::full(m)));
     let check_deadline = req.blocking_check_timeout.map(|t| t_core + t);
     let (blocking_core, blocking_core_proof, blocking_check_stopped) = match standing {
         Some(standing) if standing.len() <= PEEL_MAX_ELEMENTS => {
