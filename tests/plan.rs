@@ -727,20 +727,17 @@ fn explain_says_what_blocks_a_stuck_run() {
 /// A third bar beside them is free. REGRESSION cannot remove either of the
 /// pair, and its failure names them as a blocking core, proven to block for
 /// every tool orientation.
-#[test]
-fn crossing_bars_are_reported_as_a_blocking_core() {
-    let Some(header) = catalogue("four-frame.json") else {
-        return;
-    };
+/// Two crossing bars on the floor (elements 0 and 1) and `free` more lying
+/// apart from them and from one another, written as a problem into `dir`.
+fn crossing_structure(dir: &Path, free: usize) -> Option<PathBuf> {
+    let header = catalogue("four-frame.json")?;
     let mut v: Value = serde_json::from_str(&std::fs::read_to_string(header).unwrap()).unwrap();
-    let nodes = [
-        (-40.0, 0.0),
-        (40.0, 0.0),
-        (0.0, -40.0),
-        (0.0, 40.0),
-        (-40.0, 70.0),
-        (40.0, 70.0),
-    ];
+    let mut nodes = vec![(-40.0, 0.0), (40.0, 0.0), (0.0, -40.0), (0.0, 40.0)];
+    for k in 0..free {
+        let x = -40.0 + 40.0 * (k % 3) as f64;
+        let y = 70.0 + 30.0 * (k / 3) as f64;
+        nodes.extend([(x - 12.0, y), (x + 12.0, y)]);
+    }
     v["base_frame_in_rob_base"]["Origin"] = serde_json::json!({"X": 500.0, "Y": 0.0, "Z": 25.0});
     v["node_list"] = nodes
         .iter()
@@ -750,16 +747,24 @@ fn crossing_bars_are_reported_as_a_blocking_core() {
                 "is_grounded": 1, "fixities": [1, 1, 1, 1, 1, 1]})
         })
         .collect();
-    v["element_list"] = [[0, 1], [2, 3], [4, 5]]
-        .iter()
-        .enumerate()
-        .map(|(i, n)| serde_json::json!({"end_node_ids": n, "element_id": i, "layer_id": 0}))
+    v["element_list"] = (0..2 + free)
+        .map(|i| {
+            serde_json::json!({"end_node_ids": [2 * i, 2 * i + 1], "element_id": i, "layer_id": 0})
+        })
         .collect();
-    v["node_num"] = 6.into();
-    v["element_num"] = 3.into();
-    let dir = tempfile::tempdir().unwrap();
-    let problem = dir.path().join("crossing.json");
+    v["node_num"] = nodes.len().into();
+    v["element_num"] = (2 + free).into();
+    let problem = dir.join("crossing.json");
     std::fs::write(&problem, v.to_string()).unwrap();
+    Some(problem)
+}
+
+#[test]
+fn crossing_bars_are_reported_as_a_blocking_core() {
+    let dir = tempfile::tempdir().unwrap();
+    let Some(problem) = crossing_structure(dir.path(), 1) else {
+        return;
+    };
 
     // `reach` finds the pair by peeling; every bar alone is reachable.
     let o = filament(&[
@@ -821,6 +826,54 @@ fn crossing_bars_are_reported_as_a_blocking_core() {
         "{}",
         stderr(&o)
     );
+}
+
+/// `auto` stops as soon as its first REGRESSION turn ends on a plateau with
+/// few bars standing and those bars are proven to block one another: "no
+/// plan exists" long before the time limit, with the proof, whatever the
+/// thread count. Without the check it searches on to the limit.
+#[test]
+fn auto_stops_early_where_no_plan_exists() {
+    let dir = tempfile::tempdir().unwrap();
+    let Some(problem) = crossing_structure(dir.path(), 16) else {
+        return;
+    };
+    let out = dir.path().join("early.plan.json");
+    let mut evaluated = Vec::new();
+    for threads in ["1", "2"] {
+        let (o, v) = plan(&problem, &out, &["--threads", threads, "--timeout", "600"]);
+        let err = stderr(&o);
+        assert_eq!(o.status.code(), Some(3), "{err}");
+        assert!(err.contains("stopped early, as no plan exists"), "{err}");
+        assert!(
+            err.contains("no plan exists (proven): 2 bars block one another"),
+            "{err}"
+        );
+        assert_eq!(v["stats"]["termination"], "no_plan");
+        assert_eq!(v["stats"]["blocking_core_proven"], true);
+        // The 16 free bars are removed, the pair stays.
+        assert_eq!(v["sequence"].as_array().unwrap().len(), 16);
+        evaluated.push(v["stats"]["evaluated_nodes"].clone());
+    }
+    assert_eq!(
+        evaluated[0], evaluated[1],
+        "the same stop for any thread count"
+    );
+    // Without the check it goes on past where it stopped.
+    let past = (3 * evaluated[0].as_u64().unwrap()).to_string();
+    let (o, v) = plan(
+        &problem,
+        &out,
+        &[
+            "--threads",
+            "2",
+            "--max-evaluations",
+            &past,
+            "--no-blocking-check",
+        ],
+    );
+    assert_eq!(o.status.code(), Some(3), "{}", stderr(&o));
+    assert_eq!(v["stats"]["termination"], "evaluation_limit");
 }
 
 /// `auto` on a structure REGRESSION with EuclideanDist cannot finish (its

@@ -368,7 +368,12 @@ impl CollisionChecker {
     /// Tool body `k` (of `tool_bodies`) placed from the TCP pose: its body
     /// index, its pose, and whether it lies below the floor by more than
     /// `margin_mm`.
-    fn place_tool_body(&self, k: usize, tcp: &Isometry3<f64>, margin_mm: f32) -> (usize, Pose, bool) {
+    fn place_tool_body(
+        &self,
+        k: usize,
+        tcp: &Isometry3<f64>,
+        margin_mm: f32,
+    ) -> (usize, Pose, bool) {
         let (i, in_tcp) = &self.tool_bodies[k];
         let floor = convert::length(self.settings.floor_z_m) - margin_mm;
         let pose = convert::pose(&(tcp * in_tcp));
@@ -459,8 +464,7 @@ impl CollisionChecker {
                 let b = &bodies[*i];
                 let probe = BodyProbe::new(b, pose, aabb);
                 let hit = bars.iter().copied().find(|&e| {
-                    obstacles.contains(e)
-                        && self.probe_touches_thinned(&probe, e, margin_mm)
+                    obstacles.contains(e) && self.probe_touches_thinned(&probe, e, margin_mm)
                 });
                 if let Some(e) = hit {
                     let contact = Contact {

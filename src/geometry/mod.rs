@@ -31,11 +31,11 @@ pub use clearance::{
 };
 #[cfg(test)]
 pub(crate) use collision::test_checkers;
+pub(crate) use collision::PROOF_MARGIN_MM;
 pub use collision::{
     CheckMethod, CollisionChecker, CollisionSettings, Contact, Obstacle, StepCache, ToolPose,
     ToolSolids, DEFAULT_CLEARANCE_M,
 };
-pub(crate) use collision::PROOF_MARGIN_MM;
 pub use element_bodies::{ElementBodies, ElementBodySettings};
 pub use enclosure::{check_enclosure, EnclosureReport, LinkEnclosure};
 pub use envelope::{enclose_hull, envelope_robot, EnvelopeSettings, KdopFit, POLYTOPE_DIR};

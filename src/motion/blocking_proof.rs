@@ -340,7 +340,9 @@ impl ExtrusionPlanner {
         let checker = &self.checker;
         let margin = PROOF_MARGIN_MM;
         let touch = |poses: &[nalgebra::Isometry3<f64>]| {
-            poses.iter().any(|t| checker.tool_in_floor_within(t, margin))
+            poses
+                .iter()
+                .any(|t| checker.tool_in_floor_within(t, margin))
                 || checker
                     .tool_contact_along_within(poses, printed, printed, poses.len(), margin)
                     .is_some()

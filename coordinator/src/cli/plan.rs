@@ -434,6 +434,7 @@ fn finish(
         Termination::EvaluationLimit => "reached --max-evaluations",
         Termination::Solved => "found a sequence but not its transits",
         Termination::Interrupted => "was interrupted",
+        Termination::NoPlan => "stopped early, as no plan exists (proven, below)",
     };
     eprintln!(
         "error: {name}: {what} {why} after {:.2} s ({} evaluated, {} backtracks); the best partial plan has {} of {m} elements → {}",

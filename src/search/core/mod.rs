@@ -14,7 +14,7 @@ pub mod transits;
 pub use job::{
     Blocker, Direction, Extrusion, Failure, Job, Joints, Outcome, Task, TaskOutcome, TransitJob,
 };
-pub use portfolio::{Allowance, Member, PortfolioSearch, PortfolioStats};
+pub use portfolio::{Allowance, Member, PlateauCheck, PortfolioSearch, PortfolioStats};
 pub use sequence::{SearchConfig, SearchStatus, SequenceSearch, StateId};
 pub use stats::SearchStats;
 pub use transits::{PlanSearch, TransitMode, TransitPhaseStats};

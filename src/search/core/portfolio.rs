@@ -10,6 +10,7 @@
 //! keeps the turn to the end: its plan is the one it would find alone.
 //! Sans-IO like the searches it holds.
 
+use super::job::Direction;
 use super::job::{Task, TaskOutcome};
 use super::sequence::SearchStatus;
 use super::transits::PlanSearch;
@@ -100,7 +101,16 @@ pub struct PortfolioSearch<'a> {
     current: usize,
     round: u32,
     stats: PortfolioStats,
+    plateau_check: Option<PlateauCheck<'a>>,
+    /// The plateau check said no plan exists: the search is over.
+    stopped: bool,
 }
+
+/// Asked once, with the member, the first time a REGRESSION member ends a
+/// turn on a plateau: `true` ends the whole search (it proved that no plan
+/// exists). The moment is set by consumed outcomes alone, so the plan,
+/// where there is one, does not depend on the executor.
+pub type PlateauCheck<'a> = Box<dyn FnMut(&PlanSearch) -> bool + 'a>;
 
 impl<'a> PortfolioSearch<'a> {
     /// The first member takes the first turn.
@@ -111,9 +121,22 @@ impl<'a> PortfolioSearch<'a> {
             current: 0,
             round: 0,
             stats: PortfolioStats::default(),
+            plateau_check: None,
+            stopped: false,
         };
         p.begin_turn();
         p
+    }
+
+    /// With `check` asked at the first REGRESSION plateau (see [`PlateauCheck`]).
+    pub fn with_plateau_check(mut self, check: PlateauCheck<'a>) -> Self {
+        self.plateau_check = Some(check);
+        self
+    }
+
+    /// Whether the plateau check ended the search.
+    pub fn stopped_by_check(&self) -> bool {
+        self.stopped
     }
 
     pub fn members(&self) -> &[Member<'a>] {
@@ -213,7 +236,7 @@ impl<'a> PortfolioSearch<'a> {
 impl SearchCore for PortfolioSearch<'_> {
     fn next_task(&mut self) -> Option<Task> {
         // A member may find its open list empty only when asked for a task.
-        while !self.all_finished() {
+        while !self.stopped && !self.all_finished() {
             let s = self.search_mut()?;
             if let Some(t) = s.next_task() {
                 return Some(t);
@@ -228,10 +251,25 @@ impl SearchCore for PortfolioSearch<'_> {
     }
 
     fn complete_task(&mut self, outcome: TaskOutcome) {
+        if self.stopped {
+            return;
+        }
         let Some(s) = self.search_mut() else { return };
         s.complete_task(outcome);
         self.after_outcome();
         if self.turn_over() && !self.all_finished() {
+            let s = self.members[self.current].search.as_ref();
+            if let Some(s) = s.filter(|s| {
+                s.inner().config().direction == Direction::Regression
+                    && s.status() == SearchStatus::Running
+            }) {
+                if let Some(mut check) = self.plateau_check.take() {
+                    if check(s) {
+                        self.stopped = true;
+                        return;
+                    }
+                }
+            }
             self.advance();
             self.begin_turn();
         }
@@ -249,7 +287,7 @@ impl SearchCore for PortfolioSearch<'_> {
     }
 
     fn status(&self) -> SearchStatus {
-        if self.all_finished() {
+        if self.stopped || self.all_finished() {
             return SearchStatus::Exhausted;
         }
         match &self.members[self.current].search {

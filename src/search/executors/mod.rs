@@ -29,6 +29,9 @@ pub enum Termination {
     EvaluationLimit,
     /// Stopped by the user (Ctrl-C); what was found is kept.
     Interrupted,
+    /// Stopped early: bars were proven to block one another in every
+    /// order, so no plan exists.
+    NoPlan,
 }
 
 /// Checks the limits before a task is taken.

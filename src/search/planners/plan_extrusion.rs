@@ -225,6 +225,12 @@ const PEEL_CONFIRM_ATTEMPT: u32 = 49;
 /// them (bunny_full_tri_dense, 732 bars: about 20 s, a 13-bar core).
 const PEEL_MAX_ELEMENTS: usize = 1000;
 
+/// The early blocking check (at `auto`'s first REGRESSION plateau) runs
+/// only with at most 1/this of the bars standing: its peeling costs in
+/// proportion to them, and a REGRESSION that stalls with few bars left is
+/// what bars blocking one another look like (bunny_full_tri: 31 of 384).
+const EARLY_CHECK_SHARE: usize = 8;
+
 /// Bars among `standing` that block one another in every order (each with
 /// the core bars it ran into), as far as the sampled tool orientations
 /// tell, and whether a proof over every orientation confirms that no plan
@@ -361,6 +367,10 @@ pub fn plan_extrusion_with(
     };
     let label = |a: Algorithm, h: HeuristicKind| format!("{}/{}", a.name(), h.name());
     let lazy_heuristic_seconds = std::cell::Cell::new(0.0);
+    // The early blocking check's bars and result, and its seconds.
+    type CheckResult = Option<(Vec<(usize, Vec<usize>)>, Option<CoreProof>)>;
+    let early: std::cell::RefCell<Option<(PrintedSet, CheckResult)>> = Default::default();
+    let early_seconds = std::cell::Cell::new(0.0);
     let mut members = Vec::new();
     if req.algorithm == Algorithm::Auto {
         let m = problem.elements.len();
@@ -393,7 +403,34 @@ pub fn plan_extrusion_with(
             s,
         ));
     }
+    // The blocking check, once, where the first REGRESSION turn ends on a
+    // plateau with few bars standing: a proven core there ends the run
+    // at once ("no plan exists") instead of after the whole --timeout. Not
+    // with a backend: the coordinator must keep answering its workers.
+    let early_check = (req.algorithm == Algorithm::Auto
+        && req.blocking_check
+        && hooks.backend.is_none())
+    .then(|| {
+        Box::new(|s: &PlanSearch| {
+            let standing = s.inner().printed(s.inner().best_state()).clone();
+            if standing.len() * EARLY_CHECK_SHARE > problem.elements.len()
+                || standing.len() > PEEL_MAX_ELEMENTS
+            {
+                return false;
+            }
+            let t = Instant::now();
+            let deadline = req.blocking_check_timeout.map(|limit| t + limit);
+            let result = self::blocking_core(planner, &standing, req.seed, deadline);
+            early_seconds.set(t.elapsed().as_secs_f64());
+            let proven = matches!(result, Some((_, Some(CoreProof::Proven { .. }))));
+            *early.borrow_mut() = Some((standing, result));
+            proven
+        }) as Box<dyn FnMut(&PlanSearch) -> bool + '_>
+    });
     let mut search = PortfolioSearch::new(members);
+    if let Some(check) = early_check {
+        search = search.with_plateau_check(check);
+    }
     let fc_draws = ForwardCheckDraws::default();
     let make = |_: usize| {
         plan_evaluator(
@@ -455,6 +492,11 @@ pub fn plan_extrusion_with(
         evaluator.add(ev.stats());
         stiffness.add(ev.stiffness_stats());
     }
+    let termination = if search.stopped_by_check() {
+        Termination::NoPlan
+    } else {
+        termination
+    };
     let solved = search.status() == SearchStatus::Solved;
     let reported = if solved {
         search.current()
@@ -513,14 +555,23 @@ pub fn plan_extrusion_with(
     let check_deadline = req.blocking_check_timeout.map(|t| t_core + t);
     let (blocking_core, blocking_core_proof, blocking_check_stopped) = match standing {
         Some(standing) if standing.len() <= PEEL_MAX_ELEMENTS => {
-            match self::blocking_core(planner, &standing, req.seed, check_deadline) {
+            // The early check's answer where it looked at these very bars.
+            let earlier = early
+                .borrow_mut()
+                .take()
+                .filter(|(bars, _)| *bars == standing)
+                .map(|(_, result)| result);
+            let result = earlier.unwrap_or_else(|| {
+                self::blocking_core(planner, &standing, req.seed, check_deadline)
+            });
+            match result {
                 Some((core, proof)) => (core, proof, false),
                 None => (Vec::new(), None, true),
             }
         }
         _ => (Vec::new(), None, false),
     };
-    let blocking_check_seconds = t_core.elapsed().as_secs_f64();
+    let blocking_check_seconds = t_core.elapsed().as_secs_f64() + early_seconds.get();
     Ok(PlanReport {
         termination,
         complete,

@@ -69,7 +69,7 @@ const NO_PLAN_EXISTS: [(&str, &str); 3] = [
     ),
     (
         "no_plan_proven",
-        "No plan for this robot: a blocking core that blocks every tool orientation (proven after the search failed)",
+        "No plan for this robot: a blocking core that blocks every tool orientation (proven once the search stalled or failed)",
     ),
 ];
 
