@@ -263,3 +263,25 @@ fn a_negative_or_zero_time_limit_is_a_clear_error() {
         assert!(stderr(&o).contains(flag), "{flag}={value}: {}", stderr(&o));
     }
 }
+
+/// Output into a pipe that is already closed (`filament reach … | head`)
+/// ends the command as a Unix tool ends, by SIGPIPE, without a panic.
+#[cfg(unix)]
+#[test]
+fn a_closed_output_pipe_ends_quietly() {
+    use std::os::unix::process::ExitStatusExt;
+    use std::process::{Command, Stdio};
+    let shared =
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/problems/extrusion/four-frame.json");
+    let mut child = Command::new(common::filament_exe())
+        .args(["reach", shared.to_str().unwrap()])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("run filament");
+    drop(child.stdout.take());
+    let o = child.wait_with_output().unwrap();
+    no_panic(&o);
+    const SIGPIPE: i32 = 13; // POSIX's number on Linux and the BSDs
+    assert_eq!(o.status.signal(), Some(SIGPIPE), "{}", stderr(&o));
+}

@@ -86,6 +86,21 @@ enum Command {
 /// Parses the command line and runs it.
 pub fn main() -> ExitCode {
     let args = Cli::parse();
+    // `filament validate … | head` closes stdout early: end as a Unix tool
+    // does (by SIGPIPE), not with println!'s panic. Only for commands that
+    // talk to no other process: Rust ignores SIGPIPE so that a closed
+    // socket is an error to handle, which the coordinator and workers need.
+    #[cfg(unix)]
+    if !matches!(
+        &args.command,
+        Command::Plan(_) | Command::Coordinator(_) | Command::Worker(_) | Command::Bench(_)
+    ) {
+        // SAFETY: restoring the default disposition of one signal, before
+        // any thread is started.
+        unsafe {
+            libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+        }
+    }
     let worker_log = matches!(&args.command, Command::Worker(w) if !w.quiet);
     logging::init(args.verbose, worker_log);
     match run(args.command) {
