@@ -69,7 +69,7 @@ impl ToolBlockProof {
             ToolBlockProof::Free(r) => {
                 let z = r * Vector3::z();
                 format!(
-                    "has a tool orientation that touches nothing along it (tool axis {:.3}, {:.3}, {:.3}), which sampling missed; not proven blocked, though the arm did not get through at the free orientations tried",
+                    "has a tool orientation whose tool clears the floor and every bar at each waypoint (tool axis {:.3}, {:.3}, {:.3}), which sampling missed; not proven blocked, though no IK branch at the free orientations tried gave a collision-free extrusion (the arm, or the motion between waypoints, which the proof does not cover)",
                     z.x, z.y, z.z
                 )
             }
