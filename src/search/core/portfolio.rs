@@ -106,10 +106,10 @@ pub struct PortfolioSearch<'a> {
     stopped: bool,
 }
 
-/// Asked once, with the member, the first time a REGRESSION member ends a
-/// turn on a plateau: `true` ends the whole search (it proved that no plan
-/// exists). The moment is set by consumed outcomes alone, so the plan,
-/// where there is one, does not depend on the executor.
+/// Asked, with the member, each time a REGRESSION member ends a turn on a
+/// plateau: `true` ends the whole search (it proved that no plan exists).
+/// The moments are set by consumed outcomes alone, so the plan, where there
+/// is one, does not depend on the executor.
 pub type PlateauCheck<'a> = Box<dyn FnMut(&PlanSearch) -> bool + 'a>;
 
 impl<'a> PortfolioSearch<'a> {
@@ -128,7 +128,7 @@ impl<'a> PortfolioSearch<'a> {
         p
     }
 
-    /// With `check` asked at the first REGRESSION plateau (see [`PlateauCheck`]).
+    /// With `check` asked at every REGRESSION plateau (see [`PlateauCheck`]).
     pub fn with_plateau_check(mut self, check: PlateauCheck<'a>) -> Self {
         self.plateau_check = Some(check);
         self
@@ -263,11 +263,9 @@ impl SearchCore for PortfolioSearch<'_> {
                 s.inner().config().direction == Direction::Regression
                     && s.status() == SearchStatus::Running
             }) {
-                if let Some(mut check) = self.plateau_check.take() {
-                    if check(s) {
-                        self.stopped = true;
-                        return;
-                    }
+                if self.plateau_check.as_mut().is_some_and(|check| check(s)) {
+                    self.stopped = true;
+                    return;
                 }
             }
             self.advance();

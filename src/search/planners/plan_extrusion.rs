@@ -225,11 +225,15 @@ const PEEL_CONFIRM_ATTEMPT: u32 = 49;
 /// them (bunny_full_tri_dense, 732 bars: about 20 s, a 13-bar core).
 const PEEL_MAX_ELEMENTS: usize = 1000;
 
-/// The early blocking check (at `auto`'s first REGRESSION plateau) runs
-/// only with at most 1/this of the bars standing: its peeling costs in
+/// The early blocking check (once, at the first of `auto`'s REGRESSION
+/// plateaus with at most 1/this of the bars standing): its peeling costs in
 /// proportion to them, and a REGRESSION that stalls with few bars left is
 /// what bars blocking one another look like (bunny_full_tri: 31 of 384).
 const EARLY_CHECK_SHARE: usize = 8;
+
+/// What [`blocking_core`] finds: the core bars, each with the core bars it
+/// ran into, and the proof's verdict.
+pub type CoreCheck = (Vec<(usize, Vec<usize>)>, Option<CoreProof>);
 
 /// Bars among `standing` that block one another in every order (each with
 /// the core bars it ran into), as far as the sampled tool orientations
@@ -243,7 +247,7 @@ pub fn blocking_core(
     standing: &PrintedSet,
     seed: u64,
     deadline: Option<Instant>,
-) -> Option<(Vec<(usize, Vec<usize>)>, Option<CoreProof>)> {
+) -> Option<CoreCheck> {
     let first = planner.peel_until(standing, PEEL_ATTEMPT, seed, deadline)?;
     if first.core.is_empty() {
         return Some((Vec::new(), None));
@@ -367,9 +371,9 @@ pub fn plan_extrusion_with(
     };
     let label = |a: Algorithm, h: HeuristicKind| format!("{}/{}", a.name(), h.name());
     let lazy_heuristic_seconds = std::cell::Cell::new(0.0);
-    // The early blocking check's bars and result, and its seconds.
-    type CheckResult = Option<(Vec<(usize, Vec<usize>)>, Option<CoreProof>)>;
-    let early: std::cell::RefCell<Option<(PrintedSet, CheckResult)>> = Default::default();
+    // The early blocking check's bars and result (`None` inside: it ran
+    // out of time), and its seconds.
+    let early: std::cell::RefCell<Option<(PrintedSet, Option<CoreCheck>)>> = Default::default();
     let early_seconds = std::cell::Cell::new(0.0);
     let mut members = Vec::new();
     if req.algorithm == Algorithm::Auto {
@@ -403,17 +407,18 @@ pub fn plan_extrusion_with(
             s,
         ));
     }
-    // The blocking check, once, where the first REGRESSION turn ends on a
-    // plateau with few bars standing: a proven core there ends the run
-    // at once ("no plan exists") instead of after the whole --timeout. Not
-    // with a backend: the coordinator must keep answering its workers.
+    // The blocking check, once, at the first REGRESSION plateau with few
+    // bars standing: a proven core there ends the run at once ("no plan
+    // exists") instead of after the whole --timeout. Not with a backend:
+    // the coordinator must keep answering its workers.
     let early_check = (req.algorithm == Algorithm::Auto
         && req.blocking_check
         && hooks.backend.is_none())
     .then(|| {
         Box::new(|s: &PlanSearch| {
             let standing = s.inner().printed(s.inner().best_state()).clone();
-            if standing.len() * EARLY_CHECK_SHARE > problem.elements.len()
+            if early.borrow().is_some()
+                || standing.len() * EARLY_CHECK_SHARE > problem.elements.len()
                 || standing.len() > PEEL_MAX_ELEMENTS
             {
                 return false;
