@@ -49,14 +49,43 @@ impl EnclosureReport {
 }
 
 /// A model shape that can say how deep a point lies inside it.
-enum Solid {
+pub(super) enum Solid {
     Analytic(CollisionGeometry),
     /// The hull's face planes (outward unit normal, offset; metres).
     Hull(nalgebra::Isometry3<f64>, Vec<(Vector3<f64>, f64)>),
 }
 
 impl Solid {
-    fn of(c: &CollisionGeometry) -> Option<Solid> {
+    /// The face planes in the link frame (outward unit normal, offset;
+    /// metres); none for round shapes.
+    pub(super) fn planes_in_link(&self) -> Vec<(Vector3<f64>, f64)> {
+        match self {
+            Solid::Hull(origin, planes) => planes
+                .iter()
+                .map(|(n, h)| {
+                    let n_link = origin.rotation * n;
+                    (n_link, h + n_link.dot(&origin.translation.vector))
+                })
+                .collect(),
+            Solid::Analytic(c) => match &c.geometry {
+                Geometry::Box { half_extents_m: e } => (0..3)
+                    .flat_map(|k| {
+                        [1.0, -1.0].map(|sign| {
+                            let mut n = Vector3::zeros();
+                            n[k] = sign;
+                            let n_link = c.origin.rotation * n;
+                            (n_link, e[k] + n_link.dot(&c.origin.translation.vector))
+                        })
+                    })
+                    .collect(),
+                _ => Vec::new(),
+            },
+        }
+    }
+}
+
+impl Solid {
+    pub(super) fn of(c: &CollisionGeometry) -> Option<Solid> {
         Some(match &c.geometry {
             Geometry::ConvexHull { points_m, .. } => Solid::Hull(c.origin, face_planes(points_m)?),
             _ => Solid::Analytic(c.clone()),
@@ -66,7 +95,7 @@ impl Solid {
     /// Depth of `p` (link frame, metres) inside the shape: positive inside,
     /// negative outside (for boxes and cylinders outside, a lower bound of
     /// minus the distance, which is all the sign test needs).
-    fn depth_m(&self, p: &Point3<f64>) -> f64 {
+    pub(super) fn depth_m(&self, p: &Point3<f64>) -> f64 {
         match self {
             Solid::Analytic(c) => {
                 let l = c.origin.inverse_transform_point(p);

@@ -24,6 +24,7 @@ mod printed_tree;
 mod robot_bodies;
 mod segment_distance;
 mod separating_axes;
+mod stand_in;
 
 pub use certifier::Certifier;
 pub use clearance::{
@@ -42,3 +43,4 @@ pub use envelope::{enclose_hull, envelope_robot, EnvelopeSettings, KdopFit, POLY
 pub use robot_bodies::{Body, BodyShape, RobotBodies, SelfPairGroup};
 pub use segment_distance::{point_segment_distance, segment_segment_distance_sq};
 pub use separating_axes::forget_separating_axes;
+pub use stand_in::stands_in_for;

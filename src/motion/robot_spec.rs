@@ -106,6 +106,40 @@ impl RobotSpec {
         self.extrusion_planner_with(problem, self.load_robot()?)
     }
 
+    /// The planner of a stand-in for this spec's robot in proofs of "no
+    /// plan": the robot at `urdf` (and `srdf`), every other setting as
+    /// here, checked to stand in ([`stands_in_for`]): where it has no plan
+    /// neither has this robot. Not with a clearance: the nozzle tips that
+    /// are exempt from it need not match.
+    pub fn stand_in_planner(
+        &self,
+        problem: &Problem,
+        urdf: &std::path::Path,
+        srdf: Option<&std::path::Path>,
+    ) -> anyhow::Result<ExtrusionPlanner> {
+        if self.clearance_mm > 0.0 {
+            anyhow::bail!(
+                "a stand-in robot proves nothing with --clearance-mm {} (the nozzle tips exempt from it may differ): use 0",
+                self.clearance_mm
+            );
+        }
+        let stand_in = RobotSpec {
+            urdf: Some(urdf.to_path_buf()),
+            srdf: srdf.map(std::path::Path::to_path_buf),
+            ..self.clone()
+        };
+        let inner = stand_in.load_robot()?;
+        let outer = self.load_robot()?;
+        crate::geometry::stands_in_for(&outer, &inner).map_err(|why| {
+            anyhow::anyhow!(
+                "{} cannot stand in for {}: {why}",
+                urdf.display(),
+                outer.source.display()
+            )
+        })?;
+        stand_in.extrusion_planner_with(problem, inner)
+    }
+
     pub fn extrusion_planner_with(
         &self,
         problem: &Problem,

@@ -9,6 +9,7 @@ use serde_json::json;
 
 use filament::geometry::Obstacle;
 use filament::motion::{CoreProof, ExtrusionFailure, ToolBlockProof};
+use filament::problem::PrintedSet;
 
 use super::load_problem;
 use super::robot_args::RobotArgs;
@@ -29,6 +30,19 @@ pub struct ReachArgs {
     /// Print one JSON object instead of text.
     #[arg(long)]
     json: bool,
+    /// A robot that this one encloses (same kinematics and TCP, joint
+    /// limits at least as wide, every self pair this one leaves out left
+    /// out, each collision shape inside this robot's shapes of its link;
+    /// all checked): where a blocking core is not proven with this robot,
+    /// it is peeled and proven with the stand-in, and no plan for the
+    /// stand-in means none for this robot. E.g. the reference mesh robot
+    /// for the embedded default, which `filament robot envelope` made
+    /// around it.
+    #[arg(long)]
+    proof_robot: Option<PathBuf>,
+    /// The stand-in's SRDF (default: found beside its URDF).
+    #[arg(long, requires = "proof_robot")]
+    proof_srdf: Option<PathBuf>,
 }
 
 pub fn run(a: ReachArgs) -> anyhow::Result<ExitCode> {
@@ -70,9 +84,28 @@ pub fn run(a: ReachArgs) -> anyhow::Result<ExitCode> {
     let reachable_empty = results.iter().filter(|r| r.0).count();
     let reachable_full = results.iter().filter(|r| r.1).count();
     let unreachable: Vec<usize> = (0..m).filter(|&e| !results[e].0).collect();
-    let proven = proof
+    let proven_here = matches!(proof, Some(CoreProof::Proven { .. }));
+    // The stand-in's peeling of this robot's core and its proof.
+    let stand_in = match &a.proof_robot {
+        Some(urdf) if !peeling.core.is_empty() && !proven_here => {
+            let inner = a
+                .robot
+                .spec()
+                .stand_in_planner(problem, urdf, a.proof_srdf.as_deref())?;
+            let mut core = PrintedSet::empty(m);
+            for &e in &peeling.core {
+                core.insert(e);
+            }
+            let p = inner.peel_within(&core, a.attempt, a.seed);
+            let (p, proof) = inner.settle_core(p, a.attempt, a.seed);
+            Some((inner.checker().robot().name.clone(), p, proof))
+        }
+        _ => None,
+    };
+    let proven_by_stand_in = stand_in
         .as_ref()
-        .map(|p| matches!(p, CoreProof::Proven { .. }));
+        .is_some_and(|(_, _, p)| matches!(p, Some(CoreProof::Proven { .. })));
+    let proven = proof.as_ref().map(|_| proven_here || proven_by_stand_in);
     if a.json {
         println!(
             "{}",
@@ -84,6 +117,11 @@ pub fn run(a: ReachArgs) -> anyhow::Result<ExitCode> {
                 "peel_rounds": peeling.rounds.len(),
                 "blocking_core": peeling.core,
                 "blocking_core_proven": proven,
+                "stand_in": stand_in.as_ref().map(|(name, p, proof)| json!({
+                    "robot": name,
+                    "blocking_core": p.core,
+                    "proven": matches!(proof, Some(CoreProof::Proven { .. })),
+                })),
             })
         );
     } else {
@@ -124,6 +162,21 @@ pub fn run(a: ReachArgs) -> anyhow::Result<ExitCode> {
                     describe_unproven(*element, outcome)
                 ),
                 None => {}
+            }
+            match &stand_in {
+                Some((name, p, _)) if p.core.is_empty() => println!(
+                    "stand-in {name}: the core peels with it, so it proves nothing for this robot"
+                ),
+                Some((name, p, Some(CoreProof::Proven { cells }))) => println!(
+                    "proven through the stand-in {name}, which this robot encloses: no plan exists for it, so none for this robot: its core of {} elements {:?} is blocked for every tool orientation ({cells} cells)",
+                    p.core.len(),
+                    p.core
+                ),
+                Some((name, _, Some(CoreProof::Unproven { element, outcome }))) => println!(
+                    "stand-in {name}: not proven either: {}",
+                    describe_unproven(*element, outcome)
+                ),
+                _ => {}
             }
         }
     }
