@@ -396,7 +396,11 @@ impl ExtrusionPlanner {
     /// peeling goes on among the rest (at `attempt`). Returns the peeling
     /// extended by what peeled so, and the proof of what is left (`None`
     /// when nothing is). The proof is [`CoreProof::Proven`] only if every
-    /// element left is blocked for every orientation.
+    /// element left is blocked for every orientation. Where some are not
+    /// shown blocked (a free orientation the arm did not get through, or
+    /// cells left open), the others are peeled among themselves and what
+    /// remains is proven so: then the peeling's core is that smaller core,
+    /// and the elements set aside are in neither its core nor its rounds.
     pub fn settle_core(
         &self,
         peeling: Peeling,
@@ -428,6 +432,8 @@ impl ExtrusionPlanner {
                 standing.insert(e);
             }
             let (mut total, mut unproven, mut peeled) = (0, None, None);
+            // Every element not shown blocked, unless the cells ran out.
+            let mut not_shown = Some(Vec::new());
             for &e in &peeling.core {
                 if late() {
                     return None;
@@ -436,6 +442,7 @@ impl ExtrusionPlanner {
                 if total >= MAX_CORE_CELLS {
                     let undecided = ToolBlockProof::Undecided { cells: 0, open: 1 };
                     unproven.get_or_insert((e, undecided));
+                    not_shown = None;
                     break;
                 }
                 let others = standing.without(e);
@@ -444,6 +451,7 @@ impl ExtrusionPlanner {
                     (outcome @ ToolBlockProof::Undecided { cells, .. }, _) => {
                         total += cells;
                         unproven.get_or_insert((e, outcome));
+                        not_shown.as_mut().map(|v| v.push(e));
                     }
                     (ToolBlockProof::Free(r), free) => {
                         let ends = self.element_nodes[e];
@@ -456,14 +464,43 @@ impl ExtrusionPlanner {
                             break;
                         }
                         unproven.get_or_insert((e, ToolBlockProof::Free(r)));
+                        not_shown.as_mut().map(|v| v.push(e));
                     }
                 }
             }
             let Some(e) = peeled else {
-                let proof = match unproven {
-                    None => CoreProof::Proven { cells: total },
-                    Some((element, outcome)) => CoreProof::Unproven { element, outcome },
+                let Some((element, outcome)) = unproven else {
+                    return Some((peeling, Some(CoreProof::Proven { cells: total })));
                 };
+                // The elements shown blocked may be a core by themselves:
+                // whichever of them a plan prints last is extruded with the
+                // rest of them standing, whatever the others do. They are
+                // peeled among themselves, and what is left is proven so.
+                let set_aside = not_shown.unwrap_or_default();
+                if !set_aside.is_empty() && set_aside.len() < peeling.core.len() {
+                    let mut rest = standing.clone();
+                    for &x in &set_aside {
+                        rest.remove(x);
+                    }
+                    let sub = self.peel_until(&rest, attempt, seed, deadline)?;
+                    if !sub.core.is_empty() {
+                        let sub = Peeling {
+                            rounds: Vec::new(),
+                            ..sub
+                        };
+                        let (settled, proof) =
+                            self.settle_core_until(sub, attempt, seed, deadline)?;
+                        if let Some(CoreProof::Proven { cells }) = proof {
+                            // The rounds stay those peeled among everything:
+                            // what peeled among the smaller set is not.
+                            peeling.core = settled.core;
+                            peeling.core_blockers = settled.core_blockers;
+                            let cells = total + cells;
+                            return Some((peeling, Some(CoreProof::Proven { cells })));
+                        }
+                    }
+                }
+                let proof = CoreProof::Unproven { element, outcome };
                 return Some((peeling, Some(proof)));
             };
             let rest = self.peel_until(&standing.without(e), attempt, seed, deadline)?;

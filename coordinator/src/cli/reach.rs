@@ -49,6 +49,15 @@ pub fn run(a: ReachArgs) -> anyhow::Result<ExitCode> {
     let loaded = load_problem(a.problem.as_deref())?;
     let problem = &loaded.problem;
     let planner = a.robot.extrusion_planner(problem)?;
+    // A stand-in that cannot stand in is an error before any work.
+    let stand_in_planner = match &a.proof_robot {
+        Some(urdf) => Some(a.robot.spec().stand_in_planner(
+            problem,
+            urdf,
+            a.proof_srdf.as_deref(),
+        )?),
+        None => None,
+    };
     let m = problem.elements.len();
     let robot = planner.checker().robot();
     // Why each element fails with nothing printed (the check `plan` runs up front).
@@ -86,12 +95,8 @@ pub fn run(a: ReachArgs) -> anyhow::Result<ExitCode> {
     let unreachable: Vec<usize> = (0..m).filter(|&e| !results[e].0).collect();
     let proven_here = matches!(proof, Some(CoreProof::Proven { .. }));
     // The stand-in's peeling of this robot's core and its proof.
-    let stand_in = match &a.proof_robot {
-        Some(urdf) if !peeling.core.is_empty() && !proven_here => {
-            let inner = a
-                .robot
-                .spec()
-                .stand_in_planner(problem, urdf, a.proof_srdf.as_deref())?;
+    let stand_in = match &stand_in_planner {
+        Some(inner) if !peeling.core.is_empty() && !proven_here => {
             let mut core = PrintedSet::empty(m);
             for &e in &peeling.core {
                 core.insert(e);
