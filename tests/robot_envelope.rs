@@ -309,3 +309,122 @@ fn the_default_nozzle_follows_the_reference_hull_near_the_tcp() {
         worst[1]
     );
 }
+
+/// The reference mesh robot stands in for the default in proofs of "no
+/// plan" (the default was fitted around it), and not the other way round;
+/// a stand-in with narrower joint limits, a self pair the robot leaves out,
+/// or a shape a little larger than the robot's does not stand in.
+#[test]
+fn the_reference_stands_in_for_the_default_and_each_difference_is_caught() {
+    use filament::geometry::stands_in_for;
+    let Some(urdf) = reference_urdf() else { return };
+    let reference = Robot::from_urdf_file(&urdf, None).unwrap();
+    let default = Robot::default_robot().unwrap();
+    assert_eq!(stands_in_for(&default, &reference), Ok(()));
+    assert_eq!(stands_in_for(&default, &default), Ok(()));
+    let why = stands_in_for(&reference, &default).unwrap_err();
+    assert!(why.starts_with("link "), "{why}");
+
+    let mut narrow = reference.clone();
+    narrow.limits[0].lower_rad += 0.1;
+    let why = stands_in_for(&default, &narrow).unwrap_err();
+    assert!(why.contains(&default.joint_names[0]), "{why}");
+
+    let mut lax = default.clone();
+    let (a, b) = (
+        lax.link_index("robot_link_1").unwrap(),
+        lax.link_index("robot_link_4").unwrap(),
+    );
+    assert!(!lax.is_disabled_pair(a, b));
+    lax.disabled_pairs.push((a.min(b), a.max(b)));
+    lax.disabled_pairs.sort_unstable();
+    let why = stands_in_for(&lax, &reference).unwrap_err();
+    assert!(
+        why.contains("robot_link_1") && why.contains("robot_link_4"),
+        "{why}"
+    );
+
+    // The hotend's hull lies across three of the default's bodies, with
+    // 0.1 mm to spare: 1 % larger about its centre, it pokes out.
+    let mut grown = reference.clone();
+    let nozzle = grown.nozzle_link();
+    shrink(&mut grown.links[nozzle].collision, 1.01);
+    let why = stands_in_for(&default, &grown).unwrap_err();
+    assert!(why.contains(&grown.links[nozzle].name), "{why}");
+
+    let mut moved = reference.clone();
+    let l = moved.link_index("robot_link_3").unwrap();
+    moved.links[l]
+        .parent
+        .as_mut()
+        .unwrap()
+        .origin
+        .translation
+        .vector
+        .z += 1e-6;
+    let why = stands_in_for(&default, &moved).unwrap_err();
+    assert!(why.contains("robot_link_3"), "{why}");
+}
+
+/// A sub-structure of 13 bars of bunny_full_tri_dense (from ../shared)
+/// that block one another, where one bar (8 here, 672 in the whole
+/// structure) has a free tool orientation the arm does not get through:
+/// the proof sets it aside with the others not shown blocked and proves
+/// the 7 left. `reach` refuses a --proof-robot that does not stand in,
+/// before any work, naming the link.
+#[test]
+fn a_core_is_proven_without_the_bars_not_shown_blocked() {
+    let Some(urdf) = reference_urdf() else { return };
+    let path = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../shared/problems/extrusion/bunny_full_tri_dense.json");
+    let mut v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap();
+    let bars = [
+        495, 563, 589, 593, 594, 661, 662, 667, 672, 716, 717, 718, 719,
+    ];
+    let all = v["element_list"].as_array().unwrap().clone();
+    let picked: Vec<serde_json::Value> = bars
+        .iter()
+        .enumerate()
+        .map(|(i, &e)| {
+            let mut x = all[e].clone();
+            x["element_id"] = i.into();
+            x
+        })
+        .collect();
+    v["element_num"] = picked.len().into();
+    v["element_list"] = picked.into();
+    let dir = tempfile::tempdir().unwrap();
+    let sub = dir.path().join("bunny_core.json");
+    std::fs::write(&sub, v.to_string()).unwrap();
+    let sub = sub.to_str().unwrap();
+
+    let o = common::filament(&["reach", sub, "--json"]);
+    assert!(o.status.success(), "{}", common::stderr(&o));
+    let r: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(r["blocking_core_proven"], true, "{r}");
+    let core: Vec<u64> = r["blocking_core"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|x| x.as_u64().unwrap())
+        .collect();
+    assert_eq!(core, [0, 1, 2, 3, 4, 5, 6], "{r}");
+
+    let default_urdf =
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/filament_kr6_r900_extruder.urdf");
+    let o = common::filament(&[
+        "reach",
+        sub,
+        "--robot",
+        urdf.to_str().unwrap(),
+        "--proof-robot",
+        default_urdf.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(1));
+    let err = common::stderr(&o);
+    assert!(
+        err.contains("cannot stand in") && err.contains("link robot_base_link"),
+        "{err}"
+    );
+}

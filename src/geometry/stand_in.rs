@@ -23,11 +23,13 @@ use crate::robot::{Geometry, JointMotion, Robot};
 /// Cuts of one shape before it counts as not enclosed.
 const MAX_CUTS: usize = 12;
 
-/// How far outside a solid a vertex may lie for round-off (metres): the
-/// cut pieces' new vertices lie on a solid's own face plane. A proof's
-/// contacts are at least [`super::collision::PROOF_MARGIN_MM`] deep, 5000
-/// times this.
-const ROUND_OFF_M: f64 = 1e-9;
+/// How far outside a solid a vertex may lie for round-off (metres): shapes
+/// come from f32 STL files (a K-DOP's vertices stray up to 0.08 µm from its
+/// own face planes), and the cut pieces' new vertices lie on a solid's face
+/// plane. The proof's contacts are at least
+/// [`super::collision::PROOF_MARGIN_MM`] (5 µm) deep, so a contact of the
+/// stand-in is still one of the robot.
+const ROUND_OFF_M: f64 = 1e-6;
 
 /// Joint origins and axes that differ by more than this are different (m, rad).
 const SAME_FRAME: f64 = 1e-9;
@@ -295,13 +297,13 @@ mod tests {
         assert!(!hull_within(&bar, &gap, MAX_CUTS));
     }
 
-    /// A shape poking out of its one solid by a micrometre is not enclosed.
+    /// A shape poking out of its one solid by 2 µm is not enclosed.
     #[test]
-    fn a_micrometre_outside_is_outside() {
+    fn two_micrometres_outside_is_outside() {
         let solid = [hull_solid(&cube([0.0; 3], [1.0; 3]))];
         let mut shape = cube([0.1; 3], [0.9; 3]);
         assert!(hull_within(&points(&shape), &solid, MAX_CUTS));
-        shape[7] = [1.0 + 1e-6, 0.9, 0.9];
+        shape[7] = [1.0 + 2e-6, 0.9, 0.9];
         assert!(!hull_within(&points(&shape), &solid, MAX_CUTS));
     }
 }
