@@ -451,7 +451,9 @@ impl ExtrusionPlanner {
                     (outcome @ ToolBlockProof::Undecided { cells, .. }, _) => {
                         total += cells;
                         unproven.get_or_insert((e, outcome));
-                        not_shown.as_mut().map(|v| v.push(e));
+                        if let Some(v) = not_shown.as_mut() {
+                            v.push(e);
+                        }
                     }
                     (ToolBlockProof::Free(r), free) => {
                         let ends = self.element_nodes[e];
@@ -464,7 +466,9 @@ impl ExtrusionPlanner {
                             break;
                         }
                         unproven.get_or_insert((e, ToolBlockProof::Free(r)));
-                        not_shown.as_mut().map(|v| v.push(e));
+                        if let Some(v) = not_shown.as_mut() {
+                            v.push(e);
+                        }
                     }
                 }
             }
