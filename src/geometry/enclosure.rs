@@ -142,15 +142,9 @@ fn face_planes(points_m: &[[f64; 3]]) -> Option<Vec<(Vector3<f64>, f64)>> {
 /// corners, rings on round primitives (link frame, metres).
 fn shape_points(c: &CollisionGeometry) -> Vec<Point3<f64>> {
     let local: Vec<Point3<f64>> = match &c.geometry {
-        Geometry::ConvexHull { points_m, .. } => {
-            points_m.iter().map(|p| Point3::from(*p)).collect()
+        Geometry::ConvexHull { .. } | Geometry::Box { .. } => {
+            return corner_points(c).unwrap_or_default()
         }
-        Geometry::Box { half_extents_m: h } => (0..8)
-            .map(|i| {
-                let s = |b: usize| if i & (1 << b) == 0 { -1.0 } else { 1.0 };
-                Point3::new(s(0) * h[0], s(1) * h[1], s(2) * h[2])
-            })
-            .collect(),
         Geometry::Sphere { radius_m } => ring_points(*radius_m, 0.0, true),
         Geometry::Cylinder {
             radius_m,
@@ -170,6 +164,24 @@ fn shape_points(c: &CollisionGeometry) -> Vec<Point3<f64>> {
         }
     };
     local.into_iter().map(|p| c.origin * p).collect()
+}
+
+/// The vertices of a mesh's hull or a box, in the link frame (metres),
+/// whose hull is the shape; `None` for round shapes.
+pub(super) fn corner_points(c: &CollisionGeometry) -> Option<Vec<Point3<f64>>> {
+    let local: Vec<Point3<f64>> = match &c.geometry {
+        Geometry::ConvexHull { points_m, .. } => {
+            points_m.iter().map(|p| Point3::from(*p)).collect()
+        }
+        Geometry::Box { half_extents_m: h } => (0..8)
+            .map(|i| {
+                let s = |b: usize| if i & (1 << b) == 0 { -1.0 } else { 1.0 };
+                Point3::new(s(0) * h[0], s(1) * h[1], s(2) * h[2])
+            })
+            .collect(),
+        _ => return None,
+    };
+    Some(local.into_iter().map(|p| c.origin * p).collect())
 }
 
 /// 32 points on a circle of `radius` at height `z`; with `sphere`, a

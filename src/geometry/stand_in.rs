@@ -17,7 +17,7 @@
 use nalgebra::{Point3, Vector3};
 
 use super::convex_hull::convex_hull;
-use super::enclosure::Solid;
+use super::enclosure::{corner_points, Solid};
 use crate::robot::{Geometry, JointMotion, Robot};
 
 /// Cuts of one shape before it counts as not enclosed.
@@ -64,12 +64,13 @@ pub fn stands_in_for(outer: &Robot, inner: &Robot) -> Result<(), String> {
                 Geometry::ConvexHull { mesh, .. } => mesh.clone(),
                 _ => format!("collision {ci}"),
             };
-            let Some(vertices) = vertices_in_link(c) else {
+            let Some(vertices) = corner_points(c) else {
                 return Err(format!(
                     "link {}, {name}: a round shape; only meshes and boxes can be shown enclosed",
                     link.name
                 ));
             };
+            let vertices: Vec<Vector3<f64>> = vertices.iter().map(|p| p.coords).collect();
             if !hull_within(&vertices, &solids, MAX_CUTS) {
                 return Err(format!(
                     "link {}, {name}: not inside the robot's shapes of that link",
@@ -154,24 +155,6 @@ fn checked_pairs(outer: &Robot, inner: &Robot) -> Result<(), String> {
         }
     }
     Ok(())
-}
-
-/// The vertices of a mesh's hull or a box, in the link frame (metres);
-/// `None` for round shapes.
-fn vertices_in_link(c: &crate::robot::CollisionGeometry) -> Option<Vec<Vector3<f64>>> {
-    let local: Vec<Point3<f64>> = match &c.geometry {
-        Geometry::ConvexHull { points_m, .. } => {
-            points_m.iter().map(|p| Point3::from(*p)).collect()
-        }
-        Geometry::Box { half_extents_m: h } => (0..8)
-            .map(|i| {
-                let s = |b: usize| if i & (1 << b) == 0 { -1.0 } else { 1.0 };
-                Point3::new(s(0) * h[0], s(1) * h[1], s(2) * h[2])
-            })
-            .collect(),
-        _ => return None,
-    };
-    Some(local.into_iter().map(|p| (c.origin * p).coords).collect())
 }
 
 /// Whether the convex hull of `points` lies inside the union of `solids`
