@@ -106,14 +106,15 @@ impl RobotSpec {
         self.extrusion_planner_with(problem, self.load_robot()?)
     }
 
-    /// The planner of a stand-in for this spec's robot in proofs of "no
-    /// plan": the robot at `urdf` (and `srdf`), every other setting as
-    /// here, checked to stand in ([`stands_in_for`]): where it has no plan
-    /// neither has this robot. Not with a clearance: the nozzle tips that
-    /// are exempt from it need not match.
+    /// The planner of a stand-in for `outer` (this spec's robot, loaded)
+    /// in proofs of "no plan": the robot at `urdf` (and `srdf`), every
+    /// other setting as here, checked to stand in ([`stands_in_for`]):
+    /// where it has no plan neither has `outer`. Not with a clearance: the
+    /// nozzle tips that are exempt from it need not match.
     pub fn stand_in_planner(
         &self,
         problem: &Problem,
+        outer: &Robot,
         urdf: &std::path::Path,
         srdf: Option<&std::path::Path>,
     ) -> anyhow::Result<ExtrusionPlanner> {
@@ -129,8 +130,7 @@ impl RobotSpec {
             ..self.clone()
         };
         let inner = stand_in.load_robot()?;
-        let outer = self.load_robot()?;
-        crate::geometry::stands_in_for(&outer, &inner).map_err(|why| {
+        crate::geometry::stands_in_for(outer, &inner).map_err(|why| {
             anyhow::anyhow!(
                 "{} cannot stand in for {}: {why}",
                 urdf.display(),

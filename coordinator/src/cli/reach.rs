@@ -53,6 +53,7 @@ pub fn run(a: ReachArgs) -> anyhow::Result<ExitCode> {
     let stand_in_planner = match &a.proof_robot {
         Some(urdf) => Some(a.robot.spec().stand_in_planner(
             problem,
+            planner.checker().robot(),
             urdf,
             a.proof_srdf.as_deref(),
         )?),
