@@ -72,6 +72,18 @@ impl PrintedNodes {
         mask
     }
 
+    /// Node `n` is in N_P for another printed set `set` (without recounting).
+    pub fn in_set(&self, n: usize, set: &PrintedSet) -> bool {
+        self.grounded[n] || self.node_elements[n].iter().any(|&y| set.contains(y as usize))
+    }
+
+    /// Node `n` stays in N_P for `set` when element `e` is removed from it
+    /// (without recounting).
+    pub fn in_set_without(&self, n: usize, set: &PrintedSet, e: usize) -> bool {
+        self.grounded[n]
+            || (self.node_elements[n].iter()).any(|&y| y as usize != e && set.contains(y as usize))
+    }
+
     /// The ends of element `e`.
     pub fn ends(&self, e: usize) -> [usize; 2] {
         self.element_nodes[e]

@@ -3,11 +3,27 @@
 use serde::{Deserialize, Serialize};
 
 /// A set of element indices, all below a fixed capacity.
-#[derive(Clone, PartialEq, Eq, Hash, Debug, Serialize, Deserialize)]
+#[derive(Clone, PartialEq, Eq, Debug, Serialize, Deserialize)]
 pub struct PrintedSet {
     words: Vec<u64>,
     len: u32,
     capacity: u32,
+}
+
+/// Hashes one word-wise fold of the set instead of feeding every word to
+/// the map's hasher: on the 6427-bar bridge a set is 101 words, and the
+/// search's maps (memo, visited states, STIFF verdicts) hash sets many
+/// times per outcome. Equal sets have equal words, so equal folds.
+impl std::hash::Hash for PrintedSet {
+    fn hash<H: std::hash::Hasher>(&self, state: &mut H) {
+        let mut h: u64 = 0x9e37_79b9_7f4a_7c15;
+        for &w in &self.words {
+            h = (h ^ w).wrapping_mul(0xff51_afd7_ed55_8ccd).rotate_left(29);
+        }
+        state.write_u64(h);
+        state.write_u32(self.len);
+        state.write_u32(self.capacity);
+    }
 }
 
 impl PrintedSet {

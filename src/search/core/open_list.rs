@@ -147,6 +147,12 @@ impl OpenList {
         }
     }
 
+    /// Every element by (h, element), lowest first: the order in which the
+    /// nodes of one state at one attempt pop (without nogoods).
+    pub fn element_order(&self) -> &[u32] {
+        &self.order
+    }
+
     pub fn push(
         &mut self,
         attempts: u32,

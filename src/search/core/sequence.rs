@@ -109,7 +109,10 @@ pub struct SequenceSearch {
     last_failure: HashMap<usize, Failure>,
     /// Per element, what its failed extrusions ran into and at which
     /// attempt, newest last (at most [`NOGOODS_PER_ELEMENT`]).
-    nogoods: HashMap<usize, Vec<Nogood>>,
+    /// Indexed by element: the candidates' test reads it for every element
+    /// of every state, and a hash lookup each time cost the bridge's
+    /// search seconds.
+    nogoods: Vec<Vec<Nogood>>,
     /// FORWARDCHECK's dead ends ([`Outcome::DeadEnd`]), PROGRESSION only.
     dead_ends: Vec<DeadEnd>,
 }
@@ -200,7 +203,7 @@ impl SequenceSearch {
             stats: SearchStats::default(),
             printed_nodes: PrintedNodes::new(problem),
             last_failure: HashMap::new(),
-            nogoods: HashMap::new(),
+            nogoods: vec![Vec::new(); m],
             dead_ends: Vec::new(),
             config,
         };
@@ -402,7 +405,7 @@ impl SequenceSearch {
                     requeue(self);
                     return;
                 }
-                let list = self.nogoods.entry(job.element).or_default();
+                let list = &mut self.nogoods[job.element];
                 list.retain(|n| n.blockers != blockers);
                 if list.len() == NOGOODS_PER_ELEMENT {
                     list.remove(0);
@@ -492,7 +495,7 @@ impl SequenceSearch {
     /// Whether node ⟨state, e⟩ at `attempt` goes behind the other nodes of
     /// its state and attempt: a nogood predicts it fails.
     fn behind(&self, e: usize, state: &PrintedSet, attempt: u32) -> bool {
-        self.nogoods.contains_key(&e) && self.first_attempt(e, state) > attempt
+        !self.nogoods[e].is_empty() && self.first_attempt(e, state) > attempt
     }
 
     /// One past the latest attempt at which e failed with its blockers
@@ -501,19 +504,18 @@ impl SequenceSearch {
     /// Blockers never hold e itself, so REGRESSION's printed-before set
     /// (`state` without e) holds them iff `state` does.
     fn first_attempt(&self, e: usize, state: &PrintedSet) -> u32 {
-        self.nogoods.get(&e).map_or(0, |list| {
-            list.iter()
-                .filter(|n| {
-                    let gone: u32 = (n.blockers.iter())
-                        .filter(|b| !state.contains(b.element as usize))
-                        .map(|b| b.branches)
-                        .sum();
-                    gone as f64 <= NOGOOD_SLACK * n.branches as f64
-                })
-                .map(|n| n.attempt + 1)
-                .max()
-                .unwrap_or(0)
-        })
+        self.nogoods[e]
+            .iter()
+            .filter(|n| {
+                let gone: u32 = (n.blockers.iter())
+                    .filter(|b| !state.contains(b.element as usize))
+                    .map(|b| b.branches)
+                    .sum();
+                gone as f64 <= NOGOOD_SLACK * n.branches as f64
+            })
+            .map(|n| n.attempt + 1)
+            .max()
+            .unwrap_or(0)
     }
 
     /// Rejects state `s` and everything below it (a lazy transit through it
@@ -688,6 +690,51 @@ impl SequenceSearch {
         candidates
     }
 
+    /// The successor of `printed` its batch pops first: the least
+    /// (doubtful, h, element) among [`Self::candidates`]. Scans the open
+    /// list's element order and stops at the first candidate no nogood
+    /// predicts to fail, instead of testing every element: the chain of
+    /// predictions asks this for several sets per outcome, and on the
+    /// 6427-bar bridge the full test took the search's thread seconds
+    /// that the evaluators then waited for.
+    fn best_candidate(&self, printed: &PrintedSet) -> Option<(bool, f64, usize)> {
+        let order = self.open.element_order();
+        if order.len() != self.element_nodes.len() {
+            // Without an element order (never in practice): test them all.
+            return (0..self.element_nodes.len())
+                .filter(|&e| self.is_candidate(e, printed))
+                .map(|e| (self.behind(e, printed, 0), self.open.priority(e), e))
+                .min_by(|a, b| a.0.cmp(&b.0).then(a.1.total_cmp(&b.1)).then(a.2.cmp(&b.2)));
+        }
+        let mut first_doubtful = None;
+        for &e in order {
+            let e = e as usize;
+            if !self.is_candidate(e, printed) {
+                continue;
+            }
+            if !self.behind(e, printed, 0) {
+                return Some((false, self.open.priority(e), e));
+            }
+            first_doubtful.get_or_insert((true, self.open.priority(e), e));
+        }
+        first_doubtful
+    }
+
+    /// Whether `e` is one of [`Self::candidates`] of `printed`, without recounting N_P.
+    fn is_candidate(&self, e: usize, printed: &PrintedSet) -> bool {
+        let [a, b] = self.element_nodes[e];
+        let nodes = &self.printed_nodes;
+        match self.config.direction {
+            Direction::Progression => {
+                !printed.contains(e) && (nodes.in_set(a, printed) || nodes.in_set(b, printed))
+            }
+            Direction::Regression => {
+                printed.contains(e)
+                    && (nodes.in_set_without(a, printed, e) || nodes.in_set_without(b, printed, e))
+            }
+        }
+    }
+
     fn push_successors(&mut self, s: StateId) {
         let r = self.remaining(s);
         let printed = self.states[s as usize].printed.clone();
@@ -777,15 +824,9 @@ impl SequenceSearch {
                 break;
             }
             remaining -= 1;
-            let best = self
-                .candidates(&set)
-                .into_iter()
-                .map(|e| {
-                    let doubtful = self.behind(e, &set, 0);
-                    (doubtful, self.open.priority(e), e)
-                })
-                .min_by(|a, b| a.0.cmp(&b.0).then(a.1.total_cmp(&b.1)).then(a.2.cmp(&b.2)));
-            let Some((doubtful, h, e)) = best else { break };
+            let Some((doubtful, h, e)) = self.best_candidate(&set) else {
+                break;
+            };
             // An existing entry with a lower key would be expanded first.
             if let Some(k) = open_top {
                 let lower = (k.attempts, k.remaining, k.doubtful)
