@@ -763,6 +763,7 @@ impl SequenceSearch {
         let Some((node, job)) = self.in_flight.clone() else {
             return Vec::new();
         };
+        let failed_before = !self.nogoods[job.element].is_empty();
         let chain = self.predict_chain(&node, job, known, limit);
         let siblings: Vec<Job> = self
             .open
@@ -777,7 +778,12 @@ impl SequenceSearch {
         // succeeded, the open list's next entry is what the search asks for
         // after the one in flight more often than the chain below it is
         // (REGRESSION on the duck: about 3 in 4 fail).
-        let failures_first = 2 * self.stats.successes < self.stats.evaluated;
+        //
+        // The same holds for an element that failed before, in whatever
+        // state: REGRESSION on the duck retried the six bars of one crowded
+        // floor node at attempt 0 in state after state (their nogoods
+        // lapsing as neighbours went), and 86 % of such retries failed.
+        let failures_first = 2 * self.stats.successes < self.stats.evaluated || failed_before;
         let mut out = Vec::with_capacity(limit);
         let (mut c, mut s) = (chain.into_iter(), siblings.into_iter());
         while out.len() < limit {
