@@ -74,7 +74,10 @@ impl PrintedNodes {
 
     /// Node `n` is in N_P for another printed set `set` (without recounting).
     pub fn in_set(&self, n: usize, set: &PrintedSet) -> bool {
-        self.grounded[n] || self.node_elements[n].iter().any(|&y| set.contains(y as usize))
+        self.grounded[n]
+            || self.node_elements[n]
+                .iter()
+                .any(|&y| set.contains(y as usize))
     }
 
     /// Node `n` stays in N_P for `set` when element `e` is removed from it
