@@ -85,6 +85,20 @@ impl Solid {
 }
 
 impl Solid {
+    /// The solids of `robot`'s link named `link` (none when it has no such link).
+    pub(super) fn of_link(robot: &Robot, link: &str) -> Vec<Solid> {
+        robot
+            .link_index(link)
+            .map(|m| {
+                robot.links[m]
+                    .collision
+                    .iter()
+                    .filter_map(Solid::of)
+                    .collect()
+            })
+            .unwrap_or_default()
+    }
+
     pub(super) fn of(c: &CollisionGeometry) -> Option<Solid> {
         Some(match &c.geometry {
             Geometry::ConvexHull { points_m, .. } => Solid::Hull(c.origin, face_planes(points_m)?),
@@ -217,16 +231,7 @@ pub fn check_enclosure(model: &Robot, reference: &Robot, exempt_radius_m: f64) -
         if link.collision.is_empty() {
             continue;
         }
-        let solids: Vec<Solid> = model
-            .link_index(&link.name)
-            .map(|m| {
-                model.links[m]
-                    .collision
-                    .iter()
-                    .filter_map(Solid::of)
-                    .collect()
-            })
-            .unwrap_or_default();
+        let solids = Solid::of_link(model, &link.name);
         if solids.is_empty() {
             report.missing_links.push(link.name.clone());
             continue;

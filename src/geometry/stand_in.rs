@@ -49,16 +49,7 @@ pub fn stands_in_for(outer: &Robot, inner: &Robot) -> Result<(), String> {
     }
     checked_pairs(outer, inner)?;
     for link in inner.links.iter().filter(|l| !l.collision.is_empty()) {
-        let solids: Vec<Solid> = outer
-            .link_index(&link.name)
-            .map(|m| {
-                outer.links[m]
-                    .collision
-                    .iter()
-                    .filter_map(Solid::of)
-                    .collect()
-            })
-            .unwrap_or_default();
+        let solids = Solid::of_link(outer, &link.name);
         for (ci, c) in link.collision.iter().enumerate() {
             let name = match &c.geometry {
                 Geometry::ConvexHull { mesh, .. } => mesh.clone(),

@@ -64,8 +64,7 @@ impl PrintedNodes {
     pub fn ends_in(&self, e: usize, set: &PrintedSet) -> u8 {
         let mut mask = 0;
         for (bit, n) in [(1, self.element_nodes[e][0]), (2, self.element_nodes[e][1])] {
-            let printed = |y: &u32| set.contains(*y as usize);
-            if self.grounded[n] || self.node_elements[n].iter().any(printed) {
+            if self.in_set(n, set) {
                 mask |= bit;
             }
         }

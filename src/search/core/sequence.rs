@@ -698,16 +698,10 @@ impl SequenceSearch {
     /// 6427-bar bridge the full test took the search's thread seconds
     /// that the evaluators then waited for.
     fn best_candidate(&self, printed: &PrintedSet) -> Option<(bool, f64, usize)> {
-        let order = self.open.element_order();
-        if order.len() != self.element_nodes.len() {
-            // Without an element order (never in practice): test them all.
-            return (0..self.element_nodes.len())
-                .filter(|&e| self.is_candidate(e, printed))
-                .map(|e| (self.behind(e, printed, 0), self.open.priority(e), e))
-                .min_by(|a, b| a.0.cmp(&b.0).then(a.1.total_cmp(&b.1)).then(a.2.cmp(&b.2)));
-        }
+        // The open list is built with every element's priority (`new`).
+        debug_assert_eq!(self.open.element_order().len(), self.element_nodes.len());
         let mut first_doubtful = None;
-        for &e in order {
+        for &e in self.open.element_order() {
             let e = e as usize;
             if !self.is_candidate(e, printed) {
                 continue;
