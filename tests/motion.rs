@@ -947,11 +947,12 @@ fn refinement_finds_free_orientations_the_draws_miss_and_changes_no_draw() {
         },
     );
     let starts = problem.elements[e].nodes;
-    // Seeds 0..24 and four of the nine (of 1500) whose attempt-0 call the
+    // Seeds 0..24 and four of the eight (of 1500) whose attempt-0 call the
     // refinement turns into a success (release build, measured once:
-    // uniform draws alone pass none of the 1500).
+    // uniform draws alone pass none of the 1500; nine, 1006 among them,
+    // when the contact test screened every waypoint).
     let mut by_refinement = 0;
-    for seed in (0..24).chain([527, 801, 842, 1006]) {
+    for seed in (0..24).chain([527, 801, 842, 999]) {
         let (d, _) = drawn_only.sample_extrusion_from(e, &starts, &printed, 0, seed);
         let (r, _) = refined.sample_extrusion_from(e, &starts, &printed, 0, seed);
         match (&d, &r) {

@@ -691,11 +691,15 @@ impl ExtrusionPlanner {
         };
         let robot = self.checker.robot();
         let certify = self.checker.settings().method == CheckMethod::ConservativeAdvancement;
-        // Every waypoint first, with the cheap contact test: most branches
-        // fail there. Only a branch that passes is then proven clear
-        // between its waypoints (or, sampled, checked at the joint steps).
-        // Waypoints are 1 mm apart: each check reuses the last one's
-        // BVH queries (the same answers).
+        // The waypoints first, with the cheap contact test: most branches
+        // fail there. Only a branch that passes is then proven clear along
+        // its whole path (or, sampled, checked at the joint steps between
+        // waypoints). Where the proof follows, it covers the waypoints
+        // too, so the test screens only every [`SCREEN_STRIDE`]-th: a
+        // contact found later than the first waypoint that has one, or by
+        // the proof, is still a contact. Waypoints are 1 mm apart: each
+        // check reuses the last one's BVH queries (the same answers).
+        let stride = if certify { SCREEN_STRIDE } else { 1 };
         if let Some(c) = self.checker.collision_stepped(q0, printed, cache) {
             return Branch::Collision(c, 0);
         }
@@ -714,8 +718,10 @@ impl ExtrusionPlanner {
             if max_joint_gap_rad(&q, &prev) > self.settings.max_joint_step_rad {
                 return Branch::Discontinuous;
             }
-            if let Some(c) = self.checker.collision_stepped(&q, obstacles, cache) {
-                return Branch::Collision(c, j);
+            if j % stride == 0 {
+                if let Some(c) = self.checker.collision_stepped(&q, obstacles, cache) {
+                    return Branch::Collision(c, j);
+                }
             }
             if !certify {
                 let between = if j > retreat_start { after } else { printed };
@@ -727,9 +733,11 @@ impl ExtrusionPlanner {
         }
         if certify {
             let (to_end, retreat) = (&path[..=retreat_start], &path[retreat_start..]);
-            for (part, obstacles) in [(to_end, printed), (retreat, after)] {
-                if let Err((_, _, n)) = self.checker.certified_path(part, obstacles) {
-                    return Branch::Collision(n.contact, poses.len());
+            for (part, obstacles, first) in [(to_end, printed, 0), (retreat, after, retreat_start)] {
+                // `w`: the end waypoint of the segment where the proof
+                // broke; the branch passed the waypoints before it.
+                if let Err((w, _, n)) = self.checker.certified_path(part, obstacles) {
+                    return Branch::Collision(n.contact, first + w.saturating_sub(1));
                 }
             }
         }
@@ -1046,6 +1054,17 @@ fn random_axis(rng: &mut ChaCha8Rng) -> nalgebra::Unit<Vector3<f64>> {
     }
 }
 
+/// Where a branch's path is proven after its waypoints (conservative
+/// advancement), the contact test screens every this many waypoints (mm
+/// of tool travel): the proof covers the rest. On the duck with the
+/// default robot, REGRESSION, 58 % of the waypoint tests were of
+/// branches that passed them all and were then proven anyway. Duck,
+/// `bench robot` (150 elements, all printed) under callgrind, `follow`'s
+/// instructions: every waypoint 2.10 G, 4th 1.73 G, 8th 1.68 G; past 8,
+/// refinement walks elsewhere (its near misses get less exact) for
+/// little more.
+const SCREEN_STRIDE: usize = 4;
+
 /// Draws the tool descent starts from, keeping the least violating.
 const DESCENT_STARTS: usize = 16;
 /// The descent's first step (rad, up to 1.5× that about a random axis),
@@ -1187,12 +1206,14 @@ mod tests {
     use crate::problem::generate::default_problem;
 
     /// Stopping a branch where the tool alone meets the floor or a bar on
-    /// the approach ([`CollisionChecker::tool_contact_along`]) changes no
-    /// branch's outcome: among random printed sets, for both test robots,
-    /// every IK branch of random draws fails (or passes) exactly where
-    /// following it in full does, with the same contact before the stop.
+    /// the approach ([`CollisionChecker::tool_contact_along`]) is one more
+    /// screened waypoint, where the branch's own check would find a
+    /// contact: among random printed sets, for both test robots, every IK
+    /// branch of random draws that following in full ends before the stop
+    /// ends there the same way with it, every other one ends at the stop
+    /// with the tool's contact, and no branch the tool meets passes.
     #[test]
-    fn stopping_where_the_tool_meets_something_changes_no_branch() {
+    fn stopping_where_the_tool_meets_something_only_ends_branches_there() {
         let problem = default_problem();
         let m = problem.elements.len();
         let mut rng = ChaCha8Rng::seed_from_u64(3);
@@ -1233,21 +1254,33 @@ mod tests {
                         )
                     };
                     compared += 1;
+                    // At the stop: its contact (at the first waypoint the
+                    // floor or the robot itself may come first).
+                    let at_stop = |b: &Branch| match (b, stop) {
+                        (Branch::Collision(c, j), Some((s, tool))) => {
+                            *j == s && (s == 0 || *c == tool)
+                        }
+                        _ => false,
+                    };
                     match (follow(None), follow(stop)) {
-                        (Branch::Collision(a, i), Branch::Collision(b, j)) => {
-                            assert_eq!(i, j, "element {e}: stopped elsewhere");
-                            if stop.is_none_or(|(s, _)| i < s) {
-                                assert_eq!(a, b);
-                            }
+                        (Branch::Collision(a, i), b) if stop.is_none_or(|(s, _)| i < s) => {
+                            let Branch::Collision(b, j) = b else {
+                                panic!("element {e}: the branch ended differently");
+                            };
+                            assert_eq!((i, a), (j, b), "element {e}: stopped elsewhere");
                         }
                         (Branch::Found(x), Branch::Found(y)) => {
                             assert!(stop.is_none(), "element {e}: a free branch was stopped");
                             assert_eq!(x, y);
                             found += 1;
                         }
+                        (Branch::Found(_), _) => {
+                            panic!("element {e}: a branch the tool meets passed in full")
+                        }
+                        // Before the stop, or with none: the same checks.
                         (Branch::Unreachable, Branch::Unreachable)
                         | (Branch::Discontinuous, Branch::Discontinuous) => {}
-                        _ => panic!("element {e}: the branch ended differently"),
+                        (_, b) => assert!(at_stop(&b), "element {e}: not ended at the stop"),
                     }
                 }
             }
@@ -1259,3 +1292,4 @@ mod tests {
         }
     }
 }
+
