@@ -733,7 +733,8 @@ impl ExtrusionPlanner {
         }
         if certify {
             let (to_end, retreat) = (&path[..=retreat_start], &path[retreat_start..]);
-            for (part, obstacles, first) in [(to_end, printed, 0), (retreat, after, retreat_start)] {
+            for (part, obstacles, first) in [(to_end, printed, 0), (retreat, after, retreat_start)]
+            {
                 // `w`: the end waypoint of the segment where the proof
                 // broke; the branch passed the waypoints before it.
                 if let Err((w, _, n)) = self.checker.certified_path(part, obstacles) {
@@ -1292,4 +1293,3 @@ mod tests {
         }
     }
 }
-

@@ -82,7 +82,16 @@ pub struct PlanSearch {
     pub max_transit_attempts: u32,
     phase: Phase,
     stats: TransitPhaseStats,
+    /// Lazy REGRESSION: the states, root first, of the deepest path whose
+    /// transit legs were already evaluated by speculation (see
+    /// [`Self::speculative_legs`]).
+    legs_known: Vec<StateId>,
 }
+
+/// How many expansions behind the deepest state speculation plans lazy
+/// transits: the decisions nearest the frontier are the ones a backtrack
+/// undoes.
+const LEG_SPECULATION_LAG: usize = 4;
 
 impl PlanSearch {
     /// `inner` must have been configured with `root_robot_at = Some(q0)`
@@ -99,6 +108,7 @@ impl PlanSearch {
             max_transit_attempts: 3,
             phase: Phase::Search,
             stats: TransitPhaseStats::default(),
+            legs_known: Vec::new(),
         }
     }
 
@@ -170,6 +180,74 @@ impl PlanSearch {
             }
         }
         legs
+    }
+
+    /// Lazy transits of a REGRESSION search that are already fixed while it
+    /// runs, for idle evaluators: along the path to the deepest state
+    /// (x₁ removed first, so printed last), the leg from x₁ to the initial
+    /// configuration among every element, and the leg from x_{i+1} to x_i
+    /// among what still stands once x₁ … x_i are removed. Where that path
+    /// is the plan's, these are the very tasks its transit phase hands
+    /// out (a task's seed is its content), so their outcomes are ready
+    /// then; elsewhere they are wasted work, never a different plan.
+    /// Top-down from the root, up to `limit` not yet `known`; the prefix
+    /// whose legs are known is kept, so each call costs the path's length
+    /// and `limit` tasks.
+    fn speculative_legs(
+        &mut self,
+        known: &dyn Fn(&Task) -> Option<TaskOutcome>,
+        limit: usize,
+    ) -> Vec<Task> {
+        let path = self.inner.path_to(self.inner.best_state());
+        let states = &path[1..];
+        let same = self
+            .legs_known
+            .iter()
+            .zip(states)
+            .take_while(|(a, b)| a == b)
+            .count();
+        self.legs_known.truncate(same);
+        let ready = states.len().saturating_sub(LEG_SPECULATION_LAG);
+        let mut out = Vec::new();
+        for i in self.legs_known.len()..ready {
+            if out.len() >= limit {
+                break;
+            }
+            let Some(task) = self.regression_leg(states, i) else {
+                break;
+            };
+            if out.is_empty() && i == self.legs_known.len() && known(&task).is_some() {
+                self.legs_known.push(states[i]);
+            } else {
+                out.push(task);
+            }
+        }
+        out
+    }
+
+    /// Leg `i` of [`Self::speculative_legs`] along `states` (the path's
+    /// states, root excluded): it needs x_i and x_{i+1}, the expansions
+    /// into `states[i - 1]` and `states[i]` (x₁ alone for leg 0).
+    fn regression_leg(&self, states: &[StateId], i: usize) -> Option<Task> {
+        let traj = |s: StateId| self.inner.via(s)?.trajectory.as_ref();
+        let (start, goal, printed) = if i == 0 {
+            let x1 = traj(states[0])?;
+            let all = PrintedSet::full(self.inner.element_count());
+            (*x1.last(), self.initial, all)
+        } else {
+            let (xi, next) = (traj(states[i - 1])?, traj(*states.get(i)?)?);
+            (
+                *next.last(),
+                *xi.first(),
+                self.inner.printed(states[i - 1]).clone(),
+            )
+        };
+        Some(Task::Transit(TransitJob {
+            start: Joints(start),
+            goal: Joints(goal),
+            printed,
+            attempt: 0,
+        }))
     }
 
     fn leg_task(leg: &Leg, attempt: u32) -> Task {
@@ -324,7 +402,17 @@ impl SearchCore for PlanSearch {
         limit: usize,
     ) -> Vec<Task> {
         match &self.phase {
-            Phase::Search => self.inner.predict_tasks(known, limit),
+            Phase::Search => {
+                let mut out = self.inner.predict_tasks(known, limit);
+                // After the search's own guesses: the scheduler starts
+                // these only on evaluators those leave idle.
+                if self.mode == TransitMode::Lazy
+                    && self.inner.config().direction == Direction::Regression
+                {
+                    out.extend(self.speculative_legs(known, limit));
+                }
+                out
+            }
             Phase::Transits {
                 legs,
                 next,
@@ -361,5 +449,110 @@ impl SearchCore for PlanSearch {
 
     fn evaluated(&self) -> u64 {
         self.inner.stats().evaluated + self.stats.transit_tasks
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use std::collections::HashSet;
+
+    use super::*;
+    use crate::motion::ExtrusionTrajectory;
+    use crate::problem::generate::lattice_tower;
+    use crate::problem::DirectedElement;
+    use crate::search::core::job::Outcome;
+    use crate::search::core::SearchConfig;
+
+    /// A trajectory per element whose three configurations name it.
+    fn trajectory(e: usize) -> Arc<ExtrusionTrajectory> {
+        let q = |k: f64| [e as f64, k, 0.0, 0.0, 0.0, 0.0];
+        Arc::new(ExtrusionTrajectory {
+            element: e,
+            from: 0,
+            to: 0,
+            tool_orientation: nalgebra::UnitQuaternion::identity(),
+            approach: vec![q(0.0)],
+            extrusion: vec![q(0.0), q(1.0)],
+            retreat: vec![q(1.0), q(2.0)],
+        })
+    }
+
+    /// Along a REGRESSION that never backtracks, the legs speculated while
+    /// it searches are exactly the transit tasks its lazy phase then hands
+    /// out, every one of them but the few nearest the last decisions; none
+    /// is wasted, and the phase's own tasks come in its order.
+    #[test]
+    fn speculated_legs_are_the_transit_phase_tasks() {
+        let problem = lattice_tower(3, 60.0, 40.0);
+        let n = problem.elements.len();
+        // Highest midpoint first: the search takes the tower down from the
+        // top, never leaving a bar without support, so it never backtracks.
+        let z = |v: usize| problem.nodes[v].position_m[2];
+        let h: Vec<f64> = (problem.elements.iter())
+            .map(|e| z(e.nodes[0]) + z(e.nodes[1]))
+            .collect();
+        let config = SearchConfig::stiffness_only(Direction::Regression);
+        let mut search = PlanSearch::new(
+            SequenceSearch::new(&problem, &h, config),
+            TransitMode::Lazy,
+            [9.0; 6],
+        );
+        let mut speculated: HashSet<Task> = HashSet::new();
+        let mut phase_tasks = Vec::new();
+        let mut steps = 0;
+        while search.status() == SearchStatus::Running {
+            steps += 1;
+            assert!(steps <= 4 * n, "{steps} tasks");
+            let task = search.next_task().expect("running");
+            let emitted = speculated.clone();
+            let known = |t: &Task| emitted.contains(t).then_some(TaskOutcome::Transit(None));
+            let searching = search.transit_progress().is_none();
+            for t in search.predict_tasks(&known, 4) {
+                if searching && matches!(t, Task::Transit(_)) {
+                    speculated.insert(t);
+                }
+            }
+            let outcome = match &task {
+                Task::Expand(job) => TaskOutcome::Expand(Outcome::Extruded(Extrusion {
+                    directed: DirectedElement {
+                        element: job.element,
+                        from: 0,
+                        to: 0,
+                    },
+                    trajectory: Some(trajectory(job.element)),
+                    transit: None,
+                    final_transit: None,
+                })),
+                Task::Transit(j) => {
+                    phase_tasks.push(task.clone());
+                    TaskOutcome::Transit(Some(Arc::new(vec![j.start.0, j.goal.0])))
+                }
+            };
+            search.complete_task(outcome);
+        }
+        assert_eq!(search.status(), SearchStatus::Solved);
+        assert_eq!(phase_tasks.len(), n + 1);
+        let used = phase_tasks
+            .iter()
+            .filter(|t| speculated.contains(t))
+            .count();
+        assert_eq!(
+            used,
+            speculated.len(),
+            "a speculated leg the plan does not use"
+        );
+        // All but leg 0 (from the initial configuration) and the legs
+        // among the last decisions, which speculation lags behind.
+        assert!(
+            used + LEG_SPECULATION_LAG + 1 >= n,
+            "{used} of {} legs",
+            n + 1
+        );
+        // The last leg, among every element, back to the initial configuration.
+        let Some(Task::Transit(last)) = phase_tasks.last() else {
+            unreachable!()
+        };
+        assert_eq!(last.goal.0, [9.0; 6]);
+        assert_eq!(last.printed, PrintedSet::full(n));
     }
 }
