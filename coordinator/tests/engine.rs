@@ -564,7 +564,9 @@ fn forged_outcomes_that_fit_the_index_ranges_are_rejected() {
         .unwrap();
     // …and an impostor that joins properly, then answers every job it is
     // given with a plausible lie: the right element, in range, but an
-    // extrusion with no motion, or one the tool does not follow.
+    // extrusion with no motion, or one the tool does not follow; a
+    // transit that does not reach its goal (speculation hands out
+    // transits during the search too).
     let mut ep = Endpoint::open(&run, Side::Worker).unwrap();
     let mut inbox = Vec::new();
     let (mut id, mut session, mut forged) = (0x1000u64, 0u64, 0u32);
@@ -588,19 +590,24 @@ fn forged_outcomes_that_fit_the_index_ranges_are_rejected() {
                     session = s.session;
                     ep.send(id, session, &ToCoordinator::Ready).unwrap();
                 }
-                Ok(ToWorker::Job {
-                    id: job,
-                    task: Task::Expand(j),
-                }) if r.session == session => {
-                    let d = DirectedElement {
-                        element: j.element,
-                        from: 0,
-                        to: 1,
+                Ok(ToWorker::Job { id: job, task }) if r.session == session => {
+                    let outcome = match task {
+                        Task::Expand(j) => {
+                            let d = DirectedElement {
+                                element: j.element,
+                                from: 0,
+                                to: 1,
+                            };
+                            TaskOutcome::Expand(Outcome::Extruded(Extrusion::direction_only(d)))
+                        }
+                        // A transit that never leaves its start.
+                        Task::Transit(t) => {
+                            TaskOutcome::Transit(Some(std::sync::Arc::new(vec![t.start.0; 2])))
+                        }
                     };
-                    let outcome = Outcome::Extruded(Extrusion::direction_only(d));
                     let done = ToCoordinator::Done {
                         id: job,
-                        outcome: TaskOutcome::Expand(outcome),
+                        outcome,
                         stats: WorkerStats::default(),
                     };
                     ep.send(id, session, &done).unwrap();
