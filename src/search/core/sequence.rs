@@ -553,6 +553,11 @@ impl SequenceSearch {
         }
     }
 
+    /// The state `s` was expanded from (`None` for the root).
+    pub fn parent(&self, s: StateId) -> Option<StateId> {
+        self.states[s as usize].parent
+    }
+
     /// The states from the root to `s`, root first.
     pub fn path_to(&self, mut s: StateId) -> Vec<StateId> {
         let mut out = vec![s];

@@ -86,6 +86,10 @@ pub struct PlanSearch {
     /// transit legs were already evaluated by speculation (see
     /// [`Self::speculative_legs`]).
     legs_known: Vec<StateId>,
+    /// The path (root first) to the deepest state, as speculation last
+    /// saw it: kept so that a search going deeper extends it by a state
+    /// instead of walking it again from the root at every prediction.
+    deepest_path: Vec<StateId>,
 }
 
 /// How many expansions behind the deepest state speculation plans lazy
@@ -109,6 +113,7 @@ impl PlanSearch {
             phase: Phase::Search,
             stats: TransitPhaseStats::default(),
             legs_known: Vec::new(),
+            deepest_path: Vec::new(),
         }
     }
 
@@ -191,15 +196,35 @@ impl PlanSearch {
     /// out (a task's seed is its content), so their outcomes are ready
     /// then; elsewhere they are wasted work, never a different plan.
     /// Top-down from the root, up to `limit` not yet `known`; the prefix
-    /// whose legs are known is kept, so each call costs the path's length
-    /// and `limit` tasks.
+    /// whose legs are known is kept, so a call costs `limit` tasks (and a
+    /// walk from the root only where the deepest state is not a child of
+    /// the last one seen).
     fn speculative_legs(
         &mut self,
         known: &dyn Fn(&Task) -> Option<TaskOutcome>,
         limit: usize,
     ) -> Vec<Task> {
-        let path = self.inner.path_to(self.inner.best_state());
-        let states = &path[1..];
+        let best = self.inner.best_state();
+        if self.deepest_path.last() != Some(&best) {
+            match self.inner.parent(best) {
+                Some(p) if self.deepest_path.last() == Some(&p) => self.deepest_path.push(best),
+                _ => self.deepest_path = self.inner.path_to(best),
+            }
+        }
+        let path = std::mem::take(&mut self.deepest_path);
+        let out = self.legs_along(&path[1..], known, limit);
+        self.deepest_path = path;
+        out
+    }
+
+    /// [`Self::speculative_legs`] along `states`, the deepest path's states
+    /// below the root.
+    fn legs_along(
+        &mut self,
+        states: &[StateId],
+        known: &dyn Fn(&Task) -> Option<TaskOutcome>,
+        limit: usize,
+    ) -> Vec<Task> {
         let same = self
             .legs_known
             .iter()
@@ -480,7 +505,7 @@ mod tests {
     /// Along a REGRESSION that never backtracks, the legs speculated while
     /// it searches are exactly the transit tasks its lazy phase then hands
     /// out, every one of them but the few nearest the last decisions; none
-    /// is wasted, and the phase's own tasks come in its order.
+    /// is wasted.
     #[test]
     fn speculated_legs_are_the_transit_phase_tasks() {
         let problem = lattice_tower(3, 60.0, 40.0);
