@@ -188,6 +188,10 @@ pub struct ExtrusionPlanner {
     pub(super) node_elements: Vec<Vec<usize>>,
     pub(super) element_nodes: Vec<[usize; 2]>,
     pub settings: ExtrusionSettings,
+    /// A branch that passes the contact test at every waypoint is taken
+    /// as found, unproven between them: only for the reach check (see
+    /// [`Self::unreachable_elements`]), never for a trajectory that is used.
+    screen_only: bool,
 }
 
 enum Branch {
@@ -217,6 +221,7 @@ impl ExtrusionPlanner {
             node_elements,
             element_nodes: problem.elements.iter().map(|e| e.nodes).collect(),
             settings,
+            screen_only: false,
         }
     }
 
@@ -255,15 +260,31 @@ impl ExtrusionPlanner {
     /// way), with why, in element order. More printed elements only add
     /// obstacles, so no sequence can print them: a structure placed out of
     /// reach is refused up front. Runs on the rayon pool; deterministic.
+    ///
+    /// A branch is taken as found once each of its waypoints passes the
+    /// contact test, unproven between them: the check only needs the
+    /// failures, and each branch it fails still truly fails (no IK, a
+    /// flip, a waypoint in contact). The proofs were half its cost (duck,
+    /// default robot: 7.5 % of a plan's samples, 3.9 % in proofs). The
+    /// trajectories it finds are dropped.
     pub fn unreachable_elements(&self, attempt: u32, seed: u64) -> Vec<(usize, ExtrusionFailure)> {
         use rayon::prelude::*;
         let empty = PrintedSet::empty(self.element_nodes.len());
+        let screening = ExtrusionPlanner {
+            screen_only: true,
+            ..self.clone()
+        };
         (0..self.element_nodes.len())
             .into_par_iter()
             .filter_map(|e| {
                 let seed = element_seed(seed, e);
-                let (r, _) =
-                    self.sample_extrusion_from(e, &self.element_nodes[e], &empty, attempt, seed);
+                let (r, _) = screening.sample_extrusion_from(
+                    e,
+                    &self.element_nodes[e],
+                    &empty,
+                    attempt,
+                    seed,
+                );
                 r.err().map(|f| (e, f))
             })
             .collect()
@@ -690,7 +711,8 @@ impl ExtrusionPlanner {
                 .map(|(_, c)| Branch::Collision(c, j))
         };
         let robot = self.checker.robot();
-        let certify = self.checker.settings().method == CheckMethod::ConservativeAdvancement;
+        let certify = !self.screen_only
+            && self.checker.settings().method == CheckMethod::ConservativeAdvancement;
         // The waypoints first, with the cheap contact test: most branches
         // fail there. Only a branch that passes is then proven clear along
         // its whole path (or, sampled, checked at the joint steps between
@@ -723,7 +745,7 @@ impl ExtrusionPlanner {
                     return Branch::Collision(c, j);
                 }
             }
-            if !certify {
+            if !certify && !self.screen_only {
                 let between = if j > retreat_start { after } else { printed };
                 if let Some(c) = self.checker.segment_collision(&prev, &q, between) {
                     return Branch::Collision(c, j);
