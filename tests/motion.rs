@@ -652,15 +652,19 @@ fn body_levers_bound_how_far_any_body_moves() {
 #[test]
 fn rates_measured_at_a_segment_start_bound_every_body_point_along_it() {
     // Conservative advancement steps by these rates: no point of a body may
-    // travel farther along the segment than its rate. Points on each body's
-    // bounding sphere (fixed in the body) are followed by FK in fine steps
-    // along random segments, short and long; the rates never exceed the
-    // configuration-free levers' and are well below them on average.
+    // travel farther along the segment than its rate. Points of each body
+    // (its bounding sphere's centre, and points of the balls whose union
+    // holds it: a capsule's end balls, a hull's vertices; fixed in the
+    // body) are followed by FK in fine steps along random segments, short
+    // and long; the rates never exceed the configuration-free levers' and
+    // are well below them on average.
     let problem = filament::problem::generate::lattice_tower(1, 60.0, 40.0);
     let c = checker(&problem, -0.002);
     let robot = c.robot().clone();
     let mut rng = ChaCha8Rng::seed_from_u64(12);
     let (mut rates, mut sum_new, mut sum_old) = (Vec::new(), 0.0f64, 0.0f64);
+    let mut nearest_bound = 0.0f64;
+    let steps = 400;
     for trial in 0..60 {
         let span = if trial % 2 == 0 { 0.05 } else { 1.0 };
         let mut a: Configuration = [0.0; 6];
@@ -671,6 +675,13 @@ fn rates_measured_at_a_segment_start_bound_every_body_point_along_it() {
             dq[k] = rng.random_range(-span..=span);
         }
         c.body_rates_mm(&robot.link_poses(&a), &dq, &mut rates);
+        let poses: Vec<_> = (0..=steps)
+            .map(|s| {
+                let t = s as f64 / steps as f64;
+                let q: Configuration = std::array::from_fn(|k| a[k] + dq[k] * t);
+                robot.link_poses(&q)
+            })
+            .collect();
         for (i, b) in c.bodies().bodies.iter().enumerate() {
             let old: f32 = (0..6)
                 .map(|k| c.levers_mm()[i][k] * dq[k].abs() as f32)
@@ -682,42 +693,43 @@ fn rates_measured_at_a_segment_start_bound_every_body_point_along_it() {
             );
             sum_new += rates[i] as f64;
             sum_old += old as f64;
-            let (centre, r) = b.sphere_in_link_m();
-            let offsets = [
-                Vector3::zeros(),
-                Vector3::x() * r,
-                -Vector3::x() * r,
-                Vector3::y() * r,
-                -Vector3::y() * r,
-                Vector3::z() * r,
-                -Vector3::z() * r,
-            ];
-            let at = |t: f64, o: &Vector3<f64>| {
-                let q: Configuration = std::array::from_fn(|k| a[k] + dq[k] * t);
-                robot.link_poses(&q)[b.link] * (centre + o)
-            };
-            for o in &offsets {
-                let steps = 400;
+            // The centre, and points of up to 8 balls drawn at random (each
+            // ball's point farthest along a random direction).
+            let balls = b.points_mm();
+            let mut points = vec![b.sphere_in_link_m().0];
+            for _ in 0..8.min(balls.len()) {
+                let (p, r_mm) = balls[rng.random_range(0..balls.len())];
+                let dir = Vector3::new(
+                    rng.random_range(-1.0..=1.0),
+                    rng.random_range(-1.0..=1.0),
+                    rng.random_range(-1.0..=1.0),
+                )
+                .normalize();
+                let local = nalgebra::Point3::from(p.coords / 1e3 + dir * (r_mm / 1e3));
+                points.push(b.origin * local);
+            }
+            for p in &points {
                 let mut travelled_mm = 0.0;
-                let mut prev = at(0.0, o);
-                for s in 1..=steps {
-                    let p = at(s as f64 / steps as f64, o);
-                    travelled_mm += (p - prev).norm() * 1e3;
-                    prev = p;
+                for w in poses.windows(2) {
+                    travelled_mm += (w[1][b.link] * p - w[0][b.link] * p).norm() * 1e3;
                 }
                 assert!(
                     travelled_mm <= rates[i] as f64 * 1.001 + 1e-3,
                     "trial {trial} body {i}: {travelled_mm} mm > rate {}",
                     rates[i]
                 );
+                nearest_bound = nearest_bound.max(travelled_mm / (rates[i] as f64).max(1e-9));
             }
         }
     }
-    eprintln!("rates / lever rates: {:.3}", sum_new / sum_old);
-    assert!(
-        sum_new < 0.95 * sum_old,
-        "tighter than the levers on average"
+    eprintln!(
+        "rates / lever rates: {:.3}; farthest travel / rate: {nearest_bound:.3}",
+        sum_new / sum_old
     );
+    // Tighter than the levers on average (these are exact next to each
+    // body, so by little), and not vacuous: some point travels close to it.
+    assert!(sum_new < 0.99 * sum_old, "tighter than the levers on average");
+    assert!(nearest_bound > 0.7, "farthest travel only {nearest_bound} of the rate");
 }
 
 #[test]

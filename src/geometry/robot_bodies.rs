@@ -94,6 +94,29 @@ impl Body {
         }
     }
 
+    /// Balls (centre in the body frame and radius, mm) whose union holds
+    /// the body: a capsule's two end balls, a hull's vertices, else the
+    /// corners of its bounds. Each point's distance from a line is at most
+    /// the largest of theirs (that distance is convex).
+    pub fn points_mm(&self) -> Vec<(nalgebra::Point3<f64>, f64)> {
+        let point = |v: Vector| nalgebra::Point3::new(v.x as f64, v.y as f64, v.z as f64);
+        if let BodyShape::Capsule(c) = &self.shape {
+            let r = c.radius as f64;
+            return vec![(point(c.segment.a), r), (point(c.segment.b), r)];
+        }
+        if let Some(p) = &self.polytope {
+            return p.vertices().into_iter().map(|v| (point(v), 0.0)).collect();
+        }
+        let (lo, hi) = (self.local_aabb.mins, self.local_aabb.maxs);
+        (0..8)
+            .map(|i| {
+                let pick = |bit: usize, a: f32, b: f32| if i & bit == 0 { a } else { b };
+                let v = Vector::new(pick(1, lo.x, hi.x), pick(2, lo.y, hi.y), pick(4, lo.z, hi.z));
+                (point(v), 0.0)
+            })
+            .collect()
+    }
+
     /// The bounding sphere in the link frame: centre and radius, metres.
     pub fn sphere_in_link_m(&self) -> (nalgebra::Point3<f64>, f64) {
         let c = self.local_sphere.center;
@@ -170,11 +193,18 @@ impl RobotBodies {
     /// For every body and actuated joint, an upper bound on the distance of
     /// any point of the body from the joint's axis, over **all**
     /// configurations (millimetres; 0 for joints the body does not move
-    /// with): the length of the chain of joint offsets from the joint to the
-    /// body's link, plus the body's bounding sphere centre offset and
-    /// radius. Rotations keep lengths, so this holds whatever the joints do:
-    /// turning joint k by δ moves no point of the body more than
+    /// with). Turning joint k by δ moves no point of the body more than
     /// `lever[k] · δ` (the bound conservative advancement steps by).
+    ///
+    /// Walking from the body's link to the root, every point of the body
+    /// is a ball that holds it whatever the joints passed so far do: at a
+    /// revolute joint its distance from the axis plus its radius is the
+    /// lever there, and the joint's turn sweeps it into the ball about its
+    /// foot on the axis, wider by that distance. Next to the body this is
+    /// exact (a forearm turning about its own length moves its points by
+    /// their distance from it, not by its length); farther up it is never
+    /// looser than the chain of joint offsets plus the body's reach, which
+    /// also holds and is taken where smaller.
     pub fn body_levers_mm(&self, robot: &Robot) -> Vec<[f32; DOF]> {
         self.bodies
             .iter()
@@ -182,14 +212,34 @@ impl RobotBodies {
                 let (centre, radius_m) = b.sphere_in_link_m();
                 let body_reach_m = centre.coords.norm() + radius_m;
                 let mut lever = [0.0f32; DOF];
-                // Walk from the body's link to the root; `chain_m` is the
-                // length of the joint offsets between the current link's
-                // joint frame and the body.
+                // The chain bound: `chain_m` is the length of the joint
+                // offsets between the current link's joint frame and the body.
                 let mut chain_m = body_reach_m;
+                // The balls, in the current link's frame (m); with the
+                // bounding sphere's centre, whose speed the rates taken at
+                // a configuration bound by these levers too
+                // (`JointAxes::body_rate_within_mm`).
+                let mut balls: Vec<(nalgebra::Point3<f64>, f64)> = b
+                    .points_mm()
+                    .into_iter()
+                    .map(|(p, r)| (b.origin * (p / convert::MM_PER_M), r / convert::MM_PER_M))
+                    .chain([(centre, 0.0)])
+                    .collect();
                 let mut l = b.link;
                 while let Some(p) = &robot.links[l].parent {
-                    if let JointMotion::Revolute { index, .. } = p.motion {
-                        lever[index] = lever[index].max(convert::length(chain_m));
+                    if let JointMotion::Revolute { index, axis } = p.motion {
+                        let mut ball_m = 0.0f64;
+                        for (c, r) in &mut balls {
+                            let foot = nalgebra::Point3::from(axis.into_inner() * c.coords.dot(&axis));
+                            let d = (*c - foot).norm();
+                            ball_m = ball_m.max(d + *r);
+                            (*c, *r) = (foot, *r + d);
+                        }
+                        let bound_m = ball_m.min(chain_m);
+                        lever[index] = lever[index].max(convert::length(bound_m));
+                    }
+                    for (c, _) in &mut balls {
+                        *c = p.origin * *c;
                     }
                     chain_m += p.origin.translation.vector.norm();
                     l = p.link;
@@ -543,5 +593,81 @@ impl RobotBodies {
             }
         }
         lever.map(|l| l * 1.1)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use rand::{Rng, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    use super::*;
+
+    /// Turning one joint by a small angle at random configurations moves
+    /// no ball of a body (centre displacement plus radius times the turn)
+    /// farther than the joint's lever allows; and at the joint next to the
+    /// body the lever is met (it is the farthest ball's distance from the
+    /// axis, whatever the configuration), not a chain of offsets that, for
+    /// the forearm turning about its own length, is several times that.
+    #[test]
+    fn body_levers_bound_point_speeds_and_are_tight_next_to_the_body() {
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        for robot in crate::robot::test_robots() {
+            let bodies = RobotBodies::new(&robot).unwrap();
+            let levers = bodies.body_levers_mm(&robot);
+            // The joint next to each body: the first revolute one up the chain.
+            let next_joint = |mut l: usize| {
+                while let Some(p) = &robot.links[l].parent {
+                    if let JointMotion::Revolute { index, .. } = p.motion {
+                        return Some(index);
+                    }
+                    l = p.link;
+                }
+                None
+            };
+            let mut best = vec![0.0f64; bodies.bodies.len()];
+            let delta = 1e-4;
+            for _ in 0..100 {
+                let q: [f64; DOF] = std::array::from_fn(|k| {
+                    let l = &robot.limits[k];
+                    rng.random_range(l.lower_rad..=l.upper_rad)
+                });
+                let before = robot.link_poses(&q);
+                for k in 0..DOF {
+                    let mut turned = q;
+                    turned[k] += delta;
+                    let after = robot.link_poses(&turned);
+                    for (i, b) in bodies.bodies.iter().enumerate() {
+                        // The balls and the bounding sphere's centre (link frame, m).
+                        let balls = b
+                            .points_mm()
+                            .into_iter()
+                            .map(|(p, r)| (b.origin * (p / convert::MM_PER_M), r))
+                            .chain([(b.sphere_in_link_m().0, 0.0)]);
+                        let moved_mm = balls
+                            .map(|(local, r)| {
+                                let d = (after[b.link] * local - before[b.link] * local).norm();
+                                d * convert::MM_PER_M + r * delta
+                            })
+                            .fold(0.0, f64::max);
+                        let allowed_mm = levers[i][k] as f64 * delta;
+                        assert!(
+                            moved_mm <= allowed_mm * (1.0 + 1e-4) + 1e-9,
+                            "body {i}, joint {k}: {moved_mm} mm where the lever allows {allowed_mm}"
+                        );
+                        if Some(k) == next_joint(b.link) && allowed_mm > 0.0 {
+                            best[i] = best[i].max(moved_mm / allowed_mm);
+                        }
+                    }
+                }
+            }
+            for (i, b) in bodies.bodies.iter().enumerate() {
+                if let Some(k) = next_joint(b.link) {
+                    if levers[i][k] > 1.0 {
+                        assert!(best[i] > 0.99, "body {i} ({}): {}", b.link, best[i]);
+                    }
+                }
+            }
+        }
     }
 }
