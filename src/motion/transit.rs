@@ -219,27 +219,35 @@ pub fn plan_motion(
     let budget = settings.iterations_per_attempt * (attempt as usize + 1);
     // Searching with quick edge checks and proving the one path found costs
     // a fraction of proving every edge tried; if the proof fails (something
-    // lies between samples), search again proving each edge.
-    let search = |check: EdgeCheck, stats: &mut TransitStats| {
-        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    // lies between samples), search again with quick checks from another
+    // seed (a new path, seldom through the same gap), and only then proving
+    // each edge. The seed of search `round` is derived from `seed`.
+    let search = |check: EdgeCheck, stats: &mut TransitStats, round: u64| {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed ^ round.wrapping_mul(0x9e37_79b9_7f4a_7c15));
         rrt_connect(
             checker, start, goal, printed, budget, settings, &mut rng, check, stats,
         )
     };
     if checker.settings().method == CheckMethod::ConservativeAdvancement {
-        let mut quick_stats = TransitStats::default();
-        match search(EdgeCheck::Quick, &mut quick_stats) {
-            Some(path) if checker.path_collision(&path, printed).is_none() => {
-                quick_stats.proven_after = true;
-                return (Ok(path), quick_stats);
+        for round in 0..QUICK_SEARCHES {
+            let mut quick_stats = TransitStats::default();
+            let found = search(EdgeCheck::Quick, &mut quick_stats, round);
+            stats.iterations += quick_stats.iterations;
+            match found {
+                Some(path) if checker.path_collision(&path, printed).is_none() => {
+                    quick_stats.proven_after = true;
+                    quick_stats.iterations = stats.iterations;
+                    return (Ok(path), quick_stats);
+                }
+                Some(_) => {}
+                // The quick checks let more through than proofs: a search with
+                // them that finds nothing would find nothing proving either.
+                None if round == 0 => return (Err(TransitFailure::Exhausted), quick_stats),
+                None => break,
             }
-            Some(_) => stats.iterations += quick_stats.iterations,
-            // The quick checks let more through than proofs: a search with
-            // them that finds nothing would find nothing proving either.
-            None => return (Err(TransitFailure::Exhausted), quick_stats),
         }
     }
-    match search(EdgeCheck::Proven, &mut stats) {
+    match search(EdgeCheck::Proven, &mut stats, 0) {
         Some(path) => (Ok(path), stats),
         None => (Err(TransitFailure::Exhausted), stats),
     }
@@ -255,6 +263,14 @@ pub fn plan_motion(
 /// instructions: factor 4 (the quick check's) 6.30 G, 8: 5.73, 16: 5.45,
 /// 32: 5.31, 64: 5.64, 128: 6.36, no interior samples 11.8.
 const SCREEN_STEP_FACTOR: usize = 16;
+
+/// RRT-Connect searches with quick edge checks before one that proves
+/// every edge. Duck transits replayed by `bench robot` (default robot, a
+/// REGRESSION plan, 910 transits): 2 of the 97 that needed a search had
+/// their quick path refused by the proof; proving every edge then cost
+/// 183–193 ms of the replay's 1.20–1.42 s, and one more quick search from
+/// another seed found a path the proof passed for both (1.00–1.03 s in all).
+const QUICK_SEARCHES: u64 = 2;
 
 /// Heights (m) of the lifts that [`via_paths`] tries, lowest first.
 const LIFT_M: [f64; 3] = [0.05, 0.10, 0.15];
