@@ -261,12 +261,11 @@ impl ExtrusionPlanner {
     /// obstacles, so no sequence can print them: a structure placed out of
     /// reach is refused up front. Runs on the rayon pool; deterministic.
     ///
-    /// A branch is taken as found once each of its waypoints passes the
-    /// contact test, unproven between them: the check only needs the
-    /// failures, and each branch it fails still truly fails (no IK, a
-    /// flip, a waypoint in contact). The proofs were half its cost (duck,
-    /// default robot: 7.5 % of a plan's samples, 3.9 % in proofs). The
-    /// trajectories it finds are dropped.
+    /// A branch is taken as found once every [`SCREEN_STRIDE`]-th of its
+    /// waypoints passes the contact test, unproven between them: the check
+    /// only needs the failures, and each branch it fails still truly fails
+    /// (no IK, a flip, a waypoint in contact). The trajectories it finds
+    /// are dropped.
     pub fn unreachable_elements(&self, attempt: u32, seed: u64) -> Vec<(usize, ExtrusionFailure)> {
         use rayon::prelude::*;
         let empty = PrintedSet::empty(self.element_nodes.len());
@@ -721,7 +720,11 @@ impl ExtrusionPlanner {
         // contact found later than the first waypoint that has one, or by
         // the proof, is still a contact. Waypoints are 1 mm apart: each
         // check reuses the last one's BVH queries (the same answers).
-        let stride = if certify { SCREEN_STRIDE } else { 1 };
+        let stride = if certify || self.screen_only {
+            SCREEN_STRIDE
+        } else {
+            1
+        };
         if let Some(c) = self.checker.collision_stepped(q0, printed, cache) {
             return Branch::Collision(c, 0);
         }
