@@ -728,8 +728,14 @@ fn rates_measured_at_a_segment_start_bound_every_body_point_along_it() {
     );
     // Tighter than the levers on average (these are exact next to each
     // body, so by little), and not vacuous: some point travels close to it.
-    assert!(sum_new < 0.99 * sum_old, "tighter than the levers on average");
-    assert!(nearest_bound > 0.7, "farthest travel only {nearest_bound} of the rate");
+    assert!(
+        sum_new < 0.99 * sum_old,
+        "tighter than the levers on average"
+    );
+    assert!(
+        nearest_bound > 0.7,
+        "farthest travel only {nearest_bound} of the rate"
+    );
 }
 
 #[test]

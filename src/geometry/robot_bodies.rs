@@ -111,7 +111,11 @@ impl Body {
         (0..8)
             .map(|i| {
                 let pick = |bit: usize, a: f32, b: f32| if i & bit == 0 { a } else { b };
-                let v = Vector::new(pick(1, lo.x, hi.x), pick(2, lo.y, hi.y), pick(4, lo.z, hi.z));
+                let v = Vector::new(
+                    pick(1, lo.x, hi.x),
+                    pick(2, lo.y, hi.y),
+                    pick(4, lo.z, hi.z),
+                );
                 (point(v), 0.0)
             })
             .collect()
@@ -230,7 +234,8 @@ impl RobotBodies {
                     if let JointMotion::Revolute { index, axis } = p.motion {
                         let mut ball_m = 0.0f64;
                         for (c, r) in &mut balls {
-                            let foot = nalgebra::Point3::from(axis.into_inner() * c.coords.dot(&axis));
+                            let foot =
+                                nalgebra::Point3::from(axis.into_inner() * c.coords.dot(&axis));
                             let d = (*c - foot).norm();
                             ball_m = ball_m.max(d + *r);
                             (*c, *r) = (foot, *r + d);
