@@ -416,14 +416,17 @@ impl CollisionChecker {
         }
         debug_assert!(printed.iter().all(|e| after.contains(e)));
         let bodies = &self.bodies.bodies;
-        // A box grown around the tool's bounds and the bars in it, reused
-        // while the tool stays inside (waypoints are 1 mm apart): one BVH
-        // query for all the tool's bodies.
-        let mut near: Option<(Aabb, Vec<usize>)> = None;
-        let mut placed: Vec<(usize, Pose, Aabb)> = Vec::with_capacity(self.tool_bodies.len());
-        for (j, tcp) in tcps.iter().enumerate() {
-            placed.clear();
-            for k in 0..self.tool_bodies.len() {
+        let tool = self.tool_bodies.len();
+        if tool == 0 {
+            return None;
+        }
+        // Every tool body placed at every pose, up to the first pose that
+        // puts one below the floor: reported there, unless a bar is met at
+        // an earlier pose (at one pose the floor comes first).
+        let mut placed: Vec<(usize, Pose, Aabb)> = Vec::with_capacity(tool * tcps.len());
+        let mut floor = None;
+        'poses: for (j, tcp) in tcps.iter().enumerate() {
+            for k in 0..tool {
                 let (i, pose, below) = self.place_tool_body(k, tcp, margin_mm);
                 let b = &bodies[i];
                 if below {
@@ -431,40 +434,55 @@ impl CollisionChecker {
                         link: b.link,
                         obstacle: Obstacle::Floor,
                     };
-                    return Some((j, contact));
+                    floor = Some((j, contact));
+                    placed.truncate(j * tool);
+                    break 'poses;
                 }
                 placed.push((i, pose, b.aabb(&pose)));
             }
+        }
+        let poses = placed.len() / tool;
+        if poses == 0 || after.is_empty() {
+            return floor;
+        }
+        // Per tool body, the bars (obstacles somewhere along: `after` holds
+        // `printed`) whose bounds meet the body's at some pose: one BVH
+        // query for the whole sweep, each bar tested only where the body's
+        // own bounds at a pose meet it (as the contact test does first).
+        // The bars keep the BVH's order, so the first bar met is the same.
+        let swept: Vec<Aabb> = (0..tool)
+            .map(|k| (1..poses).fold(placed[k].2, |a, j| a.merged(&placed[j * tool + k].2)))
+            .collect();
+        let all = swept.iter().skip(1).fold(swept[0], |a, b| a.merged(b));
+        let mut near: Vec<Vec<usize>> = vec![Vec::new(); tool];
+        self.elements.any_overlapping(&all, |e| {
+            if after.contains(e) {
+                let bounds = &self.elements.bounds[e];
+                for (list, sweep) in near.iter_mut().zip(&swept) {
+                    if bounds.intersects(sweep) {
+                        list.push(e);
+                    }
+                }
+            }
+            false
+        });
+        for j in 0..poses {
             let obstacles = if j >= after_from { after } else { printed };
-            let Some(bound) = placed.iter().map(|p| p.2).reduce(|a, b| a.merged(&b)) else {
-                continue;
-            };
             if obstacles.is_empty() {
                 continue;
             }
-            if !near
-                .as_ref()
-                .is_some_and(|(grown, _)| grown.contains(&bound))
-            {
-                let grown = bound.loosened(STEP_BOX_MARGIN_MM);
-                let mut bars = near.take().map(|(_, v)| v).unwrap_or_default();
-                bars.clear();
-                // Only bars that are obstacles somewhere along (`after`
-                // holds `printed`): most of a structure is not printed.
-                self.elements.any_overlapping(&grown, |e| {
-                    if after.contains(e) {
-                        bars.push(e);
-                    }
-                    false
-                });
-                near = Some((grown, bars));
-            }
-            let bars = &near.as_ref().expect("just filled").1;
-            for (i, pose, aabb) in &placed {
+            for (k, bars) in near.iter().enumerate() {
+                let (i, pose, aabb) = &placed[j * tool + k];
                 let b = &bodies[*i];
-                let probe = BodyProbe::new(b, pose, aabb);
+                let mut probe = None;
                 let hit = bars.iter().copied().find(|&e| {
-                    obstacles.contains(e) && self.probe_touches_thinned(&probe, e, margin_mm)
+                    obstacles.contains(e)
+                        && self.elements.bounds[e].intersects(aabb)
+                        && self.probe_touches_thinned(
+                            probe.get_or_insert_with(|| BodyProbe::new(b, pose, aabb)),
+                            e,
+                            margin_mm,
+                        )
                 });
                 if let Some(e) = hit {
                     let contact = Contact {
@@ -475,7 +493,7 @@ impl CollisionChecker {
                 }
             }
         }
-        None
+        floor
     }
 
     /// Per body, per joint: how far a point of the body can move per radian (mm).
