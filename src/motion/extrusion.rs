@@ -188,8 +188,8 @@ pub struct ExtrusionPlanner {
     pub(super) node_elements: Vec<Vec<usize>>,
     pub(super) element_nodes: Vec<[usize; 2]>,
     pub settings: ExtrusionSettings,
-    /// A branch that passes the contact test at every waypoint is taken
-    /// as found, unproven between them: only for the reach check (see
+    /// A branch whose screened waypoints (every [`SCREEN_STRIDE`]-th) pass
+    /// the contact test is taken as found, unproven between them: only for the reach check (see
     /// [`Self::unreachable_elements`]), never for a trajectory that is used.
     screen_only: bool,
 }
@@ -720,11 +720,9 @@ impl ExtrusionPlanner {
         // contact found later than the first waypoint that has one, or by
         // the proof, is still a contact. Waypoints are 1 mm apart: each
         // check reuses the last one's BVH queries (the same answers).
-        let stride = if certify || self.screen_only {
-            SCREEN_STRIDE
-        } else {
-            1
-        };
+        // Sampled checking alone tests every waypoint and the steps between.
+        let sampled = !certify && !self.screen_only;
+        let stride = if sampled { 1 } else { SCREEN_STRIDE };
         if let Some(c) = self.checker.collision_stepped(q0, printed, cache) {
             return Branch::Collision(c, 0);
         }
@@ -748,7 +746,7 @@ impl ExtrusionPlanner {
                     return Branch::Collision(c, j);
                 }
             }
-            if !certify && !self.screen_only {
+            if sampled {
                 let between = if j > retreat_start { after } else { printed };
                 if let Some(c) = self.checker.segment_collision(&prev, &q, between) {
                     return Branch::Collision(c, j);

@@ -267,12 +267,14 @@ impl PlanSearch {
                 self.inner.printed(states[i - 1]).clone(),
             )
         };
-        Some(Task::Transit(TransitJob {
+        let leg = Leg {
             start: Joints(start),
             goal: Joints(goal),
             printed,
-            attempt: 0,
-        }))
+            // As `legs` blames it: the later decision, x_{i+1} (x₁ for leg 0).
+            blame: states[i],
+        };
+        Some(Self::leg_task(&leg, 0))
     }
 
     fn leg_task(leg: &Leg, attempt: u32) -> Task {
